@@ -1,0 +1,544 @@
+"""The two controllers of the paper with one protocol: RCHC (eq. 51) and RCMHHC (eq. 59).
+
+Both offer ``reset(x0)`` and ``step(x) -> (K, StepRecord)``; the closed loop applies
+``u(k) = K x(k)`` (eq. 58). No gain is returned unless it passed :func:`fjms.lmi.verify`
+(now, or when it was first computed, for the fallback), and ``step`` never returns a
+non-finite K: if no verified gain exists at all a :class:`fjms.errors.SolverError` is raised.
+
+RCMHHC failure policy (per sample k)
+------------------------------------
+1. Solve (59) with σ = 0 in the coordinates of the previous step's N (exact congruence).
+2. *Retry*: an answer that is not a verified optimum and not an infeasibility certificate
+   ("unknown": solver error, inaccurate, failed verification) is re-solved once at the same σ,
+   with ``retry_solver`` (CVXOPT, ``kktsolver="robust"``, by default) or, if that is None, with the
+   same solver from the LQR seed coordinates.
+3. *Raise σ* on infeasibility or a failed retry, by the schedule
+   ``0 → σ_fb → 2σ+1 → ...`` (σ_fb = x(k)ᵀH_{k-1}x(k)/ρ_f − 1, the smallest σ for which the previous
+   solution is feasible in the paper's mode; omitted when <= 0 or at k = 0 where the growth starts
+   from 0), values above ``sigma_max`` are not tried.
+4. *Fallback*: the previous gain, with ``H_k = H_{k-1}``, ``h_k = h_{k-1}`` and σ = σ_fb (not capped).
+   In ``constraint_mode="paper"`` it satisfies (53)-(56), (60) exactly (FACTS.md), so it is
+   ``certified``; in ``"consistent"`` mode it is certified only if the tightened (54) still holds,
+   which is checked in closed form. At k = 0 the "previous" gain is the RCHC gain (51).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from . import lmi
+from .errors import FjmsError, ParameterError, ShapeError, SolverError
+
+__all__ = ["StepRecord", "RCHCResult", "RCHC", "RCMHHC", "check_state"]
+
+
+def check_state(x: Any, name: str = "x") -> np.ndarray:
+    """Validate a state vector: shape (8,) (or (8, 1)), finite; returns a float copy."""
+    try:
+        arr = np.array(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real array of shape (8,)") from None
+    if arr.shape == (8, 1) or arr.shape == (1, 8):
+        arr = arr.reshape(8)
+    if arr.shape != (8,):
+        raise ShapeError(f"{name} must have shape (8,), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name} must be finite (no NaN/inf), got {arr.tolist()}")
+    return arr
+
+
+def _check_weight(name: str, v: Any) -> float:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real number >= 0, got {v!r}") from None
+    if not np.isfinite(f) or f < 0.0:
+        raise ParameterError(f"{name} must be finite and >= 0, got {v!r}")
+    return f
+
+
+def _check_dmodel(dmodel: Any) -> Any:
+    missing = [k for k in lmi._MATRIX_NAMES if not hasattr(dmodel, k)]
+    if missing or not hasattr(dmodel, "exact_discrete"):
+        raise ParameterError(
+            f"dmodel must be a fjms.model.DiscreteLFTModel (missing {missing or ['exact_discrete']})"
+        )
+    return dmodel
+
+
+def _inv_spd(N: np.ndarray) -> np.ndarray:
+    Lc = np.linalg.cholesky(0.5 * (N + N.T))
+    Li = np.linalg.inv(Lc)
+    H = Li.T @ Li
+    return 0.5 * (H + H.T)
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """What happened at one sample.
+
+    Attributes
+    ----------
+    lam : float
+        λ_k of the applied gain (λ, not λ²).
+    rho : float
+        ρ_k (RCHC: ρ_f; fallback: x(k)ᵀH_{k-1}x(k), the ρ that certifies the old gain).
+    sigma : float
+        σ of (60) used (RCHC: 0).
+    solver : str
+        Solver of the applied answer (or of the last attempt for a fallback).
+    status : str
+        ``"optimal"`` (verified optimum applied), ``"fallback"``, or for RCHC ``"fixed"`` after the
+        first step.
+    iterations : int
+        Interior-point iterations of all solves at this sample.
+    solve_time : float
+        Wall time of all solves at this sample [s] (cvxpy canonicalisation included).
+    min_eig : float
+        Worst relative LMI eigenvalue λ_min(M)/‖M‖₂ of the applied solution.
+    verified : bool
+        The applied gain passed :func:`fjms.lmi.verify` (at this sample, or when first computed).
+    fallback : bool
+        The previous gain was re-used.
+    certified : bool
+        The applied gain provably satisfies (53)-(56) and (60) at this sample with the recorded σ.
+    ellipsoid : float
+        x(k)ᵀH_k x(k)/ρ_k (0 when ρ_k = 0).
+    k : int
+        Sample index since reset.
+    solves : int
+        Number of SDP solves at this sample.
+    retries : int
+        Number of retries (policy step 2).
+    infeasible : int
+        Number of infeasibility certificates met (σ raised because of them).
+    message : str
+        Why solves failed, if they did.
+    """
+
+    lam: float
+    rho: float
+    sigma: float
+    solver: str
+    status: str
+    iterations: int
+    solve_time: float
+    min_eig: float
+    verified: bool
+    fallback: bool
+    certified: bool
+    ellipsoid: float
+    k: int = 0
+    solves: int = 0
+    retries: int = 0
+    infeasible: int = 0
+    message: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class RCHCResult:
+    """The RCHC solution of (51).
+
+    Attributes
+    ----------
+    K : ndarray (2, 8)
+        Gain u = K x [N·m per state unit].
+    lam : float
+        λ (the guaranteed H∞ bound ω → z2 on the LFT model).
+    N : ndarray (8, 8)
+        H⁻¹ (ellipsoid Ω(H, ρ_f) = {xᵀN⁻¹x <= ρ_f}).
+    status, solver : str
+    iterations : int
+    solve_time : float [s]
+    verification : fjms.lmi.Verification
+    solution : fjms.lmi.LMISolution
+        Everything else (multipliers, coordinates, stages).
+    """
+
+    K: np.ndarray
+    lam: float
+    N: np.ndarray
+    status: str
+    solver: str
+    iterations: int
+    solve_time: float
+    verification: lmi.Verification
+    solution: lmi.LMISolution
+
+
+class RCHC:
+    """Robust constrained H∞ controller, eq. (51): a constant gain solved once.
+
+    Parameters
+    ----------
+    dmodel : fjms.model.DiscreteLFTModel
+    rho_f : float
+        ρ_f > 0 (paper: 10).
+    solver : {"clarabel", "cvxopt"}
+    form : {"reduced", "paper"}
+    backend : str
+        Key of :data:`fjms.lmi.BACKENDS` ("cvxpy").
+    retry_solver : {"cvxopt", "clarabel", None}
+        Second solver if the first gives no verified optimum.
+    solver_opts : mapping, optional
+    """
+
+    def __init__(
+        self,
+        dmodel: Any,
+        rho_f: float = 10.0,
+        solver: str = "clarabel",
+        form: str = "reduced",
+        *,
+        backend: str = "cvxpy",
+        retry_solver: str | None = "cvxopt",
+        solver_opts: Mapping[str, Any] | None = None,
+    ) -> None:
+        self.dmodel = _check_dmodel(dmodel)
+        self.rho_f = lmi.check_rho_f(rho_f)
+        self.solver = lmi._check_choice("solver", solver, lmi.SOLVERS)
+        self.form = lmi._check_choice("form", form, lmi.FORMS)
+        if backend not in lmi.BACKENDS:
+            raise ParameterError(f"backend must be one of {tuple(lmi.BACKENDS)}, got {backend!r}")
+        self.backend = backend
+        if retry_solver is not None:
+            lmi._check_choice("retry_solver", retry_solver, lmi.SOLVERS)
+        self.retry_solver = retry_solver
+        self.solver_opts = solver_opts
+        self._result: RCHCResult | None = None
+        self._k = 0
+        self._attempts: list[lmi.LMISolution] = []
+
+    def solve(self) -> RCHCResult:
+        """Solve (51) once (cached). Raises SolverError if no verified solution is found."""
+        if self._result is not None:
+            return self._result
+        attempts = [
+            lmi.solve_rchc(self.dmodel, self.rho_f, form=self.form, solver=self.solver, backend=self.backend,
+                           solver_opts=self.solver_opts)
+        ]
+        if not attempts[-1].accepted and self.retry_solver is not None:
+            attempts.append(
+                lmi.solve_rchc(self.dmodel, self.rho_f, form=self.form, solver=self.retry_solver,
+                               backend=self.backend)
+            )
+        self._attempts = attempts
+        sol = attempts[-1]
+        if not sol.accepted:
+            why = "; ".join(f"{a.solver}: {a.status} ({a.raw_status}) {a.message}" for a in attempts)
+            raise SolverError(f"RCHC (51) has no verified solution for rho_f={self.rho_f}: {why}")
+        assert sol.K is not None and sol.N is not None and sol.verification is not None
+        self._result = RCHCResult(
+            K=sol.K.copy(),
+            lam=sol.lam,
+            N=sol.N.copy(),
+            status=sol.status,
+            solver=sol.solver,
+            iterations=sum(a.iterations for a in attempts),
+            solve_time=sum(a.solve_time for a in attempts),
+            verification=sol.verification,
+            solution=sol,
+        )
+        self._H = _inv_spd(sol.N)
+        return self._result
+
+    @property
+    def K(self) -> np.ndarray:
+        """The constant gain (2, 8) (solves on first access)."""
+        return self.solve().K.copy()
+
+    @property
+    def result(self) -> RCHCResult:
+        return self.solve()
+
+    def reset(self, x0: Any) -> None:
+        """Start a new run from x0 (8,) (solves (51) if not done yet)."""
+        check_state(x0, "x0")
+        self.solve()
+        self._k = 0
+
+    def step(self, x: Any) -> tuple[np.ndarray, StepRecord]:
+        """Return the constant gain and a record; ellipsoid = xᵀN⁻¹x/ρ_f.
+
+        The first step after a reset carries the solve's iterations and time, later ones 0.
+        """
+        x = check_state(x)
+        res = self.solve()
+        first = self._k == 0
+        rec = StepRecord(
+            lam=res.lam,
+            rho=self.rho_f,
+            sigma=0.0,
+            solver=res.solver,
+            status="optimal" if first else "fixed",
+            iterations=res.iterations if first else 0,
+            solve_time=res.solve_time if first else 0.0,
+            min_eig=res.verification.min_eig,
+            verified=True,
+            fallback=False,
+            certified=True,
+            ellipsoid=float(x @ self._H @ x) / self.rho_f,
+            k=self._k,
+            solves=len(self._attempts) if first else 0,
+        )
+        self._k += 1
+        return res.K.copy(), rec
+
+
+class RCMHHC:
+    """Robust constrained moving-horizon H∞ controller, eq. (59) with (53)-(56), (60).
+
+    Parameters
+    ----------
+    dmodel : fjms.model.DiscreteLFTModel
+    rho_f : float
+        ρ_f > 0 (paper: 10).
+    chi1, chi2 : float
+        Objective weights of χ1 ρ_k + χ2 λ_k², both >= 0, not both 0 (paper: 0.1, 1).
+    constraint_mode : {"paper", "consistent"}
+        (54) with ρ_f as printed, or with ρ_f(1 + σ) (keeps the constraint guarantee when σ > 0).
+    form : {"reduced", "paper"}
+    solver : {"clarabel", "cvxopt"}
+    backend : str
+        Key of :data:`fjms.lmi.BACKENDS` ("cvxpy" = the reference path).
+    retry_solver : {"cvxopt", "clarabel", None}
+        Solver of the retry (policy step 2).
+    sigma_max : float
+        Cap of the σ schedule (policy step 3), >= 0.
+    max_sigma_tries : int
+        At most this many σ values per sample, >= 1.
+    solver_opts : mapping, optional
+    """
+
+    def __init__(
+        self,
+        dmodel: Any,
+        rho_f: float = 10.0,
+        chi1: float = 0.1,
+        chi2: float = 1.0,
+        constraint_mode: str = "paper",
+        form: str = "reduced",
+        solver: str = "clarabel",
+        *,
+        backend: str = "cvxpy",
+        retry_solver: str | None = "cvxopt",
+        sigma_max: float = 1e3,
+        max_sigma_tries: int = 6,
+        solver_opts: Mapping[str, Any] | None = None,
+    ) -> None:
+        self.dmodel = _check_dmodel(dmodel)
+        self.rho_f = lmi.check_rho_f(rho_f)
+        self.chi1 = _check_weight("chi1", chi1)
+        self.chi2 = _check_weight("chi2", chi2)
+        if self.chi1 == 0.0 and self.chi2 == 0.0:
+            raise ParameterError("chi1 and chi2 must not both be 0")
+        self.constraint_mode = lmi._check_choice("constraint_mode", constraint_mode, lmi.CONSTRAINT_MODES)
+        self.form = lmi._check_choice("form", form, lmi.FORMS)
+        self.solver = lmi._check_choice("solver", solver, lmi.SOLVERS)
+        if backend not in lmi.BACKENDS:
+            raise ParameterError(f"backend must be one of {tuple(lmi.BACKENDS)}, got {backend!r}")
+        self.backend = backend
+        if retry_solver is not None:
+            lmi._check_choice("retry_solver", retry_solver, lmi.SOLVERS)
+        self.retry_solver = retry_solver
+        self.sigma_max = _check_weight("sigma_max", sigma_max)
+        if not isinstance(max_sigma_tries, (int, np.integer)) or max_sigma_tries < 1:
+            raise ParameterError(f"max_sigma_tries must be an integer >= 1, got {max_sigma_tries!r}")
+        self.max_sigma_tries = int(max_sigma_tries)
+        self.solver_opts = solver_opts
+        self._rchc: RCHC | None = None
+        self._reset_state()
+        self._started = False
+
+    # -- state ---------------------------------------------------------------------------------
+    def _reset_state(self) -> None:
+        self.k = 0
+        self.H_prev: np.ndarray | None = None  # H_{k-1}
+        self.h0: float = 0.0
+        self.h_prev: float = 0.0  # h_{k-1}
+        self.prev: dict[str, Any] | None = None  # last applied solution (K, N, lam, min_eig, solver)
+        self.coords: lmi.Coordinates | None = None
+        self.history: list[lmi.LMISolution] = []
+
+    def reset(self, x0: Any) -> None:
+        """Start a new run at k = 0 (x0 (8,) is validated; (56) is absent at k = 0, h0 set there)."""
+        check_state(x0, "x0")
+        self._reset_state()
+        self._started = True
+
+    def sigma_schedule(self, x: np.ndarray) -> list[float]:
+        """σ values tried at this sample (policy step 3), ascending, all <= sigma_max."""
+        out = [0.0]
+        s = 0.0
+        if self.H_prev is not None:
+            sfb = self.fallback_sigma(x)
+            if sfb > 0.0:
+                s = sfb
+                out.append(s)
+        while len(out) < self.max_sigma_tries:
+            s = 2.0 * s + 1.0
+            out.append(s)
+        return [v for v in out if v <= self.sigma_max] or [0.0]
+
+    def fallback_sigma(self, x: np.ndarray) -> float:
+        """σ_fb = max(0, x(k)ᵀH_{k-1}x(k)/ρ_f − 1): the previous solution satisfies (60) with it."""
+        assert self.H_prev is not None
+        return max(0.0, float(x @ self.H_prev @ x) / self.rho_f - 1.0)
+
+    # -- one sample ----------------------------------------------------------------------------
+    def _attempt(self, x: np.ndarray, sigma: float, ck: float | None, solver: str,
+                 coords: lmi.Coordinates | None, retry_seeds: bool) -> lmi.LMISolution:
+        try:
+            return lmi.solve_rcmhhc(
+                self.dmodel, x, rho_f=self.rho_f, sigma=sigma, ck=ck, chi1=self.chi1, chi2=self.chi2,
+                constraint_mode=self.constraint_mode, form=self.form, solver=solver, backend=self.backend,
+                solver_opts=self.solver_opts if solver == self.solver else None, coords=coords,
+                max_stages=2, retry_seeds=retry_seeds,
+            )
+        except FjmsError:
+            raise
+        except Exception as exc:  # a backend/solver crash is "unknown", never a solution
+            nan = float("nan")
+            return lmi.LMISolution("unknown", "exception", solver, None, None, None, nan, nan, nan, None, None,
+                                   nan, 0, 0.0, coords or lmi.Coordinates.identity(), 1, None,
+                                   f"{type(exc).__name__}: {exc}")
+
+    def step(self, x: Any) -> tuple[np.ndarray, StepRecord]:
+        """Solve (59) at x(k) with the failure policy; returns (K (2, 8) finite, StepRecord).
+
+        Raises
+        ------
+        ParameterError, ShapeError
+            x not finite / not (8,).
+        SolverError
+            Only at k = 0 if neither (59) nor the RCHC fallback (51) has a verified solution.
+        """
+        x = check_state(x)
+        if not self._started:
+            self.reset(x)
+        k = self.k
+        ck = None
+        if self.H_prev is not None:
+            ck = max(float(x @ self.H_prev @ x) + self.h0 - self.h_prev, 0.0)
+        iters, t, solves, retries, infeasible = 0, 0.0, 0, 0, 0
+        msgs: list[str] = []
+        chosen: lmi.LMISolution | None = None
+        sigma_used = 0.0
+        last_solver = self.solver
+        for sigma in self.sigma_schedule(x):
+            sol = self._attempt(x, sigma, ck, self.solver, self.coords, retry_seeds=False)
+            tries = [sol]
+            if not sol.accepted and sol.status != "infeasible":
+                retries += 1
+                if self.retry_solver is not None:
+                    tries.append(self._attempt(x, sigma, ck, self.retry_solver, sol.coordinates, False))
+                else:
+                    tries.append(self._attempt(x, sigma, ck, self.solver, None, True))
+            for s in tries:
+                iters += s.iterations
+                t += s.solve_time
+                solves += s.stages
+                last_solver = s.solver
+                self.history.append(s)
+                if s.status == "infeasible":
+                    infeasible += 1
+                elif not s.accepted:
+                    msgs.append(f"sigma={sigma:g} {s.solver}: {s.status}/{s.raw_status} {s.message}".strip())
+            ok = [s for s in tries if s.accepted]
+            if ok:
+                chosen = ok[0]
+                sigma_used = sigma
+                break
+        if chosen is not None:
+            return self._apply(x, chosen, sigma_used, ck, iters, t, solves, retries, infeasible, msgs)
+        return self._fallback(x, iters, t, solves, retries, infeasible, msgs, last_solver)
+
+    def _apply(self, x, sol, sigma, ck, iters, t, solves, retries, infeasible, msgs):
+        assert sol.K is not None and sol.N is not None and sol.verification is not None
+        Hk = _inv_spd(sol.N)
+        xHx = float(x @ Hk @ x)
+        if self.H_prev is None:
+            self.h0 = xHx
+            self.h_prev = xHx
+        else:
+            self.h_prev = self.h_prev - (float(x @ self.H_prev @ x) - xHx)
+        self.H_prev = Hk
+        try:
+            self.coords = lmi.Coordinates.from_N(sol.N, lmi.model_matrices(self.dmodel), source="previous")
+        except (SolverError, np.linalg.LinAlgError):
+            self.coords = None
+        self.prev = {"K": sol.K.copy(), "N": sol.N.copy(), "lam": sol.lam, "min_eig": sol.verification.min_eig,
+                     "solver": sol.solver}
+        rec = StepRecord(
+            lam=sol.lam,
+            rho=sol.rho,
+            sigma=float(sigma),
+            solver=sol.solver,
+            status="optimal",
+            iterations=iters,
+            solve_time=t,
+            min_eig=sol.verification.min_eig,
+            verified=True,
+            fallback=False,
+            certified=True,
+            ellipsoid=(xHx / sol.rho) if sol.rho > 0 else 0.0,
+            k=self.k,
+            solves=solves,
+            retries=retries,
+            infeasible=infeasible,
+            message="; ".join(msgs),
+        )
+        self.k += 1
+        return sol.K.copy(), rec
+
+    def _fallback(self, x, iters, t, solves, retries, infeasible, msgs, last_solver):
+        if self.prev is None:
+            # k = 0: the previous gain of an empty history is the RCHC gain (51) (same ρ_f, form).
+            if self._rchc is None:
+                self._rchc = RCHC(self.dmodel, self.rho_f, solver=self.solver, form=self.form, backend=self.backend,
+                                  retry_solver=self.retry_solver, solver_opts=self.solver_opts)
+            res = self._rchc.solve()  # raises SolverError if there is none
+            iters += res.iterations
+            t += res.solve_time
+            solves += res.solution.stages
+            self.prev = {"K": res.K.copy(), "N": res.N.copy(), "lam": res.lam,
+                         "min_eig": res.verification.min_eig, "solver": res.solver}
+            Hk = _inv_spd(res.N)
+            self.H_prev = Hk
+            self.h0 = self.h_prev = float(x @ Hk @ x)
+        assert self.H_prev is not None
+        sfb = self.fallback_sigma(x)
+        rho = float(x @ self.H_prev @ x)
+        if self.constraint_mode == "paper":
+            certified = True  # (53), (54) unchanged; (55) with ρ = xᵀH x; (56) as h0 >= h_{k-1}
+        else:
+            zb = lmi.ellipsoid_bounds(self.dmodel, self.prev["N"], self.prev["K"], self.rho_f * (1.0 + sfb))
+            certified = bool(np.all(zb <= 1.0 + 1e-9))
+        # H_k = H_{k-1}, h_k = h_{k-1}: nothing to update.
+        rec = StepRecord(
+            lam=float(self.prev["lam"]),
+            rho=rho,
+            sigma=sfb,
+            solver=last_solver,
+            status="fallback",
+            iterations=iters,
+            solve_time=t,
+            min_eig=float(self.prev["min_eig"]),
+            verified=True,
+            fallback=True,
+            certified=certified,
+            ellipsoid=(rho / rho) if rho > 0 else 0.0,
+            k=self.k,
+            solves=solves,
+            retries=retries,
+            infeasible=infeasible,
+            message="; ".join(msgs),
+        )
+        self.k += 1
+        K = self.prev["K"].copy()
+        if not np.all(np.isfinite(K)):  # pragma: no cover - verified gains are finite
+            raise SolverError("internal: fallback gain not finite")
+        return K, rec

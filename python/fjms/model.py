@@ -1,0 +1,506 @@
+"""LFT uncertain model of the two-DOF FJMS and its discretisation (paper eq. 10-21, 27).
+
+State ``x = [q1, q̇1, q2, q̇2, θ1, θ̇1, θ2, θ̇2]`` (rad, rad/s), input ``u = [τ1, τ2]`` (N·m),
+disturbance ``ω`` (2,), uncertainty ``δ = diag(δ1, δ2)``, ``|δ_i| <= 1``, real stiffness
+``k_i = k̄_i (1 + W_i δ_i)`` (eq. 13).
+
+The continuous model (eq. 17-20)::
+
+    ẋ   = (A + E1 δ F1) x + (Bu + E1 δ F2) u + Bw ω
+    z2  = (C2 + E2 δ F1) x + (D2 + E2 δ F2) u + D2w ω        (z2 = q̈, eq. 16)
+    z∞  = C∞ x + D∞ u                                        (normalised limits, eq. 16)
+
+with the fixes of ``shared/FACTS.md``: the motor rows of A follow eq. (3) (A61 = k1/J1,
+A65 = -k1/J1, b6 = 1/J1, ...), E1 is 8×2 (printed transposed), the second "F2" of eq. (21)
+is E2 = rows 2 and 4 of E1, F2 = 0, C2 = rows 2 and 4 of A, D2 = 0 and D2w = rows 2 and 4
+of Bw (non-zero for the acceleration and torque channels).
+
+The discrete model (eq. 27) is the exact zero-order hold of the nominal matrices computed
+through the Rust core (:func:`fjms.discretize.zoh`); the uncertainty enters it only to first
+order in δ (``E1d = ∫ e^{Aτ} dτ E1``), see :meth:`DiscreteLFTModel.exact_discrete` for the
+exact discretisation of the linearisation at a given δ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import discretize as _disc
+from .errors import ParameterError, ShapeError
+from .params import Params
+
+__all__ = [
+    "DISTURBANCE_CHANNELS",
+    "U_MAX",
+    "Q_MAX",
+    "LFTModel",
+    "DiscreteLFTModel",
+    "ExactDiscrete",
+    "lft_model",
+    "disturbance_matrix",
+    "linearization",
+    "inertia_matrix0",
+]
+
+#: Named disturbance channels accepted by :func:`disturbance_matrix`.
+DISTURBANCE_CHANNELS: tuple[str, ...] = ("link_rate", "link_acc", "link_torque", "motor_torque")
+
+#: Input limits u_max (N·m), section 6.
+U_MAX: tuple[float, float] = (100.0, 50.0)
+#: Link-angle limits q_max (rad), section 6.
+Q_MAX: tuple[float, float] = (0.15, 0.15)
+
+_LINK_RATE_ROWS = (1, 3)  # 0-based rows of q̇1, q̇2 (= z2 = q̈ rows of A)
+
+
+def _finite_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real array of shape {shape}") from None
+    if arr.shape != shape:
+        raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name} must be finite (no NaN/inf)")
+    return arr
+
+
+def inertia_matrix0(params: Params) -> np.ndarray:
+    """Link inertia matrix M(q) of eq. (4) at q = 0, shape (2, 2) [kg·m²]."""
+    a1, a2, a3, _, _ = params.alphas
+    return np.array([[a1 + a2 + 2.0 * a3, a2 + a3], [a2 + a3, a2]])
+
+
+def linearization(params: Params, k: Sequence[float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Jacobian (A, Bu) of eq. (3)-(4) at the vertical equilibrium x = 0, u = 0 (eq. 10-12).
+
+    Parameters
+    ----------
+    params : Params
+        Physical parameters; ``params.k1, params.k2`` are used when ``k`` is None.
+    k : sequence of 2 floats, optional
+        Stiffness (k1, k2) [N·m/rad] of the linearisation, > 0.
+
+    Returns
+    -------
+    A : ndarray (8, 8) [1/s, 1/s²]
+    Bu : ndarray (8, 2) [1/(kg·m²)]
+
+    Notes
+    -----
+    ``M0 q̈ = -(∂G/∂q + K) q + K θ`` and ``J θ̈ = τ - K (θ - q)``; the link rows equal the printed
+    A2j, A4j of eq. (12), the motor rows the corrected ones of ``shared/FACTS.md``.
+    """
+    if k is None:
+        k = (params.k1, params.k2)
+    kk = _finite_array("k", k, (2,))
+    if np.any(kk <= 0.0):
+        raise ParameterError(f"k must be > 0 N·m/rad, got {kk.tolist()}")
+    _, _, _, a4, a5 = params.alphas
+    M0inv = np.linalg.inv(inertia_matrix0(params))
+    dG = np.array([[-a4 - a5, -a5], [-a5, -a5]])  # ∂G/∂q at q = 0
+    Kd = np.diag(kk)
+    Aqq = M0inv @ (-dG - Kd)  # q̈ w.r.t. q
+    Aqt = M0inv @ Kd  # q̈ w.r.t. θ
+    J = np.array([params.J1, params.J2])
+    A = np.zeros((8, 8))
+    q_idx, dq_idx, t_idx, dt_idx = (0, 2), (1, 3), (4, 6), (5, 7)
+    for i in range(2):
+        A[q_idx[i], dq_idx[i]] = 1.0
+        A[t_idx[i], dt_idx[i]] = 1.0
+        for j in range(2):
+            A[dq_idx[i], q_idx[j]] = Aqq[i, j]
+            A[dq_idx[i], t_idx[j]] = Aqt[i, j]
+        A[dt_idx[i], q_idx[i]] = kk[i] / J[i]
+        A[dt_idx[i], t_idx[i]] = -kk[i] / J[i]
+    Bu = np.zeros((8, 2))
+    Bu[5, 0] = 1.0 / J[0]
+    Bu[7, 1] = 1.0 / J[1]
+    return A, Bu
+
+
+def disturbance_matrix(name_or_array: str | Any, params: Params | None = None) -> np.ndarray:
+    """Disturbance input matrix Bω (8, 2) of ``ẋ = ... + Bω ω`` (not given in the paper).
+
+    Parameters
+    ----------
+    name_or_array : str or array_like (8, 2)
+        One of :data:`DISTURBANCE_CHANNELS` or an explicit finite 8×2 matrix:
+
+        ``"link_rate"`` (default of :func:`lft_model`)
+            ω adds to the link-angle rates, ``dq_i/dt = q̇_i + ω_i`` (rows 1, 3 = identity) [ω in rad/s].
+            With x(0) = 0 and the ω of eq. (64) it reproduces the magnitude the paper reports
+            (peak ``|q|/q_max ≈ 0.25``, FACTS.md), which is why it is the default; it has D2w = 0,
+            matching the paper's structure of eq. (17).
+        ``"link_acc"``
+            ω adds to the link accelerations (rows 2, 4 = identity) [rad/s²].
+        ``"link_torque"``
+            ω is a torque on the links, rows 2, 4 = M(0)⁻¹ [N·m].
+        ``"motor_torque"``
+            ω adds to the motor torques, Bω = Bu [N·m].
+    params : Params, optional
+        Needed for ``"link_torque"`` and ``"motor_torque"``; default ``Params()``.
+
+    Raises
+    ------
+    ParameterError
+        Unknown name or non-finite array.
+    ShapeError
+        Array not of shape (8, 2).
+    """
+    if isinstance(name_or_array, str):
+        name = name_or_array
+        if name not in DISTURBANCE_CHANNELS:
+            raise ParameterError(
+                f"disturbance must be one of {DISTURBANCE_CHANNELS} or an 8x2 array, got {name!r}"
+            )
+        p = Params() if params is None else params
+        Bw = np.zeros((8, 2))
+        if name == "link_rate":
+            Bw[0, 0] = 1.0
+            Bw[2, 1] = 1.0
+        elif name == "link_acc":
+            Bw[1, 0] = 1.0
+            Bw[3, 1] = 1.0
+        elif name == "link_torque":
+            Bw[[1, 3], :] = np.linalg.inv(inertia_matrix0(p))
+        else:  # motor_torque
+            Bw = linearization(p)[1].copy()
+        return Bw
+    return _finite_array("disturbance", name_or_array, (8, 2))
+
+
+@dataclass(frozen=True, eq=False)
+class ExactDiscrete:
+    """Exact ZOH discretisation of the linearisation at one δ (k = k̄(1 + W δ)).
+
+    Attributes
+    ----------
+    delta : ndarray (2,)
+    Ad : ndarray (8, 8)
+        ``e^{A(δ) Ts}``.
+    Bud, Bwd : ndarray (8, 2)
+        ``∫_0^Ts e^{A(δ) τ} dτ Bu`` and likewise for Bω.
+    C2d : ndarray (2, 8)
+        ``C2 + E2 δ F1`` (z2 = q̈ is sampled, not integrated).
+    D2d, D2wd : ndarray (2, 2)
+    Ts : float [s]
+    """
+
+    delta: np.ndarray
+    Ad: np.ndarray
+    Bud: np.ndarray
+    Bwd: np.ndarray
+    C2d: np.ndarray
+    D2d: np.ndarray
+    D2wd: np.ndarray
+    Ts: float
+
+
+@dataclass(frozen=True, eq=False)
+class LFTModel:
+    """Continuous-time LFT uncertain model, eq. (17)-(21).
+
+    Attributes
+    ----------
+    A : ndarray (8, 8)
+        Nominal state matrix (k = k̄), eq. (11)-(12).
+    Bu : ndarray (8, 2)
+        Input matrix.
+    Bw : ndarray (8, 2)
+        Disturbance matrix (see :func:`disturbance_matrix`).
+    E1 : ndarray (8, 2)
+        Uncertainty input matrix (``B_η`` of eq. 17): column i is ``-W_i ∂ẋ/∂(k_i(q_i-θ_i))``... i.e.
+        ``ΔA = E1 δ F1`` exactly, eq. (20)-(21).
+    F1 : ndarray (2, 8)
+        Uncertainty output matrix (``C_v``): row i = k̄_i (e_{q_i} - e_{θ_i}).
+    F2 : ndarray (2, 2)
+        Zero (stiffness does not multiply u).
+    C2 : ndarray (2, 8)
+        Rows 2, 4 of A (z2 = q̈).
+    D2 : ndarray (2, 2)
+        Rows 2, 4 of Bu (= 0).
+    D2w : ndarray (2, 2)
+        Rows 2, 4 of Bw (direct ω → q̈ term).
+    E2 : ndarray (2, 2)
+        Rows 2, 4 of E1 (``D_2η``).
+    Cinf : ndarray (4, 8), Dinf : ndarray (4, 2)
+        z∞ = [u1/u1max, u2/u2max, q1/q1max, q2/q2max] (eq. 16).
+    u_max, q_max : tuple of 2 floats
+        Limits [N·m], [rad].
+    params : Params
+    W : tuple of 2 floats
+        Normalised uncertainty weights W_k1, W_k2 in (0, 1).
+    disturbance : str
+        Channel name, or ``"custom"`` for an explicit matrix.
+    """
+
+    A: np.ndarray
+    Bu: np.ndarray
+    Bw: np.ndarray
+    E1: np.ndarray
+    F1: np.ndarray
+    F2: np.ndarray
+    C2: np.ndarray
+    D2: np.ndarray
+    D2w: np.ndarray
+    E2: np.ndarray
+    Cinf: np.ndarray
+    Dinf: np.ndarray
+    u_max: tuple[float, float]
+    q_max: tuple[float, float]
+    params: Params
+    W: tuple[float, float]
+    disturbance: str
+
+    # -- M-Δ form, eq. (17)-(18) -------------------------------------------------------------
+    @property
+    def B_eta(self) -> np.ndarray:
+        """``B_η`` of eq. (17) (= E1), (8, 2)."""
+        return self.E1
+
+    @property
+    def C_v(self) -> np.ndarray:
+        """``C_v`` of eq. (17) (= F1), (2, 8); ``v = C_v x + F2 u``, ``η = δ v`` (eq. 18)."""
+        return self.F1
+
+    @property
+    def D_2eta(self) -> np.ndarray:
+        """``D_2η`` of eq. (17) (= E2), (2, 2)."""
+        return self.E2
+
+    def m_delta(self) -> np.ndarray:
+        """The constant matrix M of eq. (17), shape (8+2+2+4, 8+2+2+2).
+
+        Rows ``[ẋ; v; z2; z∞]``, columns ``[x; η; u; ω]``; closing ``η = δ v`` (eq. 18) gives eq. (19).
+        """
+        z = np.zeros
+        return np.block(
+            [
+                [self.A, self.E1, self.Bu, self.Bw],
+                [self.F1, z((2, 2)), self.F2, z((2, 2))],
+                [self.C2, self.E2, self.D2, self.D2w],
+                [self.Cinf, z((4, 2)), self.Dinf, z((4, 2))],
+            ]
+        )
+
+    def at(self, delta: Sequence[float]) -> dict[str, np.ndarray]:
+        """Matrices of eq. (19) with δ closed: ``A + E1 δ F1``, ``Bu + E1 δ F2``, ``C2 + E2 δ F1``, ``D2 + E2 δ F2``."""
+        d = np.diag(_finite_array("delta", delta, (2,)))
+        return {
+            "A": self.A + self.E1 @ d @ self.F1,
+            "Bu": self.Bu + self.E1 @ d @ self.F2,
+            "C2": self.C2 + self.E2 @ d @ self.F1,
+            "D2": self.D2 + self.E2 @ d @ self.F2,
+        }
+
+    def stiffness(self, delta: Sequence[float]) -> np.ndarray:
+        """Real stiffness ``k = k̄ (1 + W δ)`` [N·m/rad], eq. (13), shape (2,)."""
+        d = _finite_array("delta", delta, (2,))
+        kbar = np.array([self.params.k1, self.params.k2])
+        return kbar * (1.0 + np.asarray(self.W) * d)
+
+    def discretize(self, Ts: float = 0.01) -> "DiscreteLFTModel":
+        """Discrete LFT model of eq. (27) for sample time ``Ts`` [s] via the Rust ZOH.
+
+        ``[Bud, Bωd, E1d] = ∫_0^Ts e^{Aτ} dτ [Bu, Bω, E1]`` from one augmented-matrix exponential
+        (equal to the printed ``A⁻¹(e^{ATs} - I)`` form, which needs A invertible).
+        """
+        Ts = _check_Ts(Ts)
+        Ad, Bd = _disc.zoh(self.A, np.hstack([self.Bu, self.Bw, self.E1]), Ts)
+        Ad = np.asarray(Ad, dtype=float)
+        Bd = np.asarray(Bd, dtype=float)
+        return DiscreteLFTModel(
+            Ad=Ad,
+            Bud=Bd[:, 0:2].copy(),
+            Bwd=Bd[:, 2:4].copy(),
+            E1d=Bd[:, 4:6].copy(),
+            F1d=self.F1.copy(),
+            F2d=self.F2.copy(),
+            C2d=self.C2.copy(),
+            D2d=self.D2.copy(),
+            D2wd=self.D2w.copy(),
+            E2d=self.E2.copy(),
+            Cinfd=self.Cinf.copy(),
+            Dinfd=self.Dinf.copy(),
+            Ts=Ts,
+            continuous=self,
+        )
+
+    def exact_discrete(self, delta: Sequence[float], Ts: float = 0.01) -> ExactDiscrete:
+        """Exact ZOH of the linearisation at k = k̄(1 + W δ) (not first order in δ like eq. 27)."""
+        Ts = _check_Ts(Ts)
+        m = self.at(delta)
+        Ad, Bd = _disc.zoh(m["A"], np.hstack([m["Bu"], self.Bw]), Ts)
+        Bd = np.asarray(Bd, dtype=float)
+        return ExactDiscrete(
+            delta=np.asarray(delta, dtype=float).copy(),
+            Ad=np.asarray(Ad, dtype=float),
+            Bud=Bd[:, 0:2].copy(),
+            Bwd=Bd[:, 2:4].copy(),
+            C2d=m["C2"],
+            D2d=m["D2"],
+            D2wd=self.D2w.copy(),
+            Ts=Ts,
+        )
+
+    def to_statespace(self, delta: Sequence[float] | None = None) -> Any:
+        """python-control ``StateSpace`` with inputs ``[u; ω]`` and outputs ``[z2; z∞]`` (nominal, or at δ)."""
+        import control
+
+        m = self.at((0.0, 0.0) if delta is None else delta)
+        B = np.hstack([m["Bu"], self.Bw])
+        C = np.vstack([m["C2"], self.Cinf])
+        D = np.block([[m["D2"], self.D2w], [self.Dinf, np.zeros((4, 2))]])
+        return control.ss(m["A"], B, C, D)
+
+
+@dataclass(frozen=True, eq=False)
+class DiscreteLFTModel:
+    """Discrete LFT uncertain model, eq. (27).
+
+    ``x(k+1) = (Ad + E1d δ F1d) x + (Bud + E1d δ F2d) u + Bωd ω``,
+    ``z2 = (C2d + E2d δ F1d) x + (D2d + E2d δ F2d) u + D2ωd ω``, ``z∞ = C∞d x + D∞d u``.
+    Shapes as in :class:`LFTModel`; ``Ts`` [s]; ``continuous`` is the model it came from.
+    """
+
+    Ad: np.ndarray
+    Bud: np.ndarray
+    Bwd: np.ndarray
+    E1d: np.ndarray
+    F1d: np.ndarray
+    F2d: np.ndarray
+    C2d: np.ndarray
+    D2d: np.ndarray
+    D2wd: np.ndarray
+    E2d: np.ndarray
+    Cinfd: np.ndarray
+    Dinfd: np.ndarray
+    Ts: float
+    continuous: LFTModel
+    _exact_cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def at(self, delta: Sequence[float]) -> dict[str, np.ndarray]:
+        """Matrices of eq. (27) with δ closed: Ad + E1d δ F1d, Bud + E1d δ F2d, C2d + E2d δ F1d, D2d + E2d δ F2d."""
+        d = np.diag(_finite_array("delta", delta, (2,)))
+        return {
+            "A": self.Ad + self.E1d @ d @ self.F1d,
+            "Bu": self.Bud + self.E1d @ d @ self.F2d,
+            "C2": self.C2d + self.E2d @ d @ self.F1d,
+            "D2": self.D2d + self.E2d @ d @ self.F2d,
+        }
+
+    def exact_discrete(self, delta: Sequence[float]) -> ExactDiscrete:
+        """Exact ZOH at k = k̄(1 + W δ) with this model's Ts (cached per δ)."""
+        key = tuple(float(v) for v in _finite_array("delta", delta, (2,)))
+        hit = self._exact_cache.get(key)
+        if hit is None:
+            hit = self.continuous.exact_discrete(key, self.Ts)
+            self._exact_cache[key] = hit
+        return hit
+
+    def to_statespace(self, delta: Sequence[float] | None = None) -> Any:
+        """python-control discrete ``StateSpace`` (dt = Ts), inputs ``[u; ω]``, outputs ``[z2; z∞]``."""
+        import control
+
+        m = self.at((0.0, 0.0) if delta is None else delta)
+        B = np.hstack([m["Bu"], self.Bwd])
+        C = np.vstack([m["C2"], self.Cinfd])
+        D = np.block([[m["D2"], self.D2wd], [self.Dinfd, np.zeros((4, 2))]])
+        return control.ss(m["A"], B, C, D, self.Ts)
+
+    @property
+    def u_max(self) -> tuple[float, float]:
+        return self.continuous.u_max
+
+    @property
+    def q_max(self) -> tuple[float, float]:
+        return self.continuous.q_max
+
+
+def _check_Ts(Ts: Any) -> float:
+    try:
+        t = float(Ts)
+    except (TypeError, ValueError):
+        raise ParameterError(f"Ts must be a real number > 0 s, got {Ts!r}") from None
+    if not np.isfinite(t) or t <= 0.0:
+        raise ParameterError(f"Ts must be finite and > 0 s, got {Ts!r}")
+    return t
+
+
+def lft_model(
+    params: Params | None = None,
+    W: Sequence[float] = (0.2, 0.2),
+    disturbance: str | Any = "link_rate",
+) -> LFTModel:
+    """Build the LFT uncertain model of eq. (17)-(21).
+
+    Parameters
+    ----------
+    params : Params, optional
+        Physical parameters (nominal stiffness k̄ = params.k1, k2); default ``Params()`` (Table 2).
+    W : sequence of 2 floats
+        Normalised uncertainty weights W_k1, W_k2 of eq. (13), each in the open interval (0, 1).
+    disturbance : str or array_like (8, 2)
+        Disturbance channel, see :func:`disturbance_matrix`.
+
+    Returns
+    -------
+    LFTModel
+
+    Raises
+    ------
+    ParameterError
+        W outside (0, 1) or non-finite; unknown disturbance name.
+    ShapeError
+        W not of length 2, disturbance array not 8×2.
+    """
+    p = Params() if params is None else params
+    if not isinstance(p, Params):
+        raise ParameterError(f"params must be fjms.Params, got {type(p).__name__}")
+    Wa = _finite_array("W", W, (2,))
+    if np.any(Wa <= 0.0) or np.any(Wa >= 1.0):
+        raise ParameterError(f"W must lie in the open interval (0, 1), got {Wa.tolist()}")
+    A, Bu = linearization(p)
+    Bw = disturbance_matrix(disturbance, p)
+    name = disturbance if isinstance(disturbance, str) else "custom"
+    kbar = np.array([p.k1, p.k2])
+    # ΔA = A(k̄(1+Wδ)) - A(k̄) = E1 δ F1, exact because A is affine in k.
+    F1 = np.zeros((2, 8))
+    F1[0, 0], F1[0, 4] = kbar[0], -kbar[0]
+    F1[1, 2], F1[1, 6] = kbar[1], -kbar[1]
+    M0inv = np.linalg.inv(inertia_matrix0(p))
+    E1 = np.zeros((8, 2))
+    for i, (ti, J) in enumerate(((5, p.J1), (7, p.J2))):
+        E1[1, i] = -M0inv[0, i] * Wa[i]
+        E1[3, i] = -M0inv[1, i] * Wa[i]
+        E1[ti, i] = Wa[i] / J
+    rows = list(_LINK_RATE_ROWS)
+    Cinf = np.zeros((4, 8))
+    Cinf[2, 0] = 1.0 / Q_MAX[0]
+    Cinf[3, 2] = 1.0 / Q_MAX[1]
+    Dinf = np.zeros((4, 2))
+    Dinf[0, 0] = 1.0 / U_MAX[0]
+    Dinf[1, 1] = 1.0 / U_MAX[1]
+    return LFTModel(
+        A=A,
+        Bu=Bu,
+        Bw=Bw,
+        E1=E1,
+        F1=F1,
+        F2=np.zeros((2, 2)),
+        C2=A[rows, :].copy(),
+        D2=Bu[rows, :].copy(),
+        D2w=Bw[rows, :].copy(),
+        E2=E1[rows, :].copy(),
+        Cinf=Cinf,
+        Dinf=Dinf,
+        u_max=U_MAX,
+        q_max=Q_MAX,
+        params=p,
+        W=(float(Wa[0]), float(Wa[1])),
+        disturbance=name,
+    )
