@@ -1,0 +1,33 @@
+"""fjms — robust constrained moving-horizon H∞ control of a two-link flexible-joint manipulator.
+
+After Li, Wang, Yan, Li, Jian, "Robust Model Predictive Control for Two-DOF Flexible-Joint
+Manipulator System", Mathematics 2023, 11, 3593. The nonlinear plant, its integration and the
+discretisation run in a Rust core (``fjms._core``, never imported directly); the LFT model, the
+LMI controllers and the experiments are Python.
+"""
+
+from __future__ import annotations
+
+from . import discretize, errors, plant
+from ._core import __version__
+from .errors import FjmsError, ParameterError, ScenarioError, ShapeError, SolverError
+from .params import Params
+from .plant import Trajectories, dynamics, rk4_step, simulate, simulate_fixed_gain
+
+__all__ = [
+    "__version__",
+    "Params",
+    "Trajectories",
+    "dynamics",
+    "rk4_step",
+    "simulate",
+    "simulate_fixed_gain",
+    "FjmsError",
+    "ParameterError",
+    "ShapeError",
+    "SolverError",
+    "ScenarioError",
+    "discretize",
+    "errors",
+    "plant",
+]

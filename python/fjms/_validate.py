@@ -1,0 +1,51 @@
+"""Argument conversion shared by the facades over the Rust core (internal)."""
+
+from __future__ import annotations
+
+import operator
+from typing import Any
+
+import numpy as np
+
+from .errors import ParameterError, ShapeError
+
+
+def as_float_array(name: str, value: Any, ndim: int | None = None) -> np.ndarray:
+    """``np.asarray(value, float)`` as a C-contiguous float64 array, errors naming ``name``.
+
+    Anything numpy converts is accepted (lists, ints, any memory layout; a strided view is copied,
+    never misread). Complex or non-numeric input raises :class:`ParameterError`; a wrong number of
+    dimensions raises :class:`ShapeError` (exact shapes are checked by the Rust core).
+    """
+    if isinstance(value, np.ndarray) and np.iscomplexobj(value):
+        raise ParameterError(f"{name} must be real-valued, got dtype {value.dtype}")
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name} must be an array of real numbers ({exc})") from None
+    if ndim is not None and arr.ndim != ndim:
+        raise ShapeError(f"{name} must have {ndim} dimension(s), got shape {arr.shape}")
+    return np.ascontiguousarray(arr)
+
+
+def as_float(name: str, value: Any) -> float:
+    """A real scalar (bool refused); NaN/inf are passed on for the core to reject with its bound."""
+    if isinstance(value, (bool, np.bool_)) or isinstance(value, complex):
+        raise ParameterError(f"{name} must be a real number, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real number, got {value!r}") from None
+
+
+def as_int(name: str, value: Any, *, minimum: int, maximum: int) -> int:
+    """An integer in ``[minimum, maximum]`` (bool and non-integral floats refused)."""
+    if isinstance(value, (bool, np.bool_)):
+        raise ParameterError(f"{name} must be an integer, got {value!r}")
+    try:
+        ivalue = operator.index(value)
+    except TypeError:
+        raise ParameterError(f"{name} must be an integer, got {value!r}") from None
+    if not minimum <= ivalue <= maximum:
+        raise ParameterError(f"{name} must be >= {minimum} and <= {maximum}, got {ivalue}")
+    return ivalue

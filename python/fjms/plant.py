@@ -1,0 +1,236 @@
+"""The nonlinear two-DOF flexible-joint manipulator (paper eq. 3–4), simulated in Rust.
+
+State ``x = [q1, q̇1, q2, q̇2, θ1, θ̇1, θ2, θ̇2]`` [rad, rad/s], input ``u = [τ1, τ2]`` [N·m],
+disturbance ``ω`` (2,) entering through ``Bw`` (8, 2): ``ẋ = f(x, u; k) + Bw ω`` with
+
+    M(q) q̈ + C(q, q̇) q̇ + G(q) = k (θ − q),     J θ̈ + k (θ − q) = τ,
+
+where ``k = (k1, k2)`` are the *real* joint stiffnesses [N·m/rad] (they change during the paper's
+scenario, so they are an argument, not a parameter). Integration is classical RK4 with
+``substeps`` steps per sample ``Ts``; ``u`` and ``ω`` are held over the sample (zero-order hold).
+
+Arrays may be anything ``numpy.asarray(..., float)`` converts, in any memory layout.
+Errors: wrong shapes raise :class:`fjms.errors.ShapeError`; NaN/inf, ``k <= 0``, ``Ts <= 0``,
+``substeps < 1`` raise :class:`fjms.errors.ParameterError`; both name the argument.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from ._validate import as_float, as_float_array, as_int
+from .errors import ParameterError
+from .params import Params
+
+__all__ = ["dynamics", "rk4_step", "simulate", "simulate_fixed_gain", "Trajectories", "MAX_THREADS"]
+
+#: Largest accepted ``threads`` value of the batched calls.
+MAX_THREADS: int = _core.MAX_THREADS
+
+
+@dataclass(frozen=True)
+class Trajectories:
+    """Result of a batched simulation.
+
+    Attributes
+    ----------
+    states : numpy.ndarray, shape (B, S+1, 8)
+        ``states[b, j]`` is ``x(j)`` of case ``b``; NaN from ``diverged_at[b]`` on.
+    inputs : numpy.ndarray, shape (B, S, 2)
+        Applied (zero-order-held) inputs ``u(j)`` [N·m]; NaN from ``diverged_at[b]`` on.
+    diverged_at : numpy.ndarray of int64, shape (B,)
+        Index ``j`` of the first non-finite state of each case (``states[b, j:]`` are NaN),
+        or −1 if the case never diverged. The plant never integrates a non-finite value.
+    """
+
+    states: np.ndarray
+    inputs: np.ndarray
+    diverged_at: np.ndarray
+
+    @property
+    def n_cases(self) -> int:
+        """Number of cases ``B``."""
+        return int(self.states.shape[0])
+
+    @property
+    def n_steps(self) -> int:
+        """Number of samples ``S``."""
+        return int(self.inputs.shape[1])
+
+
+def _inner(params: Params | None) -> Any:
+    if params is None:
+        params = Params()
+    if not isinstance(params, Params):
+        raise ParameterError(f"params must be a fjms.Params, got {type(params).__name__}")
+    return params._inner  # type: ignore[attr-defined]
+
+
+def _rk4_settings(Ts: Any, substeps: Any) -> tuple[float, int]:
+    return as_float("Ts", Ts), as_int("substeps", substeps, minimum=1, maximum=_core.MAX_SUBSTEPS)
+
+
+def _threads(threads: Any) -> int | None:
+    if threads is None:
+        return None
+    return as_int("threads", threads, minimum=1, maximum=MAX_THREADS)
+
+
+def dynamics(x: Any, u: Any, w: Any, *, params: Params | None = None, k: Any, Bw: Any) -> np.ndarray:
+    """State derivative ``ẋ = f(x, u; k) + Bw ω`` of the nonlinear FJMS (eq. 3–4).
+
+    ``M(q) q̈ = k(θ − q) − C(q, q̇)q̇ − G(q)`` is solved in closed form
+    (``det M = α1 α2 − α3² cos² q2 > 0``).
+
+    Parameters
+    ----------
+    x : array_like, shape (8,)
+        State ``[q1, q̇1, q2, q̇2, θ1, θ̇1, θ2, θ̇2]`` [rad, rad/s].
+    u : array_like, shape (2,)
+        Motor torques [N·m].
+    w : array_like, shape (2,)
+        Disturbance ω.
+    params : Params, optional
+        Physical parameters (default: Table 2).
+    k : array_like, shape (2,)
+        Real joint stiffnesses [N·m/rad], finite and > 0.
+    Bw : array_like, shape (8, 2)
+        Disturbance input matrix (see :func:`fjms.model.disturbance_matrix`).
+
+    Returns
+    -------
+    numpy.ndarray, shape (8,)
+    """
+    return _core.dynamics(
+        as_float_array("x", x),
+        as_float_array("u", u),
+        as_float_array("w", w),
+        _inner(params),
+        as_float_array("k", k),
+        as_float_array("Bw", Bw),
+    )
+
+
+def rk4_step(
+    x: Any,
+    u: Any,
+    w: Any,
+    *,
+    params: Params | None = None,
+    k: Any,
+    Bw: Any,
+    Ts: float = 0.01,
+    substeps: int = 10,
+) -> np.ndarray:
+    """One sample ``x(j) → x(j+1)``: ``substeps`` RK4 steps of ``Ts/substeps`` with ``u, ω, k`` held.
+
+    Parameters as in :func:`dynamics`, plus ``Ts`` [s] (finite, > 0) and ``substeps`` (≥ 1).
+
+    Returns
+    -------
+    numpy.ndarray, shape (8,)
+    """
+    ts, n = _rk4_settings(Ts, substeps)
+    return _core.rk4_step(
+        as_float_array("x", x),
+        as_float_array("u", u),
+        as_float_array("w", w),
+        _inner(params),
+        as_float_array("k", k),
+        as_float_array("Bw", Bw),
+        ts,
+        n,
+    )
+
+
+def simulate(
+    x0: Any,
+    u_seq: Any,
+    w_seq: Any,
+    k_seq: Any,
+    *,
+    params: Params | None = None,
+    Bw: Any,
+    Ts: float = 0.01,
+    substeps: int = 10,
+    threads: int | None = None,
+) -> Trajectories:
+    """Open-loop trajectories of ``B`` independent cases, in parallel (GIL released).
+
+    Parameters
+    ----------
+    x0 : array_like, shape (B, 8)
+        Initial states.
+    u_seq, w_seq, k_seq : array_like, shape (B, S, 2)
+        Inputs [N·m], disturbances and real stiffnesses [N·m/rad] per sample (held over ``Ts``).
+    params, Bw, Ts, substeps
+        As in :func:`rk4_step`.
+    threads : int, optional
+        Worker threads (1 … MAX_THREADS); ``None`` uses all cores. Results do not depend on it,
+        bit for bit.
+
+    Returns
+    -------
+    Trajectories
+    """
+    ts, n = _rk4_settings(Ts, substeps)
+    states, inputs, div = _core.simulate(
+        as_float_array("x0", x0, ndim=2),
+        as_float_array("u_seq", u_seq, ndim=3),
+        as_float_array("w_seq", w_seq, ndim=3),
+        as_float_array("k_seq", k_seq, ndim=3),
+        _inner(params),
+        as_float_array("Bw", Bw),
+        ts,
+        n,
+        _threads(threads),
+    )
+    return Trajectories(states, inputs, div)
+
+
+def simulate_fixed_gain(
+    K: Any,
+    x0: Any,
+    w_seq: Any,
+    k_seq: Any,
+    *,
+    params: Params | None = None,
+    Bw: Any,
+    Ts: float = 0.01,
+    substeps: int = 10,
+    threads: int | None = None,
+) -> Trajectories:
+    """Closed-loop trajectories under the fixed state feedback ``u(j) = K x(j)`` (eq. 28 on the
+    nonlinear plant), ``B`` cases in parallel (GIL released).
+
+    Parameters
+    ----------
+    K : array_like, shape (2, 8)
+        State-feedback gain [N·m/rad, N·m·s/rad].
+    x0 : array_like, shape (B, 8)
+    w_seq, k_seq : array_like, shape (B, S, 2)
+    params, Bw, Ts, substeps, threads
+        As in :func:`simulate`.
+
+    Returns
+    -------
+    Trajectories
+        ``inputs[b, j] = K @ states[b, j]`` while the case is finite.
+    """
+    ts, n = _rk4_settings(Ts, substeps)
+    states, inputs, div = _core.simulate_fixed_gain(
+        as_float_array("K", K),
+        as_float_array("x0", x0, ndim=2),
+        as_float_array("w_seq", w_seq, ndim=3),
+        as_float_array("k_seq", k_seq, ndim=3),
+        _inner(params),
+        as_float_array("Bw", Bw),
+        ts,
+        n,
+        _threads(threads),
+    )
+    return Trajectories(states, inputs, div)

@@ -1,0 +1,237 @@
+//! Matrix exponential and zero-order-hold discretisation (paper eq. 27).
+//!
+//! * [`expm`]: scaling and squaring with diagonal Padé approximants of degree 3, 5, 7, 9 or 13,
+//!   chosen by the 1-norm as in Higham, "The scaling and squaring method for the matrix
+//!   exponential revisited", SIAM J. Matrix Anal. Appl. 26 (2005).
+//! * [`zoh`]: `[Ad Bd; 0 I] = exp([A B; 0 0] Ts)` — exact for any `A`, no inversion.
+//! * [`paper_zoh`]: the paper's printed form `Bd = A⁻¹(e^{A Ts} − I) B`, which needs an invertible,
+//!   well-conditioned `A`.
+
+use nalgebra::DMatrix;
+
+use crate::error::{check_finite, check_positive, FjmsError, Result};
+
+/// Smallest reciprocal 1-norm condition number of `A` that [`paper_zoh`] accepts.
+pub const PAPER_ZOH_MIN_RCOND: f64 = 1e-10;
+
+const THETA: [(usize, f64); 4] =
+    [(3, 1.495585217958292e-2), (5, 2.539398330063230e-1), (7, 9.504178996162932e-1), (9, 2.097847961257068e0)];
+const THETA13: f64 = 5.371920351148152e0;
+
+const B3: [f64; 4] = [120.0, 60.0, 12.0, 1.0];
+const B5: [f64; 6] = [30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0];
+const B7: [f64; 8] = [17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0];
+const B9: [f64; 10] =
+    [17643225600.0, 8821612800.0, 2075673600.0, 302702400.0, 30270240.0, 2162160.0, 110880.0, 3960.0, 90.0, 1.0];
+const B13: [f64; 14] = [
+    64764752532480000.0,
+    32382376266240000.0,
+    7771770303897600.0,
+    1187353796428800.0,
+    129060195264000.0,
+    10559470521600.0,
+    670442572800.0,
+    33522128640.0,
+    1323241920.0,
+    40840800.0,
+    960960.0,
+    16380.0,
+    182.0,
+    1.0,
+];
+
+fn norm1(a: &DMatrix<f64>) -> f64 {
+    a.column_iter().map(|c| c.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max)
+}
+
+fn check_square(name: &str, a: &DMatrix<f64>) -> Result<()> {
+    if a.nrows() != a.ncols() {
+        return Err(FjmsError::shape(name, "(n, n)", format!("({}, {})", a.nrows(), a.ncols())));
+    }
+    check_finite(name, a.as_slice())
+}
+
+/// Padé approximant `r_m(A) = (V − U)⁻¹ (V + U)` for an odd/even split of the given coefficients
+/// (degrees 3–9: powers A², A⁴, … built directly).
+fn pade_low(a: &DMatrix<f64>, b: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
+    let n = a.nrows();
+    let a2 = a * a;
+    let mut power = DMatrix::<f64>::identity(n, n);
+    let mut u_even = DMatrix::<f64>::zeros(n, n);
+    let mut v = DMatrix::<f64>::zeros(n, n);
+    for j in 0..b.len() / 2 {
+        if j > 0 {
+            power = &power * &a2;
+        }
+        u_even += &power * b[2 * j + 1];
+        v += &power * b[2 * j];
+    }
+    (a * u_even, v)
+}
+
+fn pade13(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+    let n = a.nrows();
+    let b = &B13;
+    let ident = DMatrix::<f64>::identity(n, n);
+    let a2 = a * a;
+    let a4 = &a2 * &a2;
+    let a6 = &a4 * &a2;
+    let inner_u = &a6 * (&a6 * b[13] + &a4 * b[11] + &a2 * b[9]);
+    let u = a * (inner_u + &a6 * b[7] + &a4 * b[5] + &a2 * b[3] + &ident * b[1]);
+    let inner_v = &a6 * (&a6 * b[12] + &a4 * b[10] + &a2 * b[8]);
+    let v = inner_v + &a6 * b[6] + &a4 * b[4] + &a2 * b[2] + &ident * b[0];
+    (u, v)
+}
+
+/// The matrix exponential `e^M` of a square, finite matrix.
+///
+/// # Errors
+/// [`FjmsError::Shape`] for a non-square matrix, [`FjmsError::Parameter`] for a non-finite entry
+/// or a norm so large that `e^M` overflows.
+pub fn expm(m: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+    check_square("M", m)?;
+    let n = m.nrows();
+    if n == 0 {
+        return Ok(DMatrix::zeros(0, 0));
+    }
+    let norm = norm1(m);
+    let (mut r, squarings) = 'choose: {
+        for (deg, theta) in THETA {
+            if norm <= theta {
+                let coeffs: &[f64] = match deg {
+                    3 => &B3,
+                    5 => &B5,
+                    7 => &B7,
+                    _ => &B9,
+                };
+                break 'choose (solve_pade(pade_low(m, coeffs))?, 0);
+            }
+        }
+        let s = (norm / THETA13).log2().ceil().max(0.0);
+        if s > 1100.0 {
+            return Err(FjmsError::param("M", "of 1-norm small enough that exp(M) is representable", norm));
+        }
+        let s = s as i32;
+        let scaled = m * 2f64.powi(-s);
+        (solve_pade(pade13(&scaled))?, s)
+    };
+    for _ in 0..squarings {
+        r = &r * &r;
+    }
+    check_finite("exp(M)", r.as_slice()).map_err(|_| {
+        FjmsError::param("M", "of 1-norm small enough that exp(M) is representable", norm)
+    })?;
+    Ok(r)
+}
+
+fn solve_pade((u, v): (DMatrix<f64>, DMatrix<f64>)) -> Result<DMatrix<f64>> {
+    let p = &v + &u;
+    let q = v - u;
+    q.lu().solve(&p).ok_or_else(|| FjmsError::param("M", "a matrix whose Padé denominator is invertible", f64::NAN))
+}
+
+fn check_zoh_args(a: &DMatrix<f64>, b: &DMatrix<f64>, ts: f64) -> Result<()> {
+    check_square("A", a)?;
+    if b.nrows() != a.nrows() {
+        return Err(FjmsError::shape("B", format!("({}, m)", a.nrows()), format!("({}, {})", b.nrows(), b.ncols())));
+    }
+    check_finite("B", b.as_slice())?;
+    check_positive("Ts", ts)
+}
+
+/// Zero-order-hold discretisation `(Ad, Bd)` with `exp([A B; 0 0] Ts) = [Ad Bd; 0 I]`.
+///
+/// `B` may hold several input blocks side by side (e.g. `[Bu Bω E1]`): they are discretised together.
+pub fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, ts: f64) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
+    check_zoh_args(a, b, ts)?;
+    let (n, m) = (a.nrows(), b.ncols());
+    let mut aug = DMatrix::<f64>::zeros(n + m, n + m);
+    aug.view_mut((0, 0), (n, n)).copy_from(&(a * ts));
+    aug.view_mut((0, n), (n, m)).copy_from(&(b * ts));
+    let e = expm(&aug).map_err(|_| FjmsError::param("A", "such that exp(A Ts) is representable", norm1(a) * ts))?;
+    Ok((e.view((0, 0), (n, n)).into_owned(), e.view((0, n), (n, m)).into_owned()))
+}
+
+/// The paper's form of eq. (27): `Ad = e^{A Ts}`, `Bd = A⁻¹ (e^{A Ts} − I) B`.
+///
+/// # Errors
+/// Besides the argument checks of [`zoh`], refuses `A` whose reciprocal 1-norm condition number is
+/// below [`PAPER_ZOH_MIN_RCOND`] (the formula then loses every digit); use [`zoh`] instead.
+pub fn paper_zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, ts: f64) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
+    check_zoh_args(a, b, ts)?;
+    let n = a.nrows();
+    let lu = a.clone().lu();
+    let rcond = match lu.try_inverse() {
+        Some(inv) => 1.0 / (norm1(a) * norm1(&inv)),
+        None => 0.0,
+    };
+    if !(rcond >= PAPER_ZOH_MIN_RCOND) {
+        return Err(FjmsError::param(
+            "A",
+            format!("invertible with reciprocal condition number >= {PAPER_ZOH_MIN_RCOND:e} for the paper's A^-1(e^(A Ts) - I) form (use zoh)"),
+            rcond,
+        ));
+    }
+    let ad = expm(&(a * ts)).map_err(|_| FjmsError::param("A", "such that exp(A Ts) is representable", norm1(a) * ts))?;
+    let rhs = (&ad - DMatrix::<f64>::identity(n, n)) * b;
+    let bd = a.clone().lu().solve(&rhs).ok_or_else(|| FjmsError::param("A", "invertible", rcond))?;
+    Ok((ad, bd))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rel(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
+        (a - b).norm() / b.norm()
+    }
+
+    #[test]
+    fn exp_of_diagonal_and_rotation() {
+        let d = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![-3.0, 0.5, 20.0]));
+        let e = expm(&d).unwrap();
+        for (i, v) in [-3.0f64, 0.5, 20.0].iter().enumerate() {
+            let err = (e[(i, i)] / v.exp() - 1.0).abs();
+            assert!(err < 1e-13, "{v}: {err:e}");
+        }
+        let w = 7.3;
+        let rot = DMatrix::from_row_slice(2, 2, &[0.0, w, -w, 0.0]);
+        let e = expm(&rot).unwrap();
+        let exact = DMatrix::from_row_slice(2, 2, &[w.cos(), w.sin(), -w.sin(), w.cos()]);
+        assert!(rel(&e, &exact) < 1e-14, "{}", rel(&e, &exact));
+    }
+
+    #[test]
+    fn nilpotent_is_exact_polynomial() {
+        let n = DMatrix::from_row_slice(3, 3, &[0.0, 2.0, 5.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0]);
+        let exact = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 5.0 + 3.0, 0.0, 1.0, 3.0, 0.0, 0.0, 1.0]);
+        assert!(rel(&expm(&n).unwrap(), &exact) < 1e-15);
+    }
+
+    #[test]
+    fn zoh_of_scalar_and_paper_form_agree() {
+        let a = DMatrix::from_row_slice(2, 2, &[-1.0, 2.0, 0.3, -4.0]);
+        let b = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.5, 2.0]);
+        let (ad, bd) = zoh(&a, &b, 0.01).unwrap();
+        let (ad2, bd2) = paper_zoh(&a, &b, 0.01).unwrap();
+        assert!(rel(&ad, &ad2) < 1e-14);
+        assert!(rel(&bd, &bd2) < 1e-12);
+        // Scalar: bd = (e^{a T} − 1)/a · b.
+        let (ad, bd) = zoh(&DMatrix::from_element(1, 1, -2.0), &DMatrix::from_element(1, 1, 3.0), 0.5).unwrap();
+        assert!((ad[(0, 0)] - (-1.0f64).exp()).abs() < 1e-15);
+        assert!((bd[(0, 0)] - 3.0 * (1.0 - (-1.0f64).exp()) / 2.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn errors_not_panics() {
+        assert!(matches!(expm(&DMatrix::zeros(2, 3)), Err(FjmsError::Shape { .. })));
+        assert!(expm(&DMatrix::from_element(2, 2, f64::NAN)).is_err());
+        assert!(expm(&DMatrix::from_element(2, 2, 1e300)).is_err());
+        let singular = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+        let e = paper_zoh(&singular, &DMatrix::identity(2, 2), 0.01).unwrap_err().to_string();
+        assert!(e.contains("reciprocal condition"), "{e}");
+        assert!(zoh(&singular, &DMatrix::identity(3, 1), 0.01).is_err());
+        assert!(zoh(&singular, &DMatrix::identity(2, 1), -0.01).is_err());
+        assert_eq!(expm(&DMatrix::zeros(0, 0)).unwrap().nrows(), 0);
+    }
+}
