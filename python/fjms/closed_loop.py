@@ -1,0 +1,837 @@
+"""The paper's simulation scenario (section 6) and the closed loop on the nonlinear plant.
+
+A :class:`Scenario` holds everything section 6 fixes about one simulation run: the horizon, the sample time,
+the initial state, the disturbance signal of eq. (64), the real joint stiffness schedule of eq. (63) and the
+controller tuning (ρ_f, χ1, χ2, constraint mode).  :func:`run` closes the loop of any controller with the
+``reset(x0)`` / ``step(x) -> (K, record)`` protocol on the *nonlinear* two-link flexible-joint plant of
+eq. (3)-(4) (Rust core, :mod:`fjms.plant`) and returns a :class:`ClosedLoopResult` with per-sample arrays.
+
+Conventions
+-----------
+* Samples k = 0 … S−1, t = k·Ts.  At sample k the controller sees the nonlinear state x(k); the input
+  u(k) = K(k) x(k) and the disturbance ω(k) are held constant over [kTs, (k+1)Ts) and the plant is integrated
+  with ``substeps`` classical RK4 steps (:func:`fjms.plant.rk4_step`), giving x(k+1).
+* z2(k) = q̈(k) = rows 2 and 4 (1-based) of ẋ = f(x(k), u(k); k_real(k)) + Bω ω(k), the nonlinear model at
+  the sample instant (eq. 21 defines z2 = [ẋ2, ẋ4]).  Unit: rad/s².
+* z∞(k) = [u1/u1,max, u2/u2,max, q1/q1,max, q2/q2,max] (eq. 16 with the limits of section 6; the limits are
+  taken from :func:`fjms.model.lft_model`).  A constraint is violated at k when |z∞,i(k)| > 1.
+* No NaN or infinity is ever passed to the plant: if K(k) or u(k) is non-finite the run stops *before* the
+  plant call and ``diverged_at = k``; if the plant returns a non-finite x(k+1) the run stops with
+  ``diverged_at = k + 1``.  Samples that were not run hold NaN (status ``"not_run"``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import FjmsError, ScenarioError, ShapeError
+from .params import Params
+
+__all__ = [
+    "Scenario",
+    "ClosedLoopResult",
+    "run",
+    "build_controller",
+    "CONSTRAINT_MODES",
+    "CONTROLLER_NAMES",
+]
+
+#: Admissible values of :attr:`Scenario.constraint_mode` (see :class:`fjms.controllers.RCMHHC`).
+CONSTRAINT_MODES = ("paper", "consistent")
+#: Names understood by :func:`build_controller`.
+CONTROLLER_NAMES = ("rchc", "rcmhhc")
+
+#: Step-record statuses meaning "the applied gain is a verified optimum of this (or, RCHC, the one) solve".
+_SOLVED_STATUSES = ("optimal", "fixed")
+_DEFAULT_W_WINDOWS = ((0, 20, 1.0), (60, 80, -1.0))
+_DEFAULT_STIFFNESS = ((0, 0.8, 0.8), (30, 1.2, 1.2), (70, 1.6, 1.6))
+
+
+# ----------------------------------------------------------------------------------------------- validation
+def _is_int(v: Any) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def _is_real(v: Any) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
+def _int(key: str, v: Any, *, lo: int | None = None, hi: int | None = None, what: str = "") -> int:
+    if not _is_int(v):
+        raise ScenarioError(f"scenario key {key!r}{what} must be an integer, got {type(v).__name__} {v!r}")
+    v = int(v)
+    if lo is not None and v < lo:
+        raise ScenarioError(f"scenario key {key!r}{what} must be >= {lo}, got {v}")
+    if hi is not None and v > hi:
+        raise ScenarioError(f"scenario key {key!r}{what} must be <= {hi}, got {v}")
+    return v
+
+
+def _real(key: str, v: Any, *, positive: bool = False, nonneg: bool = False, what: str = "") -> float:
+    if not _is_real(v):
+        raise ScenarioError(f"scenario key {key!r}{what} must be a real number, got {type(v).__name__} {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise ScenarioError(f"scenario key {key!r}{what} must be finite, got {v}")
+    if positive and not v > 0:
+        raise ScenarioError(f"scenario key {key!r}{what} must be > 0, got {v}")
+    if nonneg and not v >= 0:
+        raise ScenarioError(f"scenario key {key!r}{what} must be >= 0, got {v}")
+    return v
+
+
+def _rows(key: str, v: Any, width: int) -> list[tuple[Any, ...]]:
+    if isinstance(v, (str, bytes)) or not isinstance(v, (list, tuple)):
+        raise ScenarioError(
+            f"scenario key {key!r} must be a list of [{width} numbers] rows, got {type(v).__name__}"
+        )
+    rows = []
+    for i, r in enumerate(v):
+        if isinstance(r, (str, bytes)) or not isinstance(r, (list, tuple)) or len(r) != width:
+            raise ScenarioError(f"scenario key {key!r}: row {i} must be a list of {width} numbers, got {r!r}")
+        rows.append(tuple(r))
+    return rows
+
+
+def _channels() -> tuple[str, ...]:
+    from . import model
+
+    return tuple(model.DISTURBANCE_CHANNELS)
+
+
+# ------------------------------------------------------------------------------------------------ Scenario
+@dataclass(frozen=True)
+class Scenario:
+    """One simulation run of the paper's section 6 (defaults = the paper's scenario).
+
+    Parameters
+    ----------
+    steps : int
+        Number of samples S >= 1 (paper: 150).  States x(0) … x(S) are produced.
+    Ts : float
+        Sample time [s], finite and > 0 (paper: 0.01).
+    substeps : int
+        RK4 substeps per sample, >= 1 (default 10, i.e. an internal step of 1 ms).
+    x0 : tuple of 8 float
+        Initial state x(0) = [q1, q̇1, q2, q̇2, θ1, θ̇1, θ2, θ̇2] [rad, rad/s]; finite.  The paper does not
+        give it (FACTS.md); the default is 0.
+    disturbance : str
+        Name of the disturbance input channel Bω, one of :data:`fjms.model.DISTURBANCE_CHANNELS`.  The paper
+        does not give Bω (FACTS.md); the default ``"link_rate"`` adds ω to dq1/dt and dq2/dt.
+    w_amplitude : float
+        Amplitude of eq. (64), >= 0 (paper: π/6).  Its unit is that of the channel (rad/s for link_rate).
+    w_phase : float
+        Phase offset [rad] of the sine of eq. (64), finite (paper: 0).
+    w_windows : tuple of (k_start, k_end, sign)
+        Disturbance windows of eq. (64): ω1(k) = ω2(k) = sign · w_amplitude · sin(kπ/10 + w_phase) for
+        k_start <= k <= k_end (both inclusive), 0 outside every window.  0 <= k_start <= k_end < steps,
+        windows must not overlap; sign is a finite real factor (paper: +1 and −1).
+        Paper: ((0, 20, +1), (60, 80, −1)).
+    stiffness : tuple of (k_start, factor1, factor2)
+        Real joint stiffness schedule of eq. (63): k_i(k) = k̄_i · factor_i from sample k_start on.  The
+        first row must start at 0, k_start strictly increasing and < steps; factors finite and > 0.
+        Paper (overlapping bounds read as k < 30, 30 <= k < 70, k >= 70):
+        ((0, 0.8, 0.8), (30, 1.2, 1.2), (70, 1.6, 1.6)).
+    rho_f : float
+        Size of the fixed ellipsoid Ω(H, ρ_f) of eq. (51)/(54), finite and > 0 (paper: 10).
+    chi1, chi2 : float
+        Weights of the RCMHHC objective (59), finite, >= 0 and not both 0 (paper: 0.1, 1).
+    constraint_mode : {"paper", "consistent"}
+        ``"paper"``: (54) with ρ_f as printed; ``"consistent"``: (54) tightened with ρ_f(1+σ) so that the
+        constraint guarantee survives σ > 0 (FACTS.md, "LMIs").
+
+    Raises
+    ------
+    fjms.errors.ScenarioError
+        A value has the wrong type or is out of range; the message names the key and the bound.
+    """
+
+    steps: int = 150
+    Ts: float = 0.01
+    substeps: int = 10
+    x0: tuple[float, ...] = (0.0,) * 8
+    disturbance: str = "link_rate"
+    w_amplitude: float = math.pi / 6
+    w_phase: float = 0.0
+    w_windows: tuple[tuple[int, int, float], ...] = _DEFAULT_W_WINDOWS
+    stiffness: tuple[tuple[int, float, float], ...] = _DEFAULT_STIFFNESS
+    rho_f: float = 10.0
+    chi1: float = 0.1
+    chi2: float = 1.0
+    constraint_mode: str = "paper"
+
+    def __post_init__(self) -> None:
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
+        steps = _int("steps", self.steps, lo=1)
+        set_("steps", steps)
+        set_("Ts", _real("Ts", self.Ts, positive=True))
+        set_("substeps", _int("substeps", self.substeps, lo=1))
+
+        x0 = self.x0
+        if isinstance(x0, np.ndarray):
+            x0 = x0.tolist()
+        if isinstance(x0, (str, bytes)) or not isinstance(x0, (list, tuple)):
+            raise ScenarioError(f"scenario key 'x0' must be a list of 8 numbers, got {type(x0).__name__}")
+        if len(x0) != 8:
+            raise ScenarioError(f"scenario key 'x0' must have length 8, got {len(x0)}")
+        set_("x0", tuple(_real("x0", v, what=f"[{i}]") for i, v in enumerate(x0)))
+
+        if not isinstance(self.disturbance, str):
+            raise ScenarioError(
+                f"scenario key 'disturbance' must be a channel name (str), got {type(self.disturbance).__name__}"
+            )
+        channels = _channels()
+        if self.disturbance not in channels:
+            raise ScenarioError(f"scenario key 'disturbance' must be one of {channels}, got {self.disturbance!r}")
+
+        set_("w_amplitude", _real("w_amplitude", self.w_amplitude, nonneg=True))
+        set_("w_phase", _real("w_phase", self.w_phase))
+
+        windows = []
+        for i, (a, b, s) in enumerate(_rows("w_windows", self.w_windows, 3)):
+            a = _int("w_windows", a, lo=0, hi=steps - 1, what=f"[{i}][0] (k_start)")
+            b = _int("w_windows", b, lo=a, hi=steps - 1, what=f"[{i}][1] (k_end)")
+            s = _real("w_windows", s, what=f"[{i}][2] (sign)")
+            windows.append((a, b, s))
+        ordered = sorted(windows)
+        for (a0, b0, _), (a1, _, _) in zip(ordered, ordered[1:]):
+            if a1 <= b0:
+                raise ScenarioError(
+                    f"scenario key 'w_windows': windows [{a0}, {b0}] and starting at {a1} overlap"
+                )
+        set_("w_windows", tuple(windows))
+
+        sched = []
+        for i, (a, f1, f2) in enumerate(_rows("stiffness", self.stiffness, 3)):
+            lo = 0 if i == 0 else sched[-1][0] + 1
+            hi = 0 if i == 0 else steps - 1
+            what = f"[{i}][0] (k_start{', first row must be 0' if i == 0 else ', strictly increasing'})"
+            a = _int("stiffness", a, lo=lo, hi=hi, what=what)
+            f1 = _real("stiffness", f1, positive=True, what=f"[{i}][1] (factor1)")
+            f2 = _real("stiffness", f2, positive=True, what=f"[{i}][2] (factor2)")
+            sched.append((a, f1, f2))
+        if not sched:
+            raise ScenarioError("scenario key 'stiffness' must have at least one row [0, factor1, factor2]")
+        set_("stiffness", tuple(sched))
+
+        set_("rho_f", _real("rho_f", self.rho_f, positive=True))
+        set_("chi1", _real("chi1", self.chi1, nonneg=True))
+        set_("chi2", _real("chi2", self.chi2, nonneg=True))
+        if self.chi1 == 0 and self.chi2 == 0:
+            raise ScenarioError("scenario keys 'chi1' and 'chi2' must not both be 0")
+        if not isinstance(self.constraint_mode, str) or self.constraint_mode not in CONSTRAINT_MODES:
+            raise ScenarioError(
+                f"scenario key 'constraint_mode' must be one of {CONSTRAINT_MODES}, got {self.constraint_mode!r}"
+            )
+
+    # ------------------------------------------------------------------------------------------- signals
+    def disturbance_sequence(self) -> np.ndarray:
+        """ω(k) of eq. (64) for k = 0 … S−1.
+
+        Returns
+        -------
+        ndarray, shape (steps, 2)
+            ω1(k) = ω2(k) = sign · w_amplitude · sin(kπ/10 + w_phase) inside a window, else 0.
+        """
+        w = np.zeros((self.steps, 2))
+        for a, b, s in self.w_windows:
+            k = np.arange(a, b + 1)
+            w[a : b + 1, :] = (s * self.w_amplitude * np.sin(k * math.pi / 10 + self.w_phase))[:, None]
+        return w
+
+    def stiffness_sequence(self, params: Params | None = None) -> np.ndarray:
+        """Real joint stiffnesses k1(k), k2(k) of eq. (63) for k = 0 … S−1.
+
+        Parameters
+        ----------
+        params : Params, optional
+            Supplies the nominal stiffnesses k̄1, k̄2 [N·m/rad] (default: Table 2).
+
+        Returns
+        -------
+        ndarray, shape (steps, 2)
+            [N·m/rad].
+        """
+        params = Params() if params is None else params
+        out = np.empty((self.steps, 2))
+        for a, f1, f2 in self.stiffness:
+            out[a:, 0] = params.k1 * f1
+            out[a:, 1] = params.k2 * f2
+        return out
+
+    def Bw(self, params: Params | None = None) -> np.ndarray:
+        """The disturbance input matrix Bω (8, 2) of the named channel (:func:`fjms.model.disturbance_matrix`)."""
+        from . import model
+
+        return np.asarray(model.disturbance_matrix(self.disturbance, Params() if params is None else params))
+
+    # ---------------------------------------------------------------------------------------- conversion
+    def to_dict(self) -> dict[str, Any]:
+        """Plain (JSON/TOML-friendly) dict: tuples become lists; ``from_dict(to_dict())`` round-trips."""
+        d: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.name in ("w_windows", "stiffness"):
+                v = [list(r) for r in v]
+            elif f.name == "x0":
+                v = list(v)
+            d[f.name] = v
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "Scenario":
+        """Build from a mapping of scenario keys (missing keys keep the paper's defaults).
+
+        Raises
+        ------
+        fjms.errors.ScenarioError
+            ``d`` is not a mapping, has an unknown key, or a value fails validation.
+        """
+        if not isinstance(d, Mapping):
+            raise ScenarioError(f"a scenario must be a table/mapping of keys, got {type(d).__name__}")
+        known = {f.name for f in dataclasses.fields(cls)}
+        for key in d:
+            if key not in known:
+                raise ScenarioError(f"unknown scenario key {key!r} (known keys: {', '.join(sorted(known))})")
+        return cls(**dict(d))
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Scenario":
+        """Load a scenario from a TOML file with the keys of :class:`Scenario` at top level.
+
+        Example::
+
+            steps = 150
+            x0 = [0.01, 0, 0, 0, 0.01, 0, 0, 0]
+            w_windows = [[0, 20, 1.0], [60, 80, -1.0]]
+            stiffness = [[0, 0.8, 0.8], [30, 1.2, 1.2], [70, 1.6, 1.6]]
+
+        Raises
+        ------
+        fjms.errors.ScenarioError
+            The file cannot be read or parsed, or a key/value is invalid.
+        """
+        try:
+            import tomllib
+        except ModuleNotFoundError:  # Python 3.10
+            import tomli as tomllib  # type: ignore[no-redef]
+
+        path = Path(path)
+        try:
+            with path.open("rb") as fh:
+                data = tomllib.load(fh)
+        except OSError as e:
+            raise ScenarioError(f"cannot read scenario file {str(path)!r}: {e.strerror or e}") from None
+        except tomllib.TOMLDecodeError as e:
+            raise ScenarioError(f"scenario file {str(path)!r} is not valid TOML: {e}") from None
+        try:
+            return cls.from_dict(data)
+        except ScenarioError as e:
+            raise ScenarioError(f"{path}: {e}") from None
+
+    def replace(self, **changes: Any) -> "Scenario":
+        """A copy with some keys changed (validated again; unknown key → ScenarioError)."""
+        known = {f.name for f in dataclasses.fields(self)}
+        for key in changes:
+            if key not in known:
+                raise ScenarioError(f"unknown scenario key {key!r}")
+        return dataclasses.replace(self, **changes)
+
+
+# ---------------------------------------------------------------------------------------------- the result
+@dataclass
+class ClosedLoopResult:
+    """Per-sample record of one closed-loop run (S = scenario.steps, k = 0 … S−1).
+
+    Attributes
+    ----------
+    scenario : Scenario
+    t : ndarray (S,)
+        Sample times k·Ts [s].
+    x : ndarray (S+1, 8)
+        Nonlinear plant states x(0) … x(S) [rad, rad/s].
+    u : ndarray (S, 2)
+        Applied torques u(k) = K(k) x(k) [N·m].
+    K : ndarray (S, 2, 8)
+        Gains applied at each sample.
+    w : ndarray (S, 2)
+        Disturbance ω(k) of eq. (64).
+    k_real : ndarray (S, 2)
+        Real joint stiffnesses of eq. (63) [N·m/rad].
+    z2 : ndarray (S, 2)
+        Performance output q̈(k) from the nonlinear model at (x(k), u(k), ω(k), k_real(k)) [rad/s²].
+    zinf : ndarray (S, 4)
+        Constrained output [u1/u1,max, u2/u2,max, q1/q1,max, q2/q2,max] at sample k (dimensionless).
+    lam, rho, sigma, solve_time, ellipsoid : ndarray (S,)
+        From the controller's step records: λ_k, ρ_k, σ_k, solve time [s], x(k)ᵀH_k x(k)/ρ_k.
+    status : list of str
+        Solver status per sample (``"not_run"`` after a divergence).
+    verified, fallback, certified : ndarray (S,) bool
+    records : list
+        The controller's step records (StepRecord), one per sample that was run.
+    lam_bar : ndarray (S,)
+        λ̄_k = max_{i<=k} λ_i (Theorem 1, property 3).
+    dissipation : ndarray (S,)
+        D(k) = Σ_{i=0..k} (‖z2(i)‖² − λ̄_k² ‖ω(i)‖²), the left side of Theorem 1 property 3 (eq. 62 without
+        the x(k+1)ᵀH_k x(k+1) >= 0 term).  The property claims D(k) <= ``dissipation_bound`` for every k.
+    dissipation_bound : float
+        x(0)ᵀH_0 x(0), read from the first record as ρ_0 · ellipsoid_0.  **With x(0) = 0 it is 0**, and the
+        property reduces to Σ‖z2‖² <= λ̄_k² Σ‖ω‖², i.e. ``energy_gain[k] <= lam_bar[k]``.
+    energy_gain : ndarray (S,)
+        sqrt(Σ_{i<=k}‖z2(i)‖² / Σ_{i<=k}‖ω(i)‖²), the realised ℓ2 gain from ω to z2 up to k; NaN while no
+        disturbance energy has entered yet (Σ‖ω‖² = 0).  Note the mixed units (rad/s² per unit of ω), as
+        in the paper; the LMIs certify the *linear discretised* model, so along the nonlinear plant this is
+        a measured check, not a guarantee.
+    diverged_at : int
+        −1 if the run completed; otherwise the first sample j whose state x(j) is non-finite or whose gain or
+        input is non-finite (no plant call was made with it).  Arrays hold NaN from there on.
+    wall_time : float
+        Wall-clock time of the run [s].
+    """
+
+    scenario: Scenario
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    K: np.ndarray
+    w: np.ndarray
+    k_real: np.ndarray
+    z2: np.ndarray
+    zinf: np.ndarray
+    lam: np.ndarray
+    rho: np.ndarray
+    sigma: np.ndarray
+    solve_time: np.ndarray
+    ellipsoid: np.ndarray
+    status: list[str]
+    verified: np.ndarray
+    fallback: np.ndarray
+    certified: np.ndarray
+    records: list[Any]
+    lam_bar: np.ndarray
+    dissipation: np.ndarray
+    dissipation_bound: float
+    energy_gain: np.ndarray
+    diverged_at: int
+    u_max: np.ndarray = field(default_factory=lambda: np.array([100.0, 50.0]))
+    q_max: np.ndarray = field(default_factory=lambda: np.array([0.15, 0.15]))
+    wall_time: float = 0.0
+
+    @property
+    def steps_run(self) -> int:
+        """Number of samples whose input was applied (S unless the run diverged)."""
+        return self.scenario.steps if self.diverged_at < 0 else self.diverged_at
+
+    def violations(self) -> dict[str, list[int]]:
+        """Samples k at which |z∞,i(k)| > 1, per constraint (keys u1, u2, q1, q2)."""
+        out = {}
+        for i, name in enumerate(("u1", "u2", "q1", "q2")):
+            out[name] = [int(k) for k in np.flatnonzero(np.abs(self.zinf[:, i]) > 1.0)]
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary of the run (the per-controller block of ``summary.json``).
+
+        Keys: peak_u_norm [2], peak_q_norm [2] (max_k |z∞|), violations {u1, u2, q1, q2: lists of k},
+        lambda {min, max, final}, sigma_steps (k with σ_k > 0), fallback_steps (k with a fallback gain),
+        solve_time_ms {median, p95, max} over the samples at which the controller solved (RCHC: only
+        k = 0, the one solve of (51)), solver_failures (k at which no verified solve produced the applied gain: status not "optimal"/"fixed"
+        — e.g. "fallback" — or verified False), final_state_norm ‖x(S)‖₂, final_state, diverged_at, steps_run, dissipation {...}, wall_time_s.
+        Statistics are over the samples that were run; NaN never appears (None instead).
+        """
+        n = self.steps_run
+
+        def fin(v: float) -> float | None:
+            v = float(v)
+            return v if math.isfinite(v) else None
+
+        def stat(a: np.ndarray, f: Callable[[np.ndarray], float]) -> float | None:
+            a = a[:n]
+            a = a[np.isfinite(a)]
+            return fin(f(a)) if a.size else None
+
+        zi = np.abs(self.zinf[:n])
+        peak = lambda c: fin(np.max(zi[:, c])) if n else None  # noqa: E731
+        st = self.solve_time[:n] * 1e3
+        solved = np.isfinite(st) & (st > 0)
+        st = st[solved] if solved.any() else st  # RCHC solves once: statistics over the samples that solved
+        last = self.x[n]
+        return {
+            "peak_u_norm": [peak(0), peak(1)],
+            "peak_q_norm": [peak(2), peak(3)],
+            "violations": self.violations(),
+            "lambda": {
+                "min": stat(self.lam, np.min),
+                "max": stat(self.lam, np.max),
+                "final": fin(self.lam[n - 1]) if n else None,
+            },
+            "sigma_steps": [int(k) for k in np.flatnonzero(self.sigma[:n] > 0)],
+            "fallback_steps": [int(k) for k in np.flatnonzero(self.fallback[:n])],
+            "solver_failures": [
+                k for k in range(n) if self.status[k] not in _SOLVED_STATUSES or not self.verified[k]
+            ],
+            "solve_time_ms": {
+                "median": fin(np.median(st)) if st.size else None,
+                "p95": fin(np.percentile(st, 95)) if st.size else None,
+                "max": fin(np.max(st)) if st.size else None,
+                "samples_with_solves": int(solved.sum()),
+            },
+            "final_state_norm": fin(np.linalg.norm(last)) if np.all(np.isfinite(last)) else None,
+            "final_state": [fin(v) for v in last],
+            "diverged_at": int(self.diverged_at),
+            "steps_run": int(n),
+            "dissipation": {
+                "bound_x0_H0_x0": fin(self.dissipation_bound),
+                "max_D": stat(self.dissipation, np.max),
+                "final_D": fin(self.dissipation[n - 1]) if n else None,
+                "holds_all_k": bool(np.all(self.dissipation[:n] <= self.dissipation_bound + 1e-12)),
+                "final_energy_gain": fin(self.energy_gain[n - 1]) if n else None,
+                "final_lambda_bar": fin(self.lam_bar[n - 1]) if n else None,
+            },
+            "wall_time_s": float(self.wall_time),
+        }
+
+    def to_frame(self, controller_name: str):
+        """Long-format table, one row per sample k = 0 … S−1 (pandas.DataFrame).
+
+        Columns: controller, k, t, x1…x8 (= x(k)), u1, u2, K11…K18, K21…K28, z2_1, z2_2, zinf_1…zinf_4,
+        w1, w2, k1, k2 (real stiffness), lambda, rho, sigma, ellipsoid, solve_time [s], status, verified,
+        fallback, certified.  The final state x(S) is not a row (it has no input); it is ``self.x[-1]``.
+        """
+        import pandas as pd
+
+        S = self.scenario.steps
+        cols: dict[str, Any] = {
+            "controller": pd.Categorical([controller_name] * S),
+            "k": np.arange(S, dtype=np.int64),
+            "t": self.t,
+        }
+        for i in range(8):
+            cols[f"x{i + 1}"] = self.x[:S, i]
+        cols["u1"], cols["u2"] = self.u[:, 0], self.u[:, 1]
+        for r in range(2):
+            for c in range(8):
+                cols[f"K{r + 1}{c + 1}"] = self.K[:, r, c]
+        cols["z2_1"], cols["z2_2"] = self.z2[:, 0], self.z2[:, 1]
+        for i in range(4):
+            cols[f"zinf_{i + 1}"] = self.zinf[:, i]
+        cols["w1"], cols["w2"] = self.w[:, 0], self.w[:, 1]
+        cols["k1"], cols["k2"] = self.k_real[:, 0], self.k_real[:, 1]
+        cols["lambda"] = self.lam
+        cols["rho"] = self.rho
+        cols["sigma"] = self.sigma
+        cols["ellipsoid"] = self.ellipsoid
+        cols["solve_time"] = self.solve_time
+        cols["status"] = list(self.status)
+        cols["verified"] = self.verified
+        cols["fallback"] = self.fallback
+        cols["certified"] = self.certified
+        return pd.DataFrame(cols)
+
+
+# ------------------------------------------------------------------------------------------------ building
+def build_controller(
+    name: str,
+    scenario: Scenario | None = None,
+    *,
+    params: Params | None = None,
+    W: tuple[float, float] = (0.2, 0.2),
+    **kw: Any,
+):
+    """The paper's controller ``name`` for ``scenario`` (model, Ts, ρ_f, χ1, χ2, constraint mode).
+
+    Parameters
+    ----------
+    name : {"rchc", "rcmhhc"}
+        ``"rchc"``: the fixed gain of (51) (the paper's §6 calls it "(52)"); ``"rcmhhc"``: the moving-horizon
+        controller of (59).
+    scenario : Scenario, optional
+        Supplies disturbance channel, Ts, rho_f, chi1, chi2, constraint_mode (default: the paper's).
+    params : Params, optional
+        Nominal plant parameters (default: Table 2).
+    W : (float, float)
+        Stiffness uncertainty weights W_k1, W_k2 of eq. (13) (paper: 0.2, 0.2).
+    **kw
+        Passed on to the controller (e.g. ``solver``, ``form``); a keyword given here overrides the
+        scenario's value of the same name (``rho_f``, ``chi1``, ``chi2``, ``constraint_mode``).
+
+    Raises
+    ------
+    fjms.errors.ParameterError
+        Unknown ``name``.
+    """
+    from . import controllers, model
+    from .errors import ParameterError
+
+    scenario = Scenario() if scenario is None else scenario
+    params = Params() if params is None else params
+    key = str(name).lower()
+    if key not in CONTROLLER_NAMES:
+        raise ParameterError(f"controller name must be one of {CONTROLLER_NAMES}, got {name!r}")
+    dmodel = model.lft_model(params=params, W=W, disturbance=scenario.disturbance).discretize(scenario.Ts)
+    opts: dict[str, Any] = {"rho_f": scenario.rho_f}
+    if key == "rcmhhc":
+        opts.update(chi1=scenario.chi1, chi2=scenario.chi2, constraint_mode=scenario.constraint_mode)
+    opts.update(kw)  # explicit keywords win over the scenario's values
+    if key == "rchc":
+        return controllers.RCHC(dmodel, **opts)
+    return controllers.RCMHHC(dmodel, **opts)
+
+
+def _is_fixed_gain(controller: Any) -> bool:
+    try:
+        from .controllers import RCHC
+    except ImportError:  # pragma: no cover - controllers not importable
+        return False
+    return type(controller) is RCHC  # exact type: a subclass may make the gain state dependent
+
+
+def _rec(record: Any, name: str, default: Any) -> Any:
+    return getattr(record, name, default)
+
+
+def _dissipation(n, lam, z2, w_seq, lam_bar, dissipation, energy_gain) -> None:
+    """Fill λ̄_k, D(k) and the realised gain for k < n in place (Theorem 1, property 3)."""
+    if not n:
+        return
+    lam_bar[:n] = np.fmax.accumulate(lam[:n])
+    z_energy = np.cumsum(np.sum(z2[:n] ** 2, axis=1))
+    w_energy = np.cumsum(np.sum(w_seq[:n] ** 2, axis=1))
+    dissipation[:n] = z_energy - lam_bar[:n] ** 2 * w_energy
+    has_w = w_energy > 0
+    energy_gain[:n] = np.where(has_w, np.sqrt(z_energy / np.where(has_w, w_energy, 1.0)), np.nan)
+
+
+# ------------------------------------------------------------------------------------------------- the loop
+def run(
+    controller: Any,
+    scenario: Scenario | None = None,
+    *,
+    params: Params | None = None,
+    W: tuple[float, float] = (0.2, 0.2),
+    progress: Callable[[int, int], None] | None = None,
+    batched: bool | None = None,
+) -> ClosedLoopResult:
+    """Close the loop of ``controller`` on the nonlinear plant over ``scenario``.
+
+    Parameters
+    ----------
+    controller
+        Any object with ``reset(x0)`` and ``step(x) -> (K, record)``, K of shape (2, 8), record with the
+        fields of :class:`fjms.controllers.StepRecord` (missing fields read as NaN/False).
+    scenario : Scenario, optional
+        Default: the paper's section 6.
+    params : Params, optional
+        Nominal plant parameters (default: Table 2); the real stiffness follows ``scenario.stiffness``.
+    W : (float, float)
+        Uncertainty weights, only used to build the model that supplies u_max, q_max.
+    progress : callable(done, total), optional
+        Called after every sample with the number of samples done and S (the CLI drives a progress bar).
+    batched : bool, optional
+        Use the batched fixed-gain Rust path (:func:`fjms.plant.simulate_fixed_gain`): the gain of
+        ``step(x(0))`` is applied over the whole run in one Rust call; afterwards ``step`` is called at every
+        x(k) for the per-sample records, and a gain that differs from the first raises FjmsError.  Default: True exactly for
+        :class:`fjms.controllers.RCHC`, whose gain is fixed by construction.  Must not be used with a
+        controller whose gain depends on the state.
+
+    Returns
+    -------
+    ClosedLoopResult
+
+    Raises
+    ------
+    fjms.errors.ShapeError
+        The controller returned a gain of the wrong shape.
+    fjms.errors.FjmsError
+        Whatever the controller raises (e.g. SolverError without certified fallback) propagates, with a note
+        naming the sample k.
+    """
+    from . import model, plant
+
+    scenario = Scenario() if scenario is None else scenario
+    params = Params() if params is None else params
+    S = scenario.steps
+    Ts = scenario.Ts
+    t_start = time.perf_counter()
+
+    lft = model.lft_model(params=params, W=W, disturbance=scenario.disturbance)
+    u_max = np.asarray(lft.u_max, dtype=float).reshape(2)
+    q_max = np.asarray(lft.q_max, dtype=float).reshape(2)
+    Bw = scenario.Bw(params)
+    w_seq = scenario.disturbance_sequence()
+    k_seq = scenario.stiffness_sequence(params)
+    x0 = np.asarray(scenario.x0, dtype=float)
+
+    X = np.full((S + 1, 8), np.nan)
+    X[0] = x0
+    U = np.full((S, 2), np.nan)
+    Ks = np.full((S, 2, 8), np.nan)
+    lam = np.full(S, np.nan)
+    rho = np.full(S, np.nan)
+    sigma = np.full(S, np.nan)
+    solve_time = np.full(S, np.nan)
+    ellipsoid = np.full(S, np.nan)
+    verified = np.zeros(S, dtype=bool)
+    fallback = np.zeros(S, dtype=bool)
+    certified = np.zeros(S, dtype=bool)
+    status = ["not_run"] * S
+    records: list[Any] = []
+    diverged_at = -1
+
+    def take(k: int, K: Any, record: Any) -> np.ndarray:
+        K = np.asarray(K, dtype=float)
+        if K.shape != (2, 8):
+            raise ShapeError(f"controller returned a gain K of shape {K.shape} at k={k}, expected (2, 8)")
+        Ks[k] = K
+        lam[k] = _rec(record, "lam", np.nan)
+        rho[k] = _rec(record, "rho", np.nan)
+        sigma[k] = _rec(record, "sigma", np.nan)
+        solve_time[k] = _rec(record, "solve_time", np.nan)
+        ellipsoid[k] = _rec(record, "ellipsoid", np.nan)
+        verified[k] = bool(_rec(record, "verified", False))
+        fallback[k] = bool(_rec(record, "fallback", False))
+        certified[k] = bool(_rec(record, "certified", False))
+        status[k] = str(_rec(record, "status", "unknown"))
+        records.append(record)
+        return K
+
+    def call_step(k: int, x: np.ndarray):
+        try:
+            return controller.step(x.copy())
+        except Exception as e:
+            e.add_note(f"fjms.closed_loop.run: controller.step failed at sample k={k} (t={k * Ts:.4g} s)")
+            raise
+
+    try:
+        controller.reset(x0.copy())
+    except Exception as e:
+        e.add_note("fjms.closed_loop.run: controller.reset(x0) failed")
+        raise
+    if batched is None:
+        batched = _is_fixed_gain(controller)
+
+    if batched:
+        K, record = call_step(0, X[0])
+        K = take(0, K, record)
+        if not np.all(np.isfinite(K)):
+            diverged_at = 0
+        else:
+            traj = plant.simulate_fixed_gain(
+                K,
+                X[0][None, :],
+                w_seq[None],
+                k_seq[None],
+                params=params,
+                Bw=Bw,
+                Ts=Ts,
+                substeps=scenario.substeps,
+            )
+            states = np.asarray(traj.states)[0]
+            d = int(np.asarray(traj.diverged_at)[0])
+            n_applied = S if d < 0 else d  # inputs u(0) … u(n_applied − 1) were applied
+            X[: n_applied + 1] = states[: n_applied + 1]
+            if d >= 0:
+                X[d] = np.nan  # the plant's non-finite state, normalised to NaN
+            for k in range(1, n_applied):
+                # Real per-sample records (e.g. the ellipsoid value at x(k)); the gain must not change.
+                Kk, rec_k = call_step(k, X[k])
+                Kk = take(k, Kk, rec_k)
+                if not np.array_equal(Kk, K):
+                    raise FjmsError(
+                        f"closed_loop.run(batched=True): the controller's gain changed at k={k}; "
+                        "use batched=False for a state-dependent controller"
+                    )
+            with np.errstate(over="ignore", invalid="ignore"):  # a huge finite state before divergence
+                U[:n_applied] = X[:n_applied] @ K.T
+            diverged_at = d
+            if progress is not None:
+                progress(S, S)
+    else:
+        for k in range(S):
+            x = X[k]
+            K, record = call_step(k, x)
+            K = take(k, K, record)
+            with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+                u = K @ x
+            if not (np.all(np.isfinite(K)) and np.all(np.isfinite(u))):
+                diverged_at = k
+                break
+            U[k] = u
+            x_next = np.asarray(
+                plant.rk4_step(
+                    x, u, w_seq[k], params=params, k=k_seq[k], Bw=Bw, Ts=Ts, substeps=scenario.substeps
+                ),
+                dtype=float,
+            )
+            if not np.all(np.isfinite(x_next)):
+                diverged_at = k + 1
+                break
+            X[k + 1] = x_next
+            if progress is not None:
+                progress(k + 1, S)
+
+    # The samples whose input was applied (x(k), u(k) finite): derived outputs.
+    n = S if diverged_at < 0 else diverged_at
+    if diverged_at >= 0:
+        Ks[n:] = np.nan  # a gain returned at the diverging sample was never applied
+    z2 = np.full((S, 2), np.nan)
+    for k in range(n):
+        xdot = np.asarray(plant.dynamics(X[k], U[k], w_seq[k], params=params, k=k_seq[k], Bw=Bw), dtype=float)
+        z2[k] = xdot[[1, 3]]
+    zinf = np.full((S, 4), np.nan)
+    zinf[:n, 0:2] = U[:n] / u_max
+    zinf[:n, 2:4] = X[:n][:, [0, 2]] / q_max
+
+    lam_bar = np.full(S, np.nan)
+    dissipation = np.full(S, np.nan)
+    energy_gain = np.full(S, np.nan)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # inf/NaN here are documented
+        _dissipation(n, lam, z2, w_seq, lam_bar, dissipation, energy_gain)
+
+        lam_bar[:n] = np.fmax.accumulate(lam[:n])
+        z_energy = np.cumsum(np.sum(z2[:n] ** 2, axis=1))
+        w_energy = np.cumsum(np.sum(w_seq[:n] ** 2, axis=1))
+        dissipation[:n] = z_energy - lam_bar[:n] ** 2 * w_energy
+        with np.errstate(divide="ignore", invalid="ignore"):
+            energy_gain[:n] = np.where(w_energy > 0, np.sqrt(z_energy / np.where(w_energy > 0, w_energy, 1.0)), np.nan)
+    dissipation_bound = float(rho[0] * ellipsoid[0]) if records else float("nan")
+    if not np.any(x0):
+        dissipation_bound = 0.0  # x(0) = 0 ⇒ x(0)ᵀH_0x(0) = 0 whatever H_0 is.
+
+    return ClosedLoopResult(
+        scenario=scenario,
+        t=np.arange(S) * Ts,
+        x=X,
+        u=U,
+        K=Ks,
+        w=w_seq,
+        k_real=k_seq,
+        z2=z2,
+        zinf=zinf,
+        lam=lam,
+        rho=rho,
+        sigma=sigma,
+        solve_time=solve_time,
+        ellipsoid=ellipsoid,
+        status=status,
+        verified=verified,
+        fallback=fallback,
+        certified=certified,
+        records=records,
+        lam_bar=lam_bar,
+        dissipation=dissipation,
+        dissipation_bound=dissipation_bound,
+        energy_gain=energy_gain,
+        diverged_at=diverged_at,
+        u_max=u_max,
+        q_max=q_max,
+        wall_time=time.perf_counter() - t_start,
+    )
