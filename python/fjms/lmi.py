@@ -432,6 +432,24 @@ def _solve_cvxpy(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | Non
     else:
         name = cp.CVXOPT
         opts.setdefault("kktsolver", "robust")
+    captured: dict[str, Any] = {}
+    restore = None
+    if solver == "cvxopt":
+        # cvxpy drops CVXOPT's iteration count; read it from conelp's result (restored below).
+        import cvxopt.solvers as _cs
+
+        _orig = _cs.conelp
+
+        def _conelp(*a: Any, **kw: Any) -> Any:
+            res = _orig(*a, **kw)
+            captured["iterations"] = res.get("iterations") if isinstance(res, dict) else None
+            return res
+
+        _cs.conelp = _conelp
+
+        def restore() -> None:
+            _cs.conelp = _orig
+
     t0 = time.perf_counter()
     message = ""
     try:
@@ -446,11 +464,16 @@ def _solve_cvxpy(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | Non
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
         raw = "solver_error"
         message = f"{type(exc).__name__}: {exc}"
+    finally:
+        if restore is not None:
+            restore()
     dt = time.perf_counter() - t0
     iters = -1
     stats = getattr(sdp.problem, "solver_stats", None) if raw != "solver_error" else None
     if stats is not None and stats.num_iters is not None:
         iters = int(stats.num_iters)
+    elif captured.get("iterations") is not None:
+        iters = int(captured["iterations"])
     if raw == cp.OPTIMAL:
         status = "optimal"
     elif raw == cp.INFEASIBLE:
@@ -673,7 +696,7 @@ class LMISolution:
         Multipliers T_c (2,), V_c (4, 2) [paper form].
     objective : float
     iterations : int
-        Interior-point iterations summed over all stages.
+        Interior-point iterations summed over all stages (-1: the solver reported none).
     solve_time : float
         Wall time [s] of all stages including cvxpy canonicalisation.
     coordinates : Coordinates
@@ -791,7 +814,7 @@ def _solve(
     starts = [coords] if coords is not None else []
     if coords is None or retry_seeds:
         starts += seed_coordinates(dmodel)
-    total_it, total_t = 0, 0.0
+    total_it, total_t, it_known = 0, 0.0, False
     raw = vals = ver = None
     stages = 0
     c = starts[0]
@@ -803,7 +826,9 @@ def _solve(
                 dmodel, M, c, kind=kind, form=form, with_56=with_56, data=data, solver=solver,
                 backend=backend, solver_opts=solver_opts, rho_f=rho_f,
             )
-            total_it += max(raw.iterations, 0)
+            if raw.iterations >= 0:
+                total_it += raw.iterations
+                it_known = True
             total_t += raw.solve_time
             if raw.status == "infeasible" or vals is None:
                 break
@@ -825,6 +850,8 @@ def _solve(
     else:
         status = "unknown"
     nan = float("nan")
+    if not it_known:
+        total_it = -1
     if vals is None:
         return LMISolution(status, raw.raw_status, solver, None, None, None, nan, nan, nan, None, None, nan,
                            total_it, total_t, c, stages, None, raw.message)

@@ -1,0 +1,275 @@
+"""Tests of fjms.lmi: formulation, conditioning, solvers and verification of (51) and (59).
+
+Independent references: the dissipation inequality (32) evaluated directly at δ points (not through
+lmi.lmi_blocks), python-control's H∞ norm and a dense unit-circle sweep of the closed loop,
+random points of the ellipsoid for the constraint bound, and CVXOPT as a second solver.
+"""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+
+from fjms import lmi
+from fjms.errors import ParameterError
+from fjms.model import DISTURBANCE_CHANNELS, lft_model
+
+RHO_F = 10.0
+GRID = [(a, b) for a in np.linspace(-1, 1, 5) for b in np.linspace(-1, 1, 5)]
+
+
+@pytest.fixture(scope="module")
+def dm():
+    return lft_model().discretize(0.01)
+
+
+@pytest.fixture(scope="module")
+def rchc(dm):
+    sol = lmi.solve_rchc(dm, RHO_F)
+    assert sol.accepted, sol.message
+    return sol
+
+
+def closed_loop(dm, K, d, exact=False):
+    """(A, B, C, D) of ω → z2 with u = K x at δ, on eq. (27) or on the exact ZOH."""
+    if exact:
+        ex = dm.exact_discrete(d)
+        return ex.Ad + ex.Bud @ K, ex.Bwd, ex.C2d + ex.D2d @ K, ex.D2wd
+    M = dm.at(d)
+    return M["A"] + M["Bu"] @ K, dm.Bwd, M["C2"] + M["D2"] @ K, dm.D2wd
+
+
+def hinf_control(A, B, C, D, Ts=0.01):
+    return float(control.norm(control.ss(A, B, C, D, Ts), "inf", method="scipy", print_warning=False))
+
+
+def hinf_sweep(A, B, C, D, n=3000):
+    """Dense unit-circle sweep of σ_max(C (zI − A)⁻¹ B + D), refined around the peak."""
+    n_x = A.shape[0]
+    lam, V = np.linalg.eig(A)
+    Vi = np.linalg.inv(V)
+    CV, ViB = C @ V, Vi @ B
+
+    def gain(th):
+        z = np.exp(1j * np.atleast_1d(th))
+        G = np.einsum("ik,fk,kj->fij", CV, 1.0 / (z[:, None] - lam[None, :]), ViB) + D
+        return np.linalg.svd(G, compute_uv=False)[:, 0]
+
+    th = np.linspace(0, np.pi, n)
+    g = gain(th)
+    i = int(np.argmax(g))
+    lo, hi = th[max(i - 1, 0)], th[min(i + 1, n - 1)]
+    fine = np.linspace(lo, hi, 2001)
+    assert n_x == 8
+    return float(max(g.max(), gain(fine).max()))
+
+
+def robust_hinf(dm, K, exact=False, points=GRID):
+    return max(hinf_control(*closed_loop(dm, K, d, exact)) for d in points)
+
+
+def dissipation_violation(dm, N, K, lam2, d, exact=False):
+    """Largest eigenvalue of (32) at δ, relative to ‖H‖: ≤ ~0 means the dissipation inequality holds."""
+    A, B, C, D = closed_loop(dm, K, d, exact)
+    H = np.linalg.inv(N)
+    G = np.block([[A, B], [C, D]])
+    W = np.block([[H, np.zeros((8, 2))], [np.zeros((2, 8)), np.eye(2)]])
+    Psi = G.T @ W @ G - np.block([[H, np.zeros((8, 2))], [np.zeros((2, 8)), lam2 * np.eye(2)]])
+    return float(np.linalg.eigvalsh(0.5 * (Psi + Psi.T))[-1] / np.linalg.norm(Psi, 2))
+
+
+# ------------------------------------------------------------------------------------------------
+# RCHC (51)
+# ------------------------------------------------------------------------------------------------
+
+
+def test_rchc_clarabel_verified(rchc):
+    v = rchc.verification
+    assert rchc.status == "optimal" and rchc.solver == "clarabel" and v.passed
+    assert v.min_eig >= -lmi.MIN_EIG_REL_TOL
+    assert set(v.lmi_min_eig) == {"53", "54_1", "54_2", "54_3", "54_4"}
+    assert v.rho_lft < 1 and v.rho_exact < 1
+    assert np.all(v.zinf_bound <= 1 + 1e-6)
+    assert np.all(np.isfinite(rchc.K)) and rchc.K.shape == (2, 8)
+    assert rchc.iterations > 0 and rchc.solve_time > 0
+    assert 5.0 < rchc.lam < 15.0  # link rate channel: λ ≈ 9.52
+
+
+def test_rchc_dissipation_inequality_directly(dm, rchc):
+    """(32) with H = N⁻¹ holds at every δ of the grid, evaluated without lmi.lmi_blocks."""
+    for d in GRID:
+        assert dissipation_violation(dm, rchc.N, rchc.K, rchc.lam2, d) <= 1e-7
+
+
+def test_rchc_robust_hinf_norm_independent(dm, rchc):
+    """Independent robust H∞ norm ω → z2 over the δ grid on the LFT model is <= λ (python-control and a sweep)."""
+    n_ctrl = robust_hinf(dm, rchc.K)
+    assert n_ctrl <= rchc.lam * (1 + 1e-6)
+    # the dense sweep agrees with python-control at the vertex where the norm is largest
+    worst = max(GRID, key=lambda d: hinf_control(*closed_loop(dm, rchc.K, d)))
+    n_sw = hinf_sweep(*closed_loop(dm, rchc.K, worst))
+    assert n_sw == pytest.approx(hinf_control(*closed_loop(dm, rchc.K, worst)), rel=1e-4)
+    # on the exact discretisation the closed loop is stable and the norm is finite and near λ
+    n_ex = robust_hinf(dm, rchc.K, exact=True)
+    assert np.isfinite(n_ex) and n_ex < 1.1 * rchc.lam
+
+
+def test_rchc_ellipsoid_constraint_by_sampling(dm, rchc):
+    """Random points on {xᵀN⁻¹x = ρ_f}: |z∞,i| <= 1, and the closed form is attained."""
+    rng = np.random.default_rng(1)
+    Lc = np.linalg.cholesky(rchc.N)
+    y = rng.standard_normal((20000, 8))
+    y /= np.linalg.norm(y, axis=1, keepdims=True)
+    X = np.sqrt(RHO_F) * y @ Lc.T
+    Z = X @ (dm.Cinfd + dm.Dinfd @ rchc.K).T
+    assert np.abs(Z).max() <= 1 + 1e-6
+    bound = lmi.ellipsoid_bounds(dm, rchc.N, rchc.K, RHO_F)
+    np.testing.assert_allclose(bound, rchc.verification.zinf_bound)
+    assert np.all(np.abs(Z).max(axis=0) <= bound * (1 + 1e-9))
+
+
+def test_rchc_cvxopt_cross_check(dm, rchc):
+    sol = lmi.solve_rchc(dm, RHO_F, solver="cvxopt")
+    assert sol.accepted and sol.solver == "cvxopt", sol.message
+    assert sol.lam2 == pytest.approx(rchc.lam2, rel=1e-4)
+    assert sol.iterations > 0
+
+
+def test_rchc_paper_form_reaches_reduced_optimum(dm, rchc):
+    sol = lmi.solve_rchc(dm, RHO_F, form="paper")
+    assert sol.accepted, sol.message
+    assert sol.lam2 >= rchc.lam2 * (1 - 1e-5)  # paper form is never better (only slack)
+    assert sol.lam2 == pytest.approx(rchc.lam2, rel=1e-4)
+    assert sol.vc.shape == (4, 2) and np.all(sol.vc > 0)
+    assert set(sol.verification.lmi_min_eig) == {"53", "54_1", "54_2", "54_3", "54_4"}
+
+
+def test_congruence_is_exact(dm, rchc):
+    """Solving from different coordinates gives the same optimum (exact change of variables)."""
+    M = lmi.model_matrices(dm)
+    c = lmi.Coordinates.from_N(rchc.N, M, "test")
+    sol = lmi.solve_rchc(dm, RHO_F, coords=c, max_stages=1)
+    assert sol.accepted and sol.stages == 1
+    assert sol.lam2 == pytest.approx(rchc.lam2, rel=1e-5)
+    # transformed closed loop is similar to the original one
+    Mt = lmi.transform_matrices(M, c)
+    K = rchc.K
+    A = M["Ad"] + M["Bud"] @ K + M["E1d"] @ np.diag([1, -1]) @ (M["F1d"] + M["F2d"] @ K)
+    Kt = K @ c.L
+    At = Mt["Ad"] + Mt["Bud"] @ Kt + Mt["E1d"] @ np.diag([1, -1]) @ (Mt["F1d"] + Mt["F2d"] @ Kt)
+    np.testing.assert_allclose(c.L @ At @ np.linalg.inv(c.L), A, atol=1e-9 * np.abs(A).max())
+
+
+def test_formulation_is_dpp():
+    for kind, form, w56 in (("rchc", "reduced", False), ("rchc", "paper", False),
+                            ("rcmhhc", "reduced", True), ("rcmhhc", "paper", True), ("rcmhhc", "paper", False)):
+        sdp = lmi.get_sdp(kind, form, w56)
+        assert sdp.problem.is_dcp(dpp=True)
+        assert sdp is lmi.get_sdp(kind, form, w56)  # compiled once
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("channel", DISTURBANCE_CHANNELS)
+def test_rchc_all_channels_two_solvers(channel):
+    dmc = lft_model(disturbance=channel).discretize(0.01)
+    a = lmi.solve_rchc(dmc, RHO_F, solver="clarabel")
+    b = lmi.solve_rchc(dmc, RHO_F, solver="cvxopt")
+    assert a.accepted and b.accepted, (a.message, b.message)
+    assert a.lam2 == pytest.approx(b.lam2, rel=1e-4)
+    assert robust_hinf(dmc, a.K) <= a.lam * (1 + 1e-6)
+    for d in GRID:
+        assert dissipation_violation(dmc, a.N, a.K, a.lam2, d) <= 1e-7
+    p = lmi.solve_rchc(dmc, RHO_F, form="paper")
+    assert p.accepted and p.lam2 == pytest.approx(a.lam2, rel=1e-4)
+
+
+# ------------------------------------------------------------------------------------------------
+# RCMHHC step (59)
+# ------------------------------------------------------------------------------------------------
+
+X_SMALL = np.array([0.01, 0, 0.01, 0, 0, 0, 0, 0])  # q1 = q2 = 0.01 rad, motors at 0 (FACTS.md)
+
+
+def test_rcmhhc_infeasible_at_sigma0_certified_by_cvxopt(dm):
+    sol = lmi.solve_rcmhhc(dm, X_SMALL, rho_f=RHO_F, sigma=0.0, solver="cvxopt")
+    assert sol.status == "infeasible" and not sol.accepted and sol.K is None
+
+
+def test_rcmhhc_feasible_with_sigma_and_verified(dm):
+    a = lmi.solve_rcmhhc(dm, X_SMALL, rho_f=RHO_F, sigma=10.0)
+    assert a.accepted, a.message
+    assert 20.0 < a.rho <= RHO_F * 11 * (1 + 1e-9)
+    H = np.linalg.inv(a.N)
+    assert float(X_SMALL @ H @ X_SMALL) <= a.rho * (1 + 1e-7)  # (55)
+    assert set(a.verification.lmi_min_eig) == {"53", "54_1", "54_2", "54_3", "54_4", "55"}
+    b = lmi.solve_rcmhhc(dm, X_SMALL, rho_f=RHO_F, sigma=10.0, solver="cvxopt", coords=a.coordinates)
+    assert b.accepted
+    assert b.objective == pytest.approx(a.objective, rel=1e-4)
+    # paper form (V multipliers, LMI (56)) reaches the same optimum
+    ck = 2.0 * float(X_SMALL @ H @ X_SMALL)
+    r = lmi.solve_rcmhhc(dm, X_SMALL, rho_f=RHO_F, sigma=10.0, ck=ck, coords=a.coordinates)
+    p = lmi.solve_rcmhhc(dm, X_SMALL, rho_f=RHO_F, sigma=10.0, ck=ck, form="paper", coords=a.coordinates)
+    assert r.accepted and p.accepted, (r.message, p.message)
+    assert "56" in p.verification.lmi_min_eig and "56" in r.verification.lmi_min_eig
+    assert p.objective == pytest.approx(r.objective, rel=1e-4)
+
+
+def test_rcmhhc_56_binds(dm):
+    """With c_k below the unconstrained ρ, (56) caps xᵀN⁻¹x <= c_k (scalar form ≡ LMI form)."""
+    free = lmi.solve_rcmhhc(dm, X_SMALL, rho_f=RHO_F, sigma=100.0)
+    ck = 0.9 * float(X_SMALL @ np.linalg.inv(free.N) @ X_SMALL)
+    cons = lmi.solve_rcmhhc(dm, X_SMALL, rho_f=RHO_F, sigma=100.0, ck=ck, coords=free.coordinates)
+    if cons.status == "infeasible":
+        pytest.fail("(56) with 0.9·c made the problem infeasible")
+    assert cons.accepted, cons.message
+    assert float(X_SMALL @ np.linalg.inv(cons.N) @ X_SMALL) <= ck * (1 + 1e-6)
+    assert cons.objective >= free.objective * (1 - 1e-6)
+
+
+def test_consistent_mode_keeps_constraint_guarantee(dm):
+    sigma = 10.0
+    sol = lmi.solve_rcmhhc(dm, X_SMALL, rho_f=RHO_F, sigma=sigma, constraint_mode="consistent")
+    assert sol.accepted, sol.message
+    zb = lmi.ellipsoid_bounds(dm, sol.N, sol.K, RHO_F * (1 + sigma))
+    assert np.all(zb <= 1 + 1e-6)
+    zx = np.abs((dm.Cinfd + dm.Dinfd @ sol.K) @ X_SMALL)
+    assert np.all(zx <= 1 + 1e-6)
+
+
+def test_solver_error_is_unknown_never_a_solution(dm, monkeypatch):
+    def broken(sdp, solver, opts):
+        return lmi.RawSolution("unknown", "solver_error", solver, None, -1, 0.0, "stub")
+
+    monkeypatch.setitem(lmi.BACKENDS, "broken", broken)
+    sol = lmi.solve_rcmhhc(dm, X_SMALL, sigma=10.0, backend="broken")
+    assert sol.status == "unknown" and sol.K is None and not sol.accepted
+
+    def lying(sdp, solver, opts):
+        # claims optimal but returns an unstable gain: verification must reject it
+        vals = {"N": np.eye(8), "R": np.zeros((2, 8)), "lam2": np.array(1.0), "tc": np.ones(2), "rho": np.array(1.0)}
+        return lmi.RawSolution("optimal", "optimal", solver, vals, 1, 0.0)
+
+    monkeypatch.setitem(lmi.BACKENDS, "lying", lying)
+    sol = lmi.solve_rcmhhc(dm, X_SMALL, sigma=10.0, backend="lying", coords=lmi.Coordinates.identity(),
+                           max_stages=1)
+    assert sol.status == "unverified" and not sol.accepted
+    assert any("53" in r for r in sol.verification.reasons)
+    assert sol.verification.rho_lft > 1
+
+
+def test_bad_arguments(dm):
+    with pytest.raises(ParameterError, match="rho_f"):
+        lmi.solve_rchc(dm, 0.0)
+    with pytest.raises(ParameterError, match="rho_f"):
+        lmi.solve_rchc(dm, np.nan)
+    with pytest.raises(ParameterError, match="form"):
+        lmi.solve_rchc(dm, 10.0, form="full")
+    with pytest.raises(ParameterError, match="solver"):
+        lmi.solve_rchc(dm, 10.0, solver="mosek")
+    with pytest.raises(ParameterError, match="backend"):
+        lmi.solve_rchc(dm, 10.0, backend="gpu")
+    with pytest.raises(ParameterError, match="sigma"):
+        lmi.solve_rcmhhc(dm, X_SMALL, sigma=-1.0)
+    with pytest.raises(ParameterError, match="constraint_mode"):
+        lmi.solve_rcmhhc(dm, X_SMALL, constraint_mode="strict")
