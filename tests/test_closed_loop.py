@@ -363,7 +363,8 @@ def test_rchc_end_to_end_uses_its_fixed_gain():
         np.testing.assert_array_equal(r.K[k], K)
         np.testing.assert_allclose(r.u[k], K @ r.x[k], rtol=1e-12, atol=1e-12)
     assert np.all(r.rho == s.rho_f) and np.all(r.sigma == 0.0)
-    assert len(set(r.status)) == 1
+    assert r.status == ["optimal"] + ["fixed"] * 149  # one solve of (51), then the same gain
+    assert r.summary()["solver_failures"] == [] and r.summary()["solve_time_ms"]["samples_with_solves"] == 1
     r_loop = run(ctrl, s, batched=False)
     np.testing.assert_allclose(r_loop.x, r.x, rtol=0, atol=1e-12)
 

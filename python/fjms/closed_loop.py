@@ -440,11 +440,24 @@ class ClosedLoopResult:
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary of the run (the per-controller block of ``summary.json``).
 
-        Keys: peak_u_norm [2], peak_q_norm [2] (max_k |z∞|), violations {u1, u2, q1, q2: lists of k},
-        lambda {min, max, final}, sigma_steps (k with σ_k > 0), fallback_steps (k with a fallback gain),
-        solve_time_ms {median, p95, max} over the samples at which the controller solved (RCHC: only
-        k = 0, the one solve of (51)), solver_failures (k at which no verified solve produced the applied gain: status not "optimal"/"fixed"
-        — e.g. "fallback" — or verified False), final_state_norm ‖x(S)‖₂, final_state, diverged_at, steps_run, dissipation {...}, wall_time_s.
+        Keys
+        ----
+        peak_u_norm, peak_q_norm : [2]
+            max_k |z∞,i(k)| for (u1, u2) and (q1, q2).
+        violations : {u1, u2, q1, q2: list of k}
+            Samples with |z∞,i(k)| > 1 (strict, no tolerance).
+        lambda : {min, max, final}
+            λ_k over the run.
+        sigma_steps, fallback_steps : list of k
+            σ_k > 0; the previous (certified) gain was re-used.
+        solver_failures : list of k
+            No verified solve produced the applied gain: status not "optimal"/"fixed" (e.g. "fallback") or
+            verified False.
+        solve_time_ms : {median, p95, max, samples_with_solves}
+            Over the samples at which the controller solved (RCHC: only k = 0, the one solve of (51)).
+        final_state_norm, final_state, diverged_at, steps_run, dissipation, wall_time_s
+            ‖x(S)‖₂ (None if not finite), x(S), see :class:`ClosedLoopResult`.
+
         Statistics are over the samples that were run; NaN never appears (None instead).
         """
         n = self.steps_run

@@ -1,7 +1,8 @@
 """The paper's Figures 6–12 from closed-loop results (matplotlib, Agg canvas; no global backend change).
 
 Each figure shows every controller of the run on one axis against the sample index k (t = k·Ts), with the
-constraint bounds ±1 drawn on the normalised outputs and the samples that violate them marked.
+constraint bounds ±1 drawn on the normalised outputs and the samples that violate them marked; the
+disturbance windows of eq. (64) are shaded and the stiffness switches of eq. (63) drawn as dash-dotted lines.
 
 =========  =====================================================  ================
 file       content (paper caption)                                unit
@@ -95,6 +96,13 @@ def paper_figures(results: Mapping[str, ClosedLoopResult], out_dir: str | Path) 
                     ax.plot(bad, y[bad], "o", color=style["color"], markersize=3.5, linestyle="none",
                             label=f"{style['label'].split(' ')[0]}: |·| > 1 at {bad.size} samples")
             Ts = res.scenario.Ts
+        if results:
+            first = next(iter(results.values())).scenario
+            for j, (a, b, _) in enumerate(first.w_windows):
+                ax.axvspan(a, b, color="0.5", alpha=0.08, linewidth=0,
+                           label=r"disturbance window ($\omega \neq 0$)" if j == 0 else None)
+            for a, _, _ in first.stiffness[1:]:
+                ax.axvline(a, color="0.5", linestyle="-.", linewidth=0.7)
         if constrained:
             for b in (1.0, -1.0):
                 ax.axhline(b, color="black", linestyle=":", linewidth=1.0,
