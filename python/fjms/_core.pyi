@@ -1,0 +1,62 @@
+# Type stubs of the Rust extension module fjms._core (hand-written; keep in sync with rust/src/py/mod.rs).
+# Users never import _core: the public API is fjms.plant, fjms.discretize and fjms.Params.
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+MAX_THREADS: int
+MAX_SUBSTEPS: int
+PAPER_ZOH_MIN_RCOND: float
+
+_F64 = npt.NDArray[np.float64]
+
+class Params:
+    def __init__(
+        self,
+        *,
+        L1: float = 0.5,
+        L2: float = 0.5,
+        Lc1: float = 0.25,
+        Lc2: float = 0.25,
+        m1: float = 20.0,
+        m2: float = 10.0,
+        I1: float = 5.6,
+        I2: float = 2.8,
+        J1: float = 6.183,
+        J2: float = 0.858,
+        k1: float = 1000.0,
+        k2: float = 1000.0,
+        g: float = 9.81,
+    ) -> None: ...
+    def alphas(self) -> tuple[float, float, float, float, float]: ...
+
+def dynamics(x: _F64, u: _F64, w: _F64, params: Params, k: _F64, bw: _F64) -> _F64: ...
+def rk4_step(
+    x: _F64, u: _F64, w: _F64, params: Params, k: _F64, bw: _F64, ts: float, substeps: int
+) -> _F64: ...
+def simulate(
+    x0: _F64,
+    u_seq: _F64,
+    w_seq: _F64,
+    k_seq: _F64,
+    params: Params,
+    bw: _F64,
+    ts: float,
+    substeps: int,
+    threads: int | None = None,
+) -> tuple[_F64, _F64, npt.NDArray[np.int64]]: ...
+def simulate_fixed_gain(
+    gain: _F64,
+    x0: _F64,
+    w_seq: _F64,
+    k_seq: _F64,
+    params: Params,
+    bw: _F64,
+    ts: float,
+    substeps: int,
+    threads: int | None = None,
+) -> tuple[_F64, _F64, npt.NDArray[np.int64]]: ...
+def expm(m: _F64) -> _F64: ...
+def zoh(a: _F64, b: _F64, ts: float) -> tuple[_F64, _F64]: ...
+def paper_zoh(a: _F64, b: _F64, ts: float) -> tuple[_F64, _F64]: ...
