@@ -11,6 +11,7 @@ pub mod error;
 pub mod integrate;
 pub mod params;
 pub mod plant;
+mod trig;
 pub mod types;
 
 #[cfg(feature = "python")]

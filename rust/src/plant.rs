@@ -9,6 +9,7 @@
 
 use crate::error::{check_finite, check_positive, Result};
 use crate::params::Params;
+use crate::trig;
 use crate::types::{Input, InputMatrix, State, Stiffness};
 
 /// Parameters pre-processed for fast evaluation of the dynamics (α's of eq. 4, 1/J).
@@ -40,9 +41,9 @@ impl Plant {
         let [a1, a2, a3, a4, a5] = self.a;
         let (q1, dq1, q2, dq2) = (x[0], x[1], x[2], x[3]);
         let (th1, dth1, th2, dth2) = (x[4], x[5], x[6], x[7]);
-        let (s2, c2) = q2.sin_cos();
-        let s1 = q1.sin();
-        let s12 = (q1 + q2).sin();
+        let (s2, c2) = trig::sin_cos(q2);
+        let s1 = trig::sin(q1);
+        let s12 = trig::sin(q1 + q2);
         // Spring torques k (θ − q).
         let t1 = k[0] * (th1 - q1);
         let t2 = k[1] * (th2 - q2);
