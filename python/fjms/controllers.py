@@ -25,7 +25,7 @@ RCMHHC failure policy (per sample k)
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 import numpy as np
 

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -524,9 +524,11 @@ class Verification:
         All checks passed (LMIs, positivity, Schur on the LFT and on the exact discretisation,
         and for RCHC the ellipsoid bound).
     min_eig : float
-        min over all LMIs of λ_min(M) / max(‖M‖₂, 1) (≥ -MIN_EIG_REL_TOL required).
+        min over all LMIs of λ_min(M)/‖M‖₂ in physical coordinates (>= -MIN_EIG_REL_TOL required).
+    min_eig_scaled : float
+        The same after the congruence x = L x̃ with L = chol(N) (Ñ = I); also required >= -1e-7.
     lmi_min_eig : dict
-        Per LMI name the worst λ_min(M)/‖M‖₂.
+        Per LMI name the worst λ_min(M)/‖M‖₂ (physical coordinates).
     rho_lft : float
         Largest spectral radius of Ad + Bud K + E1d δ(F1d + F2d K) over the δ vertices.
     rho_exact : float
@@ -539,6 +541,7 @@ class Verification:
 
     passed: bool
     min_eig: float
+    min_eig_scaled: float
     lmi_min_eig: dict[str, float]
     rho_lft: float
     rho_exact: float
@@ -586,6 +589,25 @@ def ellipsoid_bounds(dmodel: Any, N: np.ndarray, K: np.ndarray, rho: float) -> n
     return np.sqrt(np.maximum(q, 0.0) * float(rho))
 
 
+def _lmi_min_eigs(M: Mapping[str, np.ndarray], v: Mapping[str, Any], *, kind: str, form: str,
+                  with_56: bool) -> tuple[dict[str, float], float]:
+    """λ_min(M)/‖M‖₂ for every LMI of :func:`lmi_blocks` at numeric values (-inf if not finite)."""
+    per: dict[str, float] = {}
+    blocks = lmi_blocks(M, v, kind=kind, form=form, with_56=with_56, lib=_NumpyLib)
+    for name, mats in blocks.items():
+        for j, m in enumerate(mats):
+            m = np.asarray(m, dtype=float)
+            if not np.all(np.isfinite(m)):
+                rel = -np.inf
+            else:
+                nrm = float(np.linalg.norm(m, 2))
+                if m.shape == (1, 1):  # scalar (56) of the reduced form: c_k − ρ, relative to c_k
+                    nrm = max(abs(float(v.get("ck", 0.0))), abs(float(v.get("rho", 0.0))))
+                rel = float(np.linalg.eigvalsh(m)[0]) / nrm if nrm > 0 else 0.0
+            per[name if len(mats) == 1 else f"{name}_{j + 1}"] = rel
+    return per, min(per.values())
+
+
 def verify(
     dmodel: Any,
     values: Mapping[str, Any],
@@ -599,8 +621,9 @@ def verify(
 ) -> Verification:
     """Check a candidate (physical coordinates) as required before it may be applied.
 
-    1. Every LMI of :func:`lmi_blocks` evaluated in numpy: λ_min >= -1e-7·‖M‖₂; N ≻ 0, T_c > 0
-       (and V_c > 0 in the paper form); for RCMHHC ρ <= ρ_f(1+σ) (60).
+    1. Every LMI of :func:`lmi_blocks` evaluated in numpy: λ_min >= -1e-7·‖M‖₂, in the physical
+       coordinates and again after the congruence with chol(N); N ≻ 0, T_c > 0 (and V_c > 0 in the
+       paper form); for RCMHHC ρ <= ρ_f(1+σ) (60) and, directly, x'N⁻¹x <= ρ (55), <= c_k (56).
     2. Schur stability on the LFT vertices and on the exact discretisation (vertices + grid).
     3. RCHC only: the ellipsoid bound on |z∞,i| <= 1 (with 1e-6 relative slack).
 
@@ -611,38 +634,54 @@ def verify(
     v.update({k: data[k] for k in ("inv_rho54", "x", "ck") if k in data})
     N = 0.5 * (np.asarray(v["N"]) + np.asarray(v["N"]).T)
     v["N"] = N
-    per: dict[str, float] = {}
-    worst = np.inf
+    M = model_matrices(dmodel)
+    n_pd = True
     try:
         np.linalg.cholesky(N)
     except np.linalg.LinAlgError:
+        n_pd = False
         reasons.append("N not positive definite")
     if np.any(np.asarray(v["tc"]) <= 0.0):
         reasons.append("T_c not positive")
     if form == "paper" and np.any(np.asarray(v["vc"]) <= 0.0):
         reasons.append("V_c not positive")
-    blocks = lmi_blocks(model_matrices(dmodel), v, kind=kind, form=form, with_56=with_56, lib=_NumpyLib)
-    for name, mats in blocks.items():
-        for j, m in enumerate(mats):
-            m = np.asarray(m, dtype=float)
-            if not np.all(np.isfinite(m)):
-                reasons.append(f"LMI ({name}) not finite")
-                rel = -np.inf
-            else:
-                nrm = max(float(np.linalg.norm(m, 2)), 1e-300)
-                rel = float(np.linalg.eigvalsh(m)[0]) / nrm
-            key = name if len(mats) == 1 else f"{name}_{j + 1}"
-            per[key] = rel
-            worst = min(worst, rel)
-            if rel < -MIN_EIG_REL_TOL:
-                reasons.append(f"LMI ({key}) min eig/norm = {rel:.3e} < -{MIN_EIG_REL_TOL:g}")
+    per, worst = _lmi_min_eigs(M, v, kind=kind, form=form, with_56=with_56)
+    for key, rel in per.items():
+        if not rel >= -MIN_EIG_REL_TOL:
+            reasons.append(f"LMI ({key}) min eig/norm = {rel:.3e} < -{MIN_EIG_REL_TOL:g}")
+    worst_scaled = -np.inf
+    if n_pd and np.all(np.isfinite(N)):
+        # The same LMIs after the congruence x = L x̃, L = chol(N) (Ñ = I): congruence preserves
+        # inertia, and in these coordinates the relative test is not blunted by N's spread.
+        c = Coordinates.from_N(N, M, source="check")
+        Li = np.linalg.inv(c.L)
+        vs = dict(v)
+        vs["N"] = Li @ N @ Li.T
+        vs["R"] = np.asarray(v["R"]) @ Li.T
+        vs["tc"] = np.asarray(v["tc"]) / c.s**2
+        if "vc" in v:
+            vs["vc"] = np.asarray(v["vc"]) / (c.s**2)[None, :]
+        if "x" in v:
+            vs["x"] = Li @ np.asarray(v["x"], dtype=float)
+        per_s, worst_scaled = _lmi_min_eigs(transform_matrices(M, c), vs, kind=kind, form=form, with_56=with_56)
+        for key, rel in per_s.items():
+            if not rel >= -MIN_EIG_REL_TOL:
+                reasons.append(f"LMI ({key}) in N-scaled coordinates: min eig/norm = {rel:.3e}")
     if kind == "rcmhhc":
         rb = float(data["rho_bound"])
-        if float(v["rho"]) > rb * (1.0 + 1e-9):
-            reasons.append(f"rho = {float(v['rho']):.6g} > rho_f(1+sigma) = {rb:.6g} (60)")
+        rho = float(v["rho"])
+        if not rho <= rb * (1.0 + 1e-9):
+            reasons.append(f"rho = {rho:.6g} > rho_f(1+sigma) = {rb:.6g} (60)")
+        if n_pd:
+            x = np.asarray(v["x"], dtype=float)
+            xNx = float(x @ np.linalg.solve(N, x))
+            if not xNx <= rho * (1.0 + 1e-6) + 1e-12:
+                reasons.append(f"(55): x'N^-1x = {xNx:.6g} > rho = {rho:.6g}")
+            if with_56 and not xNx <= float(v["ck"]) * (1.0 + 1e-6) + 1e-12:
+                reasons.append(f"(56): x'N^-1x = {xNx:.6g} > c_k = {float(v['ck']):.6g}")
     K = v.get("K")
     if K is None:
-        K = np.linalg.solve(N, np.asarray(v["R"]).T).T if not reasons else np.full((2, 8), np.nan)
+        K = np.linalg.solve(N, np.asarray(v["R"]).T).T if n_pd else np.full((2, 8), np.nan)
     zb = None
     if np.all(np.isfinite(K)):
         r_lft, r_ex = schur_checks(dmodel, K, n_grid)
@@ -660,6 +699,7 @@ def verify(
     return Verification(
         passed=not reasons,
         min_eig=float(worst),
+        min_eig_scaled=float(worst_scaled),
         lmi_min_eig=per,
         rho_lft=float(r_lft),
         rho_exact=float(r_ex),

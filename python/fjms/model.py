@@ -53,7 +53,7 @@ U_MAX: tuple[float, float] = (100.0, 50.0)
 #: Link-angle limits q_max (rad), section 6.
 Q_MAX: tuple[float, float] = (0.15, 0.15)
 
-_LINK_RATE_ROWS = (1, 3)  # 0-based rows of q̇1, q̇2 (= z2 = q̈ rows of A)
+_QDDOT_ROWS = (1, 3)  # 0-based rows of q̇1, q̇2 in ẋ: z2 = q̈ picks these rows
 
 
 def _finite_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -213,8 +213,9 @@ class LFTModel:
     Bw : ndarray (8, 2)
         Disturbance matrix (see :func:`disturbance_matrix`).
     E1 : ndarray (8, 2)
-        Uncertainty input matrix (``B_η`` of eq. 17): column i is ``-W_i ∂ẋ/∂(k_i(q_i-θ_i))``... i.e.
-        ``ΔA = E1 δ F1`` exactly, eq. (20)-(21).
+        Uncertainty input matrix (``B_η`` of eq. 17, eq. 21 transposed): column i is W_i times the
+        response of ẋ to a unit torque ``k̄_i (q_i − θ_i)`` in joint i, i.e. rows 2, 4 = −W_i M(0)⁻¹e_i and
+        row 6 or 8 = W_i/J_i, so that ``A(k̄(1 + W δ)) − A(k̄) = E1 δ F1`` exactly (A is affine in k).
     F1 : ndarray (2, 8)
         Uncertainty output matrix (``C_v``): row i = k̄_i (e_{q_i} - e_{θ_i}).
     F2 : ndarray (2, 2)
@@ -478,7 +479,7 @@ def lft_model(
         E1[1, i] = -M0inv[0, i] * Wa[i]
         E1[3, i] = -M0inv[1, i] * Wa[i]
         E1[ti, i] = Wa[i] / J
-    rows = list(_LINK_RATE_ROWS)
+    rows = list(_QDDOT_ROWS)
     Cinf = np.zeros((4, 8))
     Cinf[2, 0] = 1.0 / Q_MAX[0]
     Cinf[3, 2] = 1.0 / Q_MAX[1]
