@@ -675,9 +675,10 @@ def verify(
         if n_pd:
             x = np.asarray(v["x"], dtype=float)
             xNx = float(x @ np.linalg.solve(N, x))
-            if not xNx <= rho * (1.0 + 1e-6) + 1e-12:
+            slack = 1e-9 * rb  # absolute slack on the scale of the ρ bound (interior-point answers at x = 0)
+            if not xNx <= rho + 1e-6 * max(abs(rho), xNx) + slack:
                 reasons.append(f"(55): x'N^-1x = {xNx:.6g} > rho = {rho:.6g}")
-            if with_56 and not xNx <= float(v["ck"]) * (1.0 + 1e-6) + 1e-12:
+            if with_56 and not xNx <= float(v["ck"]) * (1.0 + 1e-6) + slack:
                 reasons.append(f"(56): x'N^-1x = {xNx:.6g} > c_k = {float(v['ck']):.6g}")
     K = v.get("K")
     if K is None:
