@@ -4,7 +4,8 @@
 ``campaign``, ``report`` and ``worst-case`` are registered by :mod:`fjms.cli_campaign`.
 
 Exit codes: 0 done; 2 bad arguments or bad scenario; 3 the run failed (solver failure without certified
-fallback, a diverged state, an output that cannot be written) — the message on stderr says why.
+fallback, a diverged state, an output that cannot be written) — the message on stderr says why; 130 when
+interrupted with Ctrl-C during a run.
 """
 
 from __future__ import annotations
@@ -22,11 +23,12 @@ from typing import Any
 from . import cli_campaign
 from .errors import FjmsError, ScenarioError
 
-__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_USAGE", "EXIT_RUN_FAILED"]
+__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_USAGE", "EXIT_RUN_FAILED", "EXIT_INTERRUPTED"]
 
 EXIT_OK = 0
 EXIT_USAGE = 2
 EXIT_RUN_FAILED = 3
+EXIT_INTERRUPTED = 130
 
 _PAPER_DESCRIPTION = """\
 Reproduce the simulation study of section 6 of Li et al. (Mathematics 2023, 11, 3593): the fixed-gain robust
@@ -210,6 +212,9 @@ def _cmd_paper(args: argparse.Namespace) -> int:
                     results[name] = run(controller, scenario, progress=lambda done, total: bar.update(1))
             else:
                 results[name] = run(controller, scenario)
+        except KeyboardInterrupt:
+            _err(f"interrupted during the {name.upper()} run; nothing was written")
+            return EXIT_INTERRUPTED
         except FjmsError as e:
             notes = "; ".join(getattr(e, "__notes__", []))
             _err(f"the {name.upper()} run failed: {type(e).__name__}: {e}" + (f" ({notes})" if notes else ""))

@@ -101,8 +101,9 @@ def paper_figures(results: Mapping[str, ClosedLoopResult], out_dir: str | Path) 
             for j, (a, b, _) in enumerate(first.w_windows):
                 ax.axvspan(a, b, color="0.5", alpha=0.08, linewidth=0,
                            label=r"disturbance window ($\omega \neq 0$)" if j == 0 else None)
-            for a, _, _ in first.stiffness[1:]:
-                ax.axvline(a, color="0.5", linestyle="-.", linewidth=0.7)
+            for j, (a, _, _) in enumerate(first.stiffness[1:]):
+                ax.axvline(a, color="0.5", linestyle="-.", linewidth=0.7,
+                           label="real stiffness switch (eq. 63)" if j == 0 else None)
         if constrained:
             for b in (1.0, -1.0):
                 ax.axhline(b, color="black", linestyle=":", linewidth=1.0,
