@@ -238,6 +238,24 @@ def test_sigma_cap_forces_rchc_fallback_at_k0(dm):
     assert c.sigma_schedule(X_SMALL) == [0.0]
 
 
+def test_backend_crash_is_unknown_not_untyped(dm, monkeypatch):
+    """A backend raising an arbitrary exception is recorded as "unknown"; the policy takes over."""
+    fl = Flaky()
+    monkeypatch.setitem(lmi.BACKENDS, "flaky", fl)
+    c = RCMHHC(dm, backend="flaky", retry_solver=None)
+    K0, _ = c.step(np.zeros(8))
+
+    def boom(sdp, solver, opts):
+        raise KeyError("backend exploded")
+
+    monkeypatch.setitem(lmi.BACKENDS, "flaky", boom)
+    K1, r1 = c.step(X_SMALL * 0.1)
+    assert r1.fallback and "KeyError" in r1.message
+    np.testing.assert_array_equal(K1, K0)
+    with pytest.raises(SolverError):
+        RCHC(dm, backend="flaky", retry_solver=None).solve()
+
+
 def test_k0_total_failure_raises_typed(dm, monkeypatch):
     fl = Flaky()
     fl.on = False

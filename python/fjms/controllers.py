@@ -69,6 +69,18 @@ def _check_dmodel(dmodel: Any) -> Any:
     return dmodel
 
 
+def _guarded(solver: str, solve: Any) -> lmi.LMISolution:
+    """Run a solve; a crash of a backend or solver (anything but an fjms error) becomes "unknown"."""
+    try:
+        return solve()
+    except FjmsError:
+        raise
+    except Exception as exc:  # a backend/solver crash is "unknown", never a solution
+        nan = float("nan")
+        return lmi.LMISolution("unknown", "exception", solver, None, None, None, nan, nan, nan, None, None,
+                               nan, -1, 0.0, lmi.Coordinates.identity(), 1, None, f"{type(exc).__name__}: {exc}")
+
+
 def _inv_spd(N: np.ndarray) -> np.ndarray:
     Lc = np.linalg.cholesky(0.5 * (N + N.T))
     Li = np.linalg.inv(Lc)
@@ -217,13 +229,13 @@ class RCHC:
         if self._result is not None:
             return self._result
         attempts = [
-            lmi.solve_rchc(self.dmodel, self.rho_f, form=self.form, solver=self.solver, backend=self.backend,
-                           solver_opts=self.solver_opts)
+            _guarded(self.solver, lambda: lmi.solve_rchc(self.dmodel, self.rho_f, form=self.form, solver=self.solver,
+                                                         backend=self.backend, solver_opts=self.solver_opts))
         ]
         if not attempts[-1].accepted and self.retry_solver is not None:
             attempts.append(
-                lmi.solve_rchc(self.dmodel, self.rho_f, form=self.form, solver=self.retry_solver,
-                               backend=self.backend)
+                _guarded(self.retry_solver, lambda: lmi.solve_rchc(self.dmodel, self.rho_f, form=self.form,
+                                                                   solver=self.retry_solver, backend=self.backend))
             )
         self._attempts = attempts
         sol = attempts[-1]
@@ -391,20 +403,12 @@ class RCMHHC:
     # -- one sample ----------------------------------------------------------------------------
     def _attempt(self, x: np.ndarray, sigma: float, ck: float | None, solver: str,
                  coords: lmi.Coordinates | None, retry_seeds: bool) -> lmi.LMISolution:
-        try:
-            return lmi.solve_rcmhhc(
-                self.dmodel, x, rho_f=self.rho_f, sigma=sigma, ck=ck, chi1=self.chi1, chi2=self.chi2,
-                constraint_mode=self.constraint_mode, form=self.form, solver=solver, backend=self.backend,
-                solver_opts=self.solver_opts if solver == self.solver else None, coords=coords,
-                max_stages=2, retry_seeds=retry_seeds,
-            )
-        except FjmsError:
-            raise
-        except Exception as exc:  # a backend/solver crash is "unknown", never a solution
-            nan = float("nan")
-            return lmi.LMISolution("unknown", "exception", solver, None, None, None, nan, nan, nan, None, None,
-                                   nan, 0, 0.0, coords or lmi.Coordinates.identity(), 1, None,
-                                   f"{type(exc).__name__}: {exc}")
+        return _guarded(solver, lambda: lmi.solve_rcmhhc(
+            self.dmodel, x, rho_f=self.rho_f, sigma=sigma, ck=ck, chi1=self.chi1, chi2=self.chi2,
+            constraint_mode=self.constraint_mode, form=self.form, solver=solver, backend=self.backend,
+            solver_opts=self.solver_opts if solver == self.solver else None, coords=coords,
+            max_stages=2, retry_seeds=retry_seeds,
+        ))
 
     def step(self, x: Any) -> tuple[np.ndarray, StepRecord]:
         """Solve (59) at x(k) with the failure policy; returns (K (2, 8) finite, StepRecord).
