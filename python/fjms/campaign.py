@@ -1202,9 +1202,53 @@ def _chunks(ids: Sequence[int], size: int) -> list[list[int]]:
     return [list(ids[k : k + size]) for k in range(0, len(ids), size)]
 
 
+def _proc_identity(pid: int) -> tuple[str, str] | None:
+    """(state, start time) of a process from /proc, None if it is gone; ("?", "") without /proc."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            stat = fh.read().decode("ascii", "replace")
+    except FileNotFoundError:
+        if not os.path.isdir("/proc/self"):
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                return None
+            except PermissionError:
+                pass
+            return ("?", "")
+        return None
+    except OSError:
+        return ("?", "")
+    fields = stat[stat.rindex(")") + 2 :].split()
+    return (fields[0], fields[19])  # state, starttime (fields 3 and 22 of proc(5))
+
+
+def _orphan_watchdog(driver: int, start: str) -> None:
+    while True:
+        time.sleep(0.5)
+        ident = _proc_identity(driver)
+        if ident is None or ident[0] in ("Z", "X") or (start and ident[1] != start):
+            os._exit(1)
+
+
+def _worker_init(driver: int, start: str) -> None:
+    """Worker initializer: exit when the driver process is gone (dead, zombie, or its pid reused).
+
+    A killed driver cannot shut its pool down, and a forkserver pool worker keeps the forkserver alive and
+    holds both ends of its task queue, so without this it would wait for work forever.
+    """
+    import threading
+
+    threading.Thread(target=_orphan_watchdog, args=(driver, start), daemon=True, name="fjms-orphan-watchdog").start()
+
+
 def _new_pool(workers: int) -> cf.ProcessPoolExecutor:
     ctx = multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn")
-    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    ident = _proc_identity(os.getpid())
+    return cf.ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=_worker_init,
+        initargs=(os.getpid(), ident[1] if ident else ""),
+    )
 
 
 def _execute(
@@ -1313,7 +1357,7 @@ def _execute_dask(
                 f = client.submit(_run_task, ev_f, prep_f, [cases[i] for i in ids], att, faults, pure=False)
                 futs[f] = ids
             pending = []
-            for fut in as_completed(list(futs)):
+            for fut in as_completed(list(futs), loop=client.loop):
                 ids = futs.pop(fut)
                 try:
                     rows = fut.result()

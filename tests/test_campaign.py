@@ -1,0 +1,420 @@
+"""Tests of fjms.campaign: plan, runner (processes, Dask), store, faults, evaluators, worst-case search.
+
+The machinery tests use LinearTestEvaluator (a cheap deterministic case function) so that they exercise
+plan/runner/store only; the evaluator tests at the end run the real plant and controllers on few, short cases.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sqlite3
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from fjms import campaign
+from fjms.campaign import EXECUTION_COLUMNS, CampaignConfig, LinearTestEvaluator
+from fjms.errors import ParameterError
+
+PYTHON_DIR = str(Path(campaign.__file__).absolute().parent.parent)
+
+
+def _ev(n=8, seed=3, **kw):
+    cfg = CampaignConfig(n=n, seed=seed, **kw)
+    return LinearTestEvaluator(cfg, steps=30, batch_size=2)
+
+
+def _run(out, n=8, seed=3, workers=1, **kw):
+    opts = {k: kw.pop(k) for k in list(kw) if k in ("random_phase", "x0_scale", "disturbance_scale", "delta", "delta_scale")}
+    return campaign.run(out, n, seed, evaluator=_ev(n, seed, **opts), workers=workers, **opts, **kw)
+
+
+def _rows(out):
+    df = pd.read_parquet(Path(out) / "runs.parquet")
+    return df.drop(columns=[c for c in EXECUTION_COLUMNS if c in df]).sort_values("case_id").reset_index(drop=True)
+
+
+# ------------------------------------------------------------------------------------------------- plan
+def test_case_draws_come_from_the_spawned_seed_sequence():
+    cfg = CampaignConfig(n=10, seed=12345, random_phase=True, x0_scale=2.0, disturbance_scale=0.5, delta_scale=2.0)
+    cases = campaign.plan(cfg)
+    children = np.random.SeedSequence(12345).spawn(10)
+    for i in (0, 3, 9):
+        u = np.random.default_rng(children[i]).random(9)
+        c = cases[i]
+        assert c.case_id == i
+        assert c.delta == pytest.approx((2.0 * (2 * u[0] - 1), 2.0 * (2 * u[1] - 1)), abs=0, rel=1e-15)
+        assert c.amplitude_scale == pytest.approx(0.5 * u[2], rel=1e-15)
+        assert c.phase == pytest.approx(2 * math.pi * u[3], rel=1e-15)
+        q1, dq1, q2, dq2 = 0.02 * (2 * u[4] - 1), 0.2 * (2 * u[5] - 1), 0.02 * (2 * u[6] - 1), 0.2 * (2 * u[7] - 1)
+        assert c.x0_offset == pytest.approx((q1, dq1, q2, dq2, q1, dq1, q2, dq2), rel=1e-14)
+
+
+def test_a_case_depends_only_on_seed_and_id():
+    small = campaign.plan(CampaignConfig(n=5, seed=7, random_phase=True, x0_scale=1.0))
+    large = campaign.plan(CampaignConfig(n=500, seed=7, random_phase=True, x0_scale=1.0))
+    picked = campaign.plan(CampaignConfig(n=500, seed=7, random_phase=True, x0_scale=1.0), ids=[4, 2])
+    assert small == large[:5]
+    assert picked == [large[4], large[2]]
+    other = campaign.plan(CampaignConfig(n=5, seed=8, random_phase=True, x0_scale=1.0))
+    assert all(a.delta != b.delta for a, b in zip(small, other))
+
+
+def test_options_do_not_shift_other_draws():
+    a = campaign.plan(CampaignConfig(n=6, seed=1))
+    b = campaign.plan(CampaignConfig(n=6, seed=1, random_phase=True, x0_scale=1.0))
+    assert [c.delta for c in a] == [c.delta for c in b]
+    assert [c.phase for c in a] == [None] * 6
+    assert all(c.x0_offset == (0.0,) * 8 for c in a)
+
+
+def test_delta_designs_cover_their_sets():
+    F = 2.5
+    v = campaign.plan(CampaignConfig(n=8, seed=0, delta="vertices", delta_scale=F))
+    assert [c.delta for c in v[:4]] == [(-F, -F), (F, -F), (-F, F), (F, F)]
+    assert [c.delta for c in v[4:]] == [c.delta for c in v[:4]]
+    g = campaign.plan(CampaignConfig(n=9, seed=0, delta="grid", delta_scale=F))
+    assert sorted({c.delta for c in g}) == sorted((a, b) for a in (-F, 0.0, F) for b in (-F, 0.0, F))
+    n = 50
+    lhs = campaign.plan(CampaignConfig(n=n, seed=4, delta="lhs", delta_scale=F))
+    d = np.array([c.delta for c in lhs])
+    assert np.all(np.abs(d) <= F)
+    for j in range(2):  # exactly one point per stratum in each dimension (Latin hypercube property)
+        strata = np.floor((d[:, j] / F + 1) / 2 * n).astype(int)
+        assert sorted(strata) == list(range(n))
+    u = campaign.plan(CampaignConfig(n=200, seed=4, delta_scale=F))
+    du = np.array([c.delta for c in u])
+    assert np.all(np.abs(du) <= F) and du.min() < -0.9 * F and du.max() > 0.9 * F
+
+
+# ------------------------------------------------------------------------------------------- validation
+@pytest.mark.parametrize(
+    "kw, word",
+    [
+        ({"n": 0}, "n"),
+        ({"n": -3}, "n"),
+        ({"delta_scale": -0.1}, "delta_scale"),
+        ({"delta_scale": 5.0}, "F*W"),
+        ({"delta_scale": float("nan")}, "delta_scale"),
+        ({"disturbance_scale": -1.0}, "disturbance_scale"),
+        ({"x0_scale": -1.0}, "x0_scale"),
+        ({"steps": 0}, "steps"),
+        ({"controller": "lqr"}, "controller"),
+        ({"delta": "sobol"}, "delta"),
+        ({"workers": 0}, "workers"),
+        ({"seed": -1}, "seed"),
+    ],
+)
+def test_bad_arguments_are_refused_before_any_work(tmp_path, kw, word):
+    args = {"n": 4, "seed": 0}
+    args.update(kw)
+    out = tmp_path / "c"
+    n, seed = args.pop("n"), args.pop("seed")
+    with pytest.raises(ParameterError, match=word):
+        campaign.run(out, n, seed, evaluator=LinearTestEvaluator(CampaignConfig(n=4, seed=0)), **args)
+    assert not (out / "store.sqlite").exists()
+
+
+def test_unwritable_out_dir_is_refused(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(ParameterError, match="not writable"):
+        _run(blocker / "sub", n=2)
+
+
+def test_unknown_option_is_refused(tmp_path):
+    with pytest.raises(TypeError):
+        campaign.run(tmp_path, 2, 0, delta_scael=1.0)  # type: ignore[call-arg]
+
+
+def test_bad_fault_spec_is_refused(tmp_path, monkeypatch):
+    monkeypatch.setenv(campaign.FAULT_ENV, "explode:3")
+    with pytest.raises(ParameterError, match=campaign.FAULT_ENV):
+        _run(tmp_path / "c", n=2)
+    assert not (tmp_path / "c" / "store.sqlite").exists()
+
+
+def test_unreachable_scheduler_fails_fast_before_work(tmp_path):
+    out = tmp_path / "c"
+    with pytest.raises(ParameterError, match="unreachable"):
+        _run(out, n=2, scheduler="tcp://127.0.0.1:9", connect_timeout=1.0)
+    assert not (out / "store.sqlite").exists()
+    with pytest.raises(ParameterError, match="scheduler"):
+        _run(out, n=2, scheduler="localhost:8786")
+
+
+# ------------------------------------------------------------------------------------ runner and store
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref")
+    res = _run(out, n=8, workers=1, random_phase=True, x0_scale=1.0, disturbance_scale=20.0)
+    assert (res.n_total, res.n_skipped, res.n_run, res.n_errors) == (8, 0, 8, 0)
+    return _rows(out)
+
+
+def test_reference_rows_are_complete_and_meaningful(reference):
+    assert list(reference.case_id) == list(range(8))
+    assert (reference.error == "").all()
+    # the scaled disturbance drives some cases over the q bound: the metrics are not constant
+    assert reference.worst_peak_norm.nunique() == 8
+    assert (reference.viol_steps_q1 + reference.viol_steps_q2 > 0).any()
+    assert not (reference.viol_steps_q1 + reference.viol_steps_q2 > 0).all()
+
+
+def test_rows_identical_for_two_workers(tmp_path, reference):
+    res = _run(tmp_path / "w2", n=8, workers=2, random_phase=True, x0_scale=1.0, disturbance_scale=20.0,
+               batch_size=1)
+    assert res.n_run == 8
+    pd.testing.assert_frame_equal(_rows(tmp_path / "w2"), reference)
+
+
+def test_rows_identical_on_a_dask_local_cluster(tmp_path, reference):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=1, processes=False, threads_per_worker=2, dashboard_address=None, host="127.0.0.1",
+        protocol="tcp",
+    ) as cluster:
+        res = _run(tmp_path / "dask", n=8, scheduler=cluster.scheduler_address, connect_timeout=5.0,
+                   random_phase=True, x0_scale=1.0, disturbance_scale=20.0)
+    assert res.n_run == 8
+    pd.testing.assert_frame_equal(_rows(tmp_path / "dask"), reference)
+
+
+def test_campaign_json_and_resume_refuses_other_arguments(tmp_path):
+    out = tmp_path / "c"
+    _run(out, n=4)
+    meta = json.loads((out / "campaign.json").read_text())
+    assert meta["plan_size"] == 4 and meta["seed"] == 3
+    assert meta["arguments"]["n"] == 4 and meta["arguments"]["evaluator"] == "linear_test"
+    assert {"fjms", "numpy", "python"} <= set(meta["versions"])
+    again = _run(out, n=4)
+    assert (again.n_skipped, again.n_run) == (4, 0)
+    with pytest.raises(ParameterError, match="delta_scale"):
+        _run(out, n=4, delta_scale=0.5)
+    with pytest.raises(ParameterError, match="different arguments"):
+        _run(out, n=5)
+
+
+def test_store_never_duplicates_and_compaction_is_atomic(tmp_path):
+    with campaign.Store(tmp_path) as st:
+        assert st.put([{"case_id": 1, "x": 1.0}, {"case_id": 0, "x": float("nan")}]) == 2
+        assert st.put([{"case_id": 1, "x": 2.0}]) == 0
+        assert st.begin_attempt([0, 1]) == {0: 1, 1: 1}
+        assert st.begin_attempt([1]) == {1: 2}
+        p = st.compact()
+        assert st.put([{"case_id": 2, "x": 3.0}]) == 1
+        p2 = st.compact()
+    assert p == p2 == tmp_path / "runs.parquet"
+    df = pd.read_parquet(p)
+    assert list(df.case_id) == [0, 1, 2] and df.x.iloc[1] == 1.0 and math.isnan(df.x.iloc[0])
+    assert not [f for f in os.listdir(tmp_path) if f.endswith(".tmp")]
+    db = sqlite3.connect(tmp_path / "store.sqlite")
+    assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+
+
+# ------------------------------------------------------------------------------------------------ faults
+def test_killed_worker_case_is_rerun_and_campaign_completes(tmp_path, reference, monkeypatch):
+    monkeypatch.setenv(campaign.FAULT_ENV, "kill:3")
+    res = _run(tmp_path / "k", n=8, workers=2, random_phase=True, x0_scale=1.0, disturbance_scale=20.0)
+    assert (res.n_run, res.n_errors) == (8, 0)
+    raw = pd.read_parquet(tmp_path / "k" / "runs.parquet")
+    assert raw.set_index("case_id").attempts[3] == 2
+    pd.testing.assert_frame_equal(_rows(tmp_path / "k"), reference)
+
+
+def test_raising_case_is_stored_with_its_error(tmp_path, monkeypatch):
+    monkeypatch.setenv(campaign.FAULT_ENV, "raise:5")
+    res = _run(tmp_path / "r", n=8, workers=1)
+    assert (res.n_run, res.n_errors) == (8, 1)
+    df = pd.read_parquet(tmp_path / "r" / "runs.parquet").set_index("case_id")
+    assert "InjectedFault" in df.error[5]
+    assert (df.drop(index=5).error == "").all()
+    assert math.isnan(df.peak_u_norm_1[5]) and np.isfinite(df.drop(index=5).peak_u_norm_1).all()
+    assert df.delta1[5] == campaign.plan(CampaignConfig(n=8, seed=3), ids=[5])[0].delta[0]
+
+
+class _Boom(LinearTestEvaluator):
+    def evaluate(self, cases, prepared):
+        if any(c.case_id == 2 for c in cases):
+            raise FloatingPointError("case 2 is poisoned")
+        return super().evaluate(cases, prepared)
+
+
+def test_genuine_error_in_a_batch_is_attributed_to_its_case():
+    cfg = CampaignConfig(n=4, seed=0)
+    ev = _Boom(cfg, steps=5)
+    rows = campaign._run_task(ev, ev.prepare(None), campaign.plan(cfg), {}, campaign.parse_faults(""))
+    assert [r["case_id"] for r in rows] == [0, 1, 2, 3]
+    assert rows[2]["error"] == "FloatingPointError: case 2 is poisoned"
+    assert [r["error"] for r in rows if r["case_id"] != 2] == ["", "", ""]
+
+
+def test_ctrl_c_leaves_finished_cases_on_disk_and_resume_completes(tmp_path, reference, monkeypatch):
+    out = tmp_path / "int"
+    monkeypatch.setenv(campaign.FAULT_ENV, "driver-int:2")
+    with pytest.raises(KeyboardInterrupt):
+        _run(out, n=8, workers=1, batch_size=1, random_phase=True, x0_scale=1.0, disturbance_scale=20.0)
+    partial = pd.read_parquet(out / "runs.parquet")
+    assert 2 in set(partial.case_id) and len(partial) < 8
+    with campaign.Store(out) as st:
+        assert st.finished_ids() == set(partial.case_id)
+    monkeypatch.delenv(campaign.FAULT_ENV)
+    res = _run(out, n=8, workers=1, batch_size=1, random_phase=True, x0_scale=1.0, disturbance_scale=20.0)
+    assert res.n_skipped == len(partial) and res.n_run == 8 - len(partial)
+    pd.testing.assert_frame_equal(_rows(out), reference)
+
+
+_DRIVER = textwrap.dedent(
+    """
+    import sys
+    from fjms import campaign
+    cfg = campaign.CampaignConfig(n=8, seed=3, random_phase=True, x0_scale=1.0, disturbance_scale=20.0)
+    ev = campaign.LinearTestEvaluator(cfg, steps=30, batch_size=2)
+    campaign.run(sys.argv[1], 8, 3, evaluator=ev, workers=2, batch_size=1, random_phase=True, x0_scale=1.0,
+                 disturbance_scale=20.0)
+    """
+)
+
+
+def test_killed_driver_rerun_completes_without_lost_or_duplicated_rows(tmp_path, reference):
+    out = tmp_path / "drv"
+    env = dict(os.environ, PYTHONPATH=PYTHON_DIR + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env[campaign.FAULT_ENV] = "driver-kill:4"
+    p = subprocess.run([sys.executable, "-c", _DRIVER, str(out)], env=env, capture_output=True, timeout=120)
+    assert p.returncode == -9, p.stderr.decode()
+    with campaign.Store(out) as st:
+        done = st.finished_ids()
+    assert 4 in done and len(done) < 8
+    assert not (out / "runs.parquet").exists()
+    env.pop(campaign.FAULT_ENV)
+    p = subprocess.run([sys.executable, "-c", _DRIVER, str(out)], env=env, capture_output=True, timeout=120)
+    assert p.returncode == 0, p.stderr.decode()
+    rows = _rows(out)
+    assert list(rows.case_id) == list(range(8))  # none lost, none duplicated
+    pd.testing.assert_frame_equal(rows, reference)
+
+
+# ----------------------------------------------------------------------------------------------- metrics
+def test_metrics_from_a_hand_made_trajectory():
+    x = np.zeros((4, 8))
+    x[:, 0] = [0.0, 0.1, 0.2, 0.16]  # q1: samples 2 and 3 above 0.15
+    x[:, 2] = [0.0, -0.03, 0.0, 0.0]
+    u = np.array([[10.0, 0.0], [-150.0, 25.0], [0.0, -60.0]])
+    m = campaign.metrics_from_trajectory(x, u, -1, u_max=(100, 50), q_max=(0.15, 0.15))
+    assert m["peak_u_norm_1"] == pytest.approx(1.5) and m["peak_u_norm_2"] == pytest.approx(1.2)
+    assert m["peak_q_norm_1"] == pytest.approx(0.2 / 0.15) and m["peak_q_norm_2"] == pytest.approx(0.2)
+    assert (m["viol_steps_u1"], m["viol_steps_u2"], m["viol_steps_q1"], m["viol_steps_q2"]) == (1, 1, 2, 0)
+    assert m["violation_steps"] == 3  # samples 1, 2, 3
+    assert m["worst_peak_norm"] == pytest.approx(1.5) and m["max_violation"] == pytest.approx(0.5)
+    assert m["diverged"] is False
+    x[3] = np.nan
+    m = campaign.metrics_from_trajectory(x, u, 3, u_max=(100, 50), q_max=(0.15, 0.15))
+    assert m["diverged"] is True and m["diverged_at"] == 3 and m["viol_steps_q1"] == 1
+
+
+# ---------------------------------------------------------------------------------------------------- CLI
+def _parser():
+    from fjms import cli_campaign
+
+    p = argparse.ArgumentParser(prog="fjms")
+    cli_campaign.register(p.add_subparsers(dest="command", required=True))
+    return p
+
+
+def test_cli_registers_subcommands_with_handlers():
+    p = _parser()
+    for argv in (["campaign", "--out", "d", "--n", "3", "--seed", "1"], ["report", "d"],
+                 ["worst-case", "--controller", "rchc", "--out", "d"]):
+        ns = p.parse_args(argv)
+        assert callable(ns.func) and ns.func is ns.handler
+    with pytest.raises(SystemExit) as e:
+        p.parse_args(["campaign", "--out", "d", "--n", "0", "--seed", "1"])
+    assert e.value.code == 2
+    with pytest.raises(SystemExit) as e:
+        p.parse_args(["campaign", "--out", "d", "--n", "3", "--seed", "1", "--bogus"])
+    assert e.value.code == 2
+
+
+def test_cli_campaign_bad_arguments_exit_2(tmp_path, capsys):
+    p = _parser()
+    ns = p.parse_args(["campaign", "--out", str(tmp_path / "c"), "--n", "3", "--seed", "1", "--delta-scale", "5"])
+    assert ns.func(ns) == 2
+    assert "F*W" in capsys.readouterr().err
+    ns = p.parse_args(["campaign", "--out", str(tmp_path / "c"), "--n", "3", "--seed", "1", "--scheduler",
+                       "tcp://127.0.0.1:9", "--connect-timeout", "1", "--quiet"])
+    assert ns.func(ns) == 2
+    assert "unreachable" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------- real evaluators (plant, SDP)
+def test_fixed_gain_batch_matches_step_by_step_closed_loop(tmp_path):
+    """The batched Rust path (one gain, B cases) against closed_loop.run stepping rk4_step one sample at a time."""
+    from fjms import closed_loop
+
+    steps = 60
+    res = campaign.run(tmp_path / "fg", 3, 11, controller="rchc", steps=steps, delta_scale=3.0,
+                       random_phase=True, x0_scale=1.0, workers=1)
+    assert res.n_errors == 0
+    df = pd.read_parquet(tmp_path / "fg" / "runs.parquet")
+    gain = json.loads((tmp_path / "fg" / "gain.json").read_text())
+    assert {"status", "solver", "iterations", "solve_time", "verification", "lam"} <= set(gain)
+    cfg = CampaignConfig(n=3, seed=11, controller="rchc", steps=steps, delta_scale=3.0, random_phase=True,
+                         x0_scale=1.0)
+    base = closed_loop.Scenario().replace(steps=steps)
+    ctrl = closed_loop.build_controller("rchc", base)
+    for case in campaign.plan(cfg):
+        sc = campaign._case_scenario(base, case, (0.2, 0.2))
+        assert sc.stiffness == ((0, 1 + 0.2 * case.delta[0], 1 + 0.2 * case.delta[1]),)
+        ref = closed_loop.run(ctrl, sc, batched=False)
+        np.testing.assert_allclose(ref.K[0], gain["K"], rtol=1e-9, atol=1e-9)
+        row = df.set_index("case_id").loc[case.case_id]
+        zu = np.nanmax(np.abs(ref.u), axis=0) / (100.0, 50.0)
+        zq = np.nanmax(np.abs(ref.x[:, [0, 2]]), axis=0) / 0.15
+        np.testing.assert_allclose([row.peak_u_norm_1, row.peak_u_norm_2], zu, rtol=1e-8)
+        np.testing.assert_allclose([row.peak_q_norm_1, row.peak_q_norm_2], zq, rtol=1e-8)
+        assert bool(row.diverged) == (ref.diverged_at >= 0)
+
+
+def test_moving_horizon_case_runs_through_closed_loop(tmp_path):
+    res = campaign.run(tmp_path / "mh", 1, 5, controller="rcmhhc", steps=8, workers=1)
+    df = pd.read_parquet(tmp_path / "mh" / "runs.parquet")
+    assert res.n_run == 1 and df.error.iloc[0] == "", df.error.iloc[0]
+    row = df.iloc[0]
+    assert row.controller == "rcmhhc" and np.isfinite(row.lambda_min) and row.lambda_max >= row.lambda_min
+    assert row.solve_time_max >= row.solve_time_median > 0
+
+
+def test_worst_case_search_beats_the_vertices(tmp_path):
+    res = campaign.worst_case("rchc", budget=8, steps=100, out=tmp_path / "wc")
+    objs = [e["objective"] for e in res.evaluations]
+    assert len(objs) <= 8 and [e["stage"] for e in res.evaluations[:4]] == ["vertex"] * 4
+    assert res.worst_peak_norm == max(objs)
+    assert all(abs(d) <= 1 for d in res.delta) and 0 <= res.amplitude_scale <= 1
+    assert res.guarantee["constraint_bound"] == 1.0 and res.guarantee["lmi_lambda_max"] > 0
+    names = {p.name for p in res.files}
+    assert names == {"worst_case.csv", "worst_case.json"}
+    saved = json.loads((tmp_path / "wc" / "worst_case.json").read_text())
+    assert saved["worst_peak_norm"] == pytest.approx(res.worst_peak_norm)
+
+
+@pytest.mark.slow
+def test_fixed_gain_campaign_identical_rows_local_and_dask(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    kw = dict(controller="rchc", delta_scale=3.0, random_phase=True, x0_scale=1.0)
+    campaign.run(tmp_path / "a", 40, 2, workers=1, **kw)
+    campaign.run(tmp_path / "b", 40, 2, workers=2, batch_size=7, **kw)
+    with distributed.LocalCluster(n_workers=1, processes=False, dashboard_address=None, host="127.0.0.1",
+                                   protocol="tcp") as cl:
+        campaign.run(tmp_path / "c", 40, 2, scheduler=cl.scheduler_address, **kw)
+    a = _rows(tmp_path / "a")
+    pd.testing.assert_frame_equal(_rows(tmp_path / "b"), a)
+    pd.testing.assert_frame_equal(_rows(tmp_path / "c"), a)
+
