@@ -161,6 +161,18 @@ def test_congruence_is_exact(dm, rchc):
     np.testing.assert_allclose(c.L @ At @ np.linalg.inv(c.L), A, atol=1e-9 * np.abs(A).max())
 
 
+def test_seed_retry_recovers_from_bad_coordinates(dm, rchc):
+    """Starting from the physical coordinates (where Clarabel is known to fail, FACTS.md) the seeds
+    of lmi.seed_coordinates still lead to the same verified optimum; each start is recorded."""
+    seeds = lmi.seed_coordinates(dm)
+    assert seeds[-1].source == "identity" and all(np.all(c.s > 0) for c in seeds)
+    for c in seeds[:-1]:
+        np.testing.assert_allclose(c.L, np.tril(c.L))  # Cholesky factors
+    sol = lmi.solve_rchc(dm, RHO_F, coords=lmi.Coordinates.identity(), retry_seeds=True)
+    assert sol.accepted, sol.message
+    assert sol.lam2 == pytest.approx(rchc.lam2, rel=1e-5)
+
+
 def test_formulation_is_dpp():
     for kind, form, w56 in (("rchc", "reduced", False), ("rchc", "paper", False),
                             ("rcmhhc", "reduced", True), ("rcmhhc", "paper", True), ("rcmhhc", "paper", False)):
