@@ -368,7 +368,8 @@ def test_fixed_gain_batch_matches_step_by_step_closed_loop(tmp_path):
     assert {"status", "solver", "iterations", "solve_time", "verification", "lam"} <= set(gain)
     cfg = CampaignConfig(n=3, seed=11, controller="rchc", steps=steps, delta_scale=3.0, random_phase=True,
                          x0_scale=1.0)
-    base = closed_loop.Scenario().replace(steps=steps)
+    base = campaign._base_scenario(cfg)
+    assert base.steps == steps and base.w_windows == ((0, 20, 1.0),)
     ctrl = closed_loop.build_controller("rchc", base)
     for case in campaign.plan(cfg):
         sc = campaign._case_scenario(base, case, (0.2, 0.2))

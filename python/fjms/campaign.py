@@ -449,9 +449,13 @@ def _base_scenario(config: CampaignConfig) -> Any:
     from . import closed_loop
 
     sc = closed_loop.Scenario() if config.scenario is None else closed_loop.Scenario.from_dict(dict(config.scenario))
-    changes: dict[str, Any] = {"constraint_mode": config.constraint_mode}
+    # the stiffness schedule is replaced by each case's constant k̄(1 + Wδ); nominal until then
+    changes: dict[str, Any] = {"constraint_mode": config.constraint_mode, "stiffness": ((0, 1.0, 1.0),)}
     if config.steps is not None:
-        changes["steps"] = config.steps
+        S = config.steps
+        changes["steps"] = S
+        # a shorter run keeps the parts of the disturbance windows that fall inside it
+        changes["w_windows"] = tuple((a, min(b, S - 1), s) for a, b, s in sc.w_windows if a < S)
     return sc.replace(**changes)
 
 
@@ -483,11 +487,15 @@ class FixedGainEvaluator:
     threads: int | None = None
     name: str = "fixed_gain"
 
+    def __post_init__(self) -> None:
+        if self.params is not None and not isinstance(self.params, Mapping):
+            self.params = self.params.as_dict()  # picklable
+
     def prepare(self, out_dir: str | os.PathLike[str] | None) -> dict[str, Any]:
         from . import closed_loop
         from .params import Params
 
-        params = self.params if self.params is not None else Params()
+        params = Params(**self.params) if self.params is not None else Params()
         base = _base_scenario(self.config)
         gain_path = None if out_dir is None else Path(out_dir) / "gain.json"
         if gain_path is not None and gain_path.exists():
@@ -512,12 +520,12 @@ class FixedGainEvaluator:
             }
             if gain_path is not None:
                 _atomic_write_text(gain_path, json.dumps(rec, indent=2))
-        return {"gain": rec, "params": params, "scenario": base}
+        return {"gain": rec, "params": params.as_dict(), "scenario": base}
 
     def evaluate(self, cases: Sequence[Case], prepared: Mapping[str, Any]) -> list[dict[str, Any]]:
         from . import plant
 
-        params, base, rec = prepared["params"], prepared["scenario"], prepared["gain"]
+        params, base, rec = _params(prepared["params"]), prepared["scenario"], prepared["gain"]
         K = np.asarray(rec["K"], dtype=float)
         t0 = time.perf_counter()
         scenarios = [_case_scenario(base, c, self.config.W) for c in cases]
@@ -572,16 +580,20 @@ class MovingHorizonEvaluator:
     batch_size: int = 1
     name: str = "moving_horizon"
 
+    def __post_init__(self) -> None:
+        if self.params is not None and not isinstance(self.params, Mapping):
+            self.params = self.params.as_dict()  # picklable
+
     def prepare(self, out_dir: str | os.PathLike[str] | None) -> dict[str, Any]:
         from .params import Params
 
-        params = self.params if self.params is not None else Params()
-        return {"params": params, "scenario": _base_scenario(self.config)}
+        params = Params(**self.params) if self.params is not None else Params()
+        return {"params": params.as_dict(), "scenario": _base_scenario(self.config)}
 
     def evaluate(self, cases: Sequence[Case], prepared: Mapping[str, Any]) -> list[dict[str, Any]]:
         from . import closed_loop
 
-        params, base = prepared["params"], prepared["scenario"]
+        params, base = _params(prepared["params"]), prepared["scenario"]
         u_max, q_max = _limits(params, self.config.W, base)
         rows = []
         for c in cases:
@@ -617,6 +629,13 @@ def _moving_horizon_columns(res: Any) -> dict[str, Any]:
         "solve_time_median": float(np.median(st)) if st.size else float("nan"),
         "solve_time_max": float(st.max()) if st.size else float("nan"),
     }
+
+
+def _params(d: Mapping[str, float]) -> Any:
+    """fjms.Params from its as_dict() (the Rust-backed object does not pickle, so tasks carry the dict)."""
+    from .params import Params
+
+    return Params(**d)
 
 
 def _limits(params: Any, W: Sequence[float], scenario: Any) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -1551,7 +1570,7 @@ def _guarantee(
     """Rerun the worst point through closed_loop.run; LMI bounds beside what was achieved."""
     from . import closed_loop
 
-    params = prepared["params"]
+    params = _params(prepared["params"])
     case = Case(0, (float(theta[0]), float(theta[1])), float(theta[2]), phase, (0.0,) * 8)
     sc = _case_scenario(base, case, config.W)
     ctrl = closed_loop.build_controller(controller, sc, params=params, W=config.W,
