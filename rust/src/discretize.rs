@@ -83,6 +83,38 @@ fn pade13(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
     (u, v)
 }
 
+/// Degree choice and scaling of Higham (2005): the Padé pair `(U, V)` of `M / 2^s` and `s`.
+fn pade_scaled(m: &DMatrix<f64>) -> Result<(DMatrix<f64>, DMatrix<f64>, i32)> {
+    let norm = norm1(m);
+    for (deg, theta) in THETA {
+        if norm <= theta {
+            let coeffs: &[f64] = match deg {
+                3 => &B3,
+                5 => &B5,
+                7 => &B7,
+                _ => &B9,
+            };
+            let (u, v) = pade_low(m, coeffs);
+            return Ok((u, v, 0));
+        }
+    }
+    let s = (norm / THETA13).log2().ceil().max(0.0);
+    if s > 1100.0 {
+        return Err(overflow(norm));
+    }
+    let s = s as i32;
+    let (u, v) = pade13(&(m * 2f64.powi(-s)));
+    Ok((u, v, s))
+}
+
+fn overflow(norm: f64) -> FjmsError {
+    FjmsError::param("M", "of 1-norm small enough that exp(M) is representable", norm)
+}
+
+fn singular_pade() -> FjmsError {
+    FjmsError::param("M", "a matrix whose Padé denominator is invertible", f64::NAN)
+}
+
 /// The matrix exponential `e^M` of a square, finite matrix.
 ///
 /// # Errors
@@ -90,50 +122,55 @@ fn pade13(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
 /// or a norm so large that `e^M` overflows.
 pub fn expm(m: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     check_square("M", m)?;
+    if m.nrows() == 0 {
+        return Ok(DMatrix::zeros(0, 0));
+    }
+    let (u, v, squarings) = pade_scaled(m)?;
+    let mut r = (&v - &u).lu().solve(&(v + u)).ok_or_else(singular_pade)?;
+    for _ in 0..squarings {
+        r = &r * &r;
+    }
+    check_finite("exp(M)", r.as_slice()).map_err(|_| overflow(norm1(m)))?;
+    Ok(r)
+}
+
+/// `e^M − I`, evaluated without the cancellation of forming `e^M` first.
+///
+/// With the Padé approximant `r(M) = (V − U)⁻¹(V + U)`, `r(M) − I = (V − U)⁻¹ 2U`, and each
+/// squaring `e^{2Y} − I = E (E + 2I)` with `E = e^Y − I`. For small `‖M‖` the result keeps its
+/// relative accuracy, where `expm(M) − I` keeps only about `eps / ‖M‖`. (For strongly decaying
+/// `M` use [`expm`]: there `e^M = I + E` would cancel instead.)
+///
+/// # Errors
+/// As [`expm`].
+pub fn expm_minus_identity(m: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+    check_square("M", m)?;
     let n = m.nrows();
     if n == 0 {
         return Ok(DMatrix::zeros(0, 0));
     }
-    let norm = norm1(m);
-    let (mut r, squarings) = 'choose: {
-        for (deg, theta) in THETA {
-            if norm <= theta {
-                let coeffs: &[f64] = match deg {
-                    3 => &B3,
-                    5 => &B5,
-                    7 => &B7,
-                    _ => &B9,
-                };
-                break 'choose (solve_pade(pade_low(m, coeffs))?, 0);
-            }
-        }
-        let s = (norm / THETA13).log2().ceil().max(0.0);
-        if s > 1100.0 {
-            return Err(FjmsError::param("M", "of 1-norm small enough that exp(M) is representable", norm));
-        }
-        let s = s as i32;
-        let scaled = m * 2f64.powi(-s);
-        (solve_pade(pade13(&scaled))?, s)
-    };
+    let (u, v, squarings) = pade_scaled(m)?;
+    let mut e = (v - &u).lu().solve(&(u * 2.0)).ok_or_else(singular_pade)?;
     for _ in 0..squarings {
-        r = &r * &r;
+        let mut e_plus_2i = e.clone();
+        for i in 0..n {
+            e_plus_2i[(i, i)] += 2.0;
+        }
+        e = &e * e_plus_2i;
     }
-    check_finite("exp(M)", r.as_slice()).map_err(|_| {
-        FjmsError::param("M", "of 1-norm small enough that exp(M) is representable", norm)
-    })?;
-    Ok(r)
-}
-
-fn solve_pade((u, v): (DMatrix<f64>, DMatrix<f64>)) -> Result<DMatrix<f64>> {
-    let p = &v + &u;
-    let q = v - u;
-    q.lu().solve(&p).ok_or_else(|| FjmsError::param("M", "a matrix whose Padé denominator is invertible", f64::NAN))
+    check_finite("exp(M)", e.as_slice()).map_err(|_| overflow(norm1(m)))?;
+    Ok(e)
 }
 
 fn check_zoh_args(a: &DMatrix<f64>, b: &DMatrix<f64>, ts: f64) -> Result<()> {
     check_square("A", a)?;
     if b.nrows() != a.nrows() {
-        return Err(FjmsError::shape("B", format!("({}, m)", a.nrows()), format!("({}, {})", b.nrows(), b.ncols())));
+        let n = a.nrows();
+        return Err(FjmsError::shape(
+            "B",
+            format!("({n}, m) to match A of shape ({n}, {n})"),
+            format!("({}, {})", b.nrows(), b.ncols()),
+        ));
     }
     check_finite("B", b.as_slice())?;
     check_positive("Ts", ts)
@@ -154,12 +191,14 @@ pub fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, ts: f64) -> Result<(DMatrix<f64>,
 
 /// The paper's form of eq. (27): `Ad = e^{A Ts}`, `Bd = A⁻¹ (e^{A Ts} − I) B`.
 ///
+/// `e^{A Ts} − I` comes from [`expm_minus_identity`] (no cancellation for small `A Ts`), and
+/// `A⁻¹(·)` is an LU solve, not an explicit inverse.
+///
 /// # Errors
 /// Besides the argument checks of [`zoh`], refuses `A` whose reciprocal 1-norm condition number is
 /// below [`PAPER_ZOH_MIN_RCOND`] (the formula then loses every digit); use [`zoh`] instead.
 pub fn paper_zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, ts: f64) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
     check_zoh_args(a, b, ts)?;
-    let n = a.nrows();
     let lu = a.clone().lu();
     let rcond = match lu.try_inverse() {
         Some(inv) => 1.0 / (norm1(a) * norm1(&inv)),
@@ -172,8 +211,9 @@ pub fn paper_zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, ts: f64) -> Result<(DMatrix
             rcond,
         ));
     }
-    let ad = expm(&(a * ts)).map_err(|_| FjmsError::param("A", "such that exp(A Ts) is representable", norm1(a) * ts))?;
-    let rhs = (&ad - DMatrix::<f64>::identity(n, n)) * b;
+    let not_representable = |_| FjmsError::param("A", "such that exp(A Ts) is representable", norm1(a) * ts);
+    let ad = expm(&(a * ts)).map_err(not_representable)?;
+    let rhs = expm_minus_identity(&(a * ts)).map_err(not_representable)? * b;
     let bd = a.clone().lu().solve(&rhs).ok_or_else(|| FjmsError::param("A", "invertible", rcond))?;
     Ok((ad, bd))
 }
@@ -206,6 +246,15 @@ mod tests {
         let n = DMatrix::from_row_slice(3, 3, &[0.0, 2.0, 5.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0]);
         let exact = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 5.0 + 3.0, 0.0, 1.0, 3.0, 0.0, 0.0, 1.0]);
         assert!(rel(&expm(&n).unwrap(), &exact) < 1e-15);
+    }
+
+    #[test]
+    fn expm_minus_identity_keeps_relative_accuracy() {
+        for x in [-1e-10f64, 3e-7, -0.2, 4.0, 30.0] {
+            let e = expm_minus_identity(&DMatrix::from_element(1, 1, x)).unwrap()[(0, 0)];
+            let err = (e / x.exp_m1() - 1.0).abs();
+            assert!(err < 5e-15 * x.abs().max(1.0), "x = {x}: {err:e}");
+        }
     }
 
     #[test]
