@@ -73,6 +73,11 @@ class Params:
         # Rust validates (finite, > 0, 0 < Lc <= L, g >= 0) and keeps its own copy.
         object.__setattr__(self, "_inner", _core.Params(**self.as_dict()))
 
+    def __reduce__(self) -> tuple[type["Params"], tuple[float, ...]]:
+        # Pickle by value (the Rust copy is rebuilt and re-validated on load), so Params
+        # travel to worker processes and Dask workers.
+        return (Params, tuple(self.as_dict().values()))
+
     def as_dict(self) -> dict[str, float]:
         """The fields as a plain ``{name: value}`` dict (insertion order = field order)."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
