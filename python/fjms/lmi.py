@@ -26,8 +26,15 @@ the problem in the physical coordinates. Every problem is therefore solved in co
 ``x = L x̃`` with ``N ≈ L Lᵀ`` (a Cholesky factor of a near-optimal N: the previous step's, or a
 first-stage solve) and with the uncertainty channels balanced by ``E1 δ F1 = (E1 S) δ (S⁻¹ F1)``.
 Both are exact congruences: the feasible set, λ and ρ are unchanged, and ``N = L Ñ Lᵀ``,
-``R = R̃ Lᵀ``, ``T_c = S T̃_c S`` map the answer back. Verification is always done in the
-physical coordinates.
+``R = R̃ Lᵀ``, ``T_c = S T̃_c S`` map the answer back. Verification is done in the physical
+coordinates and again in the chol(N) coordinates of the answer itself.
+
+Measured (2-core machine, shared load; scripts /tmp/control/measure_channels.py and
+scenario_run.py of the issue-3 report): with the LQR seed (q, r) = (1, 1) Clarabel solves
+RCHC for all four channels in one stage (21-28 iterations) and agrees with CVXOPT to <= 1.1e-5
+in λ²; along the 150-step paper scenario every σ = 0 problem that is infeasible made Clarabel
+report NumericalError / infeasible_inaccurate (never a false "optimal"), CVXOPT then certified
+infeasibility, and the σ_fb re-solve in the previous step's coordinates was accepted.
 """
 
 from __future__ import annotations
