@@ -370,14 +370,21 @@ def test_rchc_end_to_end_uses_its_fixed_gain():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("mode", ["paper", "consistent"])
-def test_rcmhhc_paper_run(mode):
-    s = Scenario(constraint_mode=mode)
+def test_rcmhhc_paper_run():
+    """The 150-step RCMHHC run of section 6 (150 SDP solves; the CLI slow test covers consistent mode)."""
+    s = Scenario()
     ctrl = closed_loop.build_controller("rcmhhc", s)
     r = run(ctrl, s)
     assert r.diverged_at == -1 and len(r.records) == 150
     assert np.all(np.isfinite(r.K)) and np.all(np.isfinite(r.lam))
     for k in range(150):
         np.testing.assert_allclose(r.u[k], r.K[k] @ r.x[k], rtol=1e-12, atol=1e-12)
-    # σ_k > 0 exactly when ρ_k exceeds ρ_f (eq. 60: ρ_k = ρ_f (1 + σ_k))
-    np.testing.assert_allclose(r.rho, s.rho_f * (1.0 + r.sigma), rtol=1e-6)
+    # ρ_k is minimised subject to ρ_k <= ρ_f (1 + σ_k) (eq. 60); a fallback sets ρ_k = x(k)ᵀH_{k-1}x(k)
+    ok = ~r.fallback
+    assert np.all(r.rho[ok] <= s.rho_f * (1.0 + r.sigma[ok]) * (1 + 1e-6) + 1e-6)
+    assert np.all(r.lam >= 0) and r.summary()["lambda"]["min"] == pytest.approx(float(np.min(r.lam)))
+    # the paper's claims, measured on our plant (docs/paper_comparison.md): all constraints satisfied and
+    # Theorem 1 property 3 (D(k) <= x(0)ᵀH0x(0) = 0) along the nonlinear run
+    assert r.violations() == {"u1": [], "u2": [], "q1": [], "q2": []}
+    assert r.summary()["dissipation"]["holds_all_k"]
+    assert np.all(r.energy_gain[np.isfinite(r.energy_gain)] <= r.lam_bar[np.isfinite(r.energy_gain)])

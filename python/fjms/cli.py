@@ -57,7 +57,8 @@ disturbance (link_rate | link_acc | link_torque | motor_torque), w_amplitude, w_
 [k_start, k_end, sign]), stiffness (list of [k_start, factor1, factor2]), rho_f, chi1, chi2, constraint_mode;
 unknown keys and out-of-range values are rejected (exit code 2).
 
-Exit codes: 0 done, 2 bad arguments or scenario, 3 the run failed (message says why).
+Exit codes: 0 done, 2 bad arguments or scenario, 3 the run failed (message says why; a diverged closed loop
+still writes its outputs), 130 interrupted.
 """
 
 
