@@ -318,3 +318,20 @@ def test_rcmhhc_paper_form_matches_reduced_along_run(dm, m):
     assert a.accepted and b.accepted and cc.accepted
     assert b.objective == pytest.approx(a.objective, rel=1e-4)
     assert cc.objective == pytest.approx(a.objective, rel=1e-4)
+
+
+@pytest.mark.slow
+def test_paper_scenario_150_steps(dm, m):
+    """The paper's section-6 run (x0 = 0, ω of eq. 64, stiffness 0.8/1.2/1.6·k̄) on the Rust plant.
+
+    Guaranteed by construction: every applied gain is finite, verified and certified (paper mode), and σ
+    is raised only after a failed σ = 0 attempt. Reproduced outcome of the paper: constraints held."""
+    c = RCMHHC(dm)
+    xs, Ks, recs = run(c, m, 150)
+    assert np.all(np.isfinite(xs))
+    assert all(r.verified and r.certified for r in recs)
+    assert all(r.infeasible + r.retries >= 1 for r in recs if r.sigma > 0)
+    assert any(r.sigma > 0 for r in recs)
+    u = np.einsum("kij,kj->ki", Ks, xs[:-1])
+    assert np.all(np.abs(u) <= np.array([100.0, 50.0]))
+    assert np.all(np.abs(xs[:, [0, 2]]) <= 0.15)

@@ -460,7 +460,9 @@ class RCMHHC:
             return self._apply(x, chosen, sigma_used, ck, iters, t, solves, retries, infeasible, msgs)
         return self._fallback(x, iters, t, solves, retries, infeasible, msgs, last_solver)
 
-    def _apply(self, x, sol, sigma, ck, iters, t, solves, retries, infeasible, msgs):
+    def _apply(self, x: np.ndarray, sol: lmi.LMISolution, sigma: float, ck: float | None, iters: int, t: float,
+               solves: int, retries: int, infeasible: int, msgs: list[str]) -> tuple[np.ndarray, StepRecord]:
+        """Accept a verified optimum: H_k = N_k⁻¹, h_k by the recursion of (56), next coordinates from N_k."""
         assert sol.K is not None and sol.N is not None and sol.verification is not None
         Hk = _inv_spd(sol.N)
         xHx = float(x @ Hk @ x)
@@ -498,7 +500,9 @@ class RCMHHC:
         self.k += 1
         return sol.K.copy(), rec
 
-    def _fallback(self, x, iters, t, solves, retries, infeasible, msgs, last_solver):
+    def _fallback(self, x: np.ndarray, iters: int, t: float, solves: int, retries: int, infeasible: int,
+                  msgs: list[str], last_solver: str) -> tuple[np.ndarray, StepRecord]:
+        """Policy step 4: re-use the previous gain (k = 0: the RCHC gain) with H_k = H_{k-1}, h_k = h_{k-1}."""
         if self.prev is None:
             # k = 0: the previous gain of an empty history is the RCHC gain (51) (same ρ_f, form).
             if self._rchc is None:
