@@ -145,6 +145,7 @@ def test_rcmhhc_closed_loop_paper_mode(dm, m):
             h0 = h_prev = float(x @ H @ x)
         else:
             ck = float(x @ H_prev @ x) + h0 - h_prev
+            assert r.ck == pytest.approx(ck, rel=1e-9, abs=1e-12)
             assert float(x @ H @ x) <= ck * (1 + 1e-6) + 1e-9  # (56)
             h_new = h_prev - (float(x @ H_prev @ x) - float(x @ H @ x))
             assert c.h_prev == pytest.approx(h_new, rel=1e-9, abs=1e-12)
@@ -191,6 +192,7 @@ def test_fallback_previous_gain_paper_mode(dm, monkeypatch):
     assert c.h_prev == h0  # h_k = h_{k-1}
     assert r1.sigma == pytest.approx(max(0.0, float(x1 @ H0 @ x1) / 10.0 - 1.0))
     assert r1.rho == pytest.approx(float(x1 @ H0 @ x1))
+    assert r1.ck == pytest.approx(float(x1 @ H0 @ x1) + c.h0 - h0)  # (56) bound; the old gain meets it
     assert r1.retries >= 1 and r1.solves >= 2 and "stub failure" in r1.message
     # recovers once the solver works again
     fl.on = True

@@ -129,6 +129,8 @@ class StepRecord:
         Number of infeasibility certificates met (σ raised because of them).
     message : str
         Why solves failed, if they did.
+    ck : float
+        c_k = x(k)ᵀH_{k-1}x(k) + h0 − h_{k-1}, the bound of (56) (nan at k = 0 and for RCHC).
     """
 
     lam: float
@@ -148,6 +150,7 @@ class StepRecord:
     retries: int = 0
     infeasible: int = 0
     message: str = ""
+    ck: float = float("nan")
 
 
 @dataclass(frozen=True, eq=False)
@@ -496,6 +499,7 @@ class RCMHHC:
             retries=retries,
             infeasible=infeasible,
             message="; ".join(msgs),
+            ck=float("nan") if ck is None else float(ck),
         )
         self.k += 1
         return sol.K.copy(), rec
@@ -520,6 +524,7 @@ class RCMHHC:
         assert self.H_prev is not None
         sfb = self.fallback_sigma(x)
         rho = float(x @ self.H_prev @ x)
+        ck = rho + self.h0 - self.h_prev if self.k > 0 else float("nan")
         if self.constraint_mode == "paper":
             certified = True  # (53), (54) unchanged; (55) with ρ = xᵀH x; (56) as h0 >= h_{k-1}
         else:
@@ -544,6 +549,7 @@ class RCMHHC:
             retries=retries,
             infeasible=infeasible,
             message="; ".join(msgs),
+            ck=ck,
         )
         self.k += 1
         K = self.prev["K"].copy()
