@@ -218,12 +218,27 @@ def test_sample_time_invalid(fn: str, bad: float) -> None:
 
 
 @pytest.mark.parametrize("fn", sorted(HAS_PARAMS))
-@pytest.mark.parametrize("bad", [None, {"m1": 20.0}, "Params()", 3.0], ids=repr)
+@pytest.mark.parametrize("bad", [{"m1": 20.0}, "Params()", 3.0, fjms.Params], ids=repr)
 def test_params_not_a_params(fn: str, bad: Any) -> None:
     _, kw = valid_args(fn)
     with pytest.raises(ParameterError) as info:
         invoke(fn, dict(kw), params=bad)
     assert names(str(info.value), "params"), str(info.value)
+
+
+@pytest.mark.parametrize("fn", sorted(HAS_PARAMS))
+def test_params_none_means_table2(fn: str) -> None:
+    """The facade documents params=None as the Table 2 defaults (the issue makes params required)."""
+    _, kw = valid_args(fn)
+    kw = dict(kw)
+    if fn in ("dynamics", "rk4_step"):
+        kw["x"] = np.linspace(-0.1, 0.1, 8)
+    a = invoke(fn, kw, params=None)
+    b = invoke(fn, kw, params=fjms.Params())
+    if fn in ("dynamics", "rk4_step"):
+        assert np.array_equal(a, b)
+    else:
+        assert np.array_equal(a.states, b.states)
 
 
 def test_invalid_params_never_constructed() -> None:
