@@ -470,3 +470,37 @@ def test_fuzz(fn: str, data: st.DataObject) -> None:
 def test_fuzz_long(fn: str, data: st.DataObject) -> None:
     """The same fuzzing with 20x the examples."""
     run_fuzz(fn, data)
+
+
+@pytest.mark.parametrize("fn", POSITIONAL)
+def test_integer_too_large_for_float(fn: str) -> None:
+    """Python ints beyond the float range (np.asarray raises OverflowError) are an fjms error too."""
+    _, kw = valid_args(fn)
+    arg = POSITIONAL[fn][0]
+    bad = np.asarray(kw[arg]).tolist()
+    target = bad
+    while isinstance(target[0], list):
+        target = target[0]
+    target[0] = 10**400
+    with pytest.raises(FjmsError) as info:
+        call_with(fn, **{arg: bad})
+    assert names(str(info.value), arg), str(info.value)
+
+
+@pytest.mark.parametrize("fn", ["rk4_step", "simulate", "simulate_fixed_gain", "zoh", "paper_zoh"])
+def test_sample_time_integer_too_large(fn: str) -> None:
+    with pytest.raises(FjmsError) as info:
+        call_with(fn, Ts=10**400)
+    assert names(str(info.value), "Ts"), str(info.value)
+
+
+@pytest.mark.parametrize("fn", ["zoh", "paper_zoh"])
+@pytest.mark.parametrize("m", [0, 1, 3])
+def test_empty_system(fn: str, m: int) -> None:
+    """n = 0 (no states): an empty answer or an fjms error, never a Rust panic."""
+    f = getattr(discretize, fn)
+    try:
+        Ad, Bd = f(np.zeros((0, 0)), np.zeros((0, m)), 0.01)
+    except FjmsError:
+        return
+    assert Ad.shape == (0, 0) and Bd.shape == (0, m)

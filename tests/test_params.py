@@ -146,3 +146,9 @@ def test_alphas_random_params() -> None:
         p["Lc2"] = float(p["L2"] * rng.uniform(0.01, 1.0))
         got = fjms.Params(**p).alphas
         np.testing.assert_allclose(got, alphas_eq4(p), rtol=1e-14, atol=0)
+
+
+def test_integer_too_large_for_float_rejected() -> None:
+    with pytest.raises(ParameterError) as info:
+        fjms.Params(m1=10**400)
+    assert names_field(str(info.value), "m1"), str(info.value)
