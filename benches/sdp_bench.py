@@ -138,15 +138,19 @@ def compare(sol: lmi.LMISolution, ref: lmi.LMISolution, x: np.ndarray) -> dict[s
                 Kx=float(np.linalg.norm((sol.K - ref.K) @ x)) / nrm if nrm > 0 else float(np.linalg.norm(sol.K @ x)))
 
 
-CONFIGS: dict[str, tuple[str, dict | None]] = {
-    # name: (backend, solver_opts)
-    "cvxpy+clarabel (reference)": ("cvxpy", None),
-    "cvxpy+clarabel faer": ("cvxpy", {"direct_solve_method": "faer"}),
-    "clarabel_direct (faer)": ("clarabel_direct", None),
-    "clarabel_direct qdldl": ("clarabel_direct", {"direct_solve_method": "qdldl"}),
-    "clarabel_update (tol 1e-9)": ("clarabel_update", None),
-    "clarabel_update tol 1e-8": ("clarabel_update", {"tol_gap_abs": 1e-8, "tol_gap_rel": 1e-8, "tol_feas": 1e-8}),
-    "clarabel_update no equilibration": ("clarabel_update", {"equilibrate_enable": False}),
+CONFIGS: dict[str, tuple[str, dict | None, str | None]] = {
+    # name: (backend, solver_opts, form; None = --form)
+    "cvxpy+clarabel (reference)": ("cvxpy", None, None),
+    "cvxpy+clarabel faer": ("cvxpy", {"direct_solve_method": "faer"}, None),
+    "clarabel_direct (faer)": ("clarabel_direct", None, None),
+    "clarabel_direct qdldl": ("clarabel_direct", {"direct_solve_method": "qdldl"}, None),
+    "clarabel_update (tol 1e-9)": ("clarabel_update", None, None),
+    "clarabel_update tol 1e-8": ("clarabel_update", {"tol_gap_abs": 1e-8, "tol_gap_rel": 1e-8, "tol_feas": 1e-8},
+                                 None),
+    "clarabel_update no equilibration": ("clarabel_update", {"equilibrate_enable": False}, None),
+    # lever 1 seen from the other side: the paper form (V multipliers, LMI 56) against the reference
+    "cvxpy+clarabel, paper form": ("cvxpy", None, "paper"),
+    "clarabel_direct, paper form": ("clarabel_direct", None, "paper"),
 }
 
 
@@ -169,13 +173,14 @@ def main() -> None:
     for n in names:  # warm-up: cvxpy compilation and the fast paths' one-off data maps are not timed
         for with_56 in (False, True):
             p0 = next(p for p in probs if (p["ck"] is not None) == with_56)
-            solve_problem(p0, args.form, *CONFIGS[n])
+            backend, opts, form = CONFIGS[n]
+            solve_problem(p0, form or args.form, backend, opts)
     res: dict[str, dict[str, list]] = {n: {"wall": [], "cpu": [], "it": [], "ok": [], "d": []} for n in names}
     for p in probs:
         refsol = None
         for n in names:
-            backend, opts = CONFIGS[n]
-            sol, wall, cpu = solve_problem(p, args.form, backend, opts)
+            backend, opts, form = CONFIGS[n]
+            sol, wall, cpu = solve_problem(p, form or args.form, backend, opts)
             if refsol is None:
                 refsol = sol
             r = res[n]

@@ -175,3 +175,26 @@ def test_controller_with_fast_backend_matches_reference(dmodel, backend):
         assert r.verified and not r.fallback and r.sigma == pytest.approx(r_ref.sigma, rel=1e-4, abs=1e-9)
         assert np.linalg.norm((K - K_ref) @ x) <= KX_TOL[backend] * np.linalg.norm(K_ref @ x)
         x = plant.rk4_step(x, K_ref @ x, w[k], params=params, k=ks[k], Bw=Bw)
+
+
+def test_paper_form_fast_path_equals_reference(dmodel, problems):
+    """The paper form (V multipliers, LMI 56) through the fast path: same answers as cvxpy's."""
+    p = problems[2]
+    kw = dict(sigma=p["sigma"], ck=p["ck"], form="paper", coords=p["coords"], max_stages=2)
+    ref = lmi.solve_rcmhhc(dmodel, p["x"], backend="cvxpy", **kw)
+    sol = lmi.solve_rcmhhc(dmodel, p["x"], backend=fastsdp.BACKEND_NAME, **kw)
+    assert ref.accepted and sol.accepted, (ref.message, sol.message)
+    assert sol.vc is not None and np.all(sol.vc > 0)
+    assert abs(sol.objective - ref.objective) <= 1e-6 * abs(ref.objective)
+    assert abs(sol.rho - ref.rho) <= 1e-5 * max(abs(ref.rho), 1.0)
+    assert np.linalg.norm((sol.K - ref.K) @ p["x"]) <= 1e-4 * np.linalg.norm(ref.K @ p["x"])
+
+
+def test_rchc_fast_path_equals_reference(dmodel):
+    """RCHC (51) through the fast path: λ and the gain's action as on the reference path."""
+    ref = lmi.solve_rchc(dmodel, 10.0, backend="cvxpy")
+    sol = lmi.solve_rchc(dmodel, 10.0, backend=fastsdp.BACKEND_NAME)
+    assert ref.accepted and sol.accepted, (ref.message, sol.message)
+    assert abs(sol.lam - ref.lam) <= 1e-5 * ref.lam
+    X = np.random.default_rng(3).standard_normal((8, 5))
+    assert np.linalg.norm((sol.K - ref.K) @ X) <= 1e-4 * np.linalg.norm(ref.K @ X)
