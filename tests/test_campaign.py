@@ -385,7 +385,11 @@ def test_fixed_gain_batch_matches_step_by_step_closed_loop(tmp_path):
 
 
 def test_moving_horizon_case_runs_through_closed_loop(tmp_path):
-    res = campaign.run(tmp_path / "mh", 1, 5, controller="rcmhhc", steps=8, workers=1)
+    with pytest.raises(ParameterError, match="backend"):
+        campaign.run(tmp_path / "bad", 1, 5, controller="rcmhhc", backend="nonesuch")
+    assert not (tmp_path / "bad" / "store.sqlite").exists()
+    res = campaign.run(tmp_path / "mh", 1, 5, controller="rcmhhc", steps=8, workers=1,
+                       constraint_mode="consistent")
     df = pd.read_parquet(tmp_path / "mh" / "runs.parquet")
     assert res.n_run == 1 and df.error.iloc[0] == "", df.error.iloc[0]
     row = df.iloc[0]

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
+import functools
 import json
 import math
 import multiprocessing
@@ -171,6 +172,9 @@ class CampaignConfig:
         Normalised uncertainty weights W_k1, W_k2 of eq. (13), each in (0, 1).
     evaluator : str
         Name of the evaluator (what a case computes); part of the identity of a campaign.
+    backend : str
+        SDP backend of the RCMHHC per-step problem (a key of ``fjms.lmi.BACKENDS``, e.g. "cvxpy",
+        "clarabel_direct" once ``fjms.fastsdp`` is imported); recorded, unused by RCHC.
     """
 
     n: int
@@ -186,6 +190,7 @@ class CampaignConfig:
     x0_scale: float = 0.0
     W: tuple[float, float] = (0.2, 0.2)
     evaluator: str = ""
+    backend: str = "cvxpy"
 
     def __post_init__(self) -> None:
         n = _integer("n", self.n)
@@ -228,6 +233,8 @@ class CampaignConfig:
                     f"delta_scale F={F} with W[{i}]={w} gives F*W = {F * w:.3g} >= 1: the stiffness "
                     f"k̄(1 + W δ) would reach <= 0; need F < {1.0 / w:.6g}"
                 )
+        if not isinstance(self.backend, str) or not self.backend:
+            raise ParameterError(f"backend must be a non-empty string, got {self.backend!r}")
         if not isinstance(self.random_phase, (bool, np.bool_)):
             raise ParameterError(f"random_phase must be a bool, got {self.random_phase!r}")
         if self.scenario is not None and not isinstance(self.scenario, Mapping):
@@ -421,6 +428,7 @@ def metrics_from_trajectory(
 # --------------------------------------------------------------------------------------------------
 
 
+@functools.lru_cache(maxsize=1)
 def _package_version() -> str:
     try:
         from importlib.metadata import PackageNotFoundError, version
@@ -594,13 +602,14 @@ class MovingHorizonEvaluator:
         from . import closed_loop
 
         params, base = _params(prepared["params"]), prepared["scenario"]
+        _check_backend(self.config.backend)  # registers the fast backends in this worker process
         u_max, q_max = _limits(params, self.config.W, base)
         rows = []
         for c in cases:
             t0 = time.perf_counter()
             sc = _case_scenario(base, c, self.config.W)
             ctrl = closed_loop.build_controller(
-                "rcmhhc", sc, params=params, W=self.config.W, constraint_mode=self.config.constraint_mode
+                "rcmhhc", sc, params=params, W=self.config.W, backend=self.config.backend
             )
             res = closed_loop.run(ctrl, sc, params=params, W=self.config.W)
             row = c.columns(self.config)
@@ -1080,6 +1089,7 @@ def run(
     random_phase: bool = False,
     x0_scale: float = 0.0,
     W: tuple[float, float] = (0.2, 0.2),
+    backend: str = "cvxpy",
     params: Any = None,
     workers: int | None = None,
     scheduler: str | None = None,
@@ -1145,7 +1155,10 @@ def run(
         x0_scale=x0_scale,
         W=W,
         evaluator=name or ("fixed_gain" if controller == "rchc" else "moving_horizon"),
+        backend=backend,
     )
+    if config.controller == "rcmhhc" and evaluator is None:
+        _check_backend(config.backend)
     if workers is None:
         workers = os.cpu_count() or 1
     workers = _integer("workers", workers)
@@ -1201,6 +1214,17 @@ def run(
         runs_path=out_path / _RUNS_NAME,
         wall_time=time.perf_counter() - t_start,
     )
+
+
+def _check_backend(backend: str) -> None:
+    from . import lmi
+
+    try:  # the fast backends register themselves on import
+        from . import fastsdp  # noqa: F401
+    except ImportError:
+        pass
+    if backend not in lmi.BACKENDS:
+        raise ParameterError(f"backend must be one of {sorted(lmi.BACKENDS)}, got {backend!r}")
 
 
 def _scenario_dict(scenario: Any) -> dict[str, Any] | None:
@@ -1443,6 +1467,7 @@ def worst_case(
     scenario: Any = None,
     steps: int | None = None,
     W: tuple[float, float] = (0.2, 0.2),
+    backend: str = "cvxpy",
     params: Any = None,
     out: str | os.PathLike[str] | None = None,
     seed: int = 0,
@@ -1485,7 +1510,10 @@ def worst_case(
     config = CampaignConfig(
         n=1, seed=seed, controller=controller, constraint_mode=constraint_mode, scenario=scen_dict, steps=steps,
         delta="vertices", delta_scale=delta_scale, disturbance_scale=hi, random_phase=search_phase, W=W,
+        backend=backend,
     )
+    if controller == "rcmhhc":
+        _check_backend(backend)
     F = config.delta_scale
     evaluator = default_evaluator(config, params=params)
     if out is not None:
@@ -1574,7 +1602,7 @@ def _guarantee(
     case = Case(0, (float(theta[0]), float(theta[1])), float(theta[2]), phase, (0.0,) * 8)
     sc = _case_scenario(base, case, config.W)
     ctrl = closed_loop.build_controller(controller, sc, params=params, W=config.W,
-                                        **({"constraint_mode": config.constraint_mode} if controller == "rcmhhc" else {}))
+                                        **({"backend": config.backend} if controller == "rcmhhc" else {}))
     res = closed_loop.run(ctrl, sc, params=params, W=config.W)
     w = sc.disturbance_sequence()
     z2 = np.asarray(res.z2, dtype=float)

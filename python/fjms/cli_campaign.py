@@ -94,6 +94,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--random-phase", action="store_true", help="disturbance phase ~ U[0, 2 pi)")
     p.add_argument("--x0-scale", type=_nonneg_float("--x0-scale"), default=0.0, metavar="X",
                    help="initial-state spread X (default 0: the scenario's x0)")
+    p.add_argument("--backend", default="cvxpy", metavar="NAME",
+                   help="RCMHHC per-step SDP backend (cvxpy, clarabel_direct, clarabel_update; default cvxpy)")
     p.add_argument("--workers", type=_int_at_least("--workers", 1), default=None, metavar="W",
                    help="local worker processes (default: number of cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -135,6 +137,7 @@ def register(subparsers: Any) -> None:
                    help="upper bound of the amplitude factor a (default 1)")
     w.add_argument("--fixed-phase", action="store_true", help="do not search the disturbance phase")
     w.add_argument("--constraint-mode", choices=("paper", "consistent"), default="paper")
+    w.add_argument("--backend", default="cvxpy", metavar="NAME", help="RCMHHC per-step SDP backend")
     w.add_argument("--scenario", type=Path, metavar="FILE", default=None)
     w.add_argument("--steps", type=_int_at_least("--steps", 1), metavar="K", default=None)
     w.add_argument("--quiet", action="store_true")
@@ -186,7 +189,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             controller=args.controller, constraint_mode=args.constraint_mode, scenario=args.scenario,
             steps=args.steps, delta=args.delta, delta_scale=args.delta_scale,
             disturbance_scale=args.disturbance_scale, random_phase=args.random_phase, x0_scale=args.x0_scale,
-            workers=args.workers, scheduler=args.scheduler, connect_timeout=args.connect_timeout, progress=bar,
+            backend=args.backend, workers=args.workers, scheduler=args.scheduler, connect_timeout=args.connect_timeout, progress=bar,
         )
     except KeyboardInterrupt:
         bar.close()
@@ -245,6 +248,7 @@ def cmd_worst_case(args: argparse.Namespace) -> int:
             args.controller, budget=args.budget, delta_scale=args.delta_scale,
             amplitude_bounds=(0.0, args.disturbance_scale), search_phase=not args.fixed_phase,
             constraint_mode=args.constraint_mode, scenario=args.scenario, steps=args.steps, out=args.out,
+            backend=args.backend,
             progress=bar,
         )
     except KeyboardInterrupt:
