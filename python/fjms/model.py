@@ -57,6 +57,9 @@ _QDDOT_ROWS = (1, 3)  # 0-based rows of q̇1, q̇2 in ẋ: z2 = q̈ picks these 
 
 
 def _finite_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+    # np.array(complex_ndarray, float) would only warn and drop the imaginary part: refuse it.
+    if isinstance(value, (str, bytes, complex)) or np.iscomplexobj(value):
+        raise ParameterError(f"{name} must be a real array of shape {shape}, got {type(value).__name__}")
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -68,9 +71,17 @@ def _finite_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
     return arr
 
 
+def _check_params(params: Any) -> Params:
+    """``params`` as a :class:`fjms.Params` (None -> Table 2); anything else -> ParameterError."""
+    p = Params() if params is None else params
+    if not isinstance(p, Params):
+        raise ParameterError(f"params must be fjms.Params, got {type(p).__name__}")
+    return p
+
+
 def inertia_matrix0(params: Params) -> np.ndarray:
     """Link inertia matrix M(q) of eq. (4) at q = 0, shape (2, 2) [kg·m²]."""
-    a1, a2, a3, _, _ = params.alphas
+    a1, a2, a3, _, _ = _check_params(params).alphas
     return np.array([[a1 + a2 + 2.0 * a3, a2 + a3], [a2 + a3, a2]])
 
 
@@ -94,6 +105,7 @@ def linearization(params: Params, k: Sequence[float] | None = None) -> tuple[np.
     ``M0 q̈ = -(∂G/∂q + K) q + K θ`` and ``J θ̈ = τ - K (θ - q)``; the link rows equal the printed
     A2j, A4j of eq. (12), the motor rows the corrected ones of ``shared/FACTS.md``.
     """
+    params = _check_params(params)
     if k is None:
         k = (params.k1, params.k2)
     kk = _finite_array("k", k, (2,))
@@ -151,13 +163,13 @@ def disturbance_matrix(name_or_array: str | Any, params: Params | None = None) -
     ShapeError
         Array not of shape (8, 2).
     """
+    p = _check_params(params)
     if isinstance(name_or_array, str):
         name = name_or_array
         if name not in DISTURBANCE_CHANNELS:
             raise ParameterError(
                 f"disturbance must be one of {DISTURBANCE_CHANNELS} or an 8x2 array, got {name!r}"
             )
-        p = Params() if params is None else params
         Bw = np.zeros((8, 2))
         if name == "link_rate":
             Bw[0, 0] = 1.0
@@ -291,18 +303,24 @@ class LFTModel:
     def at(self, delta: Sequence[float]) -> dict[str, np.ndarray]:
         """Matrices of eq. (19) with δ closed: ``A + E1 δ F1``, ``Bu + E1 δ F2``, ``C2 + E2 δ F1``, ``D2 + E2 δ F2``."""
         d = np.diag(_finite_array("delta", delta, (2,)))
-        return {
-            "A": self.A + self.E1 @ d @ self.F1,
-            "Bu": self.Bu + self.E1 @ d @ self.F2,
-            "C2": self.C2 + self.E2 @ d @ self.F1,
-            "D2": self.D2 + self.E2 @ d @ self.F2,
-        }
+        with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+            out = {
+                "A": self.A + self.E1 @ d @ self.F1,
+                "Bu": self.Bu + self.E1 @ d @ self.F2,
+                "C2": self.C2 + self.E2 @ d @ self.F1,
+                "D2": self.D2 + self.E2 @ d @ self.F2,
+            }
+        return _finite_matrices("delta", np.diag(d), out)
 
     def stiffness(self, delta: Sequence[float]) -> np.ndarray:
         """Real stiffness ``k = k̄ (1 + W δ)`` [N·m/rad], eq. (13), shape (2,)."""
         d = _finite_array("delta", delta, (2,))
         kbar = np.array([self.params.k1, self.params.k2])
-        return kbar * (1.0 + np.asarray(self.W) * d)
+        with np.errstate(over="ignore"):  # checked just below
+            k = kbar * (1.0 + np.asarray(self.W) * d)
+        if not np.all(np.isfinite(k)):
+            raise ParameterError(f"delta must give a finite stiffness k = k̄(1 + W δ), got delta={d.tolist()}")
+        return k
 
     def discretize(self, Ts: float = 0.01) -> "DiscreteLFTModel":
         """Discrete LFT model of eq. (27) for sample time ``Ts`` [s] via the Rust ZOH.
@@ -332,13 +350,28 @@ class LFTModel:
         )
 
     def exact_discrete(self, delta: Sequence[float], Ts: float = 0.01) -> ExactDiscrete:
-        """Exact ZOH of the linearisation at k = k̄(1 + W δ) (not first order in δ like eq. 27)."""
+        """Exact ZOH of the linearisation at k = k̄(1 + W δ) (not first order in δ like eq. 27).
+
+        Raises
+        ------
+        ParameterError
+            δ not finite, or ``1 + W_i δ_i <= 0`` (δ_i <= −1/W_i: no stiffness left, not a plant);
+            Ts not finite and > 0.
+        ShapeError
+            δ not of shape (2,).
+        """
         Ts = _check_Ts(Ts)
-        m = self.at(delta)
+        d = _finite_array("delta", delta, (2,))
+        lo = -1.0 / np.asarray(self.W)
+        if np.any(d <= lo):
+            raise ParameterError(
+                f"delta must be > -1/W = {lo.tolist()} (stiffness k = k̄(1 + W δ) > 0), got {d.tolist()}"
+            )
+        m = self.at(d)
         Ad, Bd = _disc.zoh(m["A"], np.hstack([m["Bu"], self.Bw]), Ts)
         Bd = np.asarray(Bd, dtype=float)
         return ExactDiscrete(
-            delta=np.asarray(delta, dtype=float).copy(),
+            delta=d.copy(),
             Ad=np.asarray(Ad, dtype=float),
             Bud=Bd[:, 0:2].copy(),
             Bwd=Bd[:, 2:4].copy(),
@@ -387,12 +420,14 @@ class DiscreteLFTModel:
     def at(self, delta: Sequence[float]) -> dict[str, np.ndarray]:
         """Matrices of eq. (27) with δ closed: Ad + E1d δ F1d, Bud + E1d δ F2d, C2d + E2d δ F1d, D2d + E2d δ F2d."""
         d = np.diag(_finite_array("delta", delta, (2,)))
-        return {
-            "A": self.Ad + self.E1d @ d @ self.F1d,
-            "Bu": self.Bud + self.E1d @ d @ self.F2d,
-            "C2": self.C2d + self.E2d @ d @ self.F1d,
-            "D2": self.D2d + self.E2d @ d @ self.F2d,
-        }
+        with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+            out = {
+                "A": self.Ad + self.E1d @ d @ self.F1d,
+                "Bu": self.Bud + self.E1d @ d @ self.F2d,
+                "C2": self.C2d + self.E2d @ d @ self.F1d,
+                "D2": self.D2d + self.E2d @ d @ self.F2d,
+            }
+        return _finite_matrices("delta", np.diag(d), out)
 
     def exact_discrete(self, delta: Sequence[float]) -> ExactDiscrete:
         """Exact ZOH at k = k̄(1 + W δ) with this model's Ts (cached per δ)."""
@@ -422,7 +457,16 @@ class DiscreteLFTModel:
         return self.continuous.q_max
 
 
+def _finite_matrices(name: str, value: Any, mats: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``mats`` unchanged if all entries are finite, else ParameterError naming ``name`` (overflow)."""
+    if not all(np.all(np.isfinite(m)) for m in mats.values()):
+        raise ParameterError(f"{name} is too large: the model matrices overflow at {name}={np.asarray(value).tolist()}")
+    return mats
+
+
 def _check_Ts(Ts: Any) -> float:
+    if isinstance(Ts, (bool, np.bool_, str, bytes)):
+        raise ParameterError(f"Ts must be a real number > 0 s, got {Ts!r}")
     try:
         t = float(Ts)
     except (TypeError, ValueError):
@@ -459,9 +503,7 @@ def lft_model(
     ShapeError
         W not of length 2, disturbance array not 8×2.
     """
-    p = Params() if params is None else params
-    if not isinstance(p, Params):
-        raise ParameterError(f"params must be fjms.Params, got {type(p).__name__}")
+    p = _check_params(params)
     Wa = _finite_array("W", W, (2,))
     if np.any(Wa <= 0.0) or np.any(Wa >= 1.0):
         raise ParameterError(f"W must lie in the open interval (0, 1), got {Wa.tolist()}")
