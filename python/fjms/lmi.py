@@ -46,7 +46,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from .errors import ParameterError, SolverError
+from .errors import FjmsError, ParameterError, ShapeError, SolverError
 
 __all__ = [
     "SOLVERS",
@@ -80,21 +80,125 @@ SCHUR_TOL = 1.0 - 1e-9
 _MATRIX_NAMES = ("Ad", "Bud", "Bwd", "E1d", "F1d", "F2d", "C2d", "D2d", "D2wd", "E2d", "Cinfd", "Dinfd")
 
 
+_MATRIX_SHAPES: dict[str, tuple[int, int]] = {
+    "Ad": (8, 8), "Bud": (8, 2), "Bwd": (8, 2), "E1d": (8, 2), "F1d": (2, 8), "F2d": (2, 2),
+    "C2d": (2, 8), "D2d": (2, 2), "D2wd": (2, 2), "E2d": (2, 2), "Cinfd": (4, 8), "Dinfd": (4, 2),
+}
+
+
 def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
     if not isinstance(value, str) or value not in choices:
         raise ParameterError(f"{name} must be one of {choices}, got {value!r}")
     return value
 
 
+def _check_backend(backend: Any) -> str:
+    """A key of :data:`BACKENDS` (checked as a str first: an unhashable value is not a TypeError)."""
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise ParameterError(f"backend must be one of {tuple(BACKENDS)}, got {backend!r}")
+    return backend
+
+
+def _real(name: str, value: Any, bound: str = "") -> float:
+    """A real scalar (bool, str and complex refused), as float; finiteness is checked by the caller."""
+    if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)):
+        raise ParameterError(f"{name} must be a real number{bound}, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real number{bound}, got {value!r}") from None
+
+
+def _nonneg(name: str, value: Any) -> float:
+    f = _real(name, value, " >= 0")
+    if not np.isfinite(f) or f < 0.0:
+        raise ParameterError(f"{name} must be finite and >= 0, got {value!r}")
+    return f
+
+
+def _int_at_least(name: str, value: Any, minimum: int) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """A finite real float array of exactly ``shape`` (ShapeError / ParameterError naming ``name``)."""
+    if isinstance(value, (str, bytes)) or np.iscomplexobj(value):
+        raise ParameterError(f"{name} must be a real array of shape {shape}, got {type(value).__name__}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real array of shape {shape}") from None
+    if arr.shape != shape:
+        raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name} must be finite (no NaN/inf)")
+    return arr
+
+
+def check_state(x: Any, name: str = "x") -> np.ndarray:
+    """Validate a state vector: shape (8,) (or (8, 1), (1, 8)), real, finite; returns a float copy."""
+    if isinstance(x, (str, bytes)) or np.iscomplexobj(x):
+        raise ParameterError(f"{name} must be a real array of shape (8,), got {type(x).__name__}")
+    try:
+        arr = np.array(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real array of shape (8,)") from None
+    if arr.shape == (8, 1) or arr.shape == (1, 8):
+        arr = arr.reshape(8)
+    if arr.shape != (8,):
+        raise ShapeError(f"{name} must have shape (8,), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name} must be finite (no NaN/inf), got {arr.tolist()}")
+    return arr
+
+
 def check_rho_f(rho_f: Any) -> float:
     """Validate ρ_f (> 0, finite) and return it as float."""
-    try:
-        r = float(rho_f)
-    except (TypeError, ValueError):
-        raise ParameterError(f"rho_f must be a real number > 0, got {rho_f!r}") from None
+    r = _real("rho_f", rho_f, " > 0")
     if not np.isfinite(r) or r <= 0.0:
         raise ParameterError(f"rho_f must be finite and > 0, got {rho_f!r}")
     return r
+
+
+def check_weights(chi1: Any, chi2: Any) -> tuple[float, float]:
+    """Validate the objective weights χ1, χ2 of (59): finite, >= 0, not both 0."""
+    c1, c2 = _nonneg("chi1", chi1), _nonneg("chi2", chi2)
+    if c1 == 0.0 and c2 == 0.0:
+        raise ParameterError("chi1 and chi2 must not both be 0")
+    return c1, c2
+
+
+def check_solver_opts(solver_opts: Any) -> dict[str, Any] | None:
+    """None, or a mapping with str keys (copied)."""
+    if solver_opts is None:
+        return None
+    if not isinstance(solver_opts, Mapping) or not all(isinstance(k, str) for k in solver_opts):
+        raise ParameterError(f"solver_opts must be None or a mapping of option names (str), got {solver_opts!r}")
+    return dict(solver_opts)
+
+
+def check_matrices(M: Any, name: str = "M") -> dict[str, np.ndarray]:
+    """The twelve model matrices of eq. (27) from a mapping: present, of the right shape, finite."""
+    if not isinstance(M, Mapping):
+        raise ParameterError(f"{name} must be a mapping of the matrices {_MATRIX_NAMES}, got {type(M).__name__}")
+    missing = [k for k in _MATRIX_NAMES if k not in M]
+    if missing:
+        raise ParameterError(f"{name} is missing the matrices {missing}")
+    return {k: _array(f"{name}[{k!r}]", M[k], _MATRIX_SHAPES[k]) for k in _MATRIX_NAMES}
+
+
+def check_dmodel(dmodel: Any) -> Any:
+    """A discrete LFT model: the twelve matrices of eq. (27) (shapes, finite) and ``exact_discrete``."""
+    missing = [k for k in _MATRIX_NAMES if not hasattr(dmodel, k)]
+    if missing or not callable(getattr(dmodel, "exact_discrete", None)):
+        raise ParameterError(
+            f"dmodel must be a fjms.model.DiscreteLFTModel (missing {missing or ['exact_discrete']})"
+        )
+    for k in _MATRIX_NAMES:
+        _array(f"dmodel.{k}", getattr(dmodel, k), _MATRIX_SHAPES[k])
+    return dmodel
 
 
 # --------------------------------------------------------------------------------------------
@@ -103,7 +207,11 @@ def check_rho_f(rho_f: Any) -> float:
 
 
 def model_matrices(dmodel: Any) -> dict[str, np.ndarray]:
-    """The twelve matrices of eq. (27) of a :class:`fjms.model.DiscreteLFTModel` as a dict."""
+    """The twelve matrices of eq. (27) of a :class:`fjms.model.DiscreteLFTModel` as a dict.
+
+    Raises ParameterError / ShapeError (via :func:`check_dmodel`) for anything else.
+    """
+    check_dmodel(dmodel)
     return {k: np.asarray(getattr(dmodel, k), dtype=float) for k in _MATRIX_NAMES}
 
 
@@ -125,28 +233,62 @@ class Coordinates:
     s: np.ndarray
     source: str = "identity"
 
+    def __post_init__(self) -> None:
+        L = _array("L", self.L, (8, 8))
+        s = _array("s", self.s, (2,))
+        if np.any(s <= 0.0):
+            raise ParameterError(f"s must be > 0, got {s.tolist()}")
+        sign, _ = np.linalg.slogdet(L)
+        if sign == 0.0:
+            raise ParameterError("L must be invertible (x = L x̃), got a singular matrix")
+        object.__setattr__(self, "L", L)
+        object.__setattr__(self, "s", s)
+        object.__setattr__(self, "source", str(self.source))
+
     @classmethod
     def identity(cls) -> "Coordinates":
         return cls(np.eye(8), np.ones(2), "identity")
 
     @classmethod
     def from_N(cls, N: np.ndarray, M: Mapping[str, np.ndarray], source: str = "N") -> "Coordinates":
-        """L = chol(N) (after symmetrising and a tiny relative floor), s balancing ‖L⁻¹E1‖ and ‖F1 L‖."""
-        N = 0.5 * (np.asarray(N, float) + np.asarray(N, float).T)
+        """L = chol(N) (after symmetrising and a tiny relative floor), s balancing ‖L⁻¹E1‖ and ‖F1 L‖.
+
+        Raises
+        ------
+        ParameterError, ShapeError
+            N not a finite (8, 8) array; M without finite E1d (8, 2), F1d (2, 8).
+        SolverError
+            N has no positive eigenvalue (not a usable solver answer).
+        """
+        N = _array("N", N, (8, 8))
+        if not isinstance(M, Mapping):
+            raise ParameterError(f"M must be a mapping of model matrices, got {type(M).__name__}")
+        for key in ("E1d", "F1d"):
+            if key not in M:
+                raise ParameterError(f"M is missing the matrix {key!r}")
+        E1d = _array("M['E1d']", M["E1d"], (8, 2))
+        F1d = _array("M['F1d']", M["F1d"], (2, 8))
+        N = 0.5 * (N + N.T)
         w, V = np.linalg.eigh(N)
         if not np.all(np.isfinite(w)) or w[-1] <= 0.0:
             raise SolverError("cannot build coordinates from a non-positive N")
         w = np.maximum(w, w[-1] * 1e-12)
-        L = np.linalg.cholesky((V * w) @ V.T)
+        try:
+            L = np.linalg.cholesky((V * w) @ V.T)
+        except np.linalg.LinAlgError as exc:
+            raise SolverError(f"cannot build coordinates from N: {exc}") from None
         Linv = np.linalg.inv(L)
-        e = np.linalg.norm(Linv @ M["E1d"], axis=0)
-        f = np.linalg.norm(M["F1d"] @ L, axis=1)
+        e = np.linalg.norm(Linv @ E1d, axis=0)
+        f = np.linalg.norm(F1d @ L, axis=1)
         s = np.sqrt(np.where((e > 0) & (f > 0), f / np.where(e > 0, e, 1.0), 1.0))
         return cls(L, s, source)
 
 
 def transform_matrices(M: Mapping[str, np.ndarray], c: Coordinates) -> dict[str, np.ndarray]:
     """Model matrices in the coordinates ``x = L x̃`` with channel scaling S (exact congruence)."""
+    if not isinstance(c, Coordinates):
+        raise ParameterError(f"c must be a fjms.lmi.Coordinates, got {type(c).__name__}")
+    M = check_matrices(M)
     L = c.L
     Linv = np.linalg.inv(L)
     S = np.diag(c.s)
@@ -394,17 +536,31 @@ class HinfSDP:
         chi1: float = 0.1,
         chi2: float = 1.0,
     ) -> None:
-        """Set all parameter values (model matrices already in the solve coordinates)."""
-        for k, p in self.params.items():
-            p.value = np.asarray(Mt[k], dtype=float)
-        self.inv_rho54.value = float(inv_rho54)
+        """Set all parameter values (model matrices already in the solve coordinates).
+
+        Raises ParameterError / ShapeError for a missing, malformed or non-finite value (the
+        nonnegative scalars inv_rho54, rho_bound, ck, chi1, chi2 must be >= 0).
+        """
+        Mt = check_matrices(Mt, "Mt")
+        inv_rho54 = _nonneg("inv_rho54", inv_rho54)
         if self.kind == "rcmhhc":
-            self.x.value = np.asarray(x, dtype=float)
-            self.rho_bound.value = float(rho_bound)
-            self.chi1.value = float(chi1)
-            self.chi2.value = float(chi2)
+            x = check_state(x)
+            rho_bound = _nonneg("rho_bound", rho_bound)
+            chi1, chi2 = check_weights(chi1, chi2)
             if self.with_56:
-                self.ck.value = float(ck)
+                if ck is None:
+                    raise ParameterError("ck must be given for a problem with (56)")
+                ck = _nonneg("ck", ck)
+        for k, p in self.params.items():
+            p.value = Mt[k]
+        self.inv_rho54.value = inv_rho54
+        if self.kind == "rcmhhc":
+            self.x.value = x
+            self.rho_bound.value = rho_bound
+            self.chi1.value = chi1
+            self.chi2.value = chi2
+            if self.with_56:
+                self.ck.value = ck
 
 
 # --------------------------------------------------------------------------------------------
@@ -575,25 +731,46 @@ def schur_checks(dmodel: Any, K: np.ndarray, n_grid: int = 5) -> tuple[float, fl
     rho_exact : float
         max over the vertices and an n_grid × n_grid grid of ρ(e^{A(δ)Ts} + Bud(δ) K), exact ZOH.
     """
-    K = np.asarray(K, dtype=float)
+    K = _array("K", K, (2, 8))
+    n_grid = _int_at_least("n_grid", n_grid, 0)
     M = model_matrices(dmodel)
-    Acl = M["Ad"] + M["Bud"] @ K
-    Fk = M["F1d"] + M["F2d"] @ K
-    r_lft = 0.0
-    for d in _delta_points(0)[:4]:
-        r_lft = max(r_lft, float(np.max(np.abs(np.linalg.eigvals(Acl + M["E1d"] @ np.diag(d) @ Fk)))))
-    r_ex = 0.0
-    for d in _delta_points(n_grid):
-        ex = dmodel.exact_discrete(d)
-        r_ex = max(r_ex, float(np.max(np.abs(np.linalg.eigvals(ex.Ad + ex.Bud @ K)))))
+    with np.errstate(over="ignore", invalid="ignore"):  # a huge finite K: radius inf, see _spectral_radius
+        Acl = M["Ad"] + M["Bud"] @ K
+        Fk = M["F1d"] + M["F2d"] @ K
+        r_lft = 0.0
+        for d in _delta_points(0)[:4]:
+            r_lft = max(r_lft, _spectral_radius(Acl + M["E1d"] @ np.diag(d) @ Fk))
+        r_ex = 0.0
+        for d in _delta_points(n_grid):
+            ex = dmodel.exact_discrete(d)
+            r_ex = max(r_ex, _spectral_radius(ex.Ad + ex.Bud @ K))
     return r_lft, r_ex
 
 
+def _spectral_radius(A: np.ndarray) -> float:
+    """max |eig(A)|; inf if A is not finite (overflow) or the eigenvalue iteration fails (never stable)."""
+    if not np.all(np.isfinite(A)):
+        return float("inf")
+    try:
+        return float(np.max(np.abs(np.linalg.eigvals(A))))
+    except np.linalg.LinAlgError:
+        return float("inf")
+
+
 def ellipsoid_bounds(dmodel: Any, N: np.ndarray, K: np.ndarray, rho: float) -> np.ndarray:
-    """max over {xᵀN⁻¹x <= ρ} of |z∞,i| = sqrt(ρ · c_i N c_iᵀ), c_i = e_iᵀ(C∞d + D∞d K); shape (4,)."""
-    Kc = np.asarray(dmodel.Cinfd) + np.asarray(dmodel.Dinfd) @ np.asarray(K)
-    q = np.einsum("ij,jk,ik->i", Kc, np.asarray(N), Kc)
-    return np.sqrt(np.maximum(q, 0.0) * float(rho))
+    """max over {xᵀN⁻¹x <= ρ} of |z∞,i| = sqrt(ρ · c_i N c_iᵀ), c_i = e_iᵀ(C∞d + D∞d K); shape (4,).
+
+    N (8, 8), K (2, 8) finite; ρ finite >= 0. Overflow gives inf (an unbounded output), never a warning.
+    """
+    M = model_matrices(dmodel)
+    N = _array("N", N, (8, 8))
+    K = _array("K", K, (2, 8))
+    rho = _nonneg("rho", rho)
+    with np.errstate(over="ignore", invalid="ignore"):
+        Kc = M["Cinfd"] + M["Dinfd"] @ K
+        q = np.einsum("ij,jk,ik->i", Kc, N, Kc)
+        out = np.sqrt(np.maximum(q, 0.0) * rho)
+    return np.where(np.isnan(out), np.inf, out)
 
 
 def _lmi_min_eigs(M: Mapping[str, np.ndarray], v: Mapping[str, Any], *, kind: str, form: str,
@@ -610,9 +787,57 @@ def _lmi_min_eigs(M: Mapping[str, np.ndarray], v: Mapping[str, Any], *, kind: st
                 nrm = float(np.linalg.norm(m, 2))
                 if m.shape == (1, 1):  # scalar (56) of the reduced form: c_k − ρ, relative to c_k
                     nrm = max(abs(float(v.get("ck", 0.0))), abs(float(v.get("rho", 0.0))))
-                rel = float(np.linalg.eigvalsh(m)[0]) / nrm if nrm > 0 else 0.0
+                try:
+                    rel = float(np.linalg.eigvalsh(m)[0]) / nrm if nrm > 0 else 0.0
+                except np.linalg.LinAlgError:  # no convergence: not verified
+                    rel = -np.inf
             per[name if len(mats) == 1 else f"{name}_{j + 1}"] = rel
     return per, min(per.values())
+
+
+def _shaped(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """A real float array of ``shape`` (NaN/inf allowed: a solver's answer is checked, not refused)."""
+    if isinstance(value, (str, bytes)) or np.iscomplexobj(value):
+        raise ParameterError(f"{name} must be a real array of shape {shape}, got {type(value).__name__}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real array of shape {shape}") from None
+    if arr.shape != shape:
+        raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
+    return arr
+
+
+def _check_values(values: Any, data: Any, *, kind: str, form: str, with_56: Any) -> None:
+    """Presence and shapes of the candidate ``values`` and the problem ``data`` of :func:`verify`."""
+    _check_choice("kind", kind, ("rchc", "rcmhhc"))
+    _check_choice("form", form, FORMS)
+    if not isinstance(with_56, (bool, np.bool_)):
+        raise ParameterError(f"with_56 must be a bool, got {with_56!r}")
+    for name, mp in (("values", values), ("data", data)):
+        if not isinstance(mp, Mapping):
+            raise ParameterError(f"{name} must be a mapping, got {type(mp).__name__}")
+    shapes: dict[str, tuple[int, ...]] = {"N": (8, 8), "R": (2, 8), "lam2": (), "tc": (2,)}
+    if form == "paper":
+        shapes["vc"] = (4, 2)
+    if kind == "rcmhhc":
+        shapes["rho"] = ()
+    for key, shape in shapes.items():
+        if key not in values:
+            raise ParameterError(f"values is missing {key!r} (needed: {sorted(shapes)})")
+        _shaped(f"values[{key!r}]", values[key], shape)
+    if "K" in values and values["K"] is not None:
+        _shaped("values['K']", values["K"], (2, 8))
+    need = ["inv_rho54"] + (["x", "rho_bound"] if kind == "rcmhhc" else []) + (["ck"] if with_56 else [])
+    for key in need:
+        if key not in data:
+            raise ParameterError(f"data is missing {key!r} (needed: {need})")
+    _nonneg("data['inv_rho54']", data["inv_rho54"])
+    if kind == "rcmhhc":
+        check_state(data["x"], "data['x']")
+        _nonneg("data['rho_bound']", data["rho_bound"])
+    if with_56:
+        _nonneg("data['ck']", data["ck"])
 
 
 def verify(
@@ -635,7 +860,17 @@ def verify(
     3. RCHC only: the ellipsoid bound on |z∞,i| <= 1 (with 1e-6 relative slack).
 
     ``data`` holds inv_rho54 and, for RCMHHC, x, ck, rho_bound.
+
+    Raises
+    ------
+    ParameterError, ShapeError
+        Unknown kind/form, a missing or malformed entry of ``values`` or ``data``, RCHC without
+        ``rho_f``. Numerical trouble in the candidate (NaN, overflow) is never raised: it fails the check.
     """
+    _check_values(values, data, kind=kind, form=form, with_56=with_56)
+    n_grid = _int_at_least("n_grid", n_grid, 0)
+    if kind == "rchc":
+        rho_f = check_rho_f(rho_f)
     reasons: list[str] = []
     v = dict(values)
     v.update({k: data[k] for k in ("inv_rho54", "x", "ck") if k in data})
@@ -793,6 +1028,37 @@ def get_sdp(kind: str, form: str, with_56: bool) -> HinfSDP:
     return sdp
 
 
+#: raw_status of a backend call that raised (recorded as "unknown", see :func:`_call_backend`).
+EXCEPTION_STATUS = "exception"
+
+
+def _call_backend(backend: str, sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) -> RawSolution:
+    """Run one backend solve; a crash of the backend or the solver is "unknown", never a solution.
+
+    This is the only broad ``except`` around solver code: it covers just the backend call (cvxpy,
+    Clarabel, CVXOPT or a registered fast path), records the exception type and message, and lets
+    errors of our own formulation/verification code (outside this call) propagate. A Rust panic in
+    a solver (pyo3 ``PanicException``, a BaseException) is treated the same way; KeyboardInterrupt
+    and SystemExit propagate.
+    """
+    t0 = time.perf_counter()
+    try:
+        raw = BACKENDS[backend](sdp, solver, solver_opts)
+    except FjmsError:
+        raise
+    except Exception as exc:
+        msg = f"{type(exc).__name__}: {exc}"
+    except BaseException as exc:
+        if type(exc).__name__ != "PanicException":
+            raise
+        msg = f"{type(exc).__name__}: {exc}"
+    else:
+        if not isinstance(raw, RawSolution):
+            raise SolverError(f"backend {backend!r} returned {type(raw).__name__}, not a RawSolution")
+        return raw
+    return RawSolution("unknown", EXCEPTION_STATUS, solver, None, -1, time.perf_counter() - t0, msg)
+
+
 def _one_stage(
     dmodel: Any,
     M: Mapping[str, np.ndarray],
@@ -821,8 +1087,13 @@ def _one_stage(
         chi1=d.get("chi1", 0.1),
         chi2=d.get("chi2", 1.0),
     )
-    raw = BACKENDS[backend](sdp, solver, solver_opts)
+    raw = _call_backend(backend, sdp, solver, solver_opts)
     if raw.values is None:
+        return raw, None, None
+    if not all(np.all(np.isfinite(np.asarray(val, dtype=float))) for val in raw.values.values()):
+        # a point with NaN/inf is no point: never verified, never used to build coordinates
+        raw = RawSolution("unknown", raw.raw_status, raw.solver, None, raw.iterations, raw.solve_time,
+                          (raw.message + "; " if raw.message else "") + "solver returned non-finite values")
         return raw, None, None
     vals = _back_transform(raw.values, coords)
     try:
@@ -856,8 +1127,13 @@ def _solve(
     verified optimal answer, at an infeasibility certificate, or after ``max_total`` solves.
     """
     _check_choice("solver", solver, SOLVERS)
-    if backend not in BACKENDS:
-        raise ParameterError(f"backend must be one of {tuple(BACKENDS)}, got {backend!r}")
+    _check_backend(backend)
+    max_stages = _int_at_least("max_stages", max_stages, 1)  # >= 1: at least one solve happens
+    if coords is not None and not isinstance(coords, Coordinates):
+        raise ParameterError(f"coords must be None or a fjms.lmi.Coordinates, got {type(coords).__name__}")
+    if not isinstance(retry_seeds, (bool, np.bool_)):
+        raise ParameterError(f"retry_seeds must be a bool, got {retry_seeds!r}")
+    solver_opts = check_solver_opts(solver_opts)
     M = model_matrices(dmodel)
     starts = [coords] if coords is not None else []
     if coords is None or retry_seeds:
@@ -878,6 +1154,8 @@ def _solve(
                 total_it += raw.iterations
                 it_known = True
             total_t += raw.solve_time
+            if raw.raw_status == EXCEPTION_STATUS:
+                break  # a crash is not a conditioning problem: other coordinates would not help
             if raw.status == "infeasible" or vals is None:
                 break
             if raw.status == "optimal" and ver is not None and ver.passed:
@@ -888,9 +1166,10 @@ def _solve(
                 break
         if raw.status == "infeasible" or (raw.status == "optimal" and ver is not None and ver.passed):
             break
-        if stages >= max_total:
+        if raw.raw_status == EXCEPTION_STATUS or stages >= max_total:
             break
-    assert raw is not None
+    if raw is None:  # cannot happen: starts is never empty and max_stages >= 1
+        raise SolverError("internal: no solve was attempted")
     if raw.status == "infeasible":
         status = "infeasible"
     elif raw.status == "optimal" and ver is not None:
@@ -1002,6 +1281,7 @@ def solve_rchc(
     """
     rho_f = check_rho_f(rho_f)
     _check_choice("form", form, FORMS)
+    check_dmodel(dmodel)
     data = {"inv_rho54": 1.0 / rho_f}
     return _solve(dmodel, kind="rchc", form=form, with_56=False, data=data, solver=solver, backend=backend,
                   solver_opts=solver_opts, coords=coords, max_stages=max_stages, rho_f=rho_f,
@@ -1045,12 +1325,17 @@ def solve_rcmhhc(
     rho_f = check_rho_f(rho_f)
     _check_choice("form", form, FORMS)
     _check_choice("constraint_mode", constraint_mode, CONSTRAINT_MODES)
-    sigma = float(sigma)
-    if not np.isfinite(sigma) or sigma < 0.0:
-        raise ParameterError(f"sigma must be finite and >= 0, got {sigma!r}")
+    check_dmodel(dmodel)
+    x = check_state(x)
+    sigma = _nonneg("sigma", sigma)
+    chi1, chi2 = check_weights(chi1, chi2)
+    if ck is not None:
+        ck = _nonneg("ck", ck)
     rho_bound = rho_f * (1.0 + sigma)
+    if not np.isfinite(rho_bound):
+        raise ParameterError(f"sigma must keep rho_f(1 + sigma) finite, got sigma={sigma!r}")
     data: dict[str, Any] = {
-        "x": np.asarray(x, dtype=float),
+        "x": x,
         "rho_bound": rho_bound,
         "inv_rho54": 1.0 / (rho_f if constraint_mode == "paper" else rho_bound),
         "chi1": chi1,
