@@ -204,6 +204,7 @@ def test_fallback_never_applies_nan_solution(dm, monkeypatch):
     fl = Flaky(mode="nan")
     monkeypatch.setitem(lmi.BACKENDS, "flaky", fl)
     c = RCMHHC(dm, backend="flaky", retry_solver=None)
+    c.reset(np.zeros(8))
     K0, _ = c.step(np.zeros(8))
     fl.on = False
     K1, r1 = c.step(X_SMALL * 0.1)
@@ -215,6 +216,7 @@ def test_fallback_consistent_mode_records_certified(dm, monkeypatch):
     fl = Flaky()
     monkeypatch.setitem(lmi.BACKENDS, "flaky", fl)
     c = RCMHHC(dm, backend="flaky", retry_solver=None, constraint_mode="consistent")
+    c.reset(np.zeros(8))
     K0, _ = c.step(np.zeros(8))
     N0 = np.linalg.inv(c.H_prev)
     fl.on = False
@@ -245,6 +247,7 @@ def test_backend_crash_is_unknown_not_untyped(dm, monkeypatch):
     fl = Flaky()
     monkeypatch.setitem(lmi.BACKENDS, "flaky", fl)
     c = RCMHHC(dm, backend="flaky", retry_solver=None)
+    c.reset(np.zeros(8))
     K0, _ = c.step(np.zeros(8))
 
     def boom(sdp, solver, opts):
@@ -263,6 +266,7 @@ def test_k0_total_failure_raises_typed(dm, monkeypatch):
     fl.on = False
     monkeypatch.setitem(lmi.BACKENDS, "flaky", fl)
     c = RCMHHC(dm, backend="flaky", retry_solver=None)
+    c.reset(np.zeros(8))
     with pytest.raises(SolverError):
         c.step(np.zeros(8))
 

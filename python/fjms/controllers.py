@@ -30,62 +30,62 @@ from typing import Any, Mapping
 import numpy as np
 
 from . import lmi
-from .errors import FjmsError, ParameterError, ShapeError, SolverError
+from .errors import FjmsError, SolverError
 
 __all__ = ["StepRecord", "RCHCResult", "RCHC", "RCMHHC", "check_state"]
 
 
 def check_state(x: Any, name: str = "x") -> np.ndarray:
-    """Validate a state vector: shape (8,) (or (8, 1)), finite; returns a float copy."""
-    try:
-        arr = np.array(x, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a real array of shape (8,)") from None
-    if arr.shape == (8, 1) or arr.shape == (1, 8):
-        arr = arr.reshape(8)
-    if arr.shape != (8,):
-        raise ShapeError(f"{name} must have shape (8,), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"{name} must be finite (no NaN/inf), got {arr.tolist()}")
-    return arr
+    """Validate a state vector: shape (8,) (or (8, 1), (1, 8)), real, finite; returns a float copy.
+
+    Raises
+    ------
+    ParameterError
+        Not real numbers (complex, strings, objects) or not finite.
+    ShapeError
+        Not 8 entries.
+    """
+    return lmi.check_state(x, name)
 
 
 def _check_weight(name: str, v: Any) -> float:
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a real number >= 0, got {v!r}") from None
-    if not np.isfinite(f) or f < 0.0:
-        raise ParameterError(f"{name} must be finite and >= 0, got {v!r}")
-    return f
+    return lmi._nonneg(name, v)
 
 
 def _check_dmodel(dmodel: Any) -> Any:
-    missing = [k for k in lmi._MATRIX_NAMES if not hasattr(dmodel, k)]
-    if missing or not hasattr(dmodel, "exact_discrete"):
-        raise ParameterError(
-            f"dmodel must be a fjms.model.DiscreteLFTModel (missing {missing or ['exact_discrete']})"
-        )
-    return dmodel
+    return lmi.check_dmodel(dmodel)
 
 
-def _guarded(solver: str, solve: Any) -> lmi.LMISolution:
-    """Run a solve; a crash of a backend or solver (anything but an fjms error) becomes "unknown"."""
-    try:
-        return solve()
-    except FjmsError:
-        raise
-    except Exception as exc:  # a backend/solver crash is "unknown", never a solution
-        nan = float("nan")
-        return lmi.LMISolution("unknown", "exception", solver, None, None, None, nan, nan, nan, None, None,
-                               nan, -1, 0.0, lmi.Coordinates.identity(), 1, None, f"{type(exc).__name__}: {exc}")
+def _known_iterations(sols: list[lmi.LMISolution]) -> int:
+    """Interior-point iterations summed over solves that reported them (-1 = "none reported" is not
+    subtracted); -1 only if there were solves and none reported a count."""
+    known = [s.iterations for s in sols if s.iterations >= 0]
+    return sum(known) if known or not sols else -1
+
+
+def _accepted_parts(sol: lmi.LMISolution) -> tuple[np.ndarray, np.ndarray, lmi.Verification]:
+    """K, N and the verification of an accepted solution, re-checked here: this is the last gate
+    before a gain leaves a controller (verified, finite)."""
+    if not sol.accepted or sol.K is None or sol.N is None or sol.verification is None:
+        raise SolverError(f"internal: solution with status {sol.status!r} is not an accepted one")
+    if not (np.all(np.isfinite(sol.K)) and np.all(np.isfinite(sol.N))):
+        raise SolverError("internal: an accepted solution has a non-finite K or N")
+    return sol.K, sol.N, sol.verification
 
 
 def _inv_spd(N: np.ndarray) -> np.ndarray:
-    Lc = np.linalg.cholesky(0.5 * (N + N.T))
+    try:
+        Lc = np.linalg.cholesky(0.5 * (N + N.T))
+    except np.linalg.LinAlgError:  # verify() checked N ≻ 0 with the same factorisation
+        raise SolverError("internal: a verified N is not positive definite") from None
     Li = np.linalg.inv(Lc)
     H = Li.T @ Li
     return 0.5 * (H + H.T)
+
+
+def _fallback_sigma(H_prev: np.ndarray, x: np.ndarray, rho_f: float) -> float:
+    """σ_fb = max(0, xᵀH_{k-1}x/ρ_f − 1) (policy step 4)."""
+    return max(0.0, float(x @ H_prev @ x) / rho_f - 1.0)
 
 
 @dataclass(frozen=True)
@@ -216,48 +216,49 @@ class RCHC:
         self.rho_f = lmi.check_rho_f(rho_f)
         self.solver = lmi._check_choice("solver", solver, lmi.SOLVERS)
         self.form = lmi._check_choice("form", form, lmi.FORMS)
-        if backend not in lmi.BACKENDS:
-            raise ParameterError(f"backend must be one of {tuple(lmi.BACKENDS)}, got {backend!r}")
-        self.backend = backend
+        self.backend = lmi._check_backend(backend)
         if retry_solver is not None:
             lmi._check_choice("retry_solver", retry_solver, lmi.SOLVERS)
         self.retry_solver = retry_solver
-        self.solver_opts = solver_opts
+        self.solver_opts = lmi.check_solver_opts(solver_opts)
         self._result: RCHCResult | None = None
         self._k = 0
+        self._started = False
         self._attempts: list[lmi.LMISolution] = []
 
     def solve(self) -> RCHCResult:
         """Solve (51) once (cached). Raises SolverError if no verified solution is found."""
         if self._result is not None:
             return self._result
+        # A crashing backend/solver is already "unknown" inside lmi (the narrow guard around the solver
+        # call); anything raised here is a validation error or a bug and must not be hidden.
         attempts = [
-            _guarded(self.solver, lambda: lmi.solve_rchc(self.dmodel, self.rho_f, form=self.form, solver=self.solver,
-                                                         backend=self.backend, solver_opts=self.solver_opts))
+            lmi.solve_rchc(self.dmodel, self.rho_f, form=self.form, solver=self.solver, backend=self.backend,
+                           solver_opts=self.solver_opts)
         ]
         if not attempts[-1].accepted and self.retry_solver is not None:
             attempts.append(
-                _guarded(self.retry_solver, lambda: lmi.solve_rchc(self.dmodel, self.rho_f, form=self.form,
-                                                                   solver=self.retry_solver, backend=self.backend))
+                lmi.solve_rchc(self.dmodel, self.rho_f, form=self.form, solver=self.retry_solver,
+                               backend=self.backend)
             )
         self._attempts = attempts
         sol = attempts[-1]
         if not sol.accepted:
             why = "; ".join(f"{a.solver}: {a.status} ({a.raw_status}) {a.message}" for a in attempts)
             raise SolverError(f"RCHC (51) has no verified solution for rho_f={self.rho_f}: {why}")
-        assert sol.K is not None and sol.N is not None and sol.verification is not None
+        K, N, ver = _accepted_parts(sol)
+        self._H = _inv_spd(N)
         self._result = RCHCResult(
-            K=sol.K.copy(),
+            K=K.copy(),
             lam=sol.lam,
-            N=sol.N.copy(),
+            N=N.copy(),
             status=sol.status,
             solver=sol.solver,
-            iterations=sum(a.iterations for a in attempts),
+            iterations=_known_iterations(attempts),
             solve_time=sum(a.solve_time for a in attempts),
-            verification=sol.verification,
+            verification=ver,
             solution=sol,
         )
-        self._H = _inv_spd(sol.N)
         return self._result
 
     @property
@@ -274,13 +275,23 @@ class RCHC:
         check_state(x0, "x0")
         self.solve()
         self._k = 0
+        self._started = True
 
     def step(self, x: Any) -> tuple[np.ndarray, StepRecord]:
         """Return the constant gain and a record; ellipsoid = xᵀN⁻¹x/ρ_f.
 
         The first step after a reset carries the solve's iterations and time, later ones 0.
+
+        Raises
+        ------
+        ParameterError, ShapeError
+            x not finite / not (8,).
+        FjmsError
+            ``step`` before ``reset``.
         """
         x = check_state(x)
+        if not self._started:
+            raise FjmsError("RCHC.step(x) called before reset(x0): call reset(x0) to start a run")
         res = self.solve()
         first = self._k == 0
         rec = StepRecord(
@@ -346,24 +357,17 @@ class RCMHHC:
     ) -> None:
         self.dmodel = _check_dmodel(dmodel)
         self.rho_f = lmi.check_rho_f(rho_f)
-        self.chi1 = _check_weight("chi1", chi1)
-        self.chi2 = _check_weight("chi2", chi2)
-        if self.chi1 == 0.0 and self.chi2 == 0.0:
-            raise ParameterError("chi1 and chi2 must not both be 0")
+        self.chi1, self.chi2 = lmi.check_weights(chi1, chi2)
         self.constraint_mode = lmi._check_choice("constraint_mode", constraint_mode, lmi.CONSTRAINT_MODES)
         self.form = lmi._check_choice("form", form, lmi.FORMS)
         self.solver = lmi._check_choice("solver", solver, lmi.SOLVERS)
-        if backend not in lmi.BACKENDS:
-            raise ParameterError(f"backend must be one of {tuple(lmi.BACKENDS)}, got {backend!r}")
-        self.backend = backend
+        self.backend = lmi._check_backend(backend)
         if retry_solver is not None:
             lmi._check_choice("retry_solver", retry_solver, lmi.SOLVERS)
         self.retry_solver = retry_solver
         self.sigma_max = _check_weight("sigma_max", sigma_max)
-        if not isinstance(max_sigma_tries, (int, np.integer)) or max_sigma_tries < 1:
-            raise ParameterError(f"max_sigma_tries must be an integer >= 1, got {max_sigma_tries!r}")
-        self.max_sigma_tries = int(max_sigma_tries)
-        self.solver_opts = solver_opts
+        self.max_sigma_tries = lmi._int_at_least("max_sigma_tries", max_sigma_tries, 1)
+        self.solver_opts = lmi.check_solver_opts(solver_opts)
         self._rchc: RCHC | None = None
         self._reset_state()
         self._started = False
@@ -386,6 +390,7 @@ class RCMHHC:
 
     def sigma_schedule(self, x: np.ndarray) -> list[float]:
         """σ values tried at this sample (policy step 3), ascending, all <= sigma_max."""
+        x = check_state(x)
         out = [0.0]
         s = 0.0
         if self.H_prev is not None:
@@ -399,19 +404,25 @@ class RCMHHC:
         return [v for v in out if v <= self.sigma_max] or [0.0]
 
     def fallback_sigma(self, x: np.ndarray) -> float:
-        """σ_fb = max(0, x(k)ᵀH_{k-1}x(k)/ρ_f − 1): the previous solution satisfies (60) with it."""
-        assert self.H_prev is not None
-        return max(0.0, float(x @ self.H_prev @ x) / self.rho_f - 1.0)
+        """σ_fb = max(0, x(k)ᵀH_{k-1}x(k)/ρ_f − 1): the previous solution satisfies (60) with it.
+
+        Raises SolverError if there is no H_{k-1} yet (no gain applied since reset).
+        """
+        x = check_state(x)
+        if self.H_prev is None:
+            raise SolverError("fallback_sigma needs H_{k-1}: no gain has been applied since reset(x0)")
+        return _fallback_sigma(self.H_prev, x, self.rho_f)
 
     # -- one sample ----------------------------------------------------------------------------
     def _attempt(self, x: np.ndarray, sigma: float, ck: float | None, solver: str,
                  coords: lmi.Coordinates | None, retry_seeds: bool) -> lmi.LMISolution:
-        return _guarded(solver, lambda: lmi.solve_rcmhhc(
+        # A crashing backend/solver is "unknown" inside lmi (narrow guard around the solver call).
+        return lmi.solve_rcmhhc(
             self.dmodel, x, rho_f=self.rho_f, sigma=sigma, ck=ck, chi1=self.chi1, chi2=self.chi2,
             constraint_mode=self.constraint_mode, form=self.form, solver=solver, backend=self.backend,
             solver_opts=self.solver_opts if solver == self.solver else None, coords=coords,
             max_stages=2, retry_seeds=retry_seeds,
-        ))
+        )
 
     def step(self, x: Any) -> tuple[np.ndarray, StepRecord]:
         """Solve (59) at x(k) with the failure policy; returns (K (2, 8) finite, StepRecord).
@@ -422,15 +433,17 @@ class RCMHHC:
             x not finite / not (8,).
         SolverError
             Only at k = 0 if neither (59) nor the RCHC fallback (51) has a verified solution.
+        FjmsError
+            ``step`` before ``reset``.
         """
         x = check_state(x)
         if not self._started:
-            self.reset(x)
-        k = self.k
+            raise FjmsError("RCMHHC.step(x) called before reset(x0): call reset(x0) to start a run")
         ck = None
         if self.H_prev is not None:
             ck = max(float(x @ self.H_prev @ x) + self.h0 - self.h_prev, 0.0)
-        iters, t, solves, retries, infeasible = 0, 0.0, 0, 0, 0
+        t, solves, retries, infeasible = 0.0, 0, 0, 0
+        attempts: list[lmi.LMISolution] = []
         msgs: list[str] = []
         chosen: lmi.LMISolution | None = None
         sigma_used = 0.0
@@ -445,7 +458,7 @@ class RCMHHC:
                 else:
                     tries.append(self._attempt(x, sigma, ck, self.solver, None, True))
             for s in tries:
-                iters += s.iterations
+                attempts.append(s)
                 t += s.solve_time
                 solves += s.stages
                 last_solver = s.solver
@@ -459,6 +472,7 @@ class RCMHHC:
                 chosen = ok[0]
                 sigma_used = sigma
                 break
+        iters = _known_iterations(attempts)
         if chosen is not None:
             return self._apply(x, chosen, sigma_used, ck, iters, t, solves, retries, infeasible, msgs)
         return self._fallback(x, iters, t, solves, retries, infeasible, msgs, last_solver)
@@ -466,8 +480,8 @@ class RCMHHC:
     def _apply(self, x: np.ndarray, sol: lmi.LMISolution, sigma: float, ck: float | None, iters: int, t: float,
                solves: int, retries: int, infeasible: int, msgs: list[str]) -> tuple[np.ndarray, StepRecord]:
         """Accept a verified optimum: H_k = N_k⁻¹, h_k by the recursion of (56), next coordinates from N_k."""
-        assert sol.K is not None and sol.N is not None and sol.verification is not None
-        Hk = _inv_spd(sol.N)
+        K, N, ver = _accepted_parts(sol)
+        Hk = _inv_spd(N)
         xHx = float(x @ Hk @ x)
         if self.H_prev is None:
             self.h0 = xHx
@@ -476,10 +490,10 @@ class RCMHHC:
             self.h_prev = self.h_prev - (float(x @ self.H_prev @ x) - xHx)
         self.H_prev = Hk
         try:
-            self.coords = lmi.Coordinates.from_N(sol.N, lmi.model_matrices(self.dmodel), source="previous")
+            self.coords = lmi.Coordinates.from_N(N, lmi.model_matrices(self.dmodel), source="previous")
         except (SolverError, np.linalg.LinAlgError):
             self.coords = None
-        self.prev = {"K": sol.K.copy(), "N": sol.N.copy(), "lam": sol.lam, "min_eig": sol.verification.min_eig,
+        self.prev = {"K": K.copy(), "N": N.copy(), "lam": sol.lam, "min_eig": ver.min_eig,
                      "solver": sol.solver}
         rec = StepRecord(
             lam=sol.lam,
@@ -489,7 +503,7 @@ class RCMHHC:
             status="optimal",
             iterations=iters,
             solve_time=t,
-            min_eig=sol.verification.min_eig,
+            min_eig=ver.min_eig,
             verified=True,
             fallback=False,
             certified=True,
@@ -502,7 +516,7 @@ class RCMHHC:
             ck=float("nan") if ck is None else float(ck),
         )
         self.k += 1
-        return sol.K.copy(), rec
+        return K.copy(), rec
 
     def _fallback(self, x: np.ndarray, iters: int, t: float, solves: int, retries: int, infeasible: int,
                   msgs: list[str], last_solver: str) -> tuple[np.ndarray, StepRecord]:
@@ -513,17 +527,20 @@ class RCMHHC:
                 self._rchc = RCHC(self.dmodel, self.rho_f, solver=self.solver, form=self.form, backend=self.backend,
                                   retry_solver=self.retry_solver, solver_opts=self.solver_opts)
             res = self._rchc.solve()  # raises SolverError if there is none
-            iters += res.iterations
+            iters = max(iters, 0) + max(res.iterations, 0)
             t += res.solve_time
             solves += res.solution.stages
             self.prev = {"K": res.K.copy(), "N": res.N.copy(), "lam": res.lam,
                          "min_eig": res.verification.min_eig, "solver": res.solver}
-            Hk = _inv_spd(res.N)
-            self.H_prev = Hk
-            self.h0 = self.h_prev = float(x @ Hk @ x)
-        assert self.H_prev is not None
-        sfb = self.fallback_sigma(x)
-        rho = float(x @ self.H_prev @ x)
+            H_prev = _inv_spd(res.N)
+            self.H_prev = H_prev
+            self.h0 = self.h_prev = float(x @ H_prev @ x)
+        elif self.H_prev is None:  # prev and H_prev are set together in _apply and above
+            raise SolverError("internal: a previous gain without H_{k-1}")
+        else:
+            H_prev = self.H_prev
+        sfb = _fallback_sigma(H_prev, x, self.rho_f)
+        rho = float(x @ H_prev @ x)
         ck = rho + self.h0 - self.h_prev if self.k > 0 else float("nan")
         if self.constraint_mode == "paper":
             certified = True  # (53), (54) unchanged; (55) with ρ = xᵀH x; (56) as h0 >= h_{k-1}
