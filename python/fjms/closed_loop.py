@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import FjmsError, ScenarioError, ShapeError
+from .errors import FjmsError, ParameterError, ScenarioError, ShapeError
 from .params import Params
 
 __all__ = [
@@ -99,6 +99,24 @@ def _rows(key: str, v: Any, width: int) -> list[tuple[Any, ...]]:
             raise ScenarioError(f"scenario key {key!r}: row {i} must be a list of {width} numbers, got {r!r}")
         rows.append(tuple(r))
     return rows
+
+
+def _check_params(params: Any) -> Params:
+    p = Params() if params is None else params
+    if not isinstance(p, Params):
+        raise ParameterError(f"params must be fjms.Params, got {type(p).__name__}")
+    return p
+
+
+def _check_scenario(scenario: Any) -> "Scenario":
+    s = Scenario() if scenario is None else scenario
+    if not isinstance(s, Scenario):
+        raise ScenarioError(f"scenario must be a fjms.closed_loop.Scenario, got {type(s).__name__}")
+    return s
+
+
+#: Upper bound of Scenario.steps (the per-sample arrays are allocated up front).
+MAX_STEPS = 10_000_000
 
 
 def _channels() -> tuple[str, ...]:
@@ -170,7 +188,7 @@ class Scenario:
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
-        steps = _int("steps", self.steps, lo=1)
+        steps = _int("steps", self.steps, lo=1, hi=MAX_STEPS)
         set_("steps", steps)
         set_("Ts", _real("Ts", self.Ts, positive=True))
         set_("substeps", _int("substeps", self.substeps, lo=1))
@@ -260,7 +278,7 @@ class Scenario:
         ndarray, shape (steps, 2)
             [N·m/rad].
         """
-        params = Params() if params is None else params
+        params = _check_params(params)
         out = np.empty((self.steps, 2))
         for a, f1, f2 in self.stiffness:
             out[a:, 0] = params.k1 * f1
@@ -271,7 +289,7 @@ class Scenario:
         """The disturbance input matrix Bω (8, 2) of the named channel (:func:`fjms.model.disturbance_matrix`)."""
         from . import model
 
-        return np.asarray(model.disturbance_matrix(self.disturbance, Params() if params is None else params))
+        return np.asarray(model.disturbance_matrix(self.disturbance, _check_params(params)))
 
     # ---------------------------------------------------------------------------------------- conversion
     def to_dict(self) -> dict[str, Any]:
@@ -324,6 +342,8 @@ class Scenario:
         except ModuleNotFoundError:  # Python 3.10
             import tomli as tomllib  # type: ignore[no-redef]
 
+        if not isinstance(path, (str, Path)):
+            raise ScenarioError(f"scenario file path must be a str or pathlib.Path, got {type(path).__name__}")
         path = Path(path)
         try:
             with path.open("rb") as fh:
@@ -579,24 +599,30 @@ def build_controller(
     Raises
     ------
     fjms.errors.ParameterError
-        Unknown ``name``.
+        Unknown ``name`` or keyword, bad ``params``/``W``, or a value the controller rejects.
+    fjms.errors.ScenarioError
+        ``scenario`` is not a :class:`Scenario`.
     """
-    from . import controllers, model
-    from .errors import ParameterError
+    import inspect
 
-    scenario = Scenario() if scenario is None else scenario
-    params = Params() if params is None else params
-    key = str(name).lower()
+    from . import controllers, model
+
+    scenario = _check_scenario(scenario)
+    params = _check_params(params)
+    key = name.lower() if isinstance(name, str) else None
     if key not in CONTROLLER_NAMES:
         raise ParameterError(f"controller name must be one of {CONTROLLER_NAMES}, got {name!r}")
+    cls = controllers.RCHC if key == "rchc" else controllers.RCMHHC
+    accepted = [p for p in inspect.signature(cls).parameters if p != "dmodel"]
+    unknown = sorted(k for k in kw if k not in accepted)
+    if unknown:
+        raise ParameterError(f"unknown keyword(s) {unknown} for the {key.upper()} controller (accepted: {accepted})")
     dmodel = model.lft_model(params=params, W=W, disturbance=scenario.disturbance).discretize(scenario.Ts)
     opts: dict[str, Any] = {"rho_f": scenario.rho_f}
     if key == "rcmhhc":
         opts.update(chi1=scenario.chi1, chi2=scenario.chi2, constraint_mode=scenario.constraint_mode)
     opts.update(kw)  # explicit keywords win over the scenario's values
-    if key == "rchc":
-        return controllers.RCHC(dmodel, **opts)
-    return controllers.RCMHHC(dmodel, **opts)
+    return cls(dmodel, **opts)
 
 
 def _is_fixed_gain(controller: Any) -> bool:
@@ -609,6 +635,27 @@ def _is_fixed_gain(controller: Any) -> bool:
 
 def _rec(record: Any, name: str, default: Any) -> Any:
     return getattr(record, name, default)
+
+
+def _rec_float(record: Any, name: str, k: int) -> float:
+    """A numeric record field (missing: NaN); anything else is a ParameterError naming the field."""
+    v = getattr(record, name, np.nan)
+    if isinstance(v, (str, bytes, complex, bool, np.bool_)):
+        raise ParameterError(f"controller step record field {name!r} must be a real number at k={k}, got {v!r}")
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"controller step record field {name!r} must be a real number at k={k}, got {v!r}"
+        ) from None
+
+
+def _rec_bool(record: Any, name: str, k: int) -> bool:
+    """A boolean record field (missing: False); anything but a bool is a ParameterError naming the field."""
+    v = getattr(record, name, False)
+    if not isinstance(v, (bool, np.bool_)):
+        raise ParameterError(f"controller step record field {name!r} must be a bool at k={k}, got {v!r}")
+    return bool(v)
 
 
 def _dissipation(n, lam, z2, w_seq, lam_bar, dissipation, energy_gain) -> None:
@@ -663,14 +710,28 @@ def run(
     ------
     fjms.errors.ShapeError
         The controller returned a gain of the wrong shape.
+    fjms.errors.ParameterError
+        ``controller`` lacks callable ``reset``/``step``; ``params``, ``W``, ``progress`` or ``batched`` of the
+        wrong type or value; the controller returned something other than ``(K, record)``, a non-real K, or a
+        record field that is not a number/bool.
+    fjms.errors.ScenarioError
+        ``scenario`` is not a :class:`Scenario`.
     fjms.errors.FjmsError
         Whatever the controller raises (e.g. SolverError without certified fallback) propagates, with a note
         naming the sample k.
     """
     from . import model, plant
 
-    scenario = Scenario() if scenario is None else scenario
-    params = Params() if params is None else params
+    scenario = _check_scenario(scenario)
+    params = _check_params(params)
+    for meth in ("reset", "step"):
+        if not callable(getattr(controller, meth, None)):
+            raise ParameterError(f"controller must have a callable {meth}() (the reset/step protocol), "
+                                 f"got {type(controller).__name__}")
+    if progress is not None and not callable(progress):
+        raise ParameterError(f"progress must be None or a callable(done, total), got {type(progress).__name__}")
+    if batched is not None and not isinstance(batched, (bool, np.bool_)):
+        raise ParameterError(f"batched must be None or a bool, got {batched!r}")
     S = scenario.steps
     Ts = scenario.Ts
     t_start = time.perf_counter()
@@ -700,28 +761,37 @@ def run(
     diverged_at = -1
 
     def take(k: int, K: Any, record: Any) -> np.ndarray:
-        K = np.asarray(K, dtype=float)
+        if isinstance(K, (str, bytes)) or np.iscomplexobj(K):
+            raise ParameterError(f"controller returned a gain K that is not a real array at k={k}: {K!r}")
+        try:
+            K = np.asarray(K, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"controller returned a gain K that is not a real array at k={k}: {K!r}") from None
         if K.shape != (2, 8):
             raise ShapeError(f"controller returned a gain K of shape {K.shape} at k={k}, expected (2, 8)")
         Ks[k] = K
-        lam[k] = _rec(record, "lam", np.nan)
-        rho[k] = _rec(record, "rho", np.nan)
-        sigma[k] = _rec(record, "sigma", np.nan)
-        solve_time[k] = _rec(record, "solve_time", np.nan)
-        ellipsoid[k] = _rec(record, "ellipsoid", np.nan)
-        verified[k] = bool(_rec(record, "verified", False))
-        fallback[k] = bool(_rec(record, "fallback", False))
-        certified[k] = bool(_rec(record, "certified", False))
+        lam[k] = _rec_float(record, "lam", k)
+        rho[k] = _rec_float(record, "rho", k)
+        sigma[k] = _rec_float(record, "sigma", k)
+        solve_time[k] = _rec_float(record, "solve_time", k)
+        ellipsoid[k] = _rec_float(record, "ellipsoid", k)
+        verified[k] = _rec_bool(record, "verified", k)
+        fallback[k] = _rec_bool(record, "fallback", k)
+        certified[k] = _rec_bool(record, "certified", k)
         status[k] = str(_rec(record, "status", "unknown"))
         records.append(record)
         return K
 
     def call_step(k: int, x: np.ndarray):
         try:
-            return controller.step(x.copy())
+            out = controller.step(x.copy())
         except Exception as e:
             e.add_note(f"fjms.closed_loop.run: controller.step failed at sample k={k} (t={k * Ts:.4g} s)")
             raise
+        if not isinstance(out, (tuple, list)) or len(out) != 2:
+            raise ParameterError(f"controller.step(x) must return a tuple (K, record), got {type(out).__name__} "
+                                 f"at k={k}")
+        return out
 
     try:
         controller.reset(x0.copy())
@@ -808,13 +878,6 @@ def run(
     energy_gain = np.full(S, np.nan)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # inf/NaN here are documented
         _dissipation(n, lam, z2, w_seq, lam_bar, dissipation, energy_gain)
-
-        lam_bar[:n] = np.fmax.accumulate(lam[:n])
-        z_energy = np.cumsum(np.sum(z2[:n] ** 2, axis=1))
-        w_energy = np.cumsum(np.sum(w_seq[:n] ** 2, axis=1))
-        dissipation[:n] = z_energy - lam_bar[:n] ** 2 * w_energy
-        with np.errstate(divide="ignore", invalid="ignore"):
-            energy_gain[:n] = np.where(w_energy > 0, np.sqrt(z_energy / np.where(w_energy > 0, w_energy, 1.0)), np.nan)
     dissipation_bound = float(rho[0] * ellipsoid[0]) if records else float("nan")
     if not np.any(x0):
         dissipation_bound = 0.0  # x(0) = 0 ⇒ x(0)ᵀH_0x(0) = 0 whatever H_0 is.
