@@ -204,7 +204,13 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     results = {}
     for name in names:
         try:
+            # Building validates the scenario against the model (e.g. a Ts whose ZOH overflows): a bad
+            # scenario (exit 2), not a failed run. No SDP is solved here.
             controller = build_controller(name, scenario)
+        except FjmsError as e:
+            _err(f"bad scenario for the {name.upper()} controller: {type(e).__name__}: {e}")
+            return EXIT_USAGE
+        try:
             if name == "rcmhhc" and not args.quiet:
                 from tqdm import tqdm
 
