@@ -154,11 +154,50 @@ CONFIGS: dict[str, tuple[str, dict | None, str | None]] = {
 }
 
 
+def cvxopt_schur(p: dict, form: str) -> tuple[str, int, float, float]:
+    """Design measurement (not a backend): CVXOPT ``conelp`` with its Schur-complement KKT solver
+    (``kktsolver="chol"``: normal equations Gᵀ W⁻¹W⁻ᵀ G, Cholesky) on the fast path's conic data of
+    this problem in the coordinates of its reference solve. Returns (status, iterations,
+    objective, cpu s of conelp alone)."""
+    import cvxopt
+    import cvxopt.solvers as cs
+
+    ref, _, _ = solve_problem(p, form, "clarabel_direct", None)  # leaves the sdp's parameters set
+    sdp = lmi.get_sdp("rcmhhc", form, p["ck"] is not None)
+    comp = fastsdp.compiled(sdp)
+    cd = comp.conic_data()
+    A, b = cd.A.toarray(), cd.b
+    nl = comp.dims.nonneg
+    Gs, hs, r = [A[:nl]], [b[:nl]], nl
+    for n in comp.dims.psd:  # Clarabel's scaled upper triangle -> CVXOPT's full column-major n×n
+        t = n * (n + 1) // 2
+        i, j = np.tril_indices(n)
+        w = np.where(i == j, 1.0, 1.0 / np.sqrt(2.0))
+        Gb, hb = np.zeros((n * n, A.shape[1])), np.zeros(n * n)
+        for idx in (j * n + i, i * n + j):
+            Gb[idx] = A[r:r + t] * w[:, None]
+            hb[idx] = b[r:r + t] * w
+        Gs.append(Gb)
+        hs.append(hb)
+        r += t
+    # CVXOPT's default tolerances (abstol 1e-7, reltol 1e-6, feastol 1e-7): at 1e-8 it stops at its
+    # numerical floor ("unknown") on most of these problems
+    opts = {"show_progress": False}
+    c0 = time.process_time()
+    res = cs.conelp(cvxopt.matrix(cd.q), cvxopt.matrix(np.vstack(Gs)), cvxopt.matrix(np.concatenate(hs)),
+                    {"l": nl, "q": [], "s": list(comp.dims.psd)}, kktsolver="chol", options=opts)
+    cpu = time.process_time() - c0
+    obj = float(res["primal objective"]) + cd.d if res["primal objective"] is not None else float("nan")
+    return str(res["status"]), int(res["iterations"]), obj, cpu
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="12 problems only (about a minute)")
     ap.add_argument("--form", choices=lmi.FORMS, default="reduced", help="formulation solved (default reduced)")
     ap.add_argument("--configs", default="all", help="comma-separated config indices (default all)")
+    ap.add_argument("--cvxopt-schur", action="store_true",
+                    help="also measure CVXOPT conelp's Schur-complement solver on the same conic data (design data)")
     args = ap.parse_args()
     probs = [p for p in load_problems("reduced") if p["ref_solver"] == "clarabel"]
     if args.quick:
@@ -210,6 +249,18 @@ def main() -> None:
         if res[n]["d"][worst]["rho"] > 1e-5:
             p = probs[worst]
             print(f"  worst drho [{n}]: {p['run']} k={p['k']} sigma={p['sigma']:.3g} {res[n]['d'][worst]}")
+    if args.cvxopt_schur:
+        rows = []
+        for p in probs:
+            st, it, obj, cpu = cvxopt_schur(p, args.form)
+            ref, _, _ = solve_problem(p, args.form, "cvxpy", None)
+            rows.append((st, it, cpu * 1e3, rel(obj, ref.objective)))
+        its = np.array([r[1] for r in rows])
+        ms = np.array([r[2] for r in rows])
+        print(f"design data, CVXOPT conelp kktsolver=chol (default tol) on the conic data: status optimal "
+              f"{sum(r[0] == 'optimal' for r in rows)}/{len(rows)}, iterations median {np.median(its):.0f} max {its.max()},"
+              f" cpu median {np.median(ms):.1f} ms, {np.median(ms / its):.2f} ms/iteration,"
+              f" max dobj {max(r[3] for r in rows):.1e} (not verified; not a backend)")
     print("ms per step (cpu = process CPU time on one core; wall is inflated when the 2-core machine is shared);"
           " d* = max relative difference to the reference over all problems; goal: cpu median <= 10, p95 <= 20,"
           " dobj <= 1e-6, dlam, drho <= 1e-5, dKx <= 1e-4, verified 100 %")

@@ -33,10 +33,19 @@ Backends registered in :data:`fjms.lmi.BACKENDS` on import
 In both, ``solver="cvxopt"`` requests (the controllers' retry solver) are passed to the
 reference backend ``"cvxpy"`` unchanged and recorded as CVXOPT: the solver is never switched.
 
-Measured (benches/sdp_bench.py; FACTS.md for the machine): Clarabel spends ≈ 5 ms CPU per
-interior-point iteration on this problem even with ``faer`` (the 24×24 LMI gives a dense
-300×300 block of the KKT matrix), and needs ≈ 18–26 iterations, so Clarabel alone cannot reach
-a 10 ms step; see the issue-6 report for the design that can.
+Measured (benches/sdp_bench.py, 349 benchmark problems, CPU time of one core)
+---------------------------------------------------------------------------
+The cvxpy overhead this path removes is small against Clarabel itself: Clarabel needs 18-29
+interior-point iterations at ≈ 5 ms each with ``faer`` (≈ 8 ms with QDLDL; the 24×24 LMI makes a
+dense 300×300 block of its KKT matrix), so a verified step costs ≈ 110-150 ms on either path, and
+no Clarabel setting reaches the 10 ms goal. Keeping the solver object (``"clarabel_update"``)
+saves only its ≈ 4 ms set-up and, without chordal decomposition, takes another iterate path.
+
+Design that can reach the goal (issue 6 report): a homogeneous self-dual interior-point method
+with Nesterov-Todd scaling in the Rust core for exactly this data (q, A, b, cones), solving the
+56×56 normal equations ``Σ_c A_cᵀ (W_c⁻¹ ⊗ₛ W_c⁻¹) A_c`` built from the sparse columns of A
+(≈ 1.6k non-zeros) and a dense Cholesky: ≈ 0.5 MFlop per iteration instead of Clarabel's
+300×300 LDLᵀ; the dense numpy version of that kernel already takes 0.6 ms per iteration.
 """
 
 from __future__ import annotations
