@@ -1282,6 +1282,8 @@ def _worker_init(driver: int, start: str) -> None:
     """
     import threading
 
+    # Ctrl-C is the driver's business: it stores what is finished and stops the workers itself
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_orphan_watchdog, args=(driver, start), daemon=True, name="fjms-orphan-watchdog").start()
 
 
@@ -1366,6 +1368,10 @@ def _execute(
                     rows = [_error_row(cases[i], config, f"{type(exc).__name__}: {exc}") for i in ids]
                 on_rows(rows)
         except BaseException:
+            # interrupted (Ctrl-C, driver-int): abandon the running cases — they are not stored and will be
+            # rerun on resume — rather than wait for them
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
             pool.shutdown(wait=False, cancel_futures=True)
             raise
         pool.shutdown(wait=True)
@@ -1615,6 +1621,8 @@ def _guarantee(
         "lmi_lambda_max": float(np.nanmax(np.asarray(res.lam, dtype=float))),
         "achieved_l2_gain_w_to_z2": float(math.sqrt(np.sum(z2[fin] ** 2) / wn)) if wn > 0 else float("nan"),
         "ellipsoid_max": float(np.nanmax(np.asarray(res.ellipsoid, dtype=float))),
+        # the constraint guarantee of (43)-(50) needs x(k)ᵀH x(k) ≤ ρ at every sample (ellipsoid ≤ 1)
+        "ellipsoid_premise_holds": bool(np.nanmax(np.asarray(res.ellipsoid, dtype=float)) <= 1.0),
         "closed_loop_diverged_at": int(res.diverged_at),
     }
     if controller == "rchc":

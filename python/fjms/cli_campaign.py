@@ -266,6 +266,7 @@ def cmd_worst_case(args: argparse.Namespace) -> int:
         print(f"  worst peak max|z_inf| = {res.worst_peak_norm:.4f}   (LMI constraint bound: "
               f"{g['constraint_bound']:.1f}; delta inside design set: {g['delta_inside_design_set']})")
         print(f"  H-inf bound lambda = {g['lmi_lambda_max']:.4g}, achieved ||z2||/||w|| = "
-              f"{g['achieved_l2_gain_w_to_z2']:.4g}, max x'Hx/rho = {g['ellipsoid_max']:.4g}")
+              f"{g['achieved_l2_gain_w_to_z2']:.4g}, max x'Hx/rho = {g['ellipsoid_max']:.4g} "
+              f"(guarantee premise x'Hx <= rho {'holds' if g['ellipsoid_premise_holds'] else 'violated'})")
         print(json.dumps({"files": [str(f) for f in res.files]}))
     return EXIT_OK
