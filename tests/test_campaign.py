@@ -423,3 +423,21 @@ def test_fixed_gain_campaign_identical_rows_local_and_dask(tmp_path):
     pd.testing.assert_frame_equal(_rows(tmp_path / "b"), a)
     pd.testing.assert_frame_equal(_rows(tmp_path / "c"), a)
 
+
+
+def test_fjms_console_script_campaign_resume_and_report(tmp_path, capsys):
+    """Through fjms.cli.main (the real console-script parser): run, resume, refuse other arguments, report."""
+    from fjms import cli
+
+    out = tmp_path / "cli"
+    argv = ["campaign", "--out", str(out), "--n", "4", "--seed", "9", "--steps", "30", "--delta-scale", "3",
+            "--random-phase", "--workers", "1", "--quiet"]
+    assert cli.main(argv) == 0
+    df = pd.read_parquet(out / "runs.parquet")
+    assert list(df.case_id) == [0, 1, 2, 3] and (df.error == "").all() and (df.controller == "rchc").all()
+    assert cli.main(argv) == 0  # resume: nothing left to do
+    assert len(pd.read_parquet(out / "runs.parquet")) == 4
+    assert cli.main(argv[:-1] + ["--x0-scale", "1", "--quiet"]) == 2
+    assert "x0_scale" in capsys.readouterr().err
+    assert cli.main(["report", str(out), "--no-figures", "--quiet"]) == 0
+    assert json.loads((out / "summary.json").read_text())["n_evaluated"] == 4
