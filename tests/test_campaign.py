@@ -441,3 +441,22 @@ def test_fjms_console_script_campaign_resume_and_report(tmp_path, capsys):
     assert "x0_scale" in capsys.readouterr().err
     assert cli.main(["report", str(out), "--no-figures", "--quiet"]) == 0
     assert json.loads((out / "summary.json").read_text())["n_evaluated"] == 4
+
+
+def test_batched_metrics_equal_per_run_metrics():
+    rng = np.random.default_rng(1)
+    B, S = 7, 25
+    states = rng.normal(scale=0.12, size=(B, S + 1, 8))
+    inputs = rng.normal(scale=60.0, size=(B, S, 2))
+    dv = np.full(B, -1)
+    states[2, 10:] = np.nan  # diverged at 10: NaN from there on
+    inputs[2, 10:] = np.nan
+    dv[2] = 10
+    states[4, 1:] = np.nan  # only x(0) finite, no finite input
+    inputs[4] = np.nan
+    dv[4] = 1
+    got = campaign.metrics_batch(states, inputs, dv, u_max=(100, 50), q_max=(0.15, 0.15))
+    for b in range(B):
+        ref = campaign.metrics_from_trajectory(states[b], inputs[b], int(dv[b]), u_max=(100, 50), q_max=(0.15, 0.15))
+        assert got[b] == ref
+    assert got[4]["peak_u_norm_1"] == math.inf and got[2]["diverged"] and not got[0]["diverged"]

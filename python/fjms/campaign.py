@@ -84,6 +84,7 @@ __all__ = [
     "Store",
     "WorstCaseResult",
     "default_evaluator",
+    "metrics_batch",
     "metrics_from_trajectory",
     "parse_faults",
     "plan",
@@ -414,12 +415,70 @@ def metrics_from_trajectory(
         any_viol[: len(viol[c])] |= viol[c]
     out["violation_steps"] = int(np.count_nonzero(any_viol))
     worst = max(out["peak_u_norm_1"], out["peak_u_norm_2"], out["peak_q_norm_1"], out["peak_q_norm_2"])
-    if diverged:
-        worst = float("inf") if not math.isfinite(worst) else worst
     out["worst_peak_norm"] = worst
     out["max_violation"] = max(0.0, worst - 1.0)
     out["diverged"] = diverged
     out["diverged_at"] = int(diverged_at)
+    return out
+
+
+def metrics_batch(
+    states: np.ndarray,
+    inputs: np.ndarray,
+    diverged_at: np.ndarray,
+    *,
+    u_max: Sequence[float],
+    q_max: Sequence[float],
+) -> list[dict[str, Any]]:
+    """:func:`metrics_from_trajectory` for B runs at once (vectorised over the batch).
+
+    Parameters
+    ----------
+    states : ndarray, shape (B, S+1, 8)
+    inputs : ndarray, shape (B, S, 2)
+    diverged_at : ndarray, shape (B,)
+    u_max, q_max : (float, float)
+
+    Returns
+    -------
+    list of B dicts, equal to ``metrics_from_trajectory`` of each run.
+    """
+    x = np.asarray(states, dtype=float)
+    u = np.asarray(inputs, dtype=float)
+    d = np.asarray(diverged_at).astype(np.int64)
+    zu = np.abs(u) / np.asarray(u_max, dtype=float)  # (B, S, 2)
+    zq = np.abs(x[:, :, [0, 2]]) / np.asarray(q_max, dtype=float)  # (B, S+1, 2)
+    with np.errstate(invalid="ignore"):
+        pu = np.where(np.isfinite(zu), zu, -np.inf).max(axis=1)
+        pq = np.where(np.isfinite(zq), zq, -np.inf).max(axis=1)
+        vu, vq = zu > 1, zq > 1
+    pu[pu == -np.inf] = np.inf  # no finite sample at all
+    pq[pq == -np.inf] = np.inf
+    cu, cq = vu.sum(axis=1), vq.sum(axis=1)
+    any_v = vq.any(axis=2)
+    any_v[:, : vu.shape[1]] |= vu.any(axis=2)
+    n_any = any_v.sum(axis=1)
+    finite = np.isfinite(x).all(axis=(1, 2)) & np.isfinite(u).all(axis=(1, 2))
+    worst = np.maximum(pu.max(axis=1), pq.max(axis=1))
+    out = []
+    for b in range(x.shape[0]):
+        out.append(
+            {
+                "peak_u_norm_1": float(pu[b, 0]),
+                "peak_u_norm_2": float(pu[b, 1]),
+                "peak_q_norm_1": float(pq[b, 0]),
+                "peak_q_norm_2": float(pq[b, 1]),
+                "viol_steps_u1": int(cu[b, 0]),
+                "viol_steps_u2": int(cu[b, 1]),
+                "viol_steps_q1": int(cq[b, 0]),
+                "viol_steps_q2": int(cq[b, 1]),
+                "violation_steps": int(n_any[b]),
+                "worst_peak_norm": float(worst[b]),
+                "max_violation": max(0.0, float(worst[b]) - 1.0),
+                "diverged": bool(d[b] >= 0 or not finite[b]),
+                "diverged_at": int(d[b]),
+            }
+        )
     return out
 
 
@@ -546,14 +605,11 @@ class FixedGainEvaluator:
         )
         wall = (time.perf_counter() - t0) / max(1, len(cases))
         u_max, q_max = _limits(params, self.config.W, base)
+        metrics = metrics_batch(traj.states, traj.inputs, traj.diverged_at, u_max=u_max, q_max=q_max)
         rows = []
         for b, c in enumerate(cases):
             row = c.columns(self.config)
-            row.update(
-                metrics_from_trajectory(
-                    traj.states[b], traj.inputs[b], int(traj.diverged_at[b]), u_max=u_max, q_max=q_max
-                )
-            )
+            row.update(metrics[b])
             row.update(
                 {
                     "lambda_min": rec["lam"],
