@@ -362,6 +362,8 @@ def classify_arrays(fn: str, kw: dict[str, Any]) -> list[str]:
         return ["either"]  # empty batch / horizon / system: the contract does not say
     if any(np.abs(c).max() > 1e3 * (GOOD_RANGE.get(a, 5000.0)) for a, c in conv.items()):
         return ["either"]  # finite but huge: overflow to inf/NaN or an fjms error are both fine
+    if fn in ("expm", "zoh", "paper_zoh") and any(np.abs(c).sum(axis=0).max() > 500.0 for c in conv.values()):
+        return ["either"]  # exp(M) may not be representable (e^710 = inf): refusing is fine
     return ["valid"]
 
 
