@@ -460,3 +460,19 @@ def test_batched_metrics_equal_per_run_metrics():
         ref = campaign.metrics_from_trajectory(states[b], inputs[b], int(dv[b]), u_max=(100, 50), q_max=(0.15, 0.15))
         assert got[b] == ref
     assert got[4]["peak_u_norm_1"] == math.inf and got[2]["diverged"] and not got[0]["diverged"]
+
+
+@pytest.mark.slow
+def test_killed_dask_worker_case_is_rerun(tmp_path, monkeypatch):
+    """A Dask worker process (under a nanny) that dies: its case is resubmitted and the campaign completes."""
+    distributed = pytest.importorskip("distributed")
+    import dask
+
+    monkeypatch.setenv(campaign.FAULT_ENV, "kill:3")
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+        with distributed.LocalCluster(n_workers=1, processes=True, threads_per_worker=1, dashboard_address=None,
+                                      host="127.0.0.1") as cl:
+            res = _run(tmp_path / "dk", n=6, scheduler=cl.scheduler_address, batch_size=1)
+    assert (res.n_run, res.n_errors) == (6, 0)
+    df = pd.read_parquet(tmp_path / "dk" / "runs.parquet").set_index("case_id")
+    assert df.attempts[3] == 2 and (df.drop(index=3).attempts == 1).all()

@@ -1438,6 +1438,10 @@ def _execute(
     return n_new
 
 
+#: Dask exceptions that mean "the worker running it went away", not "the case failed".
+_DASK_LOST = ("KilledWorker", "CommClosedError", "CancelledError", "FutureCancelledError", "WorkerLostError")
+
+
 def _execute_dask(
     client: Any,
     store: Store,
@@ -1453,13 +1457,14 @@ def _execute_dask(
 
     config = evaluator.config
     n0 = len(store.finished_ids())
-    ev_f, prep_f = client.scatter([evaluator, prepared], broadcast=True)
+    # evaluator and prepared context travel inside each task (they are small): scattered data would be lost
+    # with the worker holding it, taking every dependent task with it
     futs = {}
     try:
         while pending:
             for ids in pending:
                 att = store.begin_attempt(ids)
-                f = client.submit(_run_task, ev_f, prep_f, [cases[i] for i in ids], att, faults, pure=False)
+                f = client.submit(_run_task, evaluator, prepared, [cases[i] for i in ids], att, faults, pure=False)
                 futs[f] = ids
             pending = []
             for fut in as_completed(list(futs), loop=client.loop):
@@ -1467,7 +1472,7 @@ def _execute_dask(
                 try:
                     rows = fut.result()
                 except Exception as exc:
-                    if type(exc).__name__ in ("KilledWorker", "CommClosedError", "CancelledError"):
+                    if type(exc).__name__ in _DASK_LOST:
                         pending.extend([[i] for i in give_up(ids, f"dask worker lost: {exc}")])
                         continue
                     rows = [_error_row(cases[i], config, f"{type(exc).__name__}: {exc}") for i in ids]
