@@ -129,9 +129,10 @@ def rel(a: float, b: float, floor: float = 1e-300) -> float:
     return abs(a - b) / max(abs(b), floor)
 
 
-def compare(sol: lmi.LMISolution, ref: lmi.LMISolution, x: np.ndarray) -> dict[str, float]:
-    if sol.K is None or ref.K is None:
-        return dict(obj=np.inf, lam=np.inf, rho=np.inf, Kx=np.inf)
+def compare(sol: lmi.LMISolution, ref: lmi.LMISolution, x: np.ndarray) -> dict[str, float] | None:
+    """Relative differences; None unless both answers were accepted (the pass rate counts those)."""
+    if not (sol.accepted and ref.accepted):
+        return None
     Kx_ref = ref.K @ x
     nrm = float(np.linalg.norm(Kx_ref))
     return dict(obj=rel(sol.objective, ref.objective), lam=rel(sol.lam, ref.lam), rho=rel(sol.rho, ref.rho, RHO_FLOOR),
@@ -144,10 +145,11 @@ CONFIGS: dict[str, tuple[str, dict | None, str | None]] = {
     "cvxpy+clarabel faer": ("cvxpy", {"direct_solve_method": "faer"}, None),
     "clarabel_direct (faer)": ("clarabel_direct", None, None),
     "clarabel_direct qdldl": ("clarabel_direct", {"direct_solve_method": "qdldl"}, None),
-    "clarabel_update (tol 1e-9)": ("clarabel_update", None, None),
-    "clarabel_update tol 1e-8": ("clarabel_update", {"tol_gap_abs": 1e-8, "tol_gap_rel": 1e-8, "tol_feas": 1e-8},
-                                 None),
-    "clarabel_update no equilibration": ("clarabel_update", {"equilibrate_enable": False}, None),
+    "direct, update (UPDATE_SETTINGS, 1e-9)": ("clarabel_direct", fastsdp.UPDATE_SETTINGS, None),
+    "direct, update, tol 1e-8": ("clarabel_direct", {**fastsdp.UPDATE_SETTINGS, "tol_gap_abs": 1e-8,
+                                                     "tol_gap_rel": 1e-8, "tol_feas": 1e-8}, None),
+    "direct, update, no equilibration": ("clarabel_direct", {**fastsdp.UPDATE_SETTINGS,
+                                                             "equilibrate_enable": False}, None),
     # lever 1 seen from the other side: the paper form (V multipliers, LMI 56) against the reference
     "cvxpy+clarabel, paper form": ("cvxpy", None, "paper"),
     "clarabel_direct, paper form": ("clarabel_direct", None, "paper"),
@@ -237,7 +239,8 @@ def main() -> None:
         r = res[n]
         cpu = np.array(r["cpu"]) * 1e3
         wall = np.array(r["wall"]) * 1e3
-        d = {k: max(dd[k] for dd in r["d"]) for k in ("obj", "lam", "rho", "Kx")}
+        dd_ok = [dd for dd in r["d"] if dd is not None]
+        d = {k: max(dd[k] for dd in dd_ok) if dd_ok else np.nan for k in ("obj", "lam", "rho", "Kx")}
         print(f"{n:36s} {np.median(cpu):8.1f} {np.percentile(cpu, 95):7.1f} {cpu.max():7.1f} {np.median(wall):8.1f}"
               f" {np.median(r['it']):6.0f} {max(r['it']):6d} {100.0 * np.mean(r['ok']):7.1f}%"
               f" {d['obj']:8.1e} {d['lam']:8.1e} {d['rho']:8.1e} {d['Kx']:8.1e} {ref_med / np.median(cpu):7.2f}x")
@@ -245,8 +248,8 @@ def main() -> None:
         bad = [w for w in res[n].get("why", []) if w]
         for w in bad[:5]:
             print(f"  not accepted [{n}] {w[:200]}")
-        worst = int(np.argmax([dd["rho"] for dd in res[n]["d"]]))
-        if res[n]["d"][worst]["rho"] > 1e-5:
+        worst = int(np.argmax([-1.0 if dd is None else dd["rho"] for dd in res[n]["d"]]))
+        if res[n]["d"][worst] is not None and res[n]["d"][worst]["rho"] > 1e-5:
             p = probs[worst]
             print(f"  worst drho [{n}]: {p['run']} k={p['k']} sigma={p['sigma']:.3g} {res[n]['d'][worst]}")
     if args.cvxopt_schur:
@@ -262,7 +265,8 @@ def main() -> None:
               f" cpu median {np.median(ms):.1f} ms, {np.median(ms / its):.2f} ms/iteration,"
               f" max dobj {max(r[3] for r in rows):.1e} (not verified; not a backend)")
     print("ms per step (cpu = process CPU time on one core; wall is inflated when the 2-core machine is shared);"
-          " d* = max relative difference to the reference over all problems; goal: cpu median <= 10, p95 <= 20,"
+          " d* = max relative difference to the reference over the problems both accepted (rho: relative to"
+          " max(|rho_ref|, 1)); goal: cpu median <= 10, p95 <= 20,"
           " dobj <= 1e-6, dlam, drho <= 1e-5, dKx <= 1e-4, verified 100 %")
 
 

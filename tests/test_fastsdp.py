@@ -15,7 +15,8 @@ from fjms.closed_loop import Scenario
 from fjms.errors import ParameterError
 from fjms.params import Params
 
-FAST_BACKENDS = (fastsdp.BACKEND_NAME, fastsdp.UPDATE_BACKEND_NAME)
+#: (name, solver_opts): the registered fast path, and the measured "keep and update the solver" settings
+FAST_PATHS = {"direct": None, "update": fastsdp.UPDATE_SETTINGS}
 
 
 @pytest.fixture(scope="module")
@@ -49,15 +50,15 @@ def problems(dmodel):
     return out
 
 
-def _solve(dmodel, p, backend, sigma=None):
+def _solve(dmodel, p, path, sigma=None):
+    backend, opts = ("cvxpy", None) if path == "cvxpy" else (fastsdp.BACKEND_NAME, FAST_PATHS[path])
     return lmi.solve_rcmhhc(dmodel, p["x"], sigma=p["sigma"] if sigma is None else sigma, ck=p["ck"],
-                            backend=backend, coords=p["coords"], max_stages=2)
+                            backend=backend, solver_opts=opts, coords=p["coords"], max_stages=2)
 
 
-def test_backends_registered():
-    for name in FAST_BACKENDS:
-        assert name in lmi.BACKENDS
-    assert lmi.BACKENDS["cvxpy"] is not lmi.BACKENDS[fastsdp.BACKEND_NAME]
+def test_backend_registered():
+    assert lmi.BACKENDS[fastsdp.BACKEND_NAME] is fastsdp.solve
+    assert lmi.BACKENDS["cvxpy"] is not fastsdp.solve
 
 
 def test_problems_are_real(problems):
@@ -73,7 +74,7 @@ def test_conic_data_equals_cvxpy(dmodel, problems):
     """The cached parameter→data map gives exactly the numbers of a full cvxpy compilation."""
     patterns = {}
     for p in problems:
-        _solve(dmodel, p, fastsdp.BACKEND_NAME)  # leaves the sdp's parameters at this problem
+        _solve(dmodel, p, "direct")  # leaves the sdp's parameters at this problem
         sdp = lmi.get_sdp("rcmhhc", "reduced", p["ck"] is not None)
         fast = fastsdp.conic_data(sdp)
         ref = fastsdp.reference_conic_data(sdp)
@@ -92,15 +93,15 @@ def test_conic_data_equals_cvxpy(dmodel, problems):
 #: ‖(K − K_ref)x‖/‖K_ref x‖ bound per backend: issue 6 asks 1e-4. The update backend (no chordal
 #: decomposition, another iterate path) measured up to 3.7e-4 on these problems: K is weakly
 #: determined at the optimum; its objective, λ and ρ still meet the issue's bounds.
-KX_TOL = {fastsdp.BACKEND_NAME: 1e-4, fastsdp.UPDATE_BACKEND_NAME: 1e-3}
+KX_TOL = {"direct": 1e-4, "update": 1e-3}
 
 
-@pytest.mark.parametrize("backend", FAST_BACKENDS)
-def test_fast_path_equals_reference(dmodel, problems, backend):
+@pytest.mark.parametrize("path", list(FAST_PATHS))
+def test_fast_path_equals_reference(dmodel, problems, path):
     """Objective to 1e-6, λ and ρ to 1e-5, ‖(K − K_ref)x‖/‖K_ref x‖ <= KX_TOL; both verified."""
     for p in problems:
         ref = _solve(dmodel, p, "cvxpy")
-        sol = _solve(dmodel, p, backend)
+        sol = _solve(dmodel, p, path)
         assert ref.accepted, ref.message
         assert sol.accepted, sol.message
         assert sol.verification is not None and sol.verification.passed
@@ -109,7 +110,7 @@ def test_fast_path_equals_reference(dmodel, problems, backend):
         assert abs(sol.lam - ref.lam) <= 1e-5 * abs(ref.lam)
         assert abs(sol.rho - ref.rho) <= 1e-5 * max(abs(ref.rho), 1.0)
         Kx = ref.K @ p["x"]
-        assert np.linalg.norm((sol.K - ref.K) @ p["x"]) <= KX_TOL[backend] * np.linalg.norm(Kx)
+        assert np.linalg.norm((sol.K - ref.K) @ p["x"]) <= KX_TOL[path] * np.linalg.norm(Kx)
         assert sol.iterations > 0
 
 
@@ -119,7 +120,7 @@ def test_update_backend_reuses_solver(dmodel, problems):
     before = c.updates
     for p in problems:
         if p["ck"] is not None:
-            _solve(dmodel, p, fastsdp.UPDATE_BACKEND_NAME)
+            _solve(dmodel, p, "update")
     assert c.updates > before  # the Clarabel solver object was refreshed, not rebuilt
 
 
@@ -129,8 +130,8 @@ def test_failed_sigma0_status_agrees(dmodel, problems):
     assert failed
     for p in failed[:2]:
         ref = _solve(dmodel, p, "cvxpy", sigma=0.0)
-        for backend in FAST_BACKENDS:
-            sol = _solve(dmodel, p, backend, sigma=0.0)
+        for path in FAST_PATHS:
+            sol = _solve(dmodel, p, path, sigma=0.0)
             assert sol.status == ref.status
             assert not sol.accepted
 
@@ -138,7 +139,7 @@ def test_failed_sigma0_status_agrees(dmodel, problems):
 def test_unknown_setting_is_rejected(dmodel, problems):
     p = problems[1]
     sdp = lmi.get_sdp("rcmhhc", "reduced", p["ck"] is not None)
-    _solve(dmodel, p, fastsdp.BACKEND_NAME)
+    _solve(dmodel, p, "direct")
     with pytest.raises(ParameterError, match="no_such_setting"):
         fastsdp.solve(sdp, "clarabel", {"no_such_setting": 1})
     with pytest.raises(ParameterError, match="solver"):
@@ -157,15 +158,15 @@ def test_cvxopt_request_goes_to_reference_backend(dmodel, problems):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("backend", FAST_BACKENDS)
-def test_controller_with_fast_backend_matches_reference(dmodel, backend):
+@pytest.mark.parametrize("path", list(FAST_PATHS))
+def test_controller_with_fast_backend_matches_reference(dmodel, path):
     """RCMHHC(backend=fast) along a short closed loop: same gains' action as the reference."""
     params = Params()
     x0 = np.array([0.008, -0.05, -0.006, 0.07, 0.008, -0.05, -0.006, 0.07])
     scen = Scenario().replace(steps=5, x0=tuple(x0), w_windows=((0, 4, 1.0),), stiffness=((0, 0.8, 0.8),))
     w, ks, Bw = scen.disturbance_sequence(), scen.stiffness_sequence(params), scen.Bw(params)
     ref = controllers.RCMHHC(dmodel, backend="cvxpy")
-    fast = controllers.RCMHHC(dmodel, backend=backend)
+    fast = controllers.RCMHHC(dmodel, backend=fastsdp.BACKEND_NAME, solver_opts=FAST_PATHS[path])
     x = x0.copy()
     ref.reset(x)
     fast.reset(x)
@@ -173,7 +174,7 @@ def test_controller_with_fast_backend_matches_reference(dmodel, backend):
         K_ref, r_ref = ref.step(x)
         K, r = fast.step(x)
         assert r.verified and not r.fallback and r.sigma == pytest.approx(r_ref.sigma, rel=1e-4, abs=1e-9)
-        assert np.linalg.norm((K - K_ref) @ x) <= KX_TOL[backend] * np.linalg.norm(K_ref @ x)
+        assert np.linalg.norm((K - K_ref) @ x) <= KX_TOL[path] * np.linalg.norm(K_ref @ x)
         x = plant.rk4_step(x, K_ref @ x, w[k], params=params, k=ks[k], Bw=Bw)
 
 

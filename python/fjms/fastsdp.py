@@ -7,11 +7,12 @@ triangles stacked column by column with √2 off-diagonals) and keeps, per compi
 map "parameter values → (q, d, A, b)" that cvxpy itself uses
 (``ParamConeProg.apply_parameters``), so a step costs one sparse tensor product instead of a
 cvxpy canonicalisation. The data are therefore *the same numbers* cvxpy would hand to Clarabel
-(tests/test_fastsdp.py proves it on real benchmark problems). The Clarabel solver object is
-kept and refreshed with ``solver.update(q=, A=, b=)``; that needs a fixed sparsity pattern
-(``keep_zeros=True``: every entry that any parameter can touch is stored) and presolve and
-chordal decomposition switched off. A change of the congruence coordinates of
-:class:`fjms.lmi.Coordinates` changes ``A`` (the model matrices are parameters), not only ``b``.
+(tests/test_fastsdp.py proves it on real benchmark problems). The sparsity pattern of A is
+fixed (``keep_zeros=True``: every entry that any parameter can touch is stored), so the Clarabel
+solver object can be kept and refreshed with ``solver.update(q=, A=, b=)`` — Clarabel allows that
+only with presolve and chordal decomposition off (:data:`UPDATE_SETTINGS`). A change of the
+congruence coordinates of :class:`fjms.lmi.Coordinates` changes ``A`` (the model matrices are
+parameters), not only ``b``.
 
 The answer is mapped back through cvxpy's own inversion chain and returned as a
 :class:`fjms.lmi.RawSolution`; :func:`fjms.lmi.verify` then checks it exactly as it checks the
@@ -25,21 +26,25 @@ Backends registered in :data:`fjms.lmi.BACKENDS` on import
     ``max_threads=1`` and the ``faer`` supernodal LDLᵀ instead of QDLDL. A new Clarabel solver is
     set up per solve (updates are not allowed with chordal decomposition). Measured: the same
     answers as the reference path to the printed digits.
-``"clarabel_update"``
-    :data:`UPDATE_SETTINGS`: presolve and chordal decomposition off so that one Clarabel solver
-    is kept and refreshed with ``update``; gap and feasibility tolerances 1e-9 (tighter, not
-    looser: with 1e-8 and no chordal decomposition one benchmark answer failed verification).
 
-In both, ``solver="cvxopt"`` requests (the controllers' retry solver) are passed to the
+``solver_opts=UPDATE_SETTINGS`` (measured, not registered as a backend) switches presolve and
+chordal decomposition off, so that one Clarabel solver is kept and refreshed with ``update``
+(tolerances 1e-9). It does not pay: on the 349 benchmark problems it is 6 % slower, its answers
+pass verification in 99.7 % of the problems (90.5 % with the default 1e-8 tolerances) against
+100 % for the reference settings, and its gains differ from the reference by up to 3.7e-4.
+
+``solver="cvxopt"`` requests (the controllers' retry solver) are passed to the
 reference backend ``"cvxpy"`` unchanged and recorded as CVXOPT: the solver is never switched.
 
 Measured (benches/sdp_bench.py, 349 benchmark problems, CPU time of one core)
 ---------------------------------------------------------------------------
 The cvxpy overhead this path removes is small against Clarabel itself: Clarabel needs 18-29
 interior-point iterations at ≈ 5 ms each with ``faer`` (≈ 8 ms with QDLDL; the 24×24 LMI makes a
-dense 300×300 block of its KKT matrix), so a verified step costs ≈ 110-150 ms on either path, and
-no Clarabel setting reaches the 10 ms goal. Keeping the solver object (``"clarabel_update"``)
-saves only its ≈ 4 ms set-up and, without chordal decomposition, takes another iterate path.
+dense 300×300 block of its KKT matrix), so a verified step costs ≈ 110-170 ms CPU on either path
+(91 % of it inside Clarabel's iterations, 5 ms its set-up, 2 ms the parameter map, 5 ms
+:func:`fjms.lmi.verify`), and
+no Clarabel setting reaches the 10 ms goal. Keeping the solver object (:data:`UPDATE_SETTINGS`)
+saves only its ≈ 4 ms set-up and, without chordal decomposition, verifies less often.
 
 Design that can reach the goal (issue 6 report): a homogeneous self-dual interior-point method
 with Nesterov-Todd scaling in the Rust core for exactly this data (q, A, b, cones), solving the
@@ -63,7 +68,6 @@ from .errors import ParameterError
 
 __all__ = [
     "BACKEND_NAME",
-    "UPDATE_BACKEND_NAME",
     "FAST_SETTINGS",
     "UPDATE_SETTINGS",
     "ConicData",
@@ -72,14 +76,10 @@ __all__ = [
     "conic_data",
     "reference_conic_data",
     "solve",
-    "solve_update",
 ]
 
 #: Key of the fast backend in :data:`fjms.lmi.BACKENDS`.
 BACKEND_NAME = "clarabel_direct"
-
-#: Key of the backend that keeps one Clarabel solver and updates its data.
-UPDATE_BACKEND_NAME = "clarabel_update"
 
 #: Clarabel settings of ``"clarabel_direct"`` (user ``solver_opts`` override them key by key):
 #: Clarabel's defaults as on the reference path, one thread, faer instead of QDLDL.
@@ -89,8 +89,9 @@ FAST_SETTINGS: dict[str, Any] = {
     "direct_solve_method": "faer",
 }
 
-#: Clarabel settings of ``"clarabel_update"``: ``presolve_enable`` and
-#: ``chordal_decomposition_enable`` must be False for ``update``; tolerances 1e-9.
+#: Settings under which the Clarabel solver object is kept and updated (``presolve_enable`` and
+#: ``chordal_decomposition_enable`` must be False for ``update``); tolerances 1e-9. Measured
+#: worse than :data:`FAST_SETTINGS` (module docstring); pass as ``solver_opts`` to reproduce.
 UPDATE_SETTINGS: dict[str, Any] = {
     **FAST_SETTINGS,
     "presolve_enable": False,
@@ -327,10 +328,4 @@ def solve(sdp: lmi.HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) 
     return _solve_with(sdp, solver, solver_opts, FAST_SETTINGS)
 
 
-def solve_update(sdp: lmi.HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) -> lmi.RawSolution:
-    """Backend ``"clarabel_update"``: as :func:`solve` with :data:`UPDATE_SETTINGS` (solver reused)."""
-    return _solve_with(sdp, solver, solver_opts, UPDATE_SETTINGS)
-
-
 lmi.BACKENDS.setdefault(BACKEND_NAME, solve)
-lmi.BACKENDS.setdefault(UPDATE_BACKEND_NAME, solve_update)
