@@ -7,7 +7,8 @@
 //! * [`paper_zoh`]: the paper's printed form `Bd = A⁻¹(e^{A Ts} − I) B`, which needs an invertible,
 //!   well-conditioned `A`.
 
-use nalgebra::DMatrix;
+use nalgebra::allocator::Allocator;
+use nalgebra::{DMatrix, DefaultAllocator, Dim, DimMin, Matrix, OMatrix, SMatrix, Storage};
 
 use crate::error::{check_finite, check_positive, FjmsError, Result};
 
@@ -40,7 +41,12 @@ const B13: [f64; 14] = [
     1.0,
 ];
 
-fn norm1(a: &DMatrix<f64>) -> f64 {
+/// Square matrices of any dimension type: `Dyn` in general, `Const<N>` (stack-allocated,
+/// unrolled) for the sizes the FJMS uses, see [`expm`].
+trait SquareDim: Dim + DimMin<Self, Output = Self> {}
+impl<D: Dim + DimMin<D, Output = D>> SquareDim for D {}
+
+fn norm1<R: Dim, C: Dim, S: Storage<f64, R, C>>(a: &Matrix<f64, R, C, S>) -> f64 {
     a.column_iter().map(|c| c.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max)
 }
 
@@ -51,14 +57,16 @@ fn check_square(name: &str, a: &DMatrix<f64>) -> Result<()> {
     check_finite(name, a.as_slice())
 }
 
-/// Padé approximant `r_m(A) = (V − U)⁻¹ (V + U)` for an odd/even split of the given coefficients
-/// (degrees 3–9: powers A², A⁴, … built directly).
-fn pade_low(a: &DMatrix<f64>, b: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
-    let n = a.nrows();
+/// Padé pair `(U, V)` of degree 3–9 (`r_m = (V − U)⁻¹(V + U)`), powers A², A⁴, … built directly.
+fn pade_low<D: SquareDim>(a: &OMatrix<f64, D, D>, b: &[f64]) -> (OMatrix<f64, D, D>, OMatrix<f64, D, D>)
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let (n, _) = a.shape_generic();
     let a2 = a * a;
-    let mut power = DMatrix::<f64>::identity(n, n);
-    let mut u_even = DMatrix::<f64>::zeros(n, n);
-    let mut v = DMatrix::<f64>::zeros(n, n);
+    let mut power = OMatrix::<f64, D, D>::identity_generic(n, n);
+    let mut u_even = OMatrix::<f64, D, D>::zeros_generic(n, n);
+    let mut v = OMatrix::<f64, D, D>::zeros_generic(n, n);
     for j in 0..b.len() / 2 {
         if j > 0 {
             power = &power * &a2;
@@ -69,10 +77,13 @@ fn pade_low(a: &DMatrix<f64>, b: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
     (a * u_even, v)
 }
 
-fn pade13(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
-    let n = a.nrows();
+fn pade13<D: SquareDim>(a: &OMatrix<f64, D, D>) -> (OMatrix<f64, D, D>, OMatrix<f64, D, D>)
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let (n, _) = a.shape_generic();
     let b = &B13;
-    let ident = DMatrix::<f64>::identity(n, n);
+    let ident = OMatrix::<f64, D, D>::identity_generic(n, n);
     let a2 = a * a;
     let a4 = &a2 * &a2;
     let a6 = &a4 * &a2;
@@ -83,8 +94,13 @@ fn pade13(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
     (u, v)
 }
 
+type PadePair<D> = (OMatrix<f64, D, D>, OMatrix<f64, D, D>, i32);
+
 /// Degree choice and scaling of Higham (2005): the Padé pair `(U, V)` of `M / 2^s` and `s`.
-fn pade_scaled(m: &DMatrix<f64>) -> Result<(DMatrix<f64>, DMatrix<f64>, i32)> {
+fn pade_scaled<D: SquareDim>(m: &OMatrix<f64, D, D>) -> Result<PadePair<D>>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
     let norm = norm1(m);
     for (deg, theta) in THETA {
         if norm <= theta {
@@ -107,6 +123,53 @@ fn pade_scaled(m: &DMatrix<f64>) -> Result<(DMatrix<f64>, DMatrix<f64>, i32)> {
     Ok((u, v, s))
 }
 
+/// `e^M` (`minus_identity = false`) or `e^M − I` for a validated square matrix of any dimension type.
+fn exp_generic<D: SquareDim>(m: &OMatrix<f64, D, D>, minus_identity: bool) -> Result<OMatrix<f64, D, D>>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let (n, _) = m.shape_generic();
+    let (u, v, squarings) = pade_scaled(m)?;
+    let q = &v - &u;
+    let rhs = if minus_identity { u * 2.0 } else { v + u };
+    let mut r = q.lu().solve(&rhs).ok_or_else(singular_pade)?;
+    for _ in 0..squarings {
+        if minus_identity {
+            // e^{2Y} − I = E (E + 2I)
+            let e_plus_2i = &r + OMatrix::<f64, D, D>::identity_generic(n, n) * 2.0;
+            r = &r * e_plus_2i;
+        } else {
+            r = &r * &r;
+        }
+    }
+    if r.iter().all(|v| v.is_finite()) {
+        Ok(r)
+    } else {
+        Err(overflow(norm1(m)))
+    }
+}
+
+/// Dispatches to a stack-allocated `SMatrix<N, N>` for the FJMS sizes (8: the plant, 10: plant +
+/// 2 inputs, 12, 14, 16: plant + several input blocks), else to `DMatrix`.
+fn exp_dispatch(m: &DMatrix<f64>, minus_identity: bool) -> Result<DMatrix<f64>> {
+    macro_rules! fixed {
+        ($n:literal) => {{
+            let sm = SMatrix::<f64, $n, $n>::from_column_slice(m.as_slice());
+            let e = exp_generic(&sm, minus_identity)?;
+            Ok(DMatrix::from_column_slice($n, $n, e.as_slice()))
+        }};
+    }
+    match m.nrows() {
+        0 => Ok(DMatrix::zeros(0, 0)),
+        8 => fixed!(8),
+        10 => fixed!(10),
+        12 => fixed!(12),
+        14 => fixed!(14),
+        16 => fixed!(16),
+        _ => exp_generic(m, minus_identity),
+    }
+}
+
 fn overflow(norm: f64) -> FjmsError {
     FjmsError::param("M", "of 1-norm small enough that exp(M) is representable", norm)
 }
@@ -122,16 +185,7 @@ fn singular_pade() -> FjmsError {
 /// or a norm so large that `e^M` overflows.
 pub fn expm(m: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     check_square("M", m)?;
-    if m.nrows() == 0 {
-        return Ok(DMatrix::zeros(0, 0));
-    }
-    let (u, v, squarings) = pade_scaled(m)?;
-    let mut r = (&v - &u).lu().solve(&(v + u)).ok_or_else(singular_pade)?;
-    for _ in 0..squarings {
-        r = &r * &r;
-    }
-    check_finite("exp(M)", r.as_slice()).map_err(|_| overflow(norm1(m)))?;
-    Ok(r)
+    exp_dispatch(m, false)
 }
 
 /// `e^M − I`, evaluated without the cancellation of forming `e^M` first.
@@ -145,21 +199,7 @@ pub fn expm(m: &DMatrix<f64>) -> Result<DMatrix<f64>> {
 /// As [`expm`].
 pub fn expm_minus_identity(m: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     check_square("M", m)?;
-    let n = m.nrows();
-    if n == 0 {
-        return Ok(DMatrix::zeros(0, 0));
-    }
-    let (u, v, squarings) = pade_scaled(m)?;
-    let mut e = (v - &u).lu().solve(&(u * 2.0)).ok_or_else(singular_pade)?;
-    for _ in 0..squarings {
-        let mut e_plus_2i = e.clone();
-        for i in 0..n {
-            e_plus_2i[(i, i)] += 2.0;
-        }
-        e = &e * e_plus_2i;
-    }
-    check_finite("exp(M)", e.as_slice()).map_err(|_| overflow(norm1(m)))?;
-    Ok(e)
+    exp_dispatch(m, true)
 }
 
 fn check_zoh_args(a: &DMatrix<f64>, b: &DMatrix<f64>, ts: f64) -> Result<()> {
@@ -239,6 +279,18 @@ mod tests {
         let e = expm(&rot).unwrap();
         let exact = DMatrix::from_row_slice(2, 2, &[w.cos(), w.sin(), -w.sin(), w.cos()]);
         assert!(rel(&e, &exact) < 1e-14, "{}", rel(&e, &exact));
+    }
+
+    #[test]
+    fn fixed_size_path_equals_dynamic_path() {
+        for n in [8usize, 10, 12, 14, 16] {
+            let m = DMatrix::from_fn(n, n, |i, j| ((i * 7 + j * 3) as f64 * 0.37).sin() * 3.0 - 0.2 * i as f64);
+            for minus_identity in [false, true] {
+                let fixed = exp_dispatch(&m, minus_identity).unwrap();
+                let dynamic = exp_generic(&m, minus_identity).unwrap();
+                assert!(rel(&fixed, &dynamic) < 1e-13, "n = {n}: {}", rel(&fixed, &dynamic));
+            }
+        }
     }
 
     #[test]

@@ -41,9 +41,9 @@ impl Plant {
         let [a1, a2, a3, a4, a5] = self.a;
         let (q1, dq1, q2, dq2) = (x[0], x[1], x[2], x[3]);
         let (th1, dth1, th2, dth2) = (x[4], x[5], x[6], x[7]);
+        let (s1, c1) = trig::sin_cos(q1);
         let (s2, c2) = trig::sin_cos(q2);
-        let s1 = trig::sin(q1);
-        let s12 = trig::sin(q1 + q2);
+        let s12 = s1 * c2 + c1 * s2; // sin(q1 + q2)
         // Spring torques k (θ − q).
         let t1 = k[0] * (th1 - q1);
         let t2 = k[1] * (th2 - q2);

@@ -1,7 +1,7 @@
 //! Fast `sin`/`cos` for the dynamics' hot path.
 //!
 //! The FJMS right-hand side needs sin q1, sin q2, cos q2 and sin(q1 + q2) four times per RK4
-//! step; libm calls dominated its cost. This is the classic fdlibm scheme: Cody–Waite reduction
+//! step (sin(q1 + q2) from the sum formula); libm calls dominated its cost. This is the classic fdlibm scheme: Cody–Waite reduction
 //! by π/2 (three-part constant, exact for |n| < 2²⁰) and the fdlibm minimax kernels on
 //! [−π/4, π/4]. Accuracy is within 1 ulp of the correctly rounded result on the reduced range
 //! (tested against `f64::sin`/`f64::cos` below); arguments with |x| > `REDUCE_MAX` and
@@ -59,12 +59,6 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         2 => (-s, -c),
         _ => (-c, s),
     }
-}
-
-/// `sin x`.
-#[inline(always)]
-pub fn sin(x: f64) -> f64 {
-    sin_cos(x).0
 }
 
 #[cfg(test)]
