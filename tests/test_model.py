@@ -244,3 +244,28 @@ def test_bad_inputs(m):
         m.at((0.1,))
     with pytest.raises(ParameterError, match="params"):
         lft_model(params={"k1": 1.0})
+
+
+def test_exact_discrete_refuses_non_physical_delta():
+    """δ_i <= -1/W_i leaves no stiffness (k <= 0): a typed error naming delta, not a bogus model."""
+    dm = lft_model(Params(), W=(0.2, 0.2)).discretize(0.01)
+    for d in ((-5.0, 0.0), (0.0, -7.0)):
+        with pytest.raises(ParameterError, match="delta"):
+            dm.exact_discrete(d)
+    ex = dm.exact_discrete((-4.9, 3.0))  # still k > 0: allowed (robustness checks beyond |δ| <= 1)
+    assert np.all(np.isfinite(ex.Ad))
+    with pytest.raises(ParameterError, match="delta"):
+        lft_model().stiffness((1e308, 0.0))  # overflows: refused, not a RuntimeWarning
+
+
+def test_model_bad_types_are_typed():
+    m = lft_model()
+    for bad in ("0.01", True, np.array([0.01])):
+        with pytest.raises(ParameterError, match="Ts"):
+            m.discretize(bad)
+    with pytest.raises(ParameterError, match="params"):
+        linearization(1)
+    with pytest.raises(ParameterError, match="params"):
+        disturbance_matrix("link_torque", object())
+    with pytest.raises(ParameterError, match="disturbance"):
+        disturbance_matrix(np.ones((8, 2)) * 1j)  # complex: refused, not silently truncated

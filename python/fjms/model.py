@@ -368,7 +368,10 @@ class LFTModel:
                 f"delta must be > -1/W = {lo.tolist()} (stiffness k = k̄(1 + W δ) > 0), got {d.tolist()}"
             )
         m = self.at(d)
-        Ad, Bd = _disc.zoh(m["A"], np.hstack([m["Bu"], self.Bw]), Ts)
+        try:
+            Ad, Bd = _disc.zoh(m["A"], np.hstack([m["Bu"], self.Bw]), Ts)
+        except ParameterError as exc:  # name the argument the caller controls
+            raise ParameterError(f"delta={d.tolist()}, Ts={Ts!r}: no exact ZOH of the linearisation ({exc})") from None
         Bd = np.asarray(Bd, dtype=float)
         return ExactDiscrete(
             delta=d.copy(),
@@ -465,7 +468,7 @@ def _finite_matrices(name: str, value: Any, mats: dict[str, np.ndarray]) -> dict
 
 
 def _check_Ts(Ts: Any) -> float:
-    if isinstance(Ts, (bool, np.bool_, str, bytes)):
+    if isinstance(Ts, (bool, np.bool_, str, bytes)) or (isinstance(Ts, np.ndarray) and Ts.ndim != 0):
         raise ParameterError(f"Ts must be a real number > 0 s, got {Ts!r}")
     try:
         t = float(Ts)
