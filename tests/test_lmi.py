@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from fjms import lmi
-from fjms.errors import ParameterError
+from fjms.errors import ParameterError, ShapeError
 from fjms.model import DISTURBANCE_CHANNELS, lft_model
 
 RHO_F = 10.0
@@ -285,3 +285,60 @@ def test_bad_arguments(dm):
         lmi.solve_rcmhhc(dm, X_SMALL, sigma=-1.0)
     with pytest.raises(ParameterError, match="constraint_mode"):
         lmi.solve_rcmhhc(dm, X_SMALL, constraint_mode="strict")
+
+
+def test_validation_happens_before_any_solve(dm, monkeypatch):
+    """Bad arguments are typed errors naming the argument, raised before the backend is called."""
+    calls = []
+
+    def probe(sdp, solver, opts):
+        calls.append(1)
+        return lmi.RawSolution("unknown", "solver_error", solver, None, -1, 0.0, "probe")
+
+    monkeypatch.setitem(lmi.BACKENDS, "probe", probe)
+    bad_rcmhhc = [
+        ({"x": np.full(8, np.nan)}, ParameterError, "x"), ({"x": np.zeros(7)}, ShapeError, "x"),
+        ({"ck": -1.0}, ParameterError, "ck"), ({"ck": np.nan}, ParameterError, "ck"),
+        ({"chi1": -1.0}, ParameterError, "chi1"), ({"chi1": 0.0, "chi2": 0.0}, ParameterError, "chi1 and chi2"),
+        ({"sigma": "a"}, ParameterError, "sigma"), ({"sigma": None}, ParameterError, "sigma"),
+        ({"max_stages": 0}, ParameterError, "max_stages"), ({"coords": 1}, ParameterError, "coords"),
+        ({"solver_opts": 1}, ParameterError, "solver_opts"), ({"backend": []}, ParameterError, "backend"),
+    ]
+    for kw, exc, word in bad_rcmhhc:
+        args = {"x": X_SMALL, "sigma": 1.0, "backend": "probe", **kw}
+        with pytest.raises(exc, match=word):
+            lmi.solve_rcmhhc(dm, **args)
+    with pytest.raises(ParameterError, match="max_stages"):
+        lmi.solve_rchc(dm, backend="probe", max_stages=0)  # was an AssertionError / AttributeError
+    with pytest.raises(ParameterError, match="dmodel"):
+        lmi.solve_rchc(object(), backend="probe")
+    assert calls == []
+
+
+def test_backend_crash_is_unknown_and_not_retried(dm, monkeypatch):
+    """A backend that raises is "unknown" with the exception recorded; it is not re-run from other
+    coordinates (a crash is not a conditioning problem)."""
+    calls = []
+
+    def boom(sdp, solver, opts):
+        calls.append(1)
+        raise ZeroDivisionError("kaboom")
+
+    monkeypatch.setitem(lmi.BACKENDS, "boom", boom)
+    sol = lmi.solve_rchc(dm, backend="boom")
+    assert sol.status == "unknown" and sol.raw_status == "exception" and sol.K is None
+    assert "ZeroDivisionError: kaboom" in sol.message and len(calls) == 1
+
+
+def test_verification_never_raises_on_a_broken_candidate(dm):
+    """NaN or absurdly large candidate values fail the checks; they do not raise or warn."""
+    base = {"N": np.eye(8), "R": np.zeros((2, 8)), "lam2": 1.0, "tc": np.ones(2)}
+    for bad in ({"N": np.full((8, 8), np.nan)}, {"R": np.full((2, 8), 1e300)}, {"N": np.eye(8) * 1e300},
+                {"tc": np.array([np.inf, 1.0])}):
+        ver = lmi.verify(dm, {**base, **bad}, kind="rchc", form="reduced", with_56=False,
+                         data={"inv_rho54": 0.1}, rho_f=10.0)
+        assert not ver.passed and ver.reasons
+    r_lft, r_ex = lmi.schur_checks(dm, np.full((2, 8), 1e307))
+    assert r_lft > 1.0 and r_ex > 1.0  # unstable, reported without a LinAlgError or an overflow warning
+    with pytest.raises(ParameterError, match="values is missing 'N'"):
+        lmi.verify(dm, {}, kind="rchc", form="reduced", with_56=False, data={"inv_rho54": 0.1}, rho_f=10.0)

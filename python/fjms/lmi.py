@@ -99,9 +99,17 @@ def _check_backend(backend: Any) -> str:
     return backend
 
 
+#: Largest |x_i| the per-step problem accepts: beyond it the quadratic forms xᵀHx of (55)/(56) and of
+#: the verification overflow double precision (far outside any physical state of the manipulator).
+X_ABS_MAX = 1e100
+
+
 def _real(name: str, value: Any, bound: str = "") -> float:
-    """A real scalar (bool, str and complex refused), as float; finiteness is checked by the caller."""
-    if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)):
+    """A real scalar (bool, str, complex and arrays with ndim > 0 refused), as float; finiteness is
+    checked by the caller."""
+    if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)) or (
+        isinstance(value, np.ndarray) and (value.ndim != 0 or np.iscomplexobj(value))
+    ):
         raise ParameterError(f"{name} must be a real number{bound}, got {value!r}")
     try:
         return float(value)
@@ -116,10 +124,19 @@ def _nonneg(name: str, value: Any) -> float:
     return f
 
 
-def _int_at_least(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
+def _int_at_least(name: str, value: Any, minimum: int, maximum: int | None = None) -> int:
+    if (isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum
+            or (maximum is not None and value > maximum)):
+        hi = "" if maximum is None else f" and <= {maximum}"
+        raise ParameterError(f"{name} must be an integer >= {minimum}{hi}, got {value!r}")
     return int(value)
+
+
+def _check_x_magnitude(x: np.ndarray, name: str = "x") -> np.ndarray:
+    if np.max(np.abs(x)) > X_ABS_MAX:
+        raise ParameterError(f"{name} must have |{name}_i| <= {X_ABS_MAX:g} (the LMIs' quadratic forms overflow), "
+                             f"got max |{name}_i| = {np.max(np.abs(x)):.3g}")
+    return x
 
 
 def _array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -238,9 +255,15 @@ class Coordinates:
         s = _array("s", self.s, (2,))
         if np.any(s <= 0.0):
             raise ParameterError(f"s must be > 0, got {s.tolist()}")
-        sign, _ = np.linalg.slogdet(L)
-        if sign == 0.0:
-            raise ParameterError("L must be invertible (x = L x̃), got a singular matrix")
+        with np.errstate(all="ignore"):  # a near-singular or huge L: refused below, never a warning
+            sign, _ = np.linalg.slogdet(L)
+            try:
+                Linv = np.linalg.inv(L) if sign != 0.0 else None
+            except np.linalg.LinAlgError:
+                Linv = None
+            cond = np.inf if Linv is None else float(np.linalg.norm(L, 1) * np.linalg.norm(Linv, 1))
+        if not cond <= 1e14:
+            raise ParameterError(f"L must be invertible with 1-norm condition number <= 1e14 (x = L x̃), got {cond:.3g}")
         object.__setattr__(self, "L", L)
         object.__setattr__(self, "s", s)
         object.__setattr__(self, "source", str(self.source))
@@ -268,20 +291,29 @@ class Coordinates:
                 raise ParameterError(f"M is missing the matrix {key!r}")
         E1d = _array("M['E1d']", M["E1d"], (8, 2))
         F1d = _array("M['F1d']", M["F1d"], (2, 8))
-        N = 0.5 * (N + N.T)
-        w, V = np.linalg.eigh(N)
-        if not np.all(np.isfinite(w)) or w[-1] <= 0.0:
-            raise SolverError("cannot build coordinates from a non-positive N")
-        w = np.maximum(w, w[-1] * 1e-12)
+        with np.errstate(all="ignore"):  # an N of extreme scale fails the finiteness checks, never warns
+            N = 0.5 * (N + N.T)
+            try:
+                w, V = np.linalg.eigh(N)
+            except np.linalg.LinAlgError as exc:
+                raise SolverError(f"cannot build coordinates from N: {exc}") from None
+            if not np.all(np.isfinite(w)) or w[-1] <= 0.0:
+                raise SolverError("cannot build coordinates from a non-positive N")
+            w = np.maximum(w, w[-1] * 1e-12)
+            try:
+                L = np.linalg.cholesky((V * w) @ V.T)
+                Linv = np.linalg.inv(L)
+            except np.linalg.LinAlgError as exc:
+                raise SolverError(f"cannot build coordinates from N: {exc}") from None
+            e = np.linalg.norm(Linv @ E1d, axis=0)
+            f = np.linalg.norm(F1d @ L, axis=1)
+            s = np.sqrt(np.where((e > 0) & (f > 0), f / np.where(e > 0, e, 1.0), 1.0))
+        if not (np.all(np.isfinite(L)) and np.all(np.isfinite(s)) and np.all(s > 0)):
+            raise SolverError("cannot build coordinates from N: its Cholesky factor or channel scales are not finite")
         try:
-            L = np.linalg.cholesky((V * w) @ V.T)
-        except np.linalg.LinAlgError as exc:
+            return cls(L, s, source)
+        except ParameterError as exc:  # ill-conditioned beyond the floor: not usable coordinates
             raise SolverError(f"cannot build coordinates from N: {exc}") from None
-        Linv = np.linalg.inv(L)
-        e = np.linalg.norm(Linv @ E1d, axis=0)
-        f = np.linalg.norm(F1d @ L, axis=1)
-        s = np.sqrt(np.where((e > 0) & (f > 0), f / np.where(e > 0, e, 1.0), 1.0))
-        return cls(L, s, source)
 
 
 def transform_matrices(M: Mapping[str, np.ndarray], c: Coordinates) -> dict[str, np.ndarray]:
@@ -290,9 +322,15 @@ def transform_matrices(M: Mapping[str, np.ndarray], c: Coordinates) -> dict[str,
         raise ParameterError(f"c must be a fjms.lmi.Coordinates, got {type(c).__name__}")
     M = check_matrices(M)
     L = c.L
-    Linv = np.linalg.inv(L)
-    S = np.diag(c.s)
-    Sinv = np.diag(1.0 / c.s)
+    with np.errstate(all="ignore"):  # checked below
+        out = _transform(M, L, np.linalg.inv(L), np.diag(c.s), np.diag(1.0 / c.s))
+    if not all(np.all(np.isfinite(v)) for v in out.values()):
+        raise ParameterError("c: the model matrices overflow in these coordinates (L or s too large)")
+    return out
+
+
+def _transform(M: Mapping[str, np.ndarray], L: np.ndarray, Linv: np.ndarray, S: np.ndarray,
+               Sinv: np.ndarray) -> dict[str, np.ndarray]:
     return {
         "Ad": Linv @ M["Ad"] @ L,
         "Bud": Linv @ M["Bud"],
@@ -732,7 +770,7 @@ def schur_checks(dmodel: Any, K: np.ndarray, n_grid: int = 5) -> tuple[float, fl
         max over the vertices and an n_grid × n_grid grid of ρ(e^{A(δ)Ts} + Bud(δ) K), exact ZOH.
     """
     K = _array("K", K, (2, 8))
-    n_grid = _int_at_least("n_grid", n_grid, 0)
+    n_grid = _int_at_least("n_grid", n_grid, 0, 100)
     M = model_matrices(dmodel)
     with np.errstate(over="ignore", invalid="ignore"):  # a huge finite K: radius inf, see _spectral_radius
         Acl = M["Ad"] + M["Bud"] @ K
@@ -834,7 +872,7 @@ def _check_values(values: Any, data: Any, *, kind: str, form: str, with_56: Any)
             raise ParameterError(f"data is missing {key!r} (needed: {need})")
     _nonneg("data['inv_rho54']", data["inv_rho54"])
     if kind == "rcmhhc":
-        check_state(data["x"], "data['x']")
+        _check_x_magnitude(check_state(data["x"], "data['x']"), "data['x']")
         _nonneg("data['rho_bound']", data["rho_bound"])
     if with_56:
         _nonneg("data['ck']", data["ck"])
@@ -868,9 +906,18 @@ def verify(
         ``rho_f``. Numerical trouble in the candidate (NaN, overflow) is never raised: it fails the check.
     """
     _check_values(values, data, kind=kind, form=form, with_56=with_56)
-    n_grid = _int_at_least("n_grid", n_grid, 0)
+    n_grid = _int_at_least("n_grid", n_grid, 0, 100)
     if kind == "rchc":
         rho_f = check_rho_f(rho_f)
+    # A candidate of extreme scale (a broken solver answer) must fail the checks, not raise or warn:
+    # every test below is written so that NaN/inf fails it.
+    with np.errstate(all="ignore"):
+        return _verify(dmodel, values, kind=kind, form=form, with_56=with_56, data=data, rho_f=rho_f,
+                       n_grid=n_grid)
+
+
+def _verify(dmodel: Any, values: Mapping[str, Any], *, kind: str, form: str, with_56: bool,
+            data: Mapping[str, Any], rho_f: float | None, n_grid: int) -> Verification:
     reasons: list[str] = []
     v = dict(values)
     v.update({k: data[k] for k in ("inv_rho54", "x", "ck") if k in data})
@@ -1077,7 +1124,11 @@ def _one_stage(
     Mt = transform_matrices(M, coords)
     d = dict(data)
     if kind == "rcmhhc":
-        d["x"] = np.linalg.solve(coords.L, np.asarray(data["x"], dtype=float))
+        with np.errstate(all="ignore"):
+            d["x"] = np.linalg.solve(coords.L, np.asarray(data["x"], dtype=float))
+        if not np.all(np.isfinite(d["x"])):
+            return (RawSolution("unknown", "not_solved", solver, None, -1, 0.0,
+                                "x is not representable in the solve coordinates (overflow)"), None, None)
     sdp.set_data(
         Mt,
         inv_rho54=d["inv_rho54"],
@@ -1128,7 +1179,7 @@ def _solve(
     """
     _check_choice("solver", solver, SOLVERS)
     _check_backend(backend)
-    max_stages = _int_at_least("max_stages", max_stages, 1)  # >= 1: at least one solve happens
+    max_stages = _int_at_least("max_stages", max_stages, 1, 100)  # >= 1: at least one solve happens
     if coords is not None and not isinstance(coords, Coordinates):
         raise ParameterError(f"coords must be None or a fjms.lmi.Coordinates, got {type(coords).__name__}")
     if not isinstance(retry_seeds, (bool, np.bool_)):
@@ -1326,7 +1377,7 @@ def solve_rcmhhc(
     _check_choice("form", form, FORMS)
     _check_choice("constraint_mode", constraint_mode, CONSTRAINT_MODES)
     check_dmodel(dmodel)
-    x = check_state(x)
+    x = _check_x_magnitude(check_state(x))
     sigma = _nonneg("sigma", sigma)
     chi1, chi2 = check_weights(chi1, chi2)
     if ck is not None:
