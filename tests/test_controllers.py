@@ -341,3 +341,51 @@ def test_paper_scenario_150_steps(dm, m):
     u = np.einsum("kij,kj->ki", Ks, xs[:-1])
     assert np.all(np.abs(u) <= np.array([100.0, 50.0]))
     assert np.all(np.abs(xs[:, [0, 2]]) <= 0.15)
+
+
+def test_step_before_reset_is_a_typed_error(dm, monkeypatch):
+    """The protocol is reset(x0) then step(x); a step without a run is refused before any solve."""
+    fl = Flaky()
+    fl.on = False
+    monkeypatch.setitem(lmi.BACKENDS, "flaky", fl)
+    for c in (RCHC(dm, backend="flaky"), RCMHHC(dm, backend="flaky")):
+        with pytest.raises(FjmsError, match="reset"):
+            c.step(np.zeros(8))
+    assert fl.calls == 0
+
+
+def test_unreported_iterations_are_not_subtracted(dm, monkeypatch):
+    """A solve that reports no iteration count (-1) must not decrement the per-sample total."""
+    fl = Flaky()
+    monkeypatch.setitem(lmi.BACKENDS, "flaky", fl)
+    c = RCMHHC(dm, backend="flaky", retry_solver=None)
+    c.reset(np.zeros(8))
+    c.step(np.zeros(8))
+    fl.on = False  # every further solve: "unknown", iterations -1
+    _, r = c.step(X_SMALL * 0.1)
+    assert r.fallback and r.solves >= 2 and r.iterations == -1
+
+    class Mixed(Flaky):
+        def __call__(self, sdp, solver, opts):
+            self.calls += 1
+            return lmi.RawSolution("unknown", "solver_error", solver, None, 5 if self.calls == 1 else -1, 0.0, "x")
+
+    monkeypatch.setitem(lmi.BACKENDS, "flaky", Mixed())
+    _, r = c.step(X_SMALL * 0.1)
+    assert r.fallback and r.iterations == 5
+
+
+def test_bad_controller_arguments_are_typed(dm):
+    for kw in ({"backend": []}, {"solver_opts": 1}, {"solver_opts": {1: 2}}, {"retry_solver": 3}):
+        with pytest.raises(ParameterError, match=next(iter(kw))):
+            RCHC(dm, **kw)
+    for kw in ({"max_sigma_tries": True}, {"max_sigma_tries": 10**6}, {"chi1": "0.1"}, {"rho_f": True},
+               {"sigma_max": np.nan}):
+        with pytest.raises(ParameterError, match=next(iter(kw))):
+            RCMHHC(dm, **kw)
+    c = RCMHHC(dm)
+    with pytest.raises(SolverError, match="H_"):
+        c.fallback_sigma(X_SMALL)  # no gain applied yet
+    with pytest.raises(ParameterError, match="x"):
+        c.reset(np.zeros(8))
+        c.step(np.full(8, 1e200))  # finite, but x'Hx overflows: refused by name, not a warning

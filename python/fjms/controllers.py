@@ -83,6 +83,13 @@ def _inv_spd(N: np.ndarray) -> np.ndarray:
     return 0.5 * (H + H.T)
 
 
+def _ellipsoid(H: np.ndarray, x: np.ndarray, rho: float) -> float:
+    """xᵀHx/ρ; inf (not a warning) for a finite state so large that the quadratic form overflows."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        v = float(x @ H @ x) / rho
+    return v if np.isfinite(v) else float("inf")
+
+
 def _fallback_sigma(H_prev: np.ndarray, x: np.ndarray, rho_f: float) -> float:
     """σ_fb = max(0, xᵀH_{k-1}x/ρ_f − 1) (policy step 4)."""
     return max(0.0, float(x @ H_prev @ x) / rho_f - 1.0)
@@ -106,7 +113,8 @@ class StepRecord:
         ``"optimal"`` (verified optimum applied), ``"fallback"``, or for RCHC ``"fixed"`` after the
         first step.
     iterations : int
-        Interior-point iterations of all solves at this sample.
+        Interior-point iterations of all solves at this sample (solves that reported no count are not
+        counted; -1 if there were solves and none reported one).
     solve_time : float
         Wall time of all solves at this sample [s] (cvxpy canonicalisation included).
     min_eig : float
@@ -306,7 +314,7 @@ class RCHC:
             verified=True,
             fallback=False,
             certified=True,
-            ellipsoid=float(x @ self._H @ x) / self.rho_f,
+            ellipsoid=_ellipsoid(self._H, x, self.rho_f),
             k=self._k,
             solves=len(self._attempts) if first else 0,
         )
@@ -366,7 +374,8 @@ class RCMHHC:
             lmi._check_choice("retry_solver", retry_solver, lmi.SOLVERS)
         self.retry_solver = retry_solver
         self.sigma_max = _check_weight("sigma_max", sigma_max)
-        self.max_sigma_tries = lmi._int_at_least("max_sigma_tries", max_sigma_tries, 1)
+        # <= 100: the schedule doubles σ each try (2^100 exceeds any useful σ; unbounded would never end)
+        self.max_sigma_tries = lmi._int_at_least("max_sigma_tries", max_sigma_tries, 1, 100)
         self.solver_opts = lmi.check_solver_opts(solver_opts)
         self._rchc: RCHC | None = None
         self._reset_state()
@@ -390,7 +399,7 @@ class RCMHHC:
 
     def sigma_schedule(self, x: np.ndarray) -> list[float]:
         """σ values tried at this sample (policy step 3), ascending, all <= sigma_max."""
-        x = check_state(x)
+        x = lmi._check_x_magnitude(check_state(x))
         out = [0.0]
         s = 0.0
         if self.H_prev is not None:
@@ -408,7 +417,7 @@ class RCMHHC:
 
         Raises SolverError if there is no H_{k-1} yet (no gain applied since reset).
         """
-        x = check_state(x)
+        x = lmi._check_x_magnitude(check_state(x))
         if self.H_prev is None:
             raise SolverError("fallback_sigma needs H_{k-1}: no gain has been applied since reset(x0)")
         return _fallback_sigma(self.H_prev, x, self.rho_f)
@@ -436,7 +445,7 @@ class RCMHHC:
         FjmsError
             ``step`` before ``reset``.
         """
-        x = check_state(x)
+        x = lmi._check_x_magnitude(check_state(x))
         if not self._started:
             raise FjmsError("RCMHHC.step(x) called before reset(x0): call reset(x0) to start a run")
         ck = None
