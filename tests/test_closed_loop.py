@@ -13,7 +13,7 @@ import scipy.linalg
 
 from fjms import closed_loop, model, plant
 from fjms.closed_loop import Scenario, run
-from fjms.errors import ScenarioError, ShapeError, SolverError
+from fjms.errors import ParameterError, ScenarioError, ShapeError, SolverError
 from fjms.params import Params
 
 # ------------------------------------------------------------------------------------ test-local helpers
@@ -388,3 +388,50 @@ def test_rcmhhc_paper_run():
     assert r.violations() == {"u1": [], "u2": [], "q1": [], "q2": []}
     assert r.summary()["dissipation"]["holds_all_k"]
     assert np.all(r.energy_gain[np.isfinite(r.energy_gain)] <= r.lam_bar[np.isfinite(r.energy_gain)])
+
+
+def test_bad_run_arguments_and_controller_outputs_are_typed():
+    short = Scenario(steps=3, w_windows=((0, 2, 1.0),), stiffness=((0, 1.0, 1.0),))
+    with pytest.raises(ParameterError, match="controller"):
+        run(object(), short)
+    with pytest.raises(ScenarioError, match="scenario"):
+        run(FixedGain(), {"steps": 3})
+    with pytest.raises(ParameterError, match="params"):
+        run(FixedGain(), short, params="table2")
+    with pytest.raises(ParameterError, match="progress"):
+        run(FixedGain(), short, progress=3)
+    with pytest.raises(ParameterError, match="batched"):
+        run(FixedGain(), short, batched="yes")
+
+    class Returns(FixedGain):
+        def __init__(self, out):
+            super().__init__()
+            self.out = out
+
+        def step(self, x):
+            return self.out
+
+    with pytest.raises(ParameterError, match=r"\(K, record\)"):
+        run(Returns(K_LQR), short)  # a bare K, not (K, record)
+    with pytest.raises(ParameterError, match="K"):
+        run(Returns(("K", Rec())), short)
+    with pytest.raises(ParameterError, match="'verified'"):
+        run(Returns((K_LQR, Rec(verified="yes"))), short)
+
+
+def test_build_controller_rejects_unknown_keywords_by_name():
+    with pytest.raises(ParameterError, match="foo"):
+        closed_loop.build_controller("rcmhhc", foo=1)
+    with pytest.raises(ParameterError, match="chi1"):
+        closed_loop.build_controller("rchc", chi1=0.5)  # RCHC has no chi1 (was a TypeError)
+    with pytest.raises(ScenarioError, match="scenario"):
+        closed_loop.build_controller("rchc", scenario=3)
+
+
+def test_scenario_signals_that_overflow_are_refused():
+    with pytest.raises(ScenarioError, match="stiffness"):
+        Scenario(stiffness=((0, 1e308, 1.0),)).stiffness_sequence()
+    with pytest.raises(ScenarioError, match="w_windows"):
+        Scenario(w_amplitude=1e308, w_windows=((0, 20, 1e10),))
+    with pytest.raises(ScenarioError, match="steps"):
+        Scenario(steps=10**12)  # would allocate the per-sample arrays up front

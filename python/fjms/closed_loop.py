@@ -218,6 +218,9 @@ class Scenario:
             a = _int("w_windows", a, lo=0, hi=steps - 1, what=f"[{i}][0] (k_start)")
             b = _int("w_windows", b, lo=a, hi=steps - 1, what=f"[{i}][1] (k_end)")
             s = _real("w_windows", s, what=f"[{i}][2] (sign)")
+            if not math.isfinite(abs(s) * self.w_amplitude):
+                raise ScenarioError(f"scenario key 'w_windows'[{i}][2] (sign): sign · w_amplitude must be finite, "
+                                    f"got {s} · {self.w_amplitude}")
             windows.append((a, b, s))
         ordered = sorted(windows)
         for (a0, b0, _), (a1, _, _) in zip(ordered, ordered[1:]):
@@ -283,6 +286,8 @@ class Scenario:
         for a, f1, f2 in self.stiffness:
             out[a:, 0] = params.k1 * f1
             out[a:, 1] = params.k2 * f2
+        if not np.all(np.isfinite(out)):  # a huge factor times k̄ overflows to inf
+            raise ScenarioError(f"scenario key 'stiffness': factor · k̄ must be finite, got {self.stiffness!r}")
         return out
 
     def Bw(self, params: Params | None = None) -> np.ndarray:
@@ -640,7 +645,9 @@ def _rec(record: Any, name: str, default: Any) -> Any:
 def _rec_float(record: Any, name: str, k: int) -> float:
     """A numeric record field (missing: NaN); anything else is a ParameterError naming the field."""
     v = getattr(record, name, np.nan)
-    if isinstance(v, (str, bytes, complex, bool, np.bool_)):
+    if isinstance(v, (str, bytes, complex, bool, np.bool_)) or (
+        isinstance(v, np.ndarray) and (v.ndim != 0 or np.iscomplexobj(v))
+    ):
         raise ParameterError(f"controller step record field {name!r} must be a real number at k={k}, got {v!r}")
     try:
         return float(v)
