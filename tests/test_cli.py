@@ -197,6 +197,18 @@ def test_broken_scenario_file_exits_2_naming_the_key(tmp_path, capsys):
     assert "cannot read" in capsys.readouterr().err
 
 
+def test_scenario_the_model_rejects_exits_2(tmp_path, capsys):
+    """Valid Scenario values that the model or the signals reject are a bad scenario (2), not a failed run (3);
+    nothing is solved or written."""
+    f = tmp_path / "s.toml"
+    for text, word in (("Ts = 1e6\n", "Ts"), ("stiffness = [[0, 1e308, 1.0]]\n", "stiffness")):
+        f.write_text(text)
+        assert main(["paper", "--out", str(tmp_path / "o"), "--scenario", str(f), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert word in err and "error" in err
+        assert not (tmp_path / "o" / "summary.json").exists()
+
+
 @pytest.mark.parametrize(
     "argv",
     [[], ["paper"], ["paper", "--out", "x", "--controller", "lqr"], ["paper", "--out", "x", "--constraint-mode", "x"],

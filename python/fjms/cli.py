@@ -190,6 +190,9 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         scenario = Scenario.from_toml(args.scenario) if args.scenario is not None else Scenario()
         if args.constraint_mode is not None:
             scenario = scenario.replace(constraint_mode=args.constraint_mode)
+        # the signals too (e.g. a stiffness factor whose product with k̄ overflows): bad scenario, not a failed run
+        scenario.disturbance_sequence()
+        scenario.stiffness_sequence()
     except ScenarioError as e:
         _err(str(e))
         return EXIT_USAGE
