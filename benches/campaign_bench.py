@@ -34,10 +34,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--n", type=int, default=None, help="fixed-gain cases (default 2000, --quick 400)")
-    ap.add_argument("--mh", type=int, default=None, help="moving-horizon cases (default 4, --quick 2)")
+    ap.add_argument("--backend", default="cvxpy", help="RCMHHC SDP backend (default cvxpy)")
+    ap.add_argument("--mh", type=int, default=None, help="moving-horizon cases (default 4, --quick 2; 0 = skip)")
     args = ap.parse_args()
     n = args.n or (400 if args.quick else 2000)
-    n_mh = args.mh or (2 if args.quick else 4)
+    n_mh = args.mh if args.mh is not None else (2 if args.quick else 4)
     kw = dict(controller="rchc", delta_scale=3.0, random_phase=True, x0_scale=1.0)
     root = Path(tempfile.mkdtemp(prefix="fjms_campaign_bench_"))
     try:
@@ -85,16 +86,18 @@ def main() -> None:
         print(f"  campaign.run, 2 workers                     : {rates[2]:9.1f} cases/s  "
               f"(ratio to baseline {rates[2] / rate_raw:.3f}, to 1 worker {rates[2] / rates[1]:.3f})")
 
+        if n_mh == 0:
+            return
         d = root / "mh"
         t0 = time.perf_counter()
         res = campaign.run(d, n_mh, 1, controller="rcmhhc", workers=2, delta_scale=3.0, random_phase=True,
-                           x0_scale=1.0)
+                           x0_scale=1.0, backend=args.backend)
         dt = time.perf_counter() - t0
         import pandas as pd
 
         df = pd.read_parquet(d / "runs.parquet")
         per_case = df.wall_time.to_numpy(dtype=float)
-        print(f"moving horizon (RCMHHC), {n_mh} cases x {base.steps} samples, 2 workers: {n_mh / dt * 3600:9.1f} "
+        print(f"moving horizon (RCMHHC, backend {args.backend}), {n_mh} cases x {base.steps} samples, 2 workers: {n_mh / dt * 3600:9.1f} "
               f"cases/hour (per case {np.median(per_case):.1f} s median, {res.n_errors} errors, "
               f"median solve {np.nanmedian(df.solve_time_median) * 1e3:.1f} ms; ratio to RCHC campaign with "
               f"2 workers {n_mh / dt / rates[2]:.2e})")

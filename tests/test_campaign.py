@@ -209,6 +209,8 @@ def test_store_never_duplicates_and_compaction_is_atomic(tmp_path):
         assert st.put([{"case_id": 1, "x": 2.0}]) == 0
         assert st.begin_attempt([0, 1]) == {0: 1, 1: 1}
         assert st.begin_attempt([1]) == {1: 2}
+        st.refund_attempt([1])
+        assert st.attempts([0, 1]) == {0: 1, 1: 1}
         p = st.compact()
         assert st.put([{"case_id": 2, "x": 3.0}]) == 1
         p2 = st.compact()
@@ -476,3 +478,15 @@ def test_killed_dask_worker_case_is_rerun(tmp_path, monkeypatch):
     assert (res.n_run, res.n_errors) == (6, 0)
     df = pd.read_parquet(tmp_path / "dk" / "runs.parquet").set_index("case_id")
     assert df.attempts[3] == 2 and (df.drop(index=3).attempts == 1).all()
+
+
+def test_crashing_case_is_given_up_without_charging_innocent_cases(tmp_path, monkeypatch):
+    monkeypatch.setenv(campaign.FAULT_ENV, "kill-always:1,kill-always:4,kill-always:6")
+    res = _run(tmp_path / "g", n=8, workers=2, batch_size=1, max_attempts=2)
+    df = pd.read_parquet(tmp_path / "g" / "runs.parquet").set_index("case_id")
+    assert res.n_run == 8 and len(df) == 8
+    lost = df.index[df.error != ""].tolist()
+    assert lost == [1, 4, 6]
+    assert all(df.error[i].startswith("WorkerLost") for i in lost)
+    assert (df.attempts[lost] == 2).all()
+    assert (df.drop(index=lost).attempts <= 2).all()  # innocent cases: at most one extra attempt each

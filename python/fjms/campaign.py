@@ -36,6 +36,8 @@ holds comma-separated ``ACTION:CASE_ID`` items:
 
 ``kill:i``
     the worker process evaluating case ``i`` kills itself (SIGKILL) on the case's first attempt;
+``kill-always:i``
+    the same on every attempt (the case is finally stored with a ``WorkerLost`` error);
 ``raise:i``
     case ``i`` raises :class:`InjectedFault` on its first attempt (the case is stored with the error text);
 ``driver-kill:i``
@@ -48,6 +50,7 @@ Attempts are counted in the store, so "first attempt" survives a driver restart.
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures as cf
 import dataclasses
 import functools
@@ -96,7 +99,7 @@ CONTROLLERS = ("rchc", "rcmhhc")
 CONSTRAINT_MODES = ("paper", "consistent")
 DELTA_DESIGNS = ("uniform", "vertices", "grid", "lhs")
 FAULT_ENV = "FJMS_FAULT_INJECT"
-FAULT_ACTIONS = ("kill", "raise", "driver-kill", "driver-int")
+FAULT_ACTIONS = ("kill", "kill-always", "raise", "driver-kill", "driver-int")
 
 #: Columns that legitimately differ between runs of the same case (timing and execution bookkeeping);
 #: every other column of a row is a function of (arguments, seed, case id) only.
@@ -833,7 +836,9 @@ def _run_task(
     """Evaluate a task on a worker; a case that raises becomes a row with its error text."""
     config = evaluator.config
     for c in cases:
-        if c.case_id in faults.get("kill", ()) and attempts.get(c.case_id, 1) == 1:
+        if c.case_id in faults.get("kill-always", ()) or (
+            c.case_id in faults.get("kill", ()) and attempts.get(c.case_id, 1) == 1
+        ):
             os.kill(os.getpid(), signal.SIGKILL)
     rows: dict[int, dict[str, Any]] = {}
     todo = []
@@ -960,6 +965,12 @@ class Store:
                     (int(i),),
                 )
         return self.attempts(ids)
+
+    def refund_attempt(self, ids: Sequence[int]) -> None:
+        """Undo :meth:`begin_attempt` for ids that never reached a worker."""
+        with self._transaction():
+            for i in ids:
+                self._db.execute("UPDATE attempts SET n = n - 1 WHERE case_id = ? AND n > 0", (int(i),))
 
     def put(self, rows: Sequence[Mapping[str, Any]]) -> int:
         """Store finished rows in one durable transaction; ids already stored are ignored. Returns #new."""
@@ -1404,37 +1415,64 @@ def _execute(
         _execute_dask(client, store, evaluator, prepared, cases, pending, faults, on_rows, give_up)
         return n_new
 
-    while pending:
-        pool = _new_pool(workers)
-        futures: dict[cf.Future[Any], list[int]] = {}
+    # A sliding window of 2·W tasks in flight.  A dead worker breaks the whole pool and every task in flight
+    # fails with it, so the cases of those tasks become *suspects*: they are rerun one case at a time in a
+    # single-worker pool, where a crash can only be the running case's own.  A case is given up (stored with
+    # a WorkerLost error) once it has used max_attempts attempts and crashed alone; an innocent case is charged
+    # at most one extra attempt per crash of another case.
+    queue = collections.deque(pending)
+    suspects: collections.deque[list[int]] = collections.deque()
+    while queue or suspects:
+        isolate = bool(suspects)
+        source = suspects if isolate else queue
+        window = 1 if isolate else 2 * workers
+        pool = _new_pool(1 if isolate else workers)
+        inflight: dict[cf.Future[Any], list[int]] = {}
         broken: list[list[int]] = []
+        dead = False
+
+        def submit_next() -> None:
+            nonlocal dead
+            ids = source.popleft()
+            att = store.begin_attempt(ids)
+            try:
+                inflight[pool.submit(_run_task, evaluator, prepared, [cases[i] for i in ids], att, faults)] = ids
+            except cf.process.BrokenProcessPool:  # broke before its failed futures were reported
+                store.refund_attempt(ids)  # never handed to a worker
+                source.appendleft(ids)
+                dead = True
+
         try:
-            for ids in pending:
-                att = store.begin_attempt(ids)
-                futures[pool.submit(_run_task, evaluator, prepared, [cases[i] for i in ids], att, faults)] = ids
-            pending = []
-            for fut in cf.as_completed(futures):
-                ids = futures[fut]
-                try:
-                    rows = fut.result()
-                except cf.process.BrokenProcessPool:
-                    broken.append(ids)
-                    continue
-                except Exception as exc:  # pickling or other transport failure: store the error per case
-                    rows = [_error_row(cases[i], config, f"{type(exc).__name__}: {exc}") for i in ids]
-                on_rows(rows)
+            while not dead and source and len(inflight) < window:
+                submit_next()
+            while inflight:
+                finished, _ = cf.wait(list(inflight), return_when=cf.FIRST_COMPLETED)
+                for fut in finished:
+                    ids = inflight.pop(fut)
+                    try:
+                        rows = fut.result()
+                    except cf.process.BrokenProcessPool:
+                        broken.append(ids)
+                        continue
+                    except Exception as exc:  # pickling or other transport failure: store the error per case
+                        rows = [_error_row(cases[i], config, f"{type(exc).__name__}: {exc}") for i in ids]
+                    on_rows(rows)
+                while not (broken or dead) and source and len(inflight) < window:
+                    submit_next()
         except BaseException:
             # interrupted (Ctrl-C, driver-int): abandon the running cases — they are not stored and will be
             # rerun on resume — rather than wait for them
-            for proc in list(getattr(pool, "_processes", {}).values()):
+            procs = getattr(pool, "_processes", None) or {}
+            for proc in list(procs.values()):
                 proc.terminate()
             pool.shutdown(wait=False, cancel_futures=True)
             raise
         pool.shutdown(wait=True)
         for ids in broken:
-            # a dead worker breaks the whole pool: split so that the culprit is isolated on the rerun
-            retry = give_up(ids, "worker process died")
-            pending.extend(_chunks(retry, max(1, len(retry) // 2)) if len(retry) > 1 else ([retry] if retry else []))
+            if isolate:  # a lone case crashed its worker: it is the culprit
+                suspects.extendleft([[i] for i in give_up(ids, "worker process died")])
+            else:
+                suspects.extend([[i] for i in ids])
     return n_new
 
 
