@@ -81,6 +81,7 @@ impl Cases<'_> {
 }
 
 /// Runs one case into its output chunks; returns `diverged_at`.
+#[allow(clippy::too_many_arguments)]
 fn run_case(
     plant: &Plant,
     rk4: &Rk4,

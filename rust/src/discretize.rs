@@ -15,6 +15,7 @@ use crate::error::{check_finite, check_positive, FjmsError, Result};
 /// Smallest reciprocal 1-norm condition number of `A` that [`paper_zoh`] accepts.
 pub const PAPER_ZOH_MIN_RCOND: f64 = 1e-10;
 
+#[allow(clippy::excessive_precision)] // Higham's published values
 const THETA: [(usize, f64); 4] =
     [(3, 1.495585217958292e-2), (5, 2.539398330063230e-1), (7, 9.504178996162932e-1), (9, 2.097847961257068e0)];
 const THETA13: f64 = 5.371920351148152e0;
@@ -244,6 +245,7 @@ pub fn paper_zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, ts: f64) -> Result<(DMatrix
         Some(inv) => 1.0 / (norm1(a) * norm1(&inv)),
         None => 0.0,
     };
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // also refuses NaN
     if !(rcond >= PAPER_ZOH_MIN_RCOND) {
         return Err(FjmsError::param(
             "A",

@@ -7,8 +7,11 @@
 //! (tested against `f64::sin`/`f64::cos` below); arguments with |x| > `REDUCE_MAX` and
 //! non-finite ones go to libm.
 
+// The constants are quoted as published (fdlibm), digits beyond f64 included.
+#![allow(clippy::excessive_precision)]
+
 const REDUCE_MAX: f64 = 1.0e5;
-const TWO_OVER_PI: f64 = 6.366_197_723_675_813_4e-1;
+const TWO_OVER_PI: f64 = std::f64::consts::FRAC_2_PI;
 const PIO2_1: f64 = 1.570_796_326_734_125_614_17; // first 33 bits of π/2
 const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11; // next 33 bits
 const PIO2_2T: f64 = 2.022_266_248_795_950_631_54e-21; // π/2 − (PIO2_1 + PIO2_2)
@@ -47,6 +50,7 @@ fn kernel_cos(x: f64) -> f64 {
 /// `(sin x, cos x)`.
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // also true for NaN
     if !(x.abs() <= REDUCE_MAX) {
         return x.sin_cos();
     }
