@@ -490,3 +490,23 @@ def test_crashing_case_is_given_up_without_charging_innocent_cases(tmp_path, mon
     assert all(df.error[i].startswith("WorkerLost") for i in lost)
     assert (df.attempts[lost] == 2).all()
     assert (df.drop(index=lost).attempts <= 2).all()  # innocent cases: at most one extra attempt each
+
+
+def test_scenario_file_is_recorded_and_used(tmp_path):
+    from fjms import cli
+
+    toml = tmp_path / "s.toml"
+    toml.write_text("steps = 40\nw_amplitude = 0.3\nw_windows = [[0, 20, 1.0]]\nstiffness = [[0, 1.0, 1.0]]\n")
+    out = tmp_path / "sc"
+    assert cli.main(["campaign", "--out", str(out), "--n", "2", "--seed", "1", "--scenario", str(toml),
+                     "--workers", "1", "--quiet"]) == 0
+    args = json.loads((out / "campaign.json").read_text())["arguments"]
+    assert args["scenario"]["w_amplitude"] == 0.3 and args["scenario"]["steps"] == 40
+    cfg = CampaignConfig(**{k: (tuple(v) if k == "W" else v) for k, v in args.items()})
+    base = campaign._base_scenario(cfg)
+    case = campaign.plan(cfg)[0]
+    sc = campaign._case_scenario(base, case, cfg.W)
+    assert sc.steps == 40 and sc.w_amplitude == pytest.approx(0.3 * case.amplitude_scale)
+    toml.write_text("steps = 40\nw_amplitude = 0.3\nbogus = 1\n")
+    assert cli.main(["campaign", "--out", str(tmp_path / "sc2"), "--n", "2", "--seed", "1", "--scenario",
+                     str(toml), "--quiet"]) == 2

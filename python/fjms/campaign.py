@@ -1022,6 +1022,11 @@ class Store:
         df = self.frame()
         table = pa.Table.from_pandas(df, preserve_index=False)
         target = self.dir / _RUNS_NAME
+        for stale in self.dir.glob(f".{_RUNS_NAME}.*.tmp"):  # left by a driver killed while compacting
+            try:
+                stale.unlink()
+            except OSError:
+                pass
         fd, tmp = tempfile.mkstemp(prefix=f".{_RUNS_NAME}.", suffix=".tmp", dir=self.dir)
         os.close(fd)
         try:

@@ -108,7 +108,7 @@ def register(subparsers: Any) -> None:
     r = subparsers.add_parser(
         "report",
         help="summarise campaign directories (summary.json, figures)",
-        description="Write DIR/summary.json for every DIR (violation rate per constraint with a 95 %% Wilson "
+        description="Write DIR/summary.json for every DIR (violation rate per constraint with a 95 % Wilson "
         "interval, quantiles of the peaks, divergence / solver-failure / fallback rates, wall time) and the "
         "figures campaign_peaks.png and campaign_delta_plane.png (all DIRs side by side) into --out "
         "(default: the first DIR). A table is printed on stdout.",
