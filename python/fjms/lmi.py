@@ -442,7 +442,23 @@ def lmi_blocks(
     -------
     dict name -> list of symmetric matrices that must be ⪰ 0 ("53", "54_1".."54_4", "55", "56";
     scalars are 1×1 matrices).
+
+    Raises
+    ------
+    ParameterError
+        Unknown kind/form, or a matrix of ``M`` or an entry of ``v`` that the requested LMIs need is missing.
     """
+    _check_choice("kind", kind, ("rchc", "rcmhhc"))
+    _check_choice("form", form, FORMS)
+    if not isinstance(M, Mapping) or not isinstance(v, Mapping):
+        raise ParameterError("M and v must be mappings (model matrices, decision values)")
+    need = ["N", "R", "lam2", "tc", "inv_rho54"] + (["vc"] if form == "paper" else [])
+    if kind == "rcmhhc":
+        need += ["rho", "x"] + (["ck"] if with_56 else [])
+    missing_M = [k for k in _MATRIX_NAMES if k not in M]
+    missing_v = [k for k in need if k not in v]
+    if missing_M or missing_v:
+        raise ParameterError(f"lmi_blocks: M is missing {missing_M}, v is missing {missing_v}")
     N, R, lam2, tc = v["N"], v["R"], v["lam2"], v["tc"]
     Z = np.zeros
     I2 = np.eye(2)
@@ -509,6 +525,8 @@ class HinfSDP:
 
         self.kind = _check_choice("kind", kind, ("rchc", "rcmhhc"))
         self.form = _check_choice("form", form, FORMS)
+        if not isinstance(with_56, (bool, np.bool_)):
+            raise ParameterError(f"with_56 must be a bool, got {with_56!r}")
         self.with_56 = bool(with_56) and kind == "rcmhhc"
         P = {
             "Ad": cp.Parameter((8, 8), name="Ad"),
@@ -1067,6 +1085,10 @@ _SDP_CACHE: dict[tuple[str, str, bool], HinfSDP] = {}
 
 def get_sdp(kind: str, form: str, with_56: bool) -> HinfSDP:
     """A compiled :class:`HinfSDP` (cached per process: compile once, only parameters change)."""
+    _check_choice("kind", kind, ("rchc", "rcmhhc"))
+    _check_choice("form", form, FORMS)
+    if not isinstance(with_56, (bool, np.bool_)):
+        raise ParameterError(f"with_56 must be a bool, got {with_56!r}")
     key = (kind, form, bool(with_56) and kind == "rcmhhc")
     sdp = _SDP_CACHE.get(key)
     if sdp is None:
