@@ -254,6 +254,27 @@ def test_fuzz_verify(where: str, key: str, value: Any, drop: bool, kind: str, fo
     assert isinstance(res, lmi.Verification) and isinstance(res.passed, bool)
 
 
+@FUZZ
+@given(kind=st.one_of(st.sampled_from(["rchc", "rcmhhc"]), JUNK), form=st.one_of(st.sampled_from(["reduced", "paper"]), JUNK),
+       with_56=st.one_of(st.booleans(), JUNK), drop=st.sampled_from([None, "N", "R", "tc", "x", "rho", "Ad"]))
+def test_fuzz_lmi_blocks_and_get_sdp(kind: Any, form: Any, with_56: Any, drop: str | None) -> None:
+    vals, data = _candidate()
+    v = {**vals, "inv_rho54": 0.1, "x": X_SMALL, "ck": 1.0, "vc": np.ones((4, 2))}
+    Mx = dict(MATS)
+    if drop is not None:
+        (Mx if drop == "Ad" else v).pop(drop)
+    res, err = outcome(lmi.lmi_blocks, Mx, v, kind=kind, form=form, with_56=with_56 is True)
+    if err is not None:
+        names(err, "kind", "form", "missing")
+    else:
+        assert all(np.all(np.isfinite(m)) for ms in res.values() for m in ms)
+    if isinstance(with_56, bool) and kind in ("rchc", "rcmhhc") and form in ("reduced", "paper"):
+        return  # valid: compiling is not what this test is about (test_lmi covers it)
+    res, err = outcome(lmi.get_sdp, kind, form, with_56)
+    assert err is not None
+    names(err, "kind", "form", "with_56")
+
+
 _SOLVE_ARGS = {
     "rho_f": st.one_of(JUNK, st.floats(1e-3, 1e3)),
     "form": JUNK,
