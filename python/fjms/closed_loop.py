@@ -357,6 +357,8 @@ class Scenario:
             raise ScenarioError(f"cannot read scenario file {str(path)!r}: {e.strerror or e}") from None
         except tomllib.TOMLDecodeError as e:
             raise ScenarioError(f"scenario file {str(path)!r} is not valid TOML: {e}") from None
+        except ValueError as e:  # not UTF-8 (UnicodeDecodeError), or an embedded NUL byte in the path
+            raise ScenarioError(f"cannot read scenario file {str(path)!r}: {e}") from None
         try:
             return cls.from_dict(data)
         except ScenarioError as e:
