@@ -267,3 +267,20 @@ def test_full_paper_run_both_controllers(tmp_path, mode):
     summary, df = check_outputs(out, ("rchc", "rcmhhc"), 150)
     assert summary["scenario"]["constraint_mode"] == mode
     assert len(df) == 300
+
+
+def test_unusable_paths_exit_2(tmp_path, capsys):
+    """An --out that is a file or holds a NUL byte, a scenario file that is not UTF-8 or a path with a NUL byte:
+    exit 2 with a message, never a traceback."""
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main(["paper", "--out", str(f), "--quiet"]) == 2
+    assert "cannot create output directory" in capsys.readouterr().err
+    assert main(["paper", "--out", str(tmp_path / "a\x00b"), "--quiet"]) == 2
+    assert "output directory" in capsys.readouterr().err
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes(b"steps = 10 # \xe9\n")
+    assert main(["paper", "--out", str(tmp_path / "o"), "--scenario", str(bad), "--quiet"]) == 2
+    assert "scenario file" in capsys.readouterr().err
+    assert main(["paper", "--out", str(tmp_path / "o"), "--scenario", "a\x00b.toml", "--quiet"]) == 2
+    assert "cannot read scenario file" in capsys.readouterr().err

@@ -202,6 +202,9 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     except OSError as e:
         _err(f"cannot create output directory {str(out)!r}: {e.strerror or e}")
         return EXIT_USAGE
+    except ValueError as e:  # e.g. an embedded NUL byte in the path
+        _err(f"bad output directory {str(out)!r}: {e}")
+        return EXIT_USAGE
 
     names = ("rchc", "rcmhhc") if args.controller == "both" else (args.controller,)
     results = {}
