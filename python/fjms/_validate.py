@@ -21,31 +21,37 @@ def as_float_array(name: str, value: Any, ndim: int | None = None) -> np.ndarray
         raise ParameterError(f"{name} must be real-valued, got dtype {value.dtype}")
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise ParameterError(f"{name} must be an array of real numbers ({exc})") from None
     if ndim is not None and arr.ndim != ndim:
         raise ShapeError(f"{name} must have {ndim} dimension(s), got shape {arr.shape}")
     return np.ascontiguousarray(arr)
 
 
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def as_float(name: str, value: Any) -> float:
-    """A real scalar (bool refused); NaN/inf are passed on for the core to reject with its bound."""
-    if isinstance(value, (bool, np.bool_)) or isinstance(value, complex):
-        raise ParameterError(f"{name} must be a real number, got {value!r}")
+    """A real scalar (bool, str, complex and arrays refused); NaN/inf are passed on for the core to
+    reject with its bound."""
+    if isinstance(value, (bool, np.bool_, complex, str, bytes)) or (isinstance(value, np.ndarray) and value.ndim):
+        raise ParameterError(f"{name} must be a real number, got {_short(value)}")
     try:
         return float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a real number, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"{name} must be a real number, got {_short(value)}") from None
 
 
 def as_int(name: str, value: Any, *, minimum: int, maximum: int) -> int:
     """An integer in ``[minimum, maximum]`` (bool and non-integral floats refused)."""
     if isinstance(value, (bool, np.bool_)):
-        raise ParameterError(f"{name} must be an integer, got {value!r}")
+        raise ParameterError(f"{name} must be an integer, got {_short(value)}")
     try:
         ivalue = operator.index(value)
     except TypeError:
-        raise ParameterError(f"{name} must be an integer, got {value!r}") from None
+        raise ParameterError(f"{name} must be an integer, got {_short(value)}") from None
     if not minimum <= ivalue <= maximum:
         raise ParameterError(f"{name} must be >= {minimum} and <= {maximum}, got {ivalue}")
     return ivalue

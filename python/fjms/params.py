@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from . import _core
+from ._validate import as_float
 
 __all__ = ["Params"]
 
@@ -59,17 +60,7 @@ class Params:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                try:
-                    v = float(v)
-                except (TypeError, ValueError):
-                    from .errors import ParameterError
-
-                    raise ParameterError(
-                        f"Params.{f.name} must be a real number, got {type(v).__name__}"
-                    ) from None
-            object.__setattr__(self, f.name, float(v))
+            object.__setattr__(self, f.name, as_float(f"Params.{f.name}", getattr(self, f.name)))
         # Rust validates (finite, > 0, 0 < Lc <= L, g >= 0) and keeps its own copy.
         object.__setattr__(self, "_inner", _core.Params(**self.as_dict()))
 

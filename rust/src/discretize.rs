@@ -240,6 +240,10 @@ pub fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, ts: f64) -> Result<(DMatrix<f64>,
 /// below [`PAPER_ZOH_MIN_RCOND`] (the formula then loses every digit); use [`zoh`] instead.
 pub fn paper_zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, ts: f64) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
     check_zoh_args(a, b, ts)?;
+    if a.nrows() == 0 {
+        // An empty system is trivially invertible; its discretisation is empty, as for zoh.
+        return Ok((DMatrix::zeros(0, 0), DMatrix::zeros(0, b.ncols())));
+    }
     let lu = a.clone().lu();
     let rcond = match lu.try_inverse() {
         Some(inv) => 1.0 / (norm1(a) * norm1(&inv)),
@@ -336,5 +340,7 @@ mod tests {
         assert!(zoh(&singular, &DMatrix::identity(3, 1), 0.01).is_err());
         assert!(zoh(&singular, &DMatrix::identity(2, 1), -0.01).is_err());
         assert_eq!(expm(&DMatrix::zeros(0, 0)).unwrap().nrows(), 0);
+        let (ad, bd) = paper_zoh(&DMatrix::zeros(0, 0), &DMatrix::zeros(0, 1), 0.01).unwrap();
+        assert_eq!((ad.nrows(), bd.nrows(), bd.ncols()), (0, 0, 1));
     }
 }
