@@ -389,3 +389,16 @@ def test_bad_controller_arguments_are_typed(dm):
     with pytest.raises(ParameterError, match="x"):
         c.reset(np.zeros(8))
         c.step(np.full(8, 1e200))  # finite, but x'Hx overflows: refused by name, not a warning
+
+
+def test_cached_rchc_gain_cannot_be_edited_in_place(dm):
+    """The verified gain every later step applies is read-only; steps hand out copies."""
+    c = RCHC(dm)
+    res = c.solve()
+    with pytest.raises(ValueError, match="read-only"):
+        res.K[0, 0] = 0.0
+    c.reset(np.zeros(8))
+    K, _ = c.step(np.zeros(8))
+    K[0, 0] = 123.0  # the caller's copy
+    K2, _ = c.step(np.zeros(8))
+    np.testing.assert_array_equal(K2, res.K)

@@ -73,6 +73,12 @@ def _accepted_parts(sol: lmi.LMISolution) -> tuple[np.ndarray, np.ndarray, lmi.V
     return sol.K, sol.N, sol.verification
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    out = np.array(a, dtype=float)
+    out.setflags(write=False)
+    return out
+
+
 def _inv_spd(N: np.ndarray) -> np.ndarray:
     try:
         Lc = np.linalg.cholesky(0.5 * (N + N.T))
@@ -256,10 +262,12 @@ class RCHC:
             raise SolverError(f"RCHC (51) has no verified solution for rho_f={self.rho_f}: {why}")
         K, N, ver = _accepted_parts(sol)
         self._H = _inv_spd(N)
+        # read-only: the cached, verified gain is what every later step applies; an in-place edit through
+        # .result.K must not turn into an "applied verified gain" that was never verified
         self._result = RCHCResult(
-            K=K.copy(),
+            K=_frozen(K),
             lam=sol.lam,
-            N=N.copy(),
+            N=_frozen(N),
             status=sol.status,
             solver=sol.solver,
             iterations=_known_iterations(attempts),
@@ -502,7 +510,7 @@ class RCMHHC:
             self.coords = lmi.Coordinates.from_N(N, lmi.model_matrices(self.dmodel), source="previous")
         except (SolverError, np.linalg.LinAlgError):
             self.coords = None
-        self.prev = {"K": K.copy(), "N": N.copy(), "lam": sol.lam, "min_eig": ver.min_eig,
+        self.prev = {"K": _frozen(K), "N": _frozen(N), "lam": sol.lam, "min_eig": ver.min_eig,
                      "solver": sol.solver}
         rec = StepRecord(
             lam=sol.lam,
