@@ -342,3 +342,23 @@ def test_verification_never_raises_on_a_broken_candidate(dm):
     assert r_lft > 1.0 and r_ex > 1.0  # unstable, reported without a LinAlgError or an overflow warning
     with pytest.raises(ParameterError, match="values is missing 'N'"):
         lmi.verify(dm, {}, kind="rchc", form="reduced", with_56=False, data={"inv_rho54": 0.1}, rho_f=10.0)
+
+
+def test_backend_panic_is_unknown_but_interrupt_propagates(dm, monkeypatch):
+    """A Rust panic inside a solver (pyo3 PanicException, a BaseException) is "unknown"; Ctrl-C is not swallowed."""
+
+    class PanicException(BaseException):  # the name pyo3 gives its panic type
+        pass
+
+    def panics(sdp, solver, opts):
+        raise PanicException("index out of bounds")
+
+    def interrupted(sdp, solver, opts):
+        raise KeyboardInterrupt
+
+    monkeypatch.setitem(lmi.BACKENDS, "panics", panics)
+    monkeypatch.setitem(lmi.BACKENDS, "interrupted", interrupted)
+    sol = lmi.solve_rchc(dm, backend="panics")
+    assert sol.status == "unknown" and "PanicException" in sol.message and sol.K is None
+    with pytest.raises(KeyboardInterrupt):
+        lmi.solve_rchc(dm, backend="interrupted")
