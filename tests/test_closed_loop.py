@@ -435,3 +435,15 @@ def test_scenario_signals_that_overflow_are_refused():
         Scenario(w_amplitude=1e308, w_windows=((0, 20, 1e10),))
     with pytest.raises(ScenarioError, match="steps"):
         Scenario(steps=10**12)  # would allocate the per-sample arrays up front
+
+
+def test_batched_path_never_calls_the_plant_with_a_non_finite_gain(monkeypatch):
+    def refuse(*a, **kw):
+        raise AssertionError("simulate_fixed_gain called with a non-finite gain")
+
+    monkeypatch.setattr(plant, "simulate_fixed_gain", refuse)
+    monkeypatch.setattr(plant, "rk4_step", refuse)
+    K = K_LQR.copy()
+    K[0, 2] = np.inf
+    r = run(FixedGain(K=K), Scenario(steps=5, w_windows=((0, 4, 1.0),), stiffness=((0, 1.0, 1.0),)), batched=True)
+    assert r.diverged_at == 0 and r.steps_run == 0 and np.all(np.isnan(r.u))
