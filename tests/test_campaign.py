@@ -435,6 +435,7 @@ def test_fjms_console_script_campaign_resume_and_report(tmp_path, capsys):
     argv = ["campaign", "--out", str(out), "--n", "4", "--seed", "9", "--steps", "30", "--delta-scale", "3",
             "--random-phase", "--workers", "1", "--quiet"]
     assert cli.main(argv) == 0
+    assert json.loads((out / "summary.json").read_text())["n_cases"] == 4
     df = pd.read_parquet(out / "runs.parquet")
     assert list(df.case_id) == [0, 1, 2, 3] and (df.error == "").all() and (df.controller == "rchc").all()
     assert cli.main(argv) == 0  # resume: nothing left to do

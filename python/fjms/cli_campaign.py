@@ -31,7 +31,8 @@ states equal to the link ones). Case i depends only on (--seed, i).
 
 Outputs in DIR: campaign.json (arguments, seed, versions, plan size), store.sqlite (durable per-case rows;
 rerunning the same command resumes and skips finished cases; other arguments are refused), runs.parquet
-(one row per case, written atomically), gain.json (RCHC: the fixed gain of (51) and its solve record).
+(one row per case, written atomically), gain.json (RCHC: the fixed gain of (51) and its solve record),
+summary.json (as written by `fjms report DIR`).
 
 Fault injection for tests: FJMS_FAULT_INJECT="kill:3,raise:5,driver-kill:7,driver-int:7" (see
 fjms.campaign).
@@ -199,6 +200,12 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         bar.close()
         return _classify("campaign", exc)
     bar.close()
+    from . import report
+
+    try:
+        report.write_summary(res.out)
+    except (FjmsError, OSError) as exc:
+        return _classify("campaign", exc)
     if not args.quiet:
         print(
             f"{res.n_total} cases in {res.out} ({res.n_skipped} already done, {res.n_run} run now, "
