@@ -22,10 +22,11 @@ Backends registered in :data:`fjms.lmi.BACKENDS` on import
 ------------------------------------------------------------
 ``"clarabel_direct"``
     Clarabel on the cached conic data with :data:`FAST_SETTINGS`: Clarabel's defaults (the
-    reference path's settings: presolve and chordal decomposition on, tolerances 1e-8) except
-    ``max_threads=1`` and the ``faer`` supernodal LDLᵀ instead of QDLDL. A new Clarabel solver is
-    set up per solve (updates are not allowed with chordal decomposition). Measured: the same
-    answers as the reference path to the printed digits.
+    reference path's settings: presolve and chordal decomposition on, tolerances 1e-8), with
+    ``max_threads=1`` and ``direct_solve_method="faer"`` made explicit (Clarabel's "auto" picks
+    faer for this problem). A new Clarabel solver is set up per solve (updates are not allowed
+    with chordal decomposition). Measured: bit-for-bit the reference path's answers on all 349
+    benchmark problems.
 
 ``solver_opts=UPDATE_SETTINGS`` (measured, not registered as a backend) switches presolve and
 chordal decomposition off, so that one Clarabel solver is kept and refreshed with ``update``
@@ -38,9 +39,10 @@ reference backend ``"cvxpy"`` unchanged and recorded as CVXOPT: the solver is ne
 
 Measured (benches/sdp_bench.py, 349 benchmark problems, CPU time of one core)
 ---------------------------------------------------------------------------
-The cvxpy overhead this path removes is small against Clarabel itself: Clarabel needs 18-29
-interior-point iterations at ≈ 5 ms each with ``faer`` (≈ 8 ms with QDLDL; the 24×24 LMI makes a
-dense 300×300 block of its KKT matrix), so a verified step costs ≈ 110-170 ms CPU on either path
+The cvxpy overhead this path removes is small against Clarabel itself: Clarabel needs 21
+interior-point iterations (median; max 64) at ≈ 5-7 ms each with faer (QDLDL: 1.6× slower;
+chordal decomposition splits the 24×24 LMI, largest remaining block 18×18), so a verified step
+costs ≈ 110-170 ms CPU on either path
 (91 % of it inside Clarabel's iterations, 5 ms its set-up, 2 ms the parameter map, 5 ms
 :func:`fjms.lmi.verify`), and
 no Clarabel setting reaches the 10 ms goal. Keeping the solver object (:data:`UPDATE_SETTINGS`)
@@ -49,8 +51,9 @@ saves only its ≈ 4 ms set-up and, without chordal decomposition, verifies less
 Design that can reach the goal (issue 6 report): a homogeneous self-dual interior-point method
 with Nesterov-Todd scaling in the Rust core for exactly this data (q, A, b, cones), solving the
 56×56 normal equations ``Σ_c A_cᵀ (W_c⁻¹ ⊗ₛ W_c⁻¹) A_c`` built from the sparse columns of A
-(≈ 1.6k non-zeros) and a dense Cholesky: ≈ 0.5 MFlop per iteration instead of Clarabel's
-300×300 LDLᵀ; the dense numpy version of that kernel already takes 0.6 ms per iteration.
+(≈ 1.6k non-zeros) and a dense Cholesky: ≈ 0.5 MFlop per iteration; the dense numpy version of
+that kernel already takes 0.6 ms per iteration, and CVXOPT's conelp (the same algorithm, Python
+loops) needs 22 iterations at 2.6 ms on this data (``sdp_bench.py --cvxopt-schur``).
 """
 
 from __future__ import annotations
