@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from . import discretize, errors, plant
 from ._core import __version__
-from .errors import FjmsError, ParameterError, ScenarioError, ShapeError, SolverError
+from .errors import FjmsError, ParameterError, ScenarioError, ShapeError, SolverError, StateError
 from .params import Params
 from .plant import Trajectories, dynamics, rk4_step, simulate, simulate_fixed_gain
 
@@ -27,6 +27,7 @@ __all__ = [
     "ShapeError",
     "SolverError",
     "ScenarioError",
+    "StateError",
     "discretize",
     "errors",
     "plant",

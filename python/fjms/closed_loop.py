@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import FjmsError, ParameterError, ScenarioError, ShapeError
+from .errors import ParameterError, ScenarioError, ShapeError, StateError
 from .params import Params
 
 __all__ = [
@@ -707,7 +707,7 @@ def run(
     batched : bool, optional
         Use the batched fixed-gain Rust path (:func:`fjms.plant.simulate_fixed_gain`): the gain of
         ``step(x(0))`` is applied over the whole run in one Rust call; afterwards ``step`` is called at every
-        x(k) for the per-sample records, and a gain that differs from the first raises FjmsError.  Default: True exactly for
+        x(k) for the per-sample records, and a gain that differs from the first raises StateError.  Default: True exactly for
         :class:`fjms.controllers.RCHC`, whose gain is fixed by construction.  Must not be used with a
         controller whose gain depends on the state.
 
@@ -725,7 +725,7 @@ def run(
         record field that is not a number/bool.
     fjms.errors.ScenarioError
         ``scenario`` is not a :class:`Scenario`.
-    fjms.errors.FjmsError
+    fjms.errors.StateError
         Whatever the controller raises (e.g. SolverError without certified fallback) propagates, with a note
         naming the sample k.
     """
@@ -837,7 +837,7 @@ def run(
                 Kk, rec_k = call_step(k, X[k])
                 Kk = take(k, Kk, rec_k)
                 if not np.array_equal(Kk, K):
-                    raise FjmsError(
+                    raise StateError(
                         f"closed_loop.run(batched=True): the controller's gain changed at k={k}; "
                         "use batched=False for a state-dependent controller"
                     )

@@ -29,8 +29,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from . import fastsdp as _fastsdp  # noqa: F401  (registers lmi.BACKENDS["clarabel_direct"])
 from . import lmi
-from .errors import FjmsError, SolverError
+from .errors import SolverError, StateError
 
 __all__ = ["StepRecord", "RCHCResult", "RCHC", "RCMHHC", "check_state"]
 
@@ -302,12 +303,12 @@ class RCHC:
         ------
         ParameterError, ShapeError
             x not finite / not (8,).
-        FjmsError
+        StateError
             ``step`` before ``reset``.
         """
         x = check_state(x)
         if not self._started:
-            raise FjmsError("RCHC.step(x) called before reset(x0): call reset(x0) to start a run")
+            raise StateError("RCHC.step(x) called before reset(x0): call reset(x0) to start a run")
         res = self.solve()
         first = self._k == 0
         rec = StepRecord(
@@ -450,12 +451,12 @@ class RCMHHC:
             x not finite / not (8,).
         SolverError
             Only at k = 0 if neither (59) nor the RCHC fallback (51) has a verified solution.
-        FjmsError
+        StateError
             ``step`` before ``reset``.
         """
         x = lmi._check_x_magnitude(check_state(x))
         if not self._started:
-            raise FjmsError("RCMHHC.step(x) called before reset(x0): call reset(x0) to start a run")
+            raise StateError("RCMHHC.step(x) called before reset(x0): call reset(x0) to start a run")
         ck = None
         if self.H_prev is not None:
             ck = max(float(x @ self.H_prev @ x) + self.h0 - self.h_prev, 0.0)

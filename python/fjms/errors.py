@@ -16,6 +16,7 @@ __all__ = [
     "ShapeError",
     "SolverError",
     "ScenarioError",
+    "StateError",
 ]
 
 
@@ -40,3 +41,8 @@ class SolverError(FjmsError, RuntimeError):
 
 class ScenarioError(FjmsError, ValueError):
     """A scenario (Python object or TOML file) has an unknown key, a wrong type or an out-of-range value."""
+
+
+class StateError(FjmsError, RuntimeError):
+    """An object is used out of its protocol order (e.g. ``step`` before ``reset``), or a
+    controller changed in a way its caller's mode forbids (a gain changing under ``batched=True``)."""
