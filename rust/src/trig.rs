@@ -12,6 +12,7 @@
 
 const REDUCE_MAX: f64 = 1.0e5;
 const TWO_OVER_PI: f64 = std::f64::consts::FRAC_2_PI;
+const ROUNDING_MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
 const PIO2_1: f64 = 1.570_796_326_734_125_614_17; // first 33 bits of π/2
 const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11; // next 33 bits
 const PIO2_2T: f64 = 2.022_266_248_795_950_631_54e-21; // π/2 − (PIO2_1 + PIO2_2)
@@ -54,7 +55,9 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if !(x.abs() <= REDUCE_MAX) {
         return x.sin_cos();
     }
-    let n = (x * TWO_OVER_PI).round();
+    // Round to nearest by the 1.5·2⁵² trick: two additions instead of a libm `round` call
+    // (no SSE4.1 `roundsd` on the baseline x86-64 target). Exact for |x·2/π| < 2⁵¹.
+    let n = (x * TWO_OVER_PI + ROUNDING_MAGIC) - ROUNDING_MAGIC;
     let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_2T;
     let (s, c) = (kernel_sin(r), kernel_cos(r));
     match (n as i64) & 3 {
