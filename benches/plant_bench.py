@@ -33,6 +33,7 @@ import scipy.linalg
 from scipy.integrate import solve_ivp
 
 import fjms
+from fjms.model import linearization
 from fjms import plant
 
 P = fjms.Params()
@@ -82,23 +83,8 @@ def rk4_numpy(x, u, w, p, k, Bw, ts: float, n: int) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- gain
 def lqr_gain() -> np.ndarray:
-    a1, a2, a3, a4, a5 = P.alphas
-    k1, k2 = P.k1, P.k2
-    d = a1 * a2 - a3**2
-    A = np.zeros((8, 8))
-    A[0, 1] = A[2, 3] = A[4, 5] = A[6, 7] = 1.0
-    A[1, 0] = (a2 * a4 - a3 * a5 - k1 * a2) / d
-    A[1, 2] = (-a3 * a5 + k2 * (a2 + a3)) / d
-    A[1, 4] = k1 * a2 / d
-    A[1, 6] = -k2 * (a2 + a3) / d
-    A[3, 0] = (a1 * a5 - a3 * a4 - a2 * a4 + a3 * a5 + k1 * (a2 + a3)) / d
-    A[3, 2] = ((a1 + a3) * a5 - k2 * (a1 + a2 + 2 * a3)) / d
-    A[3, 4] = -k1 * (a2 + a3) / d
-    A[3, 6] = k2 * (a1 + a2 + 2 * a3) / d
-    A[5, 0], A[5, 4] = k1 / P.J1, -k1 / P.J1
-    A[7, 2], A[7, 6] = k2 / P.J2, -k2 / P.J2
-    Bu = np.zeros((8, 2))
-    Bu[5, 0], Bu[7, 1] = 1.0 / P.J1, 1.0 / P.J2
+    """A stabilising DLQR gain on the ZOH of the linearisation (eq. 10-12) at the nominal stiffness."""
+    A, Bu = linearization(P)
     aug = np.zeros((10, 10))
     aug[:8, :8], aug[:8, 8:] = A * TS, Bu * TS
     E = scipy.linalg.expm(aug)

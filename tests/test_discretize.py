@@ -15,42 +15,12 @@ import scipy.signal
 import fjms
 from fjms import discretize
 from fjms.errors import ParameterError
+from paper_reference import paper_A_Bu
 
 TS = 0.01
 
 
 # ----------------------------------------------------------------------------- references
-def paper_A_Bu(k1: float = 1000.0, k2: float = 1000.0) -> tuple[np.ndarray, np.ndarray]:
-    """A (8x8) and Bu (8x2) of eq. (11)-(12) at stiffness (k1, k2), Table 2 values typed in here.
-
-    Motor rows follow FACTS.md: A61 = k1/J1, A65 = -k1/J1, b6 = 1/J1, A83 = k2/J2, A87 = -k2/J2,
-    b8 = 1/J2 (the paper prints l1/l2 there).
-    """
-    m1, m2, L1, Lc1, Lc2, I1, I2, J1, J2, g = 20.0, 10.0, 0.5, 0.25, 0.25, 5.6, 2.8, 6.183, 0.858, 9.81
-    a1 = m1 * Lc1**2 + m2 * L1**2 + I1
-    a2 = m2 * Lc2**2 + I2
-    a3 = m2 * L1 * Lc2
-    a4 = (m1 * Lc1 + m2 * L1) * g
-    a5 = m2 * g * Lc2
-    d = a1 * a2 - a3**2
-    A = np.zeros((8, 8))
-    A[0, 1] = A[2, 3] = A[4, 5] = A[6, 7] = 1.0
-    A[1, 0] = (a2 * a4 - a3 * a5 - k1 * a2) / d
-    A[1, 2] = (-a3 * a5 + k2 * (a2 + a3)) / d
-    A[1, 4] = k1 * a2 / d
-    A[1, 6] = -k2 * (a2 + a3) / d
-    A[3, 0] = (a1 * a5 - a3 * a4 - a2 * a4 + a3 * a5 + k1 * (a2 + a3)) / d
-    A[3, 2] = ((a1 + a3) * a5 - k2 * (a1 + a2 + 2 * a3)) / d
-    A[3, 4] = -k1 * (a2 + a3) / d
-    A[3, 6] = k2 * (a1 + a2 + 2 * a3) / d
-    A[5, 0], A[5, 4] = k1 / J1, -k1 / J1
-    A[7, 2], A[7, 6] = k2 / J2, -k2 / J2
-    Bu = np.zeros((8, 2))
-    Bu[5, 0] = 1.0 / J1
-    Bu[7, 1] = 1.0 / J2
-    return A, Bu
-
-
 def mp_expm(M: np.ndarray) -> np.ndarray:
     """exp(M) with mpmath at 50 significant digits, rounded to float64."""
     with mpmath.workdps(50):

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from fjms import Params, discretize, plant
 from fjms.errors import ParameterError, ShapeError
+from paper_reference import paper_A_Bu
 from fjms.model import (
     DISTURBANCE_CHANNELS,
     DiscreteLFTModel,
@@ -24,27 +25,6 @@ from fjms.model import (
 )
 
 P = Params()
-
-
-def paper_A(params: Params, k1: float, k2: float) -> np.ndarray:
-    """A of eq. (11)-(12), link rows as printed, motor rows as corrected in FACTS.md."""
-    a1, a2, a3, a4, a5 = params.alphas
-    D = a1 * a2 - a3**2
-    A = np.zeros((8, 8))
-    A[0, 1] = A[2, 3] = A[4, 5] = A[6, 7] = 1.0
-    A[1, 0] = (a2 * a4 - a3 * a5 - k1 * a2) / D
-    A[1, 2] = (-a3 * a5 + k2 * (a2 + a3)) / D
-    A[1, 4] = k1 * a2 / D
-    A[1, 6] = -k2 * (a2 + a3) / D
-    A[3, 0] = (a1 * a5 - a3 * a4 - a2 * a4 + a3 * a5 + k1 * (a2 + a3)) / D
-    A[3, 2] = ((a1 + a3) * a5 - k2 * (a1 + a2 + 2 * a3)) / D
-    A[3, 4] = -k1 * (a2 + a3) / D
-    A[3, 6] = k2 * (a1 + a2 + 2 * a3) / D
-    A[5, 0] = k1 / params.J1
-    A[5, 4] = -k1 / params.J1
-    A[7, 2] = k2 / params.J2
-    A[7, 6] = -k2 / params.J2
-    return A
 
 
 def fd_jacobian(params: Params, k, Bw=np.zeros((8, 2)), h=1e-6):
@@ -93,7 +73,7 @@ def test_shapes_and_limits(m):
 
 
 def test_A_matches_printed_eq12_and_rust_jacobian(m):
-    np.testing.assert_allclose(m.A, paper_A(P, P.k1, P.k2), rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(m.A, paper_A_Bu(P.k1, P.k2, p=P)[0], rtol=1e-13, atol=1e-12)
     Afd, Bfd = fd_jacobian(P, (P.k1, P.k2))
     np.testing.assert_allclose(m.A, Afd, rtol=1e-6, atol=1e-5)
     np.testing.assert_allclose(m.Bu, Bfd, rtol=1e-8, atol=1e-9)
@@ -113,7 +93,7 @@ def test_lft_exact_in_delta(d1, d2):
     m = lft_model()
     d = np.array([d1, d2])
     k = np.array([P.k1, P.k2]) * (1 + 0.2 * d)
-    Aref = paper_A(P, *k)
+    Aref = paper_A_Bu(*k, p=P)[0]
     D = np.diag(d)
     scale = np.linalg.norm(Aref)
     assert np.max(np.abs(m.A + m.E1 @ D @ m.F1 - Aref)) <= 1e-12 * scale

@@ -18,6 +18,7 @@ from scipy.integrate import solve_ivp
 
 import fjms
 from fjms import plant
+from paper_reference import alphas, paper_A_Bu
 
 TS = 0.01
 P = fjms.Params()
@@ -27,15 +28,6 @@ LINK_RATE[0, 0] = LINK_RATE[2, 1] = 1.0
 
 
 # ----------------------------------------------------------------------------- references
-def alphas(p: fjms.Params) -> tuple[float, float, float, float, float]:
-    a1 = p.m1 * p.Lc1**2 + p.m2 * p.L1**2 + p.I1
-    a2 = p.m2 * p.Lc2**2 + p.I2
-    a3 = p.m2 * p.L1 * p.Lc2
-    a4 = (p.m1 * p.Lc1 + p.m2 * p.L1) * p.g
-    a5 = p.m2 * p.g * p.Lc2
-    return a1, a2, a3, a4, a5
-
-
 def f_ref(x, u, w, p: fjms.Params, k, Bw) -> np.ndarray:
     """Eq. (3)-(4): M q'' + C q' + G = k (theta - q), J theta'' + k (theta - q) = tau; plus Bw w."""
     a1, a2, a3, a4, a5 = alphas(p)
@@ -90,31 +82,9 @@ def seeded_cases(n: int, seed: int = 2023):
     return out
 
 
-def paper_A_Bu(p: fjms.Params, k1: float, k2: float) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. (11)-(12) with the FACTS.md motor rows (same formulas as in test_plant_reference.py)."""
-    a1, a2, a3, a4, a5 = alphas(p)
-    d = a1 * a2 - a3**2
-    A = np.zeros((8, 8))
-    A[0, 1] = A[2, 3] = A[4, 5] = A[6, 7] = 1.0
-    A[1, 0] = (a2 * a4 - a3 * a5 - k1 * a2) / d
-    A[1, 2] = (-a3 * a5 + k2 * (a2 + a3)) / d
-    A[1, 4] = k1 * a2 / d
-    A[1, 6] = -k2 * (a2 + a3) / d
-    A[3, 0] = (a1 * a5 - a3 * a4 - a2 * a4 + a3 * a5 + k1 * (a2 + a3)) / d
-    A[3, 2] = ((a1 + a3) * a5 - k2 * (a1 + a2 + 2 * a3)) / d
-    A[3, 4] = -k1 * (a2 + a3) / d
-    A[3, 6] = k2 * (a1 + a2 + 2 * a3) / d
-    A[5, 0], A[5, 4] = k1 / p.J1, -k1 / p.J1
-    A[7, 2], A[7, 6] = k2 / p.J2, -k2 / p.J2
-    Bu = np.zeros((8, 2))
-    Bu[5, 0] = 1.0 / p.J1
-    Bu[7, 1] = 1.0 / p.J2
-    return A, Bu
-
-
 def lqr_gain() -> np.ndarray:
     """A stabilising u = K x for the nominal linearisation (ZOH at Ts and DARE, scipy only)."""
-    A, Bu = paper_A_Bu(P, P.k1, P.k2)
+    A, Bu = paper_A_Bu(P.k1, P.k2, p=P)
     aug = np.zeros((10, 10))
     aug[:8, :8] = A * TS
     aug[:8, 8:] = Bu * TS

@@ -19,6 +19,7 @@ import sympy as sp
 
 import fjms
 from fjms import plant
+from paper_reference import paper_A_Bu
 
 PARAM_NAMES = ("L1", "L2", "Lc1", "Lc2", "m1", "m2", "I1", "I2", "J1", "J2", "k1", "k2", "g")
 
@@ -71,32 +72,6 @@ def reference_dynamics(x, u, w, p: dict, k, Bw) -> np.ndarray:
     qdd = np.linalg.solve(H, rhs)
     xd = np.array([dq1, qdd[0], dq2, qdd[1], dt1, qdd[2], dt2, qdd[3]])
     return xd + np.asarray(Bw) @ np.asarray(w)
-
-
-def paper_A_Bu(p: fjms.Params, k1: float, k2: float) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. (11)-(12) with the alphas of eq. (4) computed here and the FACTS.md motor rows."""
-    a1 = p.m1 * p.Lc1**2 + p.m2 * p.L1**2 + p.I1
-    a2 = p.m2 * p.Lc2**2 + p.I2
-    a3 = p.m2 * p.L1 * p.Lc2
-    a4 = (p.m1 * p.Lc1 + p.m2 * p.L1) * p.g
-    a5 = p.m2 * p.g * p.Lc2
-    d = a1 * a2 - a3**2
-    A = np.zeros((8, 8))
-    A[0, 1] = A[2, 3] = A[4, 5] = A[6, 7] = 1.0
-    A[1, 0] = (a2 * a4 - a3 * a5 - k1 * a2) / d
-    A[1, 2] = (-a3 * a5 + k2 * (a2 + a3)) / d
-    A[1, 4] = k1 * a2 / d
-    A[1, 6] = -k2 * (a2 + a3) / d
-    A[3, 0] = (a1 * a5 - a3 * a4 - a2 * a4 + a3 * a5 + k1 * (a2 + a3)) / d
-    A[3, 2] = ((a1 + a3) * a5 - k2 * (a1 + a2 + 2 * a3)) / d
-    A[3, 4] = -k1 * (a2 + a3) / d
-    A[3, 6] = k2 * (a1 + a2 + 2 * a3) / d
-    A[5, 0], A[5, 4] = k1 / p.J1, -k1 / p.J1
-    A[7, 2], A[7, 6] = k2 / p.J2, -k2 / p.J2
-    Bu = np.zeros((8, 2))
-    Bu[5, 0] = 1.0 / p.J1
-    Bu[7, 1] = 1.0 / p.J2
-    return A, Bu
 
 
 def random_params(rng: np.random.Generator) -> fjms.Params:
@@ -200,7 +175,7 @@ def central_jacobian(fun, z0: np.ndarray, h: float) -> np.ndarray:
 def test_jacobian_at_zero_is_paper_A_Bu(fac: tuple[float, float], which: str) -> None:
     p = fjms.Params() if which == "table2" else random_params(np.random.default_rng(14))
     k = np.array([p.k1 * fac[0], p.k2 * fac[1]])
-    A_ref, Bu_ref = paper_A_Bu(p, *k)
+    A_ref, Bu_ref = paper_A_Bu(*k, p=p)
     zero2 = np.zeros(2)
 
     def fx(x):
