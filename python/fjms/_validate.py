@@ -55,3 +55,23 @@ def as_int(name: str, value: Any, *, minimum: int, maximum: int) -> int:
     if not minimum <= ivalue <= maximum:
         raise ParameterError(f"{name} must be >= {minimum} and <= {maximum}, got {ivalue}")
     return ivalue
+
+
+def finite_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """A finite, real float64 copy of ``value`` of exactly ``shape``.
+
+    Strings, complex values (``np.array(complex, float)`` would only warn and drop the imaginary
+    part) and non-numeric input raise :class:`ParameterError`; another shape raises
+    :class:`ShapeError`; NaN/inf raise :class:`ParameterError`. Every message names ``name``.
+    """
+    if isinstance(value, (str, bytes, complex)) or np.iscomplexobj(value):
+        raise ParameterError(f"{name} must be a real array of shape {shape}, got {type(value).__name__}")
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"{name} must be a real array of shape {shape}") from None
+    if arr.shape != shape:
+        raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name} must be finite (no NaN/inf)")
+    return arr

@@ -47,6 +47,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from .errors import FjmsError, ParameterError, ShapeError, SolverError
+from ._validate import finite_array
 
 __all__ = [
     "SOLVERS",
@@ -139,21 +140,6 @@ def _check_x_magnitude(x: np.ndarray, name: str = "x") -> np.ndarray:
     return x
 
 
-def _array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
-    """A finite real float array of exactly ``shape`` (ShapeError / ParameterError naming ``name``)."""
-    if isinstance(value, (str, bytes)) or np.iscomplexobj(value):
-        raise ParameterError(f"{name} must be a real array of shape {shape}, got {type(value).__name__}")
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a real array of shape {shape}") from None
-    if arr.shape != shape:
-        raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"{name} must be finite (no NaN/inf)")
-    return arr
-
-
 def check_state(x: Any, name: str = "x") -> np.ndarray:
     """Validate a state vector: shape (8,) (or (8, 1), (1, 8)), real, finite; returns a float copy."""
     if isinstance(x, (str, bytes)) or np.iscomplexobj(x):
@@ -203,7 +189,7 @@ def check_matrices(M: Any, name: str = "M") -> dict[str, np.ndarray]:
     missing = [k for k in _MATRIX_NAMES if k not in M]
     if missing:
         raise ParameterError(f"{name} is missing the matrices {missing}")
-    return {k: _array(f"{name}[{k!r}]", M[k], _MATRIX_SHAPES[k]) for k in _MATRIX_NAMES}
+    return {k: finite_array(f"{name}[{k!r}]", M[k], _MATRIX_SHAPES[k]) for k in _MATRIX_NAMES}
 
 
 def check_dmodel(dmodel: Any) -> Any:
@@ -214,7 +200,7 @@ def check_dmodel(dmodel: Any) -> Any:
             f"dmodel must be a fjms.model.DiscreteLFTModel (missing {missing or ['exact_discrete']})"
         )
     for k in _MATRIX_NAMES:
-        _array(f"dmodel.{k}", getattr(dmodel, k), _MATRIX_SHAPES[k])
+        finite_array(f"dmodel.{k}", getattr(dmodel, k), _MATRIX_SHAPES[k])
     return dmodel
 
 
@@ -251,8 +237,8 @@ class Coordinates:
     source: str = "identity"
 
     def __post_init__(self) -> None:
-        L = _array("L", self.L, (8, 8))
-        s = _array("s", self.s, (2,))
+        L = finite_array("L", self.L, (8, 8))
+        s = finite_array("s", self.s, (2,))
         if np.any(s <= 0.0):
             raise ParameterError(f"s must be > 0, got {s.tolist()}")
         with np.errstate(all="ignore"):  # a near-singular or huge L: refused below, never a warning
@@ -283,14 +269,14 @@ class Coordinates:
         SolverError
             N has no positive eigenvalue (not a usable solver answer).
         """
-        N = _array("N", N, (8, 8))
+        N = finite_array("N", N, (8, 8))
         if not isinstance(M, Mapping):
             raise ParameterError(f"M must be a mapping of model matrices, got {type(M).__name__}")
         for key in ("E1d", "F1d"):
             if key not in M:
                 raise ParameterError(f"M is missing the matrix {key!r}")
-        E1d = _array("M['E1d']", M["E1d"], (8, 2))
-        F1d = _array("M['F1d']", M["F1d"], (2, 8))
+        E1d = finite_array("M['E1d']", M["E1d"], (8, 2))
+        F1d = finite_array("M['F1d']", M["F1d"], (2, 8))
         with np.errstate(all="ignore"):  # an N of extreme scale fails the finiteness checks, never warns
             N = 0.5 * (N + N.T)
             try:
@@ -787,7 +773,7 @@ def schur_checks(dmodel: Any, K: np.ndarray, n_grid: int = 5) -> tuple[float, fl
     rho_exact : float
         max over the vertices and an n_grid × n_grid grid of ρ(e^{A(δ)Ts} + Bud(δ) K), exact ZOH.
     """
-    K = _array("K", K, (2, 8))
+    K = finite_array("K", K, (2, 8))
     n_grid = _int_at_least("n_grid", n_grid, 0, 100)
     M = model_matrices(dmodel)
     with np.errstate(over="ignore", invalid="ignore"):  # a huge finite K: radius inf, see _spectral_radius
@@ -819,8 +805,8 @@ def ellipsoid_bounds(dmodel: Any, N: np.ndarray, K: np.ndarray, rho: float) -> n
     N (8, 8), K (2, 8) finite; ρ finite >= 0. Overflow gives inf (an unbounded output), never a warning.
     """
     M = model_matrices(dmodel)
-    N = _array("N", N, (8, 8))
-    K = _array("K", K, (2, 8))
+    N = finite_array("N", N, (8, 8))
+    K = finite_array("K", K, (2, 8))
     rho = _nonneg("rho", rho)
     with np.errstate(over="ignore", invalid="ignore"):
         Kc = M["Cinfd"] + M["Dinfd"] @ K

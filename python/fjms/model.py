@@ -30,6 +30,7 @@ import numpy as np
 
 from . import discretize as _disc
 from .errors import ParameterError, ShapeError
+from ._validate import finite_array
 from .params import Params
 
 __all__ = [
@@ -54,21 +55,6 @@ U_MAX: tuple[float, float] = (100.0, 50.0)
 Q_MAX: tuple[float, float] = (0.15, 0.15)
 
 _QDDOT_ROWS = (1, 3)  # 0-based rows of q̇1, q̇2 in ẋ: z2 = q̈ picks these rows
-
-
-def _finite_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
-    # np.array(complex_ndarray, float) would only warn and drop the imaginary part: refuse it.
-    if isinstance(value, (str, bytes, complex)) or np.iscomplexobj(value):
-        raise ParameterError(f"{name} must be a real array of shape {shape}, got {type(value).__name__}")
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a real array of shape {shape}") from None
-    if arr.shape != shape:
-        raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"{name} must be finite (no NaN/inf)")
-    return arr
 
 
 def _check_params(params: Any) -> Params:
@@ -108,7 +94,7 @@ def linearization(params: Params, k: Sequence[float] | None = None) -> tuple[np.
     params = _check_params(params)
     if k is None:
         k = (params.k1, params.k2)
-    kk = _finite_array("k", k, (2,))
+    kk = finite_array("k", k, (2,))
     if np.any(kk <= 0.0):
         raise ParameterError(f"k must be > 0 N·m/rad, got {kk.tolist()}")
     _, _, _, a4, a5 = params.alphas
@@ -182,7 +168,7 @@ def disturbance_matrix(name_or_array: str | Any, params: Params | None = None) -
         else:  # motor_torque
             Bw = linearization(p)[1].copy()
         return Bw
-    return _finite_array("disturbance", name_or_array, (8, 2))
+    return finite_array("disturbance", name_or_array, (8, 2))
 
 
 @dataclass(frozen=True, eq=False)
@@ -302,7 +288,7 @@ class LFTModel:
 
     def at(self, delta: Sequence[float]) -> dict[str, np.ndarray]:
         """Matrices of eq. (19) with δ closed: ``A + E1 δ F1``, ``Bu + E1 δ F2``, ``C2 + E2 δ F1``, ``D2 + E2 δ F2``."""
-        d = np.diag(_finite_array("delta", delta, (2,)))
+        d = np.diag(finite_array("delta", delta, (2,)))
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below
             out = {
                 "A": self.A + self.E1 @ d @ self.F1,
@@ -314,7 +300,7 @@ class LFTModel:
 
     def stiffness(self, delta: Sequence[float]) -> np.ndarray:
         """Real stiffness ``k = k̄ (1 + W δ)`` [N·m/rad], eq. (13), shape (2,)."""
-        d = _finite_array("delta", delta, (2,))
+        d = finite_array("delta", delta, (2,))
         kbar = np.array([self.params.k1, self.params.k2])
         with np.errstate(over="ignore"):  # checked just below
             k = kbar * (1.0 + np.asarray(self.W) * d)
@@ -361,7 +347,7 @@ class LFTModel:
             δ not of shape (2,).
         """
         Ts = _check_Ts(Ts)
-        d = _finite_array("delta", delta, (2,))
+        d = finite_array("delta", delta, (2,))
         lo = -1.0 / np.asarray(self.W)
         if np.any(d <= lo):
             raise ParameterError(
@@ -422,7 +408,7 @@ class DiscreteLFTModel:
 
     def at(self, delta: Sequence[float]) -> dict[str, np.ndarray]:
         """Matrices of eq. (27) with δ closed: Ad + E1d δ F1d, Bud + E1d δ F2d, C2d + E2d δ F1d, D2d + E2d δ F2d."""
-        d = np.diag(_finite_array("delta", delta, (2,)))
+        d = np.diag(finite_array("delta", delta, (2,)))
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below
             out = {
                 "A": self.Ad + self.E1d @ d @ self.F1d,
@@ -434,7 +420,7 @@ class DiscreteLFTModel:
 
     def exact_discrete(self, delta: Sequence[float]) -> ExactDiscrete:
         """Exact ZOH at k = k̄(1 + W δ) with this model's Ts (cached per δ)."""
-        key = tuple(float(v) for v in _finite_array("delta", delta, (2,)))
+        key = tuple(float(v) for v in finite_array("delta", delta, (2,)))
         hit = self._exact_cache.get(key)
         if hit is None:
             hit = self.continuous.exact_discrete(key, self.Ts)
@@ -507,7 +493,7 @@ def lft_model(
         W not of length 2, disturbance array not 8×2.
     """
     p = _check_params(params)
-    Wa = _finite_array("W", W, (2,))
+    Wa = finite_array("W", W, (2,))
     if np.any(Wa <= 0.0) or np.any(Wa >= 1.0):
         raise ParameterError(f"W must lie in the open interval (0, 1), got {Wa.tolist()}")
     A, Bu = linearization(p)
