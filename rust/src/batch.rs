@@ -162,6 +162,18 @@ pub fn run(
     };
     match threads {
         None => work(&mut out),
+        // One thread: run on the caller's thread (building a pool costs ~100 µs per call).
+        Some(1) => {
+            let Batch { states, inputs, diverged_at } = &mut out;
+            for (case, ((st, inp), div)) in states
+                .chunks_mut((s + 1) * NX)
+                .zip(inputs.chunks_mut(s * NU))
+                .zip(diverged_at.iter_mut())
+                .enumerate()
+            {
+                *div = run_case(plant, rk4, bw, policy, case, cases, st, inp);
+            }
+        }
         Some(n) if (1..=MAX_THREADS).contains(&n) => {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(n)
