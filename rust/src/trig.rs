@@ -55,6 +55,9 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if !(x.abs() <= REDUCE_MAX) {
         return x.sin_cos();
     }
+    if x.abs() <= std::f64::consts::FRAC_PI_4 {
+        return (kernel_sin(x), kernel_cos(x)); // the FJMS' working range: no reduction needed
+    }
     // Round to nearest by the 1.5·2⁵² trick: two additions instead of a libm `round` call
     // (no SSE4.1 `roundsd` on the baseline x86-64 target). Exact for |x·2/π| < 2⁵¹.
     let n = (x * TWO_OVER_PI + ROUNDING_MAGIC) - ROUNDING_MAGIC;
