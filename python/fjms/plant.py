@@ -133,6 +133,9 @@ def rk4_step(
     Returns
     -------
     numpy.ndarray, shape (8,)
+        ``x(j+1)``. The inputs are validated, the result is not: if the state blows up within the
+        sample it comes back non-finite (IEEE semantics); :func:`simulate` and
+        :func:`simulate_fixed_gain` mark such a case diverged and never integrate from it.
     """
     ts, n = _rk4_settings(Ts, substeps)
     return _core.rk4_step(
