@@ -248,24 +248,7 @@ class CompiledSDP:
             raw = "solver_error"
             message = f"{type(exc).__name__}: {exc}"
         dt = time.perf_counter() - t0
-        if raw == cp.OPTIMAL:
-            status = "optimal"
-        elif raw == cp.INFEASIBLE:
-            status = "infeasible"
-        else:
-            status = "unknown"
-        values = None
-        if raw in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            vals = {
-                k: (None if var.value is None else np.array(var.value, dtype=float))
-                for k, var in sdp.vars.items()
-                if isinstance(var, cp.Variable)
-            }
-            if all(v is not None and np.all(np.isfinite(v)) for v in vals.values()):
-                values = vals
-            elif status == "optimal":
-                status = "unknown"
-                message = "solver reported optimal without finite values"
+        status, values, message = lmi.raw_outcome(sdp, raw, message)
         return lmi.RawSolution(status, raw, "clarabel", values, iters, dt, message)
 
 

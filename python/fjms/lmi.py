@@ -54,6 +54,7 @@ __all__ = [
     "FORMS",
     "CONSTRAINT_MODES",
     "BACKENDS",
+    "raw_outcome",
     "MIN_EIG_REL_TOL",
     "Coordinates",
     "RawSolution",
@@ -679,6 +680,19 @@ def _solve_cvxpy(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | Non
         iters = int(stats.num_iters)
     elif captured.get("iterations") is not None:
         iters = int(captured["iterations"])
+    status, values, message = raw_outcome(sdp, raw, message)
+    return RawSolution(status, raw, solver, values, iters, dt, message)
+
+
+def raw_outcome(sdp: HinfSDP, raw: str, message: str) -> tuple[str, dict[str, np.ndarray] | None, str]:
+    """Map a cvxpy status after a solve of ``sdp`` to (status, values, message) of :class:`RawSolution`.
+
+    ``"optimal"`` only for cvxpy's OPTIMAL with finite values for every variable; ``"infeasible"``
+    for INFEASIBLE; anything else (inaccurate statuses, solver errors) is ``"unknown"``. Values are
+    read for OPTIMAL and OPTIMAL_INACCURATE (the caller's verification decides), never for others.
+    """
+    import cvxpy as cp
+
     if raw == cp.OPTIMAL:
         status = "optimal"
     elif raw == cp.INFEASIBLE:
@@ -694,7 +708,7 @@ def _solve_cvxpy(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | Non
         elif status == "optimal":
             status = "unknown"
             message = "solver reported optimal without finite values"
-    return RawSolution(status, raw, solver, values, iters, dt, message)
+    return status, values, message
 
 
 #: Solve backends: name -> callable(sdp, solver, solver_opts) -> RawSolution. A fast path
