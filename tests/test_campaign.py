@@ -511,3 +511,108 @@ def test_scenario_file_is_recorded_and_used(tmp_path):
     toml.write_text("steps = 40\nw_amplitude = 0.3\nbogus = 1\n")
     assert cli.main(["campaign", "--out", str(tmp_path / "sc2"), "--n", "2", "--seed", "1", "--scenario",
                      str(toml), "--quiet"]) == 2
+
+
+# ------------------------------------------------------------------------------------------------- hardening
+@pytest.mark.parametrize(
+    "kw, word",
+    [
+        ({"out": None}, "out"),
+        ({"progress": 3}, "progress"),
+        ({"connect_timeout": 0.0}, "connect_timeout"),
+        ({"scheduler": 5}, "scheduler"),
+        ({"params": 7}, "params"),
+        ({"evaluator": object()}, "evaluator"),
+        ({"scenario": {"x0": [float("nan")] * 8}}, "finite"),
+        ({"scenario": {"no_such_key": 1}}, "no_such_key"),
+    ],
+)
+def test_more_bad_arguments_are_refused_before_dir_is_touched(tmp_path, kw, word):
+    out = tmp_path / "c"
+    args = {"out": out, "n": 4, "seed": 0, "workers": 1}
+    args.update(kw)
+    with pytest.raises(Exception) as ei:
+        campaign.run(args.pop("out"), args.pop("n"), args.pop("seed"), **args)
+    from fjms.errors import FjmsError
+
+    assert isinstance(ei.value, FjmsError) and word in str(ei.value)
+    assert not out.exists()
+
+
+def test_plan_refuses_non_integer_ids_and_configs():
+    cfg = CampaignConfig(n=4, seed=0)
+    with pytest.raises(ParameterError, match="case id"):
+        campaign.plan(cfg, [1.5])
+    with pytest.raises(ParameterError, match="ids"):
+        campaign.plan(cfg, "12")
+    with pytest.raises(ParameterError, match="CampaignConfig"):
+        campaign.plan({"n": 4, "seed": 0})
+
+
+def test_metrics_refuse_mis_shaped_arrays():
+    from fjms.errors import ShapeError
+
+    with pytest.raises(ShapeError, match="x must"):
+        campaign.metrics_from_trajectory(np.zeros((5, 4)), np.zeros((4, 2)), -1, u_max=(1, 1), q_max=(1, 1))
+    with pytest.raises(ShapeError, match="u must"):
+        campaign.metrics_from_trajectory(np.zeros((5, 8)), np.zeros((4, 3)), -1, u_max=(1, 1), q_max=(1, 1))
+    with pytest.raises(ParameterError, match="u_max"):
+        campaign.metrics_from_trajectory(np.zeros((5, 8)), np.zeros((4, 2)), -1, u_max=(0, 1), q_max=(1, 1))
+    with pytest.raises(ShapeError, match="diverged_at"):
+        campaign.metrics_batch(np.zeros((2, 5, 8)), np.zeros((2, 4, 2)), np.zeros(3, int), u_max=(1, 1), q_max=(1, 1))
+    with pytest.raises(ShapeError, match="inputs"):
+        campaign.metrics_batch(np.zeros((2, 5, 8)), np.zeros((1, 4, 2)), np.zeros(2, int), u_max=(1, 1), q_max=(1, 1))
+
+
+def test_store_refuses_bad_dirs_rows_and_foreign_files(tmp_path):
+    with pytest.raises(ParameterError, match="not an existing directory"):
+        campaign.Store(tmp_path / "missing")
+    with pytest.raises(ParameterError, match="out_dir"):
+        campaign.Store(None)
+    (tmp_path / "store.sqlite").write_bytes(b"this is not a database" * 100)
+    with pytest.raises(ParameterError, match="campaign store"):
+        campaign.Store(tmp_path)
+    good = tmp_path / "g"
+    good.mkdir()
+    with campaign.Store(good) as st:
+        with pytest.raises(ParameterError, match="case_id"):
+            st.put([{"case_id": 0}, {"x": 1}])
+        assert st.finished_ids() == set()  # nothing of the bad batch was written
+
+
+def test_corrupt_gain_json_is_refused_not_applied(tmp_path):
+    from fjms.errors import StateError
+
+    cfg = CampaignConfig(n=1, seed=0, steps=5)
+    (tmp_path / "gain.json").write_text(json.dumps({"K": [[float("nan")] * 8] * 2, "lam": 1.0, "solve_time": 0.1}))
+    with pytest.raises(StateError, match="gain"):
+        campaign.FixedGainEvaluator(cfg).prepare(tmp_path)
+    (tmp_path / "gain.json").write_text("{not json")
+    with pytest.raises(StateError, match="cannot be read"):
+        campaign.FixedGainEvaluator(cfg).prepare(tmp_path)
+
+
+def test_evaluator_that_drops_a_row_is_a_state_error():
+    from fjms.errors import StateError
+
+    ev = _ev(4)
+
+    class Dropping(LinearTestEvaluator):
+        def evaluate(self, cases, prepared):
+            return super().evaluate(cases, prepared)[:-1]
+
+    bad = Dropping(ev.config, steps=5)
+    with pytest.raises(StateError, match="no row"):
+        campaign._run_task(bad, bad.prepare(None), campaign.plan(ev.config, [0, 1]), {}, {})
+
+
+@pytest.mark.parametrize(
+    "kw, word",
+    [({"amplitude_bounds": 1.0}, "amplitude_bounds"), ({"search_phase": "yes"}, "search_phase"),
+     ({"progress": 1}, "progress"), ({"out": 3}, "out"), ({"scenario": {"bogus": 1}}, "bogus")],
+)
+def test_worst_case_refuses_bad_arguments_before_any_solve(kw, word):
+    from fjms.errors import FjmsError
+
+    with pytest.raises(FjmsError, match=word):
+        campaign.worst_case("rchc", budget=4, **kw)

@@ -69,7 +69,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from .errors import FjmsError, ParameterError, ScenarioError, SolverError
+from .errors import FjmsError, ParameterError, ScenarioError, ShapeError, SolverError, StateError
 
 __all__ = [
     "CONTROLLERS",
@@ -133,6 +133,18 @@ def _finite(name: str, value: Any) -> float:
     if isinstance(value, bool) or not math.isfinite(v):
         raise ParameterError(f"{name} must be a finite real number, got {value!r}")
     return v
+
+
+def _limit_pair(name: str, value: Any) -> tuple[float, float]:
+    """Two finite, positive constraint limits (u_max or q_max of eq. 16)."""
+    try:
+        a, b = value
+    except (TypeError, ValueError):
+        raise ShapeError(f"{name} must be a pair of limits, got {value!r}") from None
+    out = (_finite(f"{name}[0]", a), _finite(f"{name}[1]", b))
+    if min(out) <= 0:
+        raise ParameterError(f"{name} must be two limits > 0, got {value!r}")
+    return out
 
 
 def _integer(name: str, value: Any) -> int:
@@ -325,8 +337,12 @@ def plan(config: CampaignConfig, ids: Iterable[int] | None = None) -> list[Case]
     -------
     list of Case
     """
+    if not isinstance(config, CampaignConfig):
+        raise ParameterError(f"config must be a CampaignConfig, got {type(config).__name__}")
     n, F, X = config.n, config.delta_scale, config.x0_scale
-    id_list = list(range(n)) if ids is None else [int(i) for i in ids]
+    if ids is not None and (isinstance(ids, (str, bytes)) or not isinstance(ids, Iterable)):
+        raise ParameterError(f"ids must be an iterable of integer case ids, got {ids!r}")
+    id_list = list(range(n)) if ids is None else [_integer("case id", i) for i in ids]
     for i in id_list:
         if not 0 <= i < n:
             raise ParameterError(f"case id must be in [0, {n}), got {i}")
@@ -395,6 +411,12 @@ def metrics_from_trajectory(
     """
     x = np.asarray(x, dtype=float)
     u = np.asarray(u, dtype=float)
+    if x.ndim != 2 or x.shape[1] != 8:
+        raise ShapeError(f"x must have shape (S+1, 8), got {x.shape}")
+    if u.ndim != 2 or u.shape[1] != 2 or u.shape[0] > x.shape[0]:
+        raise ShapeError(f"u must have shape (S, 2) with S <= {x.shape[0]} (rows of x), got {u.shape}")
+    diverged_at = _integer("diverged_at", diverged_at)
+    u_max, q_max = _limit_pair("u_max", u_max), _limit_pair("q_max", q_max)
     zu = np.abs(u) / np.asarray(u_max, dtype=float)
     zq = np.abs(x[:, [0, 2]]) / np.asarray(q_max, dtype=float)
     diverged = bool(diverged_at >= 0) or not (np.isfinite(x).all() and np.isfinite(u).all())
@@ -448,7 +470,16 @@ def metrics_batch(
     """
     x = np.asarray(states, dtype=float)
     u = np.asarray(inputs, dtype=float)
-    d = np.asarray(diverged_at).astype(np.int64)
+    d = np.asarray(diverged_at)
+    if x.ndim != 3 or x.shape[2] != 8:
+        raise ShapeError(f"states must have shape (B, S+1, 8), got {x.shape}")
+    B = x.shape[0]
+    if u.ndim != 3 or u.shape[0] != B or u.shape[2] != 2 or u.shape[1] > x.shape[1]:
+        raise ShapeError(f"inputs must have shape ({B}, S, 2) with S <= {x.shape[1]}, got {u.shape}")
+    if d.shape != (B,) or (d.size and not np.issubdtype(d.dtype, np.integer)):
+        raise ShapeError(f"diverged_at must be an integer array of shape ({B},), got {d.dtype} {d.shape}")
+    d = d.astype(np.int64)
+    u_max, q_max = _limit_pair("u_max", u_max), _limit_pair("q_max", q_max)
     zu = np.abs(u) / np.asarray(u_max, dtype=float)  # (B, S, 2)
     zq = np.abs(x[:, :, [0, 2]]) / np.asarray(q_max, dtype=float)  # (B, S+1, 2)
     with np.errstate(invalid="ignore"):
@@ -515,6 +546,23 @@ def _case_scenario(base: Any, case: Case, W: Sequence[float]) -> Any:
     return base.replace(**changes)
 
 
+def _load_gain(path: Path) -> dict[str, Any]:
+    """The RCHC gain record of an earlier run of this campaign, re-checked (never applied unchecked)."""
+    try:
+        rec = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise StateError(f"{path} exists but cannot be read ({exc}); delete it to re-solve the gain") from None
+    try:
+        K = np.asarray(rec["K"], dtype=float)
+        lam = float(rec["lam"])
+        float(rec["solve_time"])
+    except (KeyError, TypeError, ValueError):
+        raise StateError(f"{path} is not an RCHC gain record (needs K, lam, solve_time); delete it") from None
+    if K.shape != (2, 8) or not np.isfinite(K).all() or not math.isfinite(lam):
+        raise StateError(f"{path} holds a non-finite or mis-shaped gain (K shape {K.shape}); delete it")
+    return rec
+
+
 def _base_scenario(config: CampaignConfig) -> Any:
     from . import closed_loop
 
@@ -569,7 +617,7 @@ class FixedGainEvaluator:
         base = _base_scenario(self.config)
         gain_path = None if out_dir is None else Path(out_dir) / "gain.json"
         if gain_path is not None and gain_path.exists():
-            rec = json.loads(gain_path.read_text())
+            rec = _load_gain(gain_path)
         else:
             ctrl = closed_loop.build_controller("rchc", base, params=params, W=self.config.W)
             res = ctrl.solve()
@@ -859,6 +907,9 @@ def _run_task(
                     got.extend(_run_task(evaluator, prepared, [c], {}, {}))
         for r in got:
             rows[int(r["case_id"])] = r
+    missing = [c.case_id for c in cases if c.case_id not in rows]
+    if missing:
+        raise StateError(f"evaluator {type(evaluator).__name__} returned no row for case ids {missing}")
     for c in cases:
         rows[c.case_id]["attempts"] = int(attempts.get(c.case_id, 1))
     return [rows[c.case_id] for c in cases]
@@ -928,13 +979,28 @@ class Store:
     """
 
     def __init__(self, out_dir: str | os.PathLike[str]):
+        if not isinstance(out_dir, (str, os.PathLike)):
+            raise ParameterError(f"out_dir must be a path, got {type(out_dir).__name__}")
         self.dir = Path(out_dir)
+        if not self.dir.is_dir():
+            raise ParameterError(f"out_dir {str(self.dir)!r} is not an existing directory")
         self.path = self.dir / _STORE_NAME
-        self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=FULL")
-        self._db.execute("CREATE TABLE IF NOT EXISTS cases (case_id INTEGER PRIMARY KEY, row TEXT NOT NULL)")
-        self._db.execute("CREATE TABLE IF NOT EXISTS attempts (case_id INTEGER PRIMARY KEY, n INTEGER NOT NULL)")
+        try:
+            self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
+        except sqlite3.Error as exc:
+            raise ParameterError(f"cannot open the campaign store {str(self.path)!r}: {exc}") from None
+        try:
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=FULL")
+            self._db.execute("CREATE TABLE IF NOT EXISTS cases (case_id INTEGER PRIMARY KEY, row TEXT NOT NULL)")
+            self._db.execute(
+                "CREATE TABLE IF NOT EXISTS attempts (case_id INTEGER PRIMARY KEY, n INTEGER NOT NULL)"
+            )
+        except sqlite3.Error as exc:
+            self._db.close()
+            raise ParameterError(
+                f"{str(self.path)!r} is not a usable campaign store ({exc}); use another --out directory"
+            ) from None
 
     def close(self) -> None:
         self._db.close()
@@ -974,13 +1040,15 @@ class Store:
 
     def put(self, rows: Sequence[Mapping[str, Any]]) -> int:
         """Store finished rows in one durable transaction; ids already stored are ignored. Returns #new."""
+        items = []
+        for j, r in enumerate(rows):  # validate all before writing any
+            if not isinstance(r, Mapping) or "case_id" not in r:
+                raise ParameterError(f"rows[{j}] must be a mapping with a 'case_id' key, got {r!r:.80}")
+            items.append((_integer(f"rows[{j}]['case_id']", r["case_id"]), json.dumps(_jsonable(dict(r)), allow_nan=True)))
         new = 0
         with self._transaction():
-            for r in rows:
-                cur = self._db.execute(
-                    "INSERT OR IGNORE INTO cases(case_id, row) VALUES (?, ?)",
-                    (int(r["case_id"]), json.dumps(_jsonable(dict(r)), allow_nan=True)),
-                )
+            for cid, text in items:
+                cur = self._db.execute("INSERT OR IGNORE INTO cases(case_id, row) VALUES (?, ?)", (cid, text))
                 new += cur.rowcount
         return new
 
@@ -1211,6 +1279,18 @@ def run(
         After storing every finished case and compacting ``runs.parquet``.
     """
     t_start = time.perf_counter()
+    _check_path("out", out)
+    _check_progress(progress)
+    if evaluator is not None:
+        missing = [a for a in ("prepare", "evaluate", "batch_size") if not hasattr(evaluator, a)]
+        is_dc = dataclasses.is_dataclass(evaluator) and not isinstance(evaluator, type)
+        if missing or not is_dc or "config" not in {f.name for f in dataclasses.fields(evaluator)}:
+            raise ParameterError(
+                "evaluator must be a dataclass instance with a config field and prepare, evaluate, batch_size "
+                f"(like LinearTestEvaluator), got {type(evaluator).__name__}"
+                + (f" missing {', '.join(missing)}" if missing else "")
+            )
+    _check_params(params)
     scen_dict = _scenario_dict(scenario)
     name = getattr(evaluator, "name", None) if evaluator is not None else None
     config = CampaignConfig(
@@ -1242,6 +1322,12 @@ def run(
     if batch_size is not None and (_integer("batch_size", batch_size) < 1):
         raise ParameterError(f"batch_size must be >= 1, got {batch_size}")
     connect_timeout = _finite("connect_timeout", connect_timeout)
+    if connect_timeout <= 0:
+        raise ParameterError(f"connect_timeout must be > 0 seconds, got {connect_timeout}")
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise ParameterError(f"scheduler must be an address string like tcp://HOST:PORT, got {scheduler!r}")
+    if evaluator is None:
+        _base_scenario(config)  # a scenario that fails validation is refused before DIR is touched
     faults = parse_faults(os.environ.get(FAULT_ENV))
     out_path = Path(out)
     _prepare_dir(out_path)
@@ -1288,6 +1374,21 @@ def run(
     )
 
 
+def _check_path(name: str, value: Any) -> None:
+    if not isinstance(value, (str, os.PathLike)) or str(value) == "":
+        raise ParameterError(f"{name} must be a non-empty directory path, got {value!r}")
+
+
+def _check_progress(progress: Any) -> None:
+    if progress is not None and not callable(progress):
+        raise ParameterError(f"progress must be a callable(done, total) or None, got {type(progress).__name__}")
+
+
+def _check_params(params: Any) -> None:
+    if params is not None and not isinstance(params, Mapping) and not callable(getattr(params, "as_dict", None)):
+        raise ParameterError(f"params must be a fjms.Params, its as_dict() or None, got {type(params).__name__}")
+
+
 def _check_backend(backend: str) -> None:
     from . import lmi
 
@@ -1295,7 +1396,7 @@ def _check_backend(backend: str) -> None:
         from . import fastsdp  # noqa: F401
     except ImportError:
         pass
-    if backend not in lmi.BACKENDS:
+    if not isinstance(backend, str) or backend not in lmi.BACKENDS:
         raise ParameterError(f"backend must be one of {sorted(lmi.BACKENDS)}, got {backend!r}")
 
 
@@ -1303,13 +1404,20 @@ def _scenario_dict(scenario: Any) -> dict[str, Any] | None:
     if scenario is None:
         return None
     if isinstance(scenario, Mapping):
-        return json.loads(json.dumps(dict(scenario)))
-    if isinstance(scenario, (str, os.PathLike)):
+        d = dict(scenario)
+    elif isinstance(scenario, (str, os.PathLike)):
         from . import closed_loop
 
-        return json.loads(json.dumps(closed_loop.Scenario.from_toml(scenario).to_dict()))
-    if hasattr(scenario, "to_dict"):
-        return json.loads(json.dumps(scenario.to_dict()))
+        d = closed_loop.Scenario.from_toml(scenario).to_dict()
+    elif hasattr(scenario, "to_dict"):
+        d = scenario.to_dict()
+    else:
+        d = None
+    if d is not None:
+        try:
+            return json.loads(json.dumps(_jsonable(d), allow_nan=False))
+        except ValueError as exc:  # NaN/inf in a value
+            raise ScenarioError(f"scenario values must be finite JSON values: {exc}") from None
     raise ScenarioError(f"scenario must be a Scenario, a dict, a TOML path or None, got {type(scenario).__name__}")
 
 
@@ -1613,7 +1721,17 @@ def worst_case(
     budget = _integer("budget", budget)
     if budget < 4:
         raise ParameterError(f"budget must be >= 4 (the vertices come first), got {budget}")
-    lo, hi = (_finite("amplitude_bounds[0]", amplitude_bounds[0]), _finite("amplitude_bounds[1]", amplitude_bounds[1]))
+    try:
+        lo_in, hi_in = amplitude_bounds
+    except (TypeError, ValueError):
+        raise ParameterError(f"amplitude_bounds must be a pair (lo, hi), got {amplitude_bounds!r}") from None
+    lo, hi = _finite("amplitude_bounds[0]", lo_in), _finite("amplitude_bounds[1]", hi_in)
+    if not isinstance(search_phase, (bool, np.bool_)):
+        raise ParameterError(f"search_phase must be a bool, got {search_phase!r}")
+    if out is not None:
+        _check_path("out", out)
+    _check_progress(progress)
+    _check_params(params)
     if not 0 <= lo <= hi:
         raise ParameterError(f"amplitude_bounds must satisfy 0 <= lo <= hi, got {amplitude_bounds!r}")
     scen_dict = _scenario_dict(scenario)
@@ -1624,6 +1742,7 @@ def worst_case(
     )
     if controller == "rcmhhc":
         _check_backend(backend)
+    _base_scenario(config)  # refuse an invalid scenario before any solve
     F = config.delta_scale
     evaluator = default_evaluator(config, params=params)
     if out is not None:
