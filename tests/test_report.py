@@ -136,3 +136,55 @@ def test_wilson_coverage_is_near_nominal():
     cover = np.mean([lo <= p <= hi for lo, hi in (report.wilson_interval(int(k), n) for k in ks)])
     assert 0.93 <= cover <= 0.97
     assert not math.isnan(cover)
+
+
+# ------------------------------------------------------------------------------------------------- hardening
+def test_wilson_interval_refuses_non_numbers_and_bad_z():
+    for k, n, z in (("a", 3, 1.96), (None, 3, 1.96), (1, 3, 0.0), (1, 3, float("nan")), (1, 3, "x")):
+        with pytest.raises(ParameterError):
+            report.wilson_interval(k, n, z)
+
+
+def test_summary_counts_non_finite_peaks_and_failure_steps_explicitly():
+    df = _frame()
+    df.loc[3, "peak_u_norm_1"] = np.inf  # the diverged case
+    s = report.summarize(df)
+    p = s["peaks"]["peak_u_norm_1"]
+    assert (p["n_finite"], p["n_nonfinite"]) == (4, 1)
+    assert s["solver_failure"]["total_steps"] == 2 and s["fallback"]["total_steps"] == 2
+    assert s["sigma_relaxed"]["total_steps"] == 5
+
+
+def test_summary_json_writes_nan_as_null_never_as_a_number(tmp_path):
+    a = _campaign(tmp_path, "a")
+    meta = json.loads((a / "campaign.json").read_text())
+    meta["arguments"]["delta_scale"] = float("nan")  # e.g. a hand-edited campaign.json
+    (a / "campaign.json").write_text(json.dumps(meta))
+    s = report.write_summary(a)
+    text = (a / "summary.json").read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    assert s["arguments"]["delta_scale"] is None and json.loads(text)["arguments"]["delta_scale"] is None
+    assert not list(a.glob(".summary.json.*"))  # no temporary file left behind
+
+
+def test_load_summarize_and_figures_refuse_bad_input(tmp_path):
+    a = _campaign(tmp_path, "a")
+    with pytest.raises(ParameterError, match="DataFrame"):
+        report.summarize({"case_id": [0]})
+    with pytest.raises(ParameterError, match="out_dir"):
+        report.load(None)
+    with pytest.raises(ParameterError, match="sequence"):
+        report.figures(str(a), tmp_path / "f")
+    with pytest.raises(ParameterError, match="fmt"):
+        report.figures([a], tmp_path / "f", fmt="nope")
+    (a / "campaign.json").write_text("{broken")
+    with pytest.raises(ParameterError, match="campaign.json"):
+        report.load(a)
+    b = _campaign(tmp_path, "b")
+    (b / "runs.parquet").write_bytes(b"garbage")
+    with pytest.raises(ParameterError, match="Parquet"):
+        report.load(b)
+    c = _campaign(tmp_path, "c")
+    pd.read_parquet(c / "runs.parquet").drop(columns=["delta2"]).to_parquet(c / "runs.parquet")
+    with pytest.raises(ParameterError, match="delta2"):
+        report.figures([c], tmp_path / "f")

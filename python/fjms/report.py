@@ -60,8 +60,18 @@ def wilson_interval(k: int, n: int, z: float = _Z95) -> tuple[float, float]:
         (lower, upper) with centre (k + z²/2)/(n + z²) and half-width
         z √(k(n−k)/n + z²/4)/(n + z²).
     """
-    if isinstance(k, bool) or isinstance(n, bool) or int(k) != k or int(n) != n:
+    try:
+        integral = not isinstance(k, bool) and not isinstance(n, bool) and int(k) == k and int(n) == n
+    except (TypeError, ValueError, OverflowError):
+        integral = False
+    if not integral:
         raise ParameterError(f"wilson_interval needs integer counts, got k={k!r}, n={n!r}")
+    try:
+        z = float(z)
+    except (TypeError, ValueError):
+        raise ParameterError(f"wilson_interval needs a real quantile z > 0, got z={z!r}") from None
+    if not (math.isfinite(z) and z > 0):
+        raise ParameterError(f"wilson_interval needs a finite quantile z > 0, got z={z!r}")
     k, n = int(k), int(n)
     if n < 0 or not 0 <= k <= n:
         raise ParameterError(f"wilson_interval needs 0 <= k <= n, got k={k}, n={n}")
@@ -95,13 +105,26 @@ def load(out_dir: str | os.PathLike[str]) -> tuple[Any, dict[str, Any]]:
     """
     import pandas as pd
 
+    if not isinstance(out_dir, (str, os.PathLike)):
+        raise ParameterError(f"out_dir must be a campaign directory path, got {type(out_dir).__name__}")
     d = Path(out_dir)
     runs = d / "runs.parquet"
     if not runs.is_file():
         raise ParameterError(f"{str(d)!r} holds no campaign results (missing {runs.name}); run `fjms campaign` first")
     meta_path = d / "campaign.json"
-    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
-    return pd.read_parquet(runs), meta
+    meta: Any = {}
+    if meta_path.is_file():
+        try:
+            meta = json.loads(meta_path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ParameterError(f"{meta_path} cannot be read as JSON ({exc})") from None
+        if not isinstance(meta, dict):
+            raise ParameterError(f"{meta_path} must hold a JSON object, got {type(meta).__name__}")
+    try:
+        df = pd.read_parquet(runs)
+    except Exception as exc:  # pyarrow raises its own ArrowInvalid/OSError family on a damaged file
+        raise ParameterError(f"{runs} cannot be read as Parquet ({type(exc).__name__}: {exc})") from None
+    return df, meta
 
 
 def summarize(df: Any, meta: Mapping[str, Any] | None = None) -> dict[str, Any]:
@@ -125,6 +148,12 @@ def summarize(df: Any, meta: Mapping[str, Any] | None = None) -> dict[str, Any]:
         (rates of cases with at least one such step), ``peaks`` {column: {q05 … q99, max, mean}},
         ``max_violation`` quantiles, ``lambda`` {min, max}, ``wall_time`` {total_case_seconds, median, max}.
     """
+    import pandas as pd
+
+    if not isinstance(df, pd.DataFrame):
+        raise ParameterError(f"df must be a pandas.DataFrame of campaign rows, got {type(df).__name__}")
+    if meta is not None and not isinstance(meta, Mapping):
+        raise ParameterError(f"meta must be a mapping (campaign.json) or None, got {type(meta).__name__}")
     meta = dict(meta or {})
     n_all = int(len(df))
     err = df["error"].fillna("").astype(str) if "error" in df else None
@@ -154,15 +183,18 @@ def summarize(df: Any, meta: Mapping[str, Any] | None = None) -> dict[str, Any]:
         ("fallback", "fallback_steps"),
         ("sigma_relaxed", "sigma_steps"),
     ):
-        v = np.asarray(good[col].fillna(0).astype(float) > 0) if col in good else np.zeros(n, dtype=bool)
-        out[key] = _rate(int(v.sum()), n)
+        vals = good[col].fillna(0).astype(float).to_numpy() if col in good else np.zeros(n)
+        out[key] = _rate(int(np.count_nonzero(vals > 0)), n)
+        if key != "diverged":  # how many samples in all: a rate of cases alone hides how often it happened
+            out[key]["total_steps"] = int(vals.sum()) if col in good else None
     peaks: dict[str, Any] = {}
     for col in PEAK_COLUMNS + ("max_violation",):
         if col not in good:
             continue
         x = good[col].to_numpy(dtype=float)
         fin = x[np.isfinite(x)]
-        entry: dict[str, Any] = {"n_finite": int(fin.size)}
+        # a diverged case has peak inf (or NaN): excluded from the quantiles but counted, never dropped silently
+        entry: dict[str, Any] = {"n_finite": int(fin.size), "n_nonfinite": int(x.size - fin.size)}
         if fin.size:
             for q in QUANTILES:
                 entry[f"q{int(round(q * 100)):02d}"] = float(np.quantile(fin, q))
@@ -194,18 +226,54 @@ def summarize(df: Any, meta: Mapping[str, Any] | None = None) -> dict[str, Any]:
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    """Write ``path`` atomically: unique temporary file, fsync, os.replace, fsync of the directory;
+    the temporary file is removed if anything fails."""
+    import tempfile
+
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    try:
+        dfd = os.open(path.parent, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(dfd)
+    finally:
+        os.close(dfd)
+
+
+def _json_safe(obj: Any) -> Any:
+    """``obj`` with every non-finite float (NaN, ±inf) replaced by None (JSON null) and numpy scalars unwrapped."""
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, Mapping):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    return obj
 
 
 def write_summary(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
-    """Compute :func:`summarize` for ``DIR`` and write ``DIR/summary.json`` (atomically); returns it."""
+    """Compute :func:`summarize` for ``DIR`` and write ``DIR/summary.json`` (atomically); returns it.
+
+    A non-finite number anywhere in the summary (e.g. a NaN copied from ``campaign.json``) is written and
+    returned as null (None), never as a number; non-finite peaks are counted in ``n_nonfinite``.
+    """
     df, meta = load(out_dir)
-    s = summarize(df, meta)
+    s = _json_safe(summarize(df, meta))
     _atomic_write_text(Path(out_dir) / "summary.json", json.dumps(s, indent=2, allow_nan=False, default=_json_default))
     return s
 
@@ -246,9 +314,20 @@ def figures(
     matplotlib.use("Agg", force=False)
     from matplotlib.figure import Figure
 
+    if isinstance(dirs, (str, bytes, os.PathLike)) or not isinstance(dirs, Sequence):
+        raise ParameterError(f"dirs must be a sequence of campaign directories, got {type(dirs).__name__}")
     if not dirs:
         raise ParameterError("figures needs at least one campaign directory")
+    if not isinstance(out_dir, (str, os.PathLike)):
+        raise ParameterError(f"out_dir must be a directory path, got {type(out_dir).__name__}")
+    supported = Figure().canvas.get_supported_filetypes()
+    if not isinstance(fmt, str) or fmt not in supported:
+        raise ParameterError(f"fmt must be one of {sorted(supported)}, got {fmt!r}")
     loaded = [(Path(d), *load(d)) for d in dirs]
+    for d, df, _ in loaded:
+        missing = [c for c in ("worst_peak_norm", "delta1", "delta2") if c not in df]
+        if missing:
+            raise ParameterError(f"{d}/runs.parquet lacks column(s) {', '.join(missing)}; not a campaign table")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = []
