@@ -408,8 +408,13 @@ def test_worst_case_search_beats_the_vertices(tmp_path):
     assert res.guarantee["constraint_bound"] == 1.0 and res.guarantee["lmi_lambda_max"] > 0
     names = {p.name for p in res.files}
     assert names == {"worst_case.csv", "worst_case.json"}
-    saved = json.loads((tmp_path / "wc" / "worst_case.json").read_text())
+    def no_nan(tok):
+        raise AssertionError(f"worst_case.json holds the non-standard JSON number {tok}")
+
+    saved = json.loads((tmp_path / "wc" / "worst_case.json").read_text(), parse_constant=no_nan)
     assert saved["worst_peak_norm"] == pytest.approx(res.worst_peak_norm)
+    assert saved["row"]["phase"] == pytest.approx(res.phase)  # searched phase: a number, not null
+    assert res.guarantee["ellipsoid_nonfinite_steps"] >= 0
 
 
 @pytest.mark.slow
@@ -616,3 +621,14 @@ def test_worst_case_refuses_bad_arguments_before_any_solve(kw, word):
 
     with pytest.raises(FjmsError, match=word):
         campaign.worst_case("rchc", budget=4, **kw)
+
+
+def test_store_write_failure_is_a_state_error_and_commits_nothing(tmp_path):
+    from fjms.errors import StateError
+
+    st = campaign.Store(tmp_path)
+    st._db.close()  # stands in for a disk or I/O failure under the store
+    with pytest.raises(StateError, match="store"):
+        st.put([{"case_id": 0}])
+    with campaign.Store(tmp_path) as st2:
+        assert st2.finished_ids() == set()

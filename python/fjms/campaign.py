@@ -953,6 +953,24 @@ def _atomic_write_text(path: Path, text: str) -> None:
     _atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def _strict_json(obj: Any) -> Any:
+    """``obj`` (already :func:`_jsonable`) with NaN/±inf replaced by None, so the file is standard JSON."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_strict_json(v) for v in obj]
+    return obj
+
+
+def _nanmax_or_nan(a: Any) -> float:
+    """max over the finite entries of ``a``; NaN (no RuntimeWarning) if there is none."""
+    a = np.asarray(a, dtype=float)
+    fin = a[np.isfinite(a)]
+    return float(fin.max()) if fin.size else float("nan")
+
+
 def _jsonable(obj: Any) -> Any:
     if obj is None or isinstance(obj, (bool, int, float, str)):
         return obj
@@ -1058,12 +1076,29 @@ class Store:
     def _transaction(self) -> Any:
         db = self._db
 
+        path = self.path
+
         class _Tx:
             def __enter__(self_inner) -> None:
-                db.execute("BEGIN IMMEDIATE")
+                try:
+                    db.execute("BEGIN IMMEDIATE")
+                except sqlite3.Error as exc:
+                    raise StateError(f"campaign store {str(path)!r} cannot start a write ({exc})") from None
 
-            def __exit__(self_inner, et: Any, ev: Any, tb: Any) -> None:
-                db.execute("COMMIT" if et is None else "ROLLBACK")
+            def __exit__(self_inner, et: Any, ev: Any, tb: Any) -> bool:
+                if et is None:
+                    try:
+                        db.execute("COMMIT")
+                        return False
+                    except sqlite3.Error as exc:
+                        et, ev = type(exc), exc
+                try:
+                    db.execute("ROLLBACK")
+                except sqlite3.Error:
+                    pass
+                if issubclass(et, sqlite3.Error):  # disk full, I/O error, locked: nothing of it was committed
+                    raise StateError(f"campaign store {str(path)!r} write failed, nothing committed ({ev})") from None
+                return False
 
         return _Tx()
 
@@ -1813,9 +1848,10 @@ def worst_case(
     )
     if out is not None:
         p = Path(out) / "worst_case.json"
-        _atomic_write_text(p, json.dumps(_jsonable({k: getattr(result, k) for k in
-                                                    ("delta", "amplitude_scale", "phase", "worst_peak_norm", "row",
-                                                     "guarantee", "evaluations")}), indent=2))
+        record = _strict_json(_jsonable({k: getattr(result, k) for k in
+                                         ("delta", "amplitude_scale", "phase", "worst_peak_norm", "row",
+                                          "guarantee", "evaluations")}))
+        _atomic_write_text(p, json.dumps(record, indent=2, allow_nan=False))
         result.files.append(p)
     return result
 
@@ -1841,11 +1877,13 @@ def _guarantee(
         "constraint_bound": 1.0,
         "constraint_bound_valid_for": "|delta_i| <= 1 and x(k) in the ellipsoid x^T H x <= rho (eq. 43-50)",
         "delta_inside_design_set": bool(abs(theta[0]) <= 1 and abs(theta[1]) <= 1),
-        "lmi_lambda_max": float(np.nanmax(np.asarray(res.lam, dtype=float))),
+        "lmi_lambda_max": _nanmax_or_nan(res.lam),
         "achieved_l2_gain_w_to_z2": float(math.sqrt(np.sum(z2[fin] ** 2) / wn)) if wn > 0 else float("nan"),
-        "ellipsoid_max": float(np.nanmax(np.asarray(res.ellipsoid, dtype=float))),
+        "ellipsoid_max": _nanmax_or_nan(res.ellipsoid),
         # the constraint guarantee of (43)-(50) needs x(k)ᵀH x(k) ≤ ρ at every sample (ellipsoid ≤ 1)
-        "ellipsoid_premise_holds": bool(np.nanmax(np.asarray(res.ellipsoid, dtype=float)) <= 1.0),
+        "ellipsoid_premise_holds": bool(_nanmax_or_nan(res.ellipsoid) <= 1.0),
+        # samples whose ratio is not known (not run after a divergence, or not recorded): not checked above
+        "ellipsoid_nonfinite_steps": int(np.count_nonzero(~np.isfinite(np.asarray(res.ellipsoid, dtype=float)))),
         "closed_loop_diverged_at": int(res.diverged_at),
     }
     if controller == "rchc":
