@@ -632,3 +632,29 @@ def test_store_write_failure_is_a_state_error_and_commits_nothing(tmp_path):
         st.put([{"case_id": 0}])
     with campaign.Store(tmp_path) as st2:
         assert st2.finished_ids() == set()
+
+
+def test_cli_campaign_refuses_zero_timeout_and_corrupt_store_with_exit_2(tmp_path, capsys):
+    p = _parser()
+    with pytest.raises(SystemExit) as e:
+        p.parse_args(["campaign", "--out", "d", "--n", "3", "--seed", "1", "--connect-timeout", "0"])
+    assert e.value.code == 2
+    assert "--connect-timeout must be > 0" in capsys.readouterr().err
+    out = tmp_path / "c"
+    out.mkdir()
+    (out / "store.sqlite").write_bytes(b"not a database" * 100)
+    ns = p.parse_args(["campaign", "--out", str(out), "--n", "3", "--seed", "1", "--steps", "5", "--quiet",
+                       "--workers", "1"])
+    assert ns.func(ns) == 2
+    err = capsys.readouterr().err
+    assert "campaign store" in err and "Traceback" not in err
+
+
+def test_cli_report_of_a_damaged_campaign_exits_2(tmp_path, capsys):
+    p = _parser()
+    out = tmp_path / "c"
+    _run(out, n=4)
+    (out / "campaign.json").write_text("{broken")
+    ns = p.parse_args(["report", str(out), "--no-figures", "--quiet"])
+    assert ns.func(ns) == 2
+    assert "campaign.json" in capsys.readouterr().err

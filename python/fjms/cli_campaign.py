@@ -52,6 +52,16 @@ def _nonneg_float(name: str) -> Callable[[str], float]:
     return conv
 
 
+def _pos_float(name: str) -> Callable[[str], float]:
+    def conv(s: str) -> float:
+        v = _nonneg_float(name)(s)
+        if v == 0:
+            raise argparse.ArgumentTypeError(f"{name} must be > 0, got {s}")
+        return v
+
+    return conv
+
+
 def _int_at_least(name: str, lo: int) -> Callable[[str], int]:
     def conv(s: str) -> int:
         try:
@@ -101,7 +111,7 @@ def register(subparsers: Any) -> None:
                    help="local worker processes (default: number of cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="Dask scheduler tcp://HOST:PORT (default: local processes)")
-    p.add_argument("--connect-timeout", type=_nonneg_float("--connect-timeout"), default=5.0, metavar="SEC",
+    p.add_argument("--connect-timeout", type=_pos_float("--connect-timeout"), default=5.0, metavar="SEC",
                    help="seconds to wait for the Dask scheduler (default 5)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_campaign, handler=cmd_campaign)
@@ -204,6 +214,10 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
     try:
         report.write_summary(res.out)
+    except KeyboardInterrupt:
+        _err("campaign", f"interrupted while writing summary.json; every case is stored in {args.out} "
+             "(run `fjms report DIR` to write it)")
+        return EXIT_INTERRUPTED
     except (FjmsError, OSError) as exc:
         return _classify("campaign", exc)
     if not args.quiet:
@@ -228,6 +242,9 @@ def cmd_report(args: argparse.Namespace) -> int:
     try:
         summaries = {str(d): report.write_summary(d) for d in args.dirs}
         files = [] if args.no_figures else report.figures(args.dirs, args.out or args.dirs[0])
+    except KeyboardInterrupt:
+        _err("report", "interrupted")
+        return EXIT_INTERRUPTED
     except (FjmsError, OSError) as exc:
         return _classify("report", exc)
     if not args.quiet:
