@@ -658,3 +658,23 @@ def test_cli_report_of_a_damaged_campaign_exits_2(tmp_path, capsys):
     ns = p.parse_args(["report", str(out), "--no-figures", "--quiet"])
     assert ns.func(ns) == 2
     assert "campaign.json" in capsys.readouterr().err
+
+
+def test_moving_horizon_columns_count_only_samples_that_were_run():
+    from types import SimpleNamespace
+
+    nan = float("nan")
+    res = SimpleNamespace(
+        steps_run=3,
+        lam=np.array([2.0, 3.0, 2.5, nan, nan]),
+        sigma=np.array([0.0, 0.1, 0.0, nan, nan]),
+        solve_time=np.array([0.1, 0.3, 0.2, nan, nan]),
+        verified=np.array([True, True, False, False, False]),
+        fallback=np.array([False, False, True, False, False]),
+        status=["optimal", "optimal", "fallback", "not_run", "not_run"],
+    )
+    c = campaign._moving_horizon_columns(res)
+    assert c["solver_failures"] == 1  # the fallback sample, not the two samples never run
+    assert (c["fallback_steps"], c["sigma_steps"]) == (1, 1)
+    assert c["solve_time_median"] == pytest.approx(0.2) and c["solve_time_max"] == pytest.approx(0.3)
+    assert (c["lambda_min"], c["lambda_max"]) == (2.0, 3.0)

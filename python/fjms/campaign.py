@@ -730,17 +730,21 @@ class MovingHorizonEvaluator:
 
 
 def _moving_horizon_columns(res: Any) -> dict[str, Any]:
-    lam = np.asarray(res.lam, dtype=float)
-    sigma = np.asarray(res.sigma, dtype=float)
-    st = np.asarray(res.solve_time, dtype=float)
-    verified = np.asarray(res.verified, dtype=bool)
-    status_bad = np.array([str(s) != "optimal" for s in res.status], dtype=bool)
+    # only the samples that were run: after a divergence the rest hold status "not_run" and NaN, which is
+    # neither a solver failure nor a solve time (as in ClosedLoopResult.summary)
+    n = int(getattr(res, "steps_run", len(res.status)))
+    lam = np.asarray(res.lam, dtype=float)[:n]
+    sigma = np.asarray(res.sigma, dtype=float)[:n]
+    st = np.asarray(res.solve_time, dtype=float)[:n]
+    st = st[np.isfinite(st)]
+    verified = np.asarray(res.verified, dtype=bool)[:n]
+    status_bad = np.array([str(s) != "optimal" for s in list(res.status)[:n]], dtype=bool)
     fin = lam[np.isfinite(lam)]
     return {
         "lambda_min": float(fin.min()) if fin.size else float("nan"),
         "lambda_max": float(fin.max()) if fin.size else float("nan"),
         "sigma_steps": int(np.count_nonzero(sigma > 0)),
-        "fallback_steps": int(np.count_nonzero(np.asarray(res.fallback, dtype=bool))),
+        "fallback_steps": int(np.count_nonzero(np.asarray(res.fallback, dtype=bool)[:n])),
         "solver_failures": int(np.count_nonzero(status_bad | ~verified)),
         "solve_time_median": float(np.median(st)) if st.size else float("nan"),
         "solve_time_max": float(st.max()) if st.size else float("nan"),
