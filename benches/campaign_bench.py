@@ -64,7 +64,8 @@ def main() -> None:
         traj = plant.simulate_fixed_gain(np.asarray(prepared["gain"]["K"]), x0, w, k, params=params,
                                          Bw=base.Bw(params), Ts=base.Ts, substeps=base.substeps)
         t_raw = time.perf_counter() - t0
-        assert traj.states.shape == (n, base.steps + 1, 8)
+        if traj.states.shape != (n, base.steps + 1, 8):  # not assert: must hold under python -O too
+            raise RuntimeError(f"baseline trajectory has shape {traj.states.shape}, expected {(n, base.steps + 1, 8)}")
         rate_raw = n / t_raw
 
         rates = {}
@@ -75,7 +76,8 @@ def main() -> None:
             t0 = time.perf_counter()
             res = campaign.run(d, n, 1, workers=workers, **kw)
             dt = time.perf_counter() - t0
-            assert res.n_run == n and res.n_errors == 0
+            if res.n_run != n or res.n_errors:  # a rate over failed or skipped cases would be meaningless
+                raise RuntimeError(f"campaign with {workers} workers ran {res.n_run}/{n} cases, {res.n_errors} errors")
             rates[workers] = n / dt
 
         print(f"fixed gain (RCHC), N = {n} cases, {base.steps} samples, {base.substeps} substeps "
