@@ -630,6 +630,8 @@ def test_store_write_failure_is_a_state_error_and_commits_nothing(tmp_path):
     st._db.close()  # stands in for a disk or I/O failure under the store
     with pytest.raises(StateError, match="store"):
         st.put([{"case_id": 0}])
+    with pytest.raises(StateError, match="cannot be read"):
+        st.finished_ids()
     with campaign.Store(tmp_path) as st2:
         assert st2.finished_ids() == set()
 

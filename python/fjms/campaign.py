@@ -1033,13 +1033,19 @@ class Store:
     def __exit__(self, *exc: Any) -> None:
         self.close()
 
+    def _select(self, sql: str) -> list[tuple[Any, ...]]:
+        try:
+            return self._db.execute(sql).fetchall()
+        except sqlite3.Error as exc:
+            raise StateError(f"campaign store {str(self.path)!r} cannot be read ({exc})") from None
+
     def finished_ids(self) -> set[int]:
-        return {r[0] for r in self._db.execute("SELECT case_id FROM cases")}
+        return {r[0] for r in self._select("SELECT case_id FROM cases")}
 
     def attempts(self, ids: Iterable[int]) -> dict[int, int]:
         ids = list(ids)
         out = {i: 0 for i in ids}
-        for cid, n in self._db.execute("SELECT case_id, n FROM attempts"):
+        for cid, n in self._select("SELECT case_id, n FROM attempts"):
             if cid in out:
                 out[cid] = n
         return out
@@ -1075,7 +1081,7 @@ class Store:
         return new
 
     def rows(self) -> list[dict[str, Any]]:
-        return [json.loads(t) for (t,) in self._db.execute("SELECT row FROM cases ORDER BY case_id")]
+        return [json.loads(t) for (t,) in self._select("SELECT row FROM cases ORDER BY case_id")]
 
     def _transaction(self) -> Any:
         db = self._db
