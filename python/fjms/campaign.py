@@ -1072,7 +1072,8 @@ class Store:
         for j, r in enumerate(rows):  # validate all before writing any
             if not isinstance(r, Mapping) or "case_id" not in r:
                 raise ParameterError(f"rows[{j}] must be a mapping with a 'case_id' key, got {r!r:.80}")
-            items.append((_integer(f"rows[{j}]['case_id']", r["case_id"]), json.dumps(_jsonable(dict(r)), allow_nan=True)))
+            cid = _integer(f"rows[{j}]['case_id']", r["case_id"])
+            items.append((cid, json.dumps(_jsonable(dict(r)), allow_nan=True)))
         new = 0
         with self._transaction():
             for cid, text in items:
