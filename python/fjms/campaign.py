@@ -69,6 +69,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from ._io import atomic_write_bytes, atomic_write_text, fsync_dir, json_safe
 from .errors import FjmsError, ParameterError, ScenarioError, ShapeError, SolverError, StateError
 
 __all__ = [
@@ -637,7 +638,7 @@ class FixedGainEvaluator:
                 "rho_f": float(base.rho_f),
             }
             if gain_path is not None:
-                _atomic_write_text(gain_path, json.dumps(rec, indent=2))
+                atomic_write_text(gain_path, json.dumps(rec, indent=2))
         return {"gain": rec, "params": params.as_dict(), "scenario": base}
 
     def evaluate(self, cases: Sequence[Case], prepared: Mapping[str, Any]) -> list[dict[str, Any]]:
@@ -924,50 +925,6 @@ def _run_task(
 # --------------------------------------------------------------------------------------------------
 
 
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    _fsync_dir(path.parent)
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    _atomic_write_bytes(path, text.encode("utf-8"))
-
-
-def _strict_json(obj: Any) -> Any:
-    """``obj`` (already :func:`_jsonable`) with NaN/±inf replaced by None, so the file is standard JSON."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _strict_json(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_strict_json(v) for v in obj]
-    return obj
-
-
 def _nanmax_or_nan(a: Any) -> float:
     """max over the finite entries of ``a``; NaN (no RuntimeWarning) if there is none."""
     a = np.asarray(a, dtype=float)
@@ -1154,7 +1111,7 @@ class Store:
             except OSError:
                 pass
             raise
-        _fsync_dir(self.dir)
+        fsync_dir(self.dir)
         return target
 
 
@@ -1240,7 +1197,7 @@ def _check_meta(out: Path, config: CampaignConfig) -> None:
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "fault_env": FAULT_ENV,
     }
-    _atomic_write_text(meta_path, json.dumps(meta, indent=2))
+    atomic_write_text(meta_path, json.dumps(meta, indent=2))
 
 
 def _connect_dask(scheduler: str, timeout: float) -> Any:
@@ -1859,10 +1816,10 @@ def worst_case(
     )
     if out is not None:
         p = Path(out) / "worst_case.json"
-        record = _strict_json(_jsonable({k: getattr(result, k) for k in
+        record = json_safe(_jsonable({k: getattr(result, k) for k in
                                          ("delta", "amplitude_scale", "phase", "worst_peak_norm", "row",
                                           "guarantee", "evaluations")}))
-        _atomic_write_text(p, json.dumps(record, indent=2, allow_nan=False))
+        atomic_write_text(p, json.dumps(record, indent=2, allow_nan=False))
         result.files.append(p)
     return result
 
@@ -1904,7 +1861,7 @@ def _guarantee(
         p = Path(out) / "worst_case.csv"
         df = res.to_frame(controller)
         data = df.to_csv(index=False).encode("utf-8")
-        _atomic_write_bytes(p, data)
+        atomic_write_bytes(p, data)
         files.append(p)
     g["_files"] = files
     return g

@@ -17,6 +17,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from ._io import atomic_write_text, json_safe
 from .errors import ParameterError
 
 __all__ = [
@@ -225,47 +226,6 @@ def summarize(df: Any, meta: Mapping[str, Any] | None = None) -> dict[str, Any]:
     return out
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    """Write ``path`` atomically: unique temporary file, fsync, os.replace, fsync of the directory;
-    the temporary file is removed if anything fails."""
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    try:
-        dfd = os.open(path.parent, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(dfd)
-    finally:
-        os.close(dfd)
-
-
-def _json_safe(obj: Any) -> Any:
-    """``obj`` with every non-finite float (NaN, ±inf) replaced by None (JSON null) and numpy scalars unwrapped."""
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, Mapping):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj
-
-
 def write_summary(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
     """Compute :func:`summarize` for ``DIR`` and write ``DIR/summary.json`` (atomically); returns it.
 
@@ -273,8 +233,8 @@ def write_summary(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
     returned as null (None), never as a number; non-finite peaks are counted in ``n_nonfinite``.
     """
     df, meta = load(out_dir)
-    s = _json_safe(summarize(df, meta))
-    _atomic_write_text(Path(out_dir) / "summary.json", json.dumps(s, indent=2, allow_nan=False, default=_json_default))
+    s = json_safe(summarize(df, meta))
+    atomic_write_text(Path(out_dir) / "summary.json", json.dumps(s, indent=2, allow_nan=False, default=_json_default))
     return s
 
 
