@@ -268,7 +268,9 @@ def test_fuzz_lmi_blocks_and_get_sdp(kind: Any, form: Any, with_56: Any, drop: s
         names(err, "kind", "form", "missing")
     else:
         assert all(np.all(np.isfinite(m)) for ms in res.values() for m in ms)
-    if isinstance(with_56, bool) and kind in ("rchc", "rcmhhc") and form in ("reduced", "paper"):
+    valid_kind = isinstance(kind, str) and kind in ("rchc", "rcmhhc")  # JUNK may be an array: no bare `in`
+    valid_form = isinstance(form, str) and form in ("reduced", "paper")
+    if isinstance(with_56, bool) and valid_kind and valid_form:
         return  # valid: compiling is not what this test is about (test_lmi covers it)
     res, err = outcome(lmi.get_sdp, kind, form, with_56)
     assert err is not None
