@@ -46,8 +46,8 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from .errors import FjmsError, ParameterError, ShapeError, SolverError
-from ._validate import finite_array
+from ..errors import FjmsError, ParameterError, ShapeError, SolverError
+from .._validate import finite_array
 
 __all__ = [
     "SOLVERS",
