@@ -184,11 +184,33 @@ def test_exact_discrete_against_python_control(m, dm):
     # nominal: exact equals eq. (27)
     ex0 = dm.exact_discrete((0.0, 0.0))
     np.testing.assert_allclose(ex0.Ad, dm.Ad, atol=1e-13)
-    # eq. (27) is first order in δ: 0.56 % relative Frobenius error at |δ| = 1 (FACTS.md)
+    # eq. (27) is first order in δ: 0.56 % relative Frobenius error at |δ| = 1 (docs/paper_errata.md)
     ex = dm.exact_discrete((1.0, 1.0))
     lft = dm.at((1.0, 1.0))["A"]
     rel = np.linalg.norm(lft - ex.Ad) / np.linalg.norm(ex.Ad)
     assert 0.003 < rel < 0.01
+
+
+def test_eq27_is_first_order_in_delta(m, dm):
+    """docs/paper_errata.md: eq. (27) is 0.56 % / 1.7 % off the exact ZOH at δ = 1 / 3 and moves the
+    undamped flexible poles to |z| = 1.0083 (δ = +1) and 0.9917 (δ = −1); exact: |z| = 1. A is invertible
+    (condition number 1.8e3), so the printed A⁻¹(e^{ATs} − I) form is usable."""
+
+    def rel(d):
+        ex = dm.exact_discrete((d, d)).Ad
+        return np.linalg.norm(dm.at((d, d))["A"] - ex) / np.linalg.norm(ex)
+
+    def flexible_moduli(A):
+        ev = np.linalg.eigvals(A)
+        return np.abs(ev[np.abs(ev.imag) > 1e-6])
+
+    assert rel(1.0) == pytest.approx(0.0056, abs=5e-5)
+    assert rel(3.0) == pytest.approx(0.017, abs=5e-4)
+    assert flexible_moduli(dm.at((1.0, 1.0))["A"]).max() == pytest.approx(1.0083, abs=5e-5)
+    assert flexible_moduli(dm.at((-1.0, -1.0))["A"]).min() == pytest.approx(0.9917, abs=5e-5)
+    for d in (1.0, -1.0):
+        np.testing.assert_allclose(flexible_moduli(dm.exact_discrete((d, d)).Ad), 1.0, atol=1e-9)
+    assert np.linalg.cond(m.A) == pytest.approx(1.8e3, rel=0.05)
 
 
 def test_to_statespace(m, dm):
