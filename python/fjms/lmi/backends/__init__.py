@@ -1,0 +1,1 @@
+"""Solve backends of :mod:`fjms.lmi` (moved from lmi.py and fastsdp.py)."""

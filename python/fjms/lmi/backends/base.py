@@ -1,0 +1,54 @@
+"""What a backend returns (moved from lmi.py; clean-up follows)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..formulation import HinfSDP
+
+
+@dataclass(frozen=True, eq=False)
+class RawSolution:
+    """What a solver returned, in the solve coordinates.
+
+    status is ``"optimal"``, ``"infeasible"`` (a certificate) or ``"unknown"`` (error, inaccurate,
+    anything else); raw_status is the solver's own word; values is None unless a point came back.
+    """
+
+    status: str
+    raw_status: str
+    solver: str
+    values: dict[str, Any] | None
+    iterations: int
+    solve_time: float
+    message: str = ""
+
+
+def raw_outcome(sdp: HinfSDP, raw: str, message: str) -> tuple[str, dict[str, np.ndarray] | None, str]:
+    """Map a cvxpy status after a solve of ``sdp`` to (status, values, message) of :class:`RawSolution`.
+
+    ``"optimal"`` only for cvxpy's OPTIMAL with finite values for every variable; ``"infeasible"``
+    for INFEASIBLE; anything else (inaccurate statuses, solver errors) is ``"unknown"``. Values are
+    read for OPTIMAL and OPTIMAL_INACCURATE (the caller's verification decides), never for others.
+    """
+    import cvxpy as cp
+
+    if raw == cp.OPTIMAL:
+        status = "optimal"
+    elif raw == cp.INFEASIBLE:
+        status = "infeasible"
+    else:
+        status = "unknown"
+    values = None
+    if raw in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+        vals = {k: (None if var.value is None else np.array(var.value, dtype=float)) for k, var in sdp.vars.items()
+                if isinstance(var, cp.Variable)}
+        if all(val is not None and np.all(np.isfinite(val)) for val in vals.values()):
+            values = vals
+        elif status == "optimal":
+            status = "unknown"
+            message = "solver reported optimal without finite values"
+    return status, values, message

@@ -1,0 +1,68 @@
+"""Backend "cvxpy" (moved from lmi.py; clean-up follows)."""
+
+from __future__ import annotations
+
+import time
+import warnings
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..formulation import HinfSDP
+from .base import RawSolution, raw_outcome
+
+
+def _solve_cvxpy(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) -> RawSolution:
+    import cvxpy as cp
+
+    opts = dict(solver_opts or {})
+    if solver == "clarabel":
+        name = cp.CLARABEL
+        opts.setdefault("max_threads", 1)
+    else:
+        name = cp.CVXOPT
+        opts.setdefault("kktsolver", "robust")
+    captured: dict[str, Any] = {}
+    restore = None
+    if solver == "cvxopt":
+        # cvxpy drops CVXOPT's iteration count; read it from conelp's result (restored below).
+        import cvxopt.solvers as _cs
+
+        _orig = _cs.conelp
+
+        def _conelp(*a: Any, **kw: Any) -> Any:
+            res = _orig(*a, **kw)
+            captured["iterations"] = res.get("iterations") if isinstance(res, dict) else None
+            return res
+
+        _cs.conelp = _conelp
+
+        def restore() -> None:
+            _cs.conelp = _orig
+
+    t0 = time.perf_counter()
+    message = ""
+    try:
+        with warnings.catch_warnings():
+            # cvxpy warns on inaccurate answers; the status is recorded and never applied silently
+            warnings.simplefilter("ignore")
+            sdp.problem.solve(solver=name, **opts)
+        raw = str(sdp.problem.status)
+    except cp.error.SolverError as exc:  # solver crash / numerical error
+        raw = "solver_error"
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        raw = "solver_error"
+        message = f"{type(exc).__name__}: {exc}"
+    finally:
+        if restore is not None:
+            restore()
+    dt = time.perf_counter() - t0
+    iters = -1
+    stats = getattr(sdp.problem, "solver_stats", None) if raw != "solver_error" else None
+    if stats is not None and stats.num_iters is not None:
+        iters = int(stats.num_iters)
+    elif captured.get("iterations") is not None:
+        iters = int(captured["iterations"])
+    status, values, message = raw_outcome(sdp, raw, message)
+    return RawSolution(status, raw, solver, values, iters, dt, message)

@@ -1,0 +1,141 @@
+"""Argument checks and model data of :mod:`fjms.lmi` (moved from lmi.py; clean-up follows)."""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..errors import ParameterError, ShapeError
+from .._validate import finite_array
+
+SOLVERS: tuple[str, ...] = ("clarabel", "cvxopt")
+FORMS: tuple[str, ...] = ("reduced", "paper")
+CONSTRAINT_MODES: tuple[str, ...] = ("paper", "consistent")
+
+_MATRIX_NAMES = ("Ad", "Bud", "Bwd", "E1d", "F1d", "F2d", "C2d", "D2d", "D2wd", "E2d", "Cinfd", "Dinfd")
+
+
+_MATRIX_SHAPES: dict[str, tuple[int, int]] = {
+    "Ad": (8, 8), "Bud": (8, 2), "Bwd": (8, 2), "E1d": (8, 2), "F1d": (2, 8), "F2d": (2, 2),
+    "C2d": (2, 8), "D2d": (2, 2), "D2wd": (2, 2), "E2d": (2, 2), "Cinfd": (4, 8), "Dinfd": (4, 2),
+}
+
+
+def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise ParameterError(f"{name} must be one of {choices}, got {value!r}")
+    return value
+
+
+#: Largest |x_i| the per-step problem accepts: beyond it the quadratic forms xᵀHx of (55)/(56) and of
+#: the verification overflow double precision (far outside any physical state of the manipulator).
+X_ABS_MAX = 1e100
+
+
+def _real(name: str, value: Any, bound: str = "") -> float:
+    """A real scalar (bool, str, complex and arrays with ndim > 0 refused), as float; finiteness is
+    checked by the caller."""
+    if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)) or (
+        isinstance(value, np.ndarray) and (value.ndim != 0 or np.iscomplexobj(value))
+    ):
+        raise ParameterError(f"{name} must be a real number{bound}, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real number{bound}, got {value!r}") from None
+
+
+def _nonneg(name: str, value: Any) -> float:
+    f = _real(name, value, " >= 0")
+    if not np.isfinite(f) or f < 0.0:
+        raise ParameterError(f"{name} must be finite and >= 0, got {value!r}")
+    return f
+
+
+def _int_at_least(name: str, value: Any, minimum: int, maximum: int | None = None) -> int:
+    if (isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum
+            or (maximum is not None and value > maximum)):
+        hi = "" if maximum is None else f" and <= {maximum}"
+        raise ParameterError(f"{name} must be an integer >= {minimum}{hi}, got {value!r}")
+    return int(value)
+
+
+def _check_x_magnitude(x: np.ndarray, name: str = "x") -> np.ndarray:
+    if np.max(np.abs(x)) > X_ABS_MAX:
+        raise ParameterError(f"{name} must have |{name}_i| <= {X_ABS_MAX:g} (the LMIs' quadratic forms overflow), "
+                             f"got max |{name}_i| = {np.max(np.abs(x)):.3g}")
+    return x
+
+
+def check_state(x: Any, name: str = "x") -> np.ndarray:
+    """Validate a state vector: shape (8,) (or (8, 1), (1, 8)), real, finite; returns a float copy."""
+    if isinstance(x, (str, bytes)) or np.iscomplexobj(x):
+        raise ParameterError(f"{name} must be a real array of shape (8,), got {type(x).__name__}")
+    try:
+        arr = np.array(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real array of shape (8,)") from None
+    if arr.shape == (8, 1) or arr.shape == (1, 8):
+        arr = arr.reshape(8)
+    if arr.shape != (8,):
+        raise ShapeError(f"{name} must have shape (8,), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name} must be finite (no NaN/inf), got {arr.tolist()}")
+    return arr
+
+
+def check_rho_f(rho_f: Any) -> float:
+    """Validate ρ_f (> 0, finite) and return it as float."""
+    r = _real("rho_f", rho_f, " > 0")
+    if not np.isfinite(r) or r <= 0.0:
+        raise ParameterError(f"rho_f must be finite and > 0, got {rho_f!r}")
+    return r
+
+
+def check_weights(chi1: Any, chi2: Any) -> tuple[float, float]:
+    """Validate the objective weights χ1, χ2 of (59): finite, >= 0, not both 0."""
+    c1, c2 = _nonneg("chi1", chi1), _nonneg("chi2", chi2)
+    if c1 == 0.0 and c2 == 0.0:
+        raise ParameterError("chi1 and chi2 must not both be 0")
+    return c1, c2
+
+
+def check_solver_opts(solver_opts: Any) -> dict[str, Any] | None:
+    """None, or a mapping with str keys (copied)."""
+    if solver_opts is None:
+        return None
+    if not isinstance(solver_opts, Mapping) or not all(isinstance(k, str) for k in solver_opts):
+        raise ParameterError(f"solver_opts must be None or a mapping of option names (str), got {solver_opts!r}")
+    return dict(solver_opts)
+
+
+def check_matrices(M: Any, name: str = "M") -> dict[str, np.ndarray]:
+    """The twelve model matrices of eq. (27) from a mapping: present, of the right shape, finite."""
+    if not isinstance(M, Mapping):
+        raise ParameterError(f"{name} must be a mapping of the matrices {_MATRIX_NAMES}, got {type(M).__name__}")
+    missing = [k for k in _MATRIX_NAMES if k not in M]
+    if missing:
+        raise ParameterError(f"{name} is missing the matrices {missing}")
+    return {k: finite_array(f"{name}[{k!r}]", M[k], _MATRIX_SHAPES[k]) for k in _MATRIX_NAMES}
+
+
+def check_dmodel(dmodel: Any) -> Any:
+    """A discrete LFT model: the twelve matrices of eq. (27) (shapes, finite) and ``exact_discrete``."""
+    missing = [k for k in _MATRIX_NAMES if not hasattr(dmodel, k)]
+    if missing or not callable(getattr(dmodel, "exact_discrete", None)):
+        raise ParameterError(
+            f"dmodel must be a fjms.model.DiscreteLFTModel (missing {missing or ['exact_discrete']})"
+        )
+    for k in _MATRIX_NAMES:
+        finite_array(f"dmodel.{k}", getattr(dmodel, k), _MATRIX_SHAPES[k])
+    return dmodel
+
+
+def model_matrices(dmodel: Any) -> dict[str, np.ndarray]:
+    """The twelve matrices of eq. (27) of a :class:`fjms.model.DiscreteLFTModel` as a dict.
+
+    Raises ParameterError / ShapeError (via :func:`check_dmodel`) for anything else.
+    """
+    check_dmodel(dmodel)
+    return {k: np.asarray(getattr(dmodel, k), dtype=float) for k in _MATRIX_NAMES}

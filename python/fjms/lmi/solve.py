@@ -1,0 +1,370 @@
+"""The staged solve of :mod:`fjms.lmi` (moved from lmi.py; clean-up follows)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..errors import FjmsError, ParameterError, SolverError
+from .backends.base import RawSolution
+from .backends.registry import BACKENDS, _check_backend
+from .checks import (CONSTRAINT_MODES, FORMS, SOLVERS, _check_choice, _check_x_magnitude, _int_at_least, _nonneg,
+                     check_dmodel, check_rho_f, check_solver_opts, check_state, check_weights, model_matrices)
+from .coordinates import Coordinates, _back_transform, seed_coordinates, transform_matrices
+from .formulation import HinfSDP, get_sdp
+from .verification import Verification, verify
+
+
+@dataclass(frozen=True, eq=False)
+class LMISolution:
+    """A solved (or failed) instance of (51) or (59), physical coordinates.
+
+    Attributes
+    ----------
+    status : str
+        ``"optimal"`` (solver optimal AND verification passed), ``"infeasible"`` (certificate),
+        ``"unverified"`` (solver optimal, verification failed) or ``"unknown"``.
+    raw_status : str
+        The solver's own status word (cvxpy status or "solver_error").
+    solver : str
+    K : ndarray (2, 8) or None
+        ``R N⁻¹``; None unless a point came back.
+    N, R : ndarray or None
+    lam2, lam : float
+        λ² and λ (nan if none).
+    rho : float
+        RCMHHC ρ_k (nan for RCHC).
+    tc, vc : ndarray or None
+        Multipliers T_c (2,), V_c (4, 2) [paper form].
+    objective : float
+    iterations : int
+        Interior-point iterations summed over all stages (-1: the solver reported none).
+    solve_time : float
+        Wall time [s] of all stages including cvxpy canonicalisation.
+    coordinates : Coordinates
+        Coordinates of the final stage.
+    stages : int
+        Number of solves performed.
+    verification : Verification or None
+    message : str
+    """
+
+    status: str
+    raw_status: str
+    solver: str
+    K: np.ndarray | None
+    N: np.ndarray | None
+    R: np.ndarray | None
+    lam2: float
+    lam: float
+    rho: float
+    tc: np.ndarray | None
+    vc: np.ndarray | None
+    objective: float
+    iterations: int
+    solve_time: float
+    coordinates: Coordinates
+    stages: int
+    verification: Verification | None
+    message: str = ""
+
+    @property
+    def accepted(self) -> bool:
+        """True iff the solver said optimal and every verification check passed."""
+        return self.status == "optimal" and self.verification is not None and self.verification.passed
+
+
+#: raw_status of a backend call that raised (recorded as "unknown", see :func:`_call_backend`).
+EXCEPTION_STATUS = "exception"
+
+
+def _call_backend(backend: str, sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) -> RawSolution:
+    """Run one backend solve; a crash of the backend or the solver is "unknown", never a solution.
+
+    This is the only broad ``except`` around solver code: it covers just the backend call (cvxpy,
+    Clarabel, CVXOPT or a registered fast path), records the exception type and message, and lets
+    errors of our own formulation/verification code (outside this call) propagate. A Rust panic in
+    a solver (pyo3 ``PanicException``, a BaseException) is treated the same way; KeyboardInterrupt
+    and SystemExit propagate.
+    """
+    t0 = time.perf_counter()
+    try:
+        raw = BACKENDS[backend](sdp, solver, solver_opts)
+    except FjmsError:
+        raise
+    except Exception as exc:
+        msg = f"{type(exc).__name__}: {exc}"
+    except BaseException as exc:
+        if type(exc).__name__ != "PanicException":
+            raise
+        msg = f"{type(exc).__name__}: {exc}"
+    else:
+        if not isinstance(raw, RawSolution):
+            raise SolverError(f"backend {backend!r} returned {type(raw).__name__}, not a RawSolution")
+        return raw
+    return RawSolution("unknown", EXCEPTION_STATUS, solver, None, -1, time.perf_counter() - t0, msg)
+
+
+def _one_stage(
+    dmodel: Any,
+    M: Mapping[str, np.ndarray],
+    coords: Coordinates,
+    *,
+    kind: str,
+    form: str,
+    with_56: bool,
+    data: Mapping[str, Any],
+    solver: str,
+    backend: str,
+    solver_opts: Mapping[str, Any] | None,
+    rho_f: float | None,
+) -> tuple[RawSolution, dict[str, Any] | None, Verification | None]:
+    sdp = get_sdp(kind, form, with_56)
+    Mt = transform_matrices(M, coords)
+    d = dict(data)
+    if kind == "rcmhhc":
+        with np.errstate(all="ignore"):
+            d["x"] = np.linalg.solve(coords.L, np.asarray(data["x"], dtype=float))
+        if not np.all(np.isfinite(d["x"])):
+            return (RawSolution("unknown", "not_solved", solver, None, -1, 0.0,
+                                "x is not representable in the solve coordinates (overflow)"), None, None)
+    sdp.set_data(
+        Mt,
+        inv_rho54=d["inv_rho54"],
+        x=d.get("x"),
+        rho_bound=d.get("rho_bound"),
+        ck=d.get("ck"),
+        chi1=d.get("chi1", 0.1),
+        chi2=d.get("chi2", 1.0),
+    )
+    raw = _call_backend(backend, sdp, solver, solver_opts)
+    if raw.values is None:
+        return raw, None, None
+    if not all(np.all(np.isfinite(np.asarray(val, dtype=float))) for val in raw.values.values()):
+        # a point with NaN/inf is no point: never verified, never used to build coordinates
+        raw = RawSolution("unknown", raw.raw_status, raw.solver, None, raw.iterations, raw.solve_time,
+                          (raw.message + "; " if raw.message else "") + "solver returned non-finite values")
+        return raw, None, None
+    vals = _back_transform(raw.values, coords)
+    try:
+        vals["K"] = np.linalg.solve(vals["N"], vals["R"].T).T
+    except np.linalg.LinAlgError:
+        vals["K"] = np.full((2, 8), np.nan)
+    ver = verify(dmodel, vals, kind=kind, form=form, with_56=with_56, data=data, rho_f=rho_f)
+    return raw, vals, ver
+
+
+def _solve(
+    dmodel: Any,
+    *,
+    kind: str,
+    form: str,
+    with_56: bool,
+    data: Mapping[str, Any],
+    solver: str,
+    backend: str,
+    solver_opts: Mapping[str, Any] | None,
+    coords: Coordinates | None,
+    max_stages: int,
+    rho_f: float | None,
+    retry_seeds: bool = False,
+    max_total: int = 8,
+) -> LMISolution:
+    """Solve with re-conditioning: each stage's N (if any) seeds the next stage's coordinates.
+
+    Starting points: the given ``coords`` and (if none, or ``retry_seeds``) the
+    :func:`seed_coordinates`; from each start up to ``max_stages`` stages. Stops at the first
+    verified optimal answer, at an infeasibility certificate, or after ``max_total`` solves.
+    """
+    _check_choice("solver", solver, SOLVERS)
+    _check_backend(backend)
+    max_stages = _int_at_least("max_stages", max_stages, 1, 100)  # >= 1: at least one solve happens
+    if coords is not None and not isinstance(coords, Coordinates):
+        raise ParameterError(f"coords must be None or a fjms.lmi.Coordinates, got {type(coords).__name__}")
+    if not isinstance(retry_seeds, (bool, np.bool_)):
+        raise ParameterError(f"retry_seeds must be a bool, got {retry_seeds!r}")
+    solver_opts = check_solver_opts(solver_opts)
+    M = model_matrices(dmodel)
+    starts = [coords] if coords is not None else []
+    if coords is None or retry_seeds:
+        starts += seed_coordinates(dmodel)
+    total_it, total_t, it_known = 0, 0.0, False
+    raw = vals = ver = None
+    stages = 0
+    c = starts[0]
+    for c0 in starts:
+        c = c0
+        for stage in range(max_stages):
+            stages += 1
+            raw, vals, ver = _one_stage(
+                dmodel, M, c, kind=kind, form=form, with_56=with_56, data=data, solver=solver,
+                backend=backend, solver_opts=solver_opts, rho_f=rho_f,
+            )
+            if raw.iterations >= 0:
+                total_it += raw.iterations
+                it_known = True
+            total_t += raw.solve_time
+            if raw.raw_status == EXCEPTION_STATUS:
+                break  # a crash is not a conditioning problem: other coordinates would not help
+            if raw.status == "infeasible" or vals is None:
+                break
+            if raw.status == "optimal" and ver is not None and ver.passed:
+                break
+            try:
+                c = Coordinates.from_N(vals["N"], M, source=f"{c0.source}+stage{stage + 1}")
+            except (SolverError, np.linalg.LinAlgError):
+                break
+        if raw.status == "infeasible" or (raw.status == "optimal" and ver is not None and ver.passed):
+            break
+        if raw.raw_status == EXCEPTION_STATUS or stages >= max_total:
+            break
+    if raw is None:  # cannot happen: starts is never empty and max_stages >= 1
+        raise SolverError("internal: no solve was attempted")
+    if raw.status == "infeasible":
+        status = "infeasible"
+    elif raw.status == "optimal" and ver is not None:
+        status = "optimal" if ver.passed else "unverified"
+    else:
+        status = "unknown"
+    nan = float("nan")
+    if not it_known:
+        total_it = -1
+    if vals is None:
+        return LMISolution(status, raw.raw_status, solver, None, None, None, nan, nan, nan, None, None, nan,
+                           total_it, total_t, c, stages, None, raw.message)
+    lam2 = float(vals["lam2"])
+    rho = float(vals["rho"]) if "rho" in vals else nan
+    if kind == "rcmhhc":
+        obj = float(data.get("chi1", 0.1)) * rho + float(data.get("chi2", 1.0)) * lam2
+    else:
+        obj = lam2
+    return LMISolution(
+        status=status,
+        raw_status=raw.raw_status,
+        solver=solver,
+        K=vals["K"],
+        N=vals["N"],
+        R=vals["R"],
+        lam2=lam2,
+        lam=float(np.sqrt(max(lam2, 0.0))),
+        rho=rho,
+        tc=vals["tc"],
+        vc=vals.get("vc"),
+        objective=obj,
+        iterations=total_it,
+        solve_time=total_t,
+        coordinates=c,
+        stages=stages,
+        verification=ver,
+        message=raw.message if ver is None or ver.passed else "; ".join(ver.reasons),
+    )
+
+
+def solve_rchc(
+    dmodel: Any,
+    rho_f: float = 10.0,
+    *,
+    form: str = "reduced",
+    solver: str = "clarabel",
+    backend: str = "cvxpy",
+    solver_opts: Mapping[str, Any] | None = None,
+    coords: Coordinates | None = None,
+    max_stages: int = 4,
+    retry_seeds: bool = False,
+) -> LMISolution:
+    """Solve RCHC, eq. (51): min λ² s.t. (42) and (50) for a given ρ_f (T_b = V_b = 0).
+
+    Parameters
+    ----------
+    dmodel : DiscreteLFTModel
+    rho_f : float
+        Ellipsoid level ρ_f > 0 of Ω(H, ρ_f).
+    form : {"reduced", "paper"}
+    solver : {"clarabel", "cvxopt"}
+    backend : str
+        Key of :data:`BACKENDS`.
+    solver_opts : mapping, optional
+        Passed to the solver (Clarabel: max_threads=1 by default; CVXOPT: kktsolver="robust").
+    coords : Coordinates, optional
+        Starting coordinates (default :func:`initial_coordinates`).
+    max_stages : int
+        Re-conditioning stages per start (each seeds the next with its N).
+    retry_seeds : bool
+        Also try the :func:`seed_coordinates` after ``coords`` fails.
+
+    Returns
+    -------
+    LMISolution
+        ``accepted`` only if the solver said optimal and :func:`verify` passed.
+    """
+    rho_f = check_rho_f(rho_f)
+    _check_choice("form", form, FORMS)
+    check_dmodel(dmodel)
+    data = {"inv_rho54": 1.0 / rho_f}
+    return _solve(dmodel, kind="rchc", form=form, with_56=False, data=data, solver=solver, backend=backend,
+                  solver_opts=solver_opts, coords=coords, max_stages=max_stages, rho_f=rho_f,
+                  retry_seeds=retry_seeds)
+
+
+def solve_rcmhhc(
+    dmodel: Any,
+    x: np.ndarray,
+    *,
+    rho_f: float = 10.0,
+    sigma: float = 0.0,
+    ck: float | None = None,
+    chi1: float = 0.1,
+    chi2: float = 1.0,
+    constraint_mode: str = "paper",
+    form: str = "reduced",
+    solver: str = "clarabel",
+    backend: str = "cvxpy",
+    solver_opts: Mapping[str, Any] | None = None,
+    coords: Coordinates | None = None,
+    max_stages: int = 3,
+    retry_seeds: bool = False,
+) -> LMISolution:
+    """Solve one RCMHHC step, eq. (59): min χ1 ρ + χ2 λ² s.t. (53)-(56), (60).
+
+    Parameters
+    ----------
+    x : ndarray (8,)
+        Measured state x(k).
+    rho_f, sigma : float
+        (60): ρ_k <= ρ_f (1 + σ); σ >= 0.
+    ck : float or None
+        ``x(k)ᵀH_{k-1}x(k) + h0 - h_{k-1}`` of (56); None at k = 0 (no (56)).
+    chi1, chi2 : float
+        Objective weights.
+    constraint_mode : {"paper", "consistent"}
+        (54) with 1/ρ_f, or with 1/(ρ_f(1+σ)).
+    Other parameters as in :func:`solve_rchc`.
+    """
+    rho_f = check_rho_f(rho_f)
+    _check_choice("form", form, FORMS)
+    _check_choice("constraint_mode", constraint_mode, CONSTRAINT_MODES)
+    check_dmodel(dmodel)
+    x = _check_x_magnitude(check_state(x))
+    sigma = _nonneg("sigma", sigma)
+    chi1, chi2 = check_weights(chi1, chi2)
+    if ck is not None:
+        ck = _nonneg("ck", ck)
+    rho_bound = rho_f * (1.0 + sigma)
+    if not np.isfinite(rho_bound):
+        raise ParameterError(f"sigma must keep rho_f(1 + sigma) finite, got sigma={sigma!r}")
+    data: dict[str, Any] = {
+        "x": x,
+        "rho_bound": rho_bound,
+        "inv_rho54": 1.0 / (rho_f if constraint_mode == "paper" else rho_bound),
+        "chi1": chi1,
+        "chi2": chi2,
+    }
+    with_56 = ck is not None
+    if with_56:
+        data["ck"] = float(ck)
+    return _solve(dmodel, kind="rcmhhc", form=form, with_56=with_56, data=data, solver=solver, backend=backend,
+                  solver_opts=solver_opts, coords=coords, max_stages=max_stages, rho_f=rho_f,
+                  retry_seeds=retry_seeds)
