@@ -20,11 +20,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import fjms
 from fjms import campaign
 from fjms.campaign import EXECUTION_COLUMNS, CampaignConfig, LinearTestEvaluator
 from fjms.errors import ParameterError
 
-PYTHON_DIR = str(Path(campaign.__file__).absolute().parent.parent)
+PYTHON_DIR = str(Path(fjms.__file__).absolute().parent.parent)  # the directory holding the fjms package
 
 
 def _ev(n=8, seed=3, **kw):

@@ -1,0 +1,348 @@
+"""Campaign configuration and plan: :class:`CampaignConfig`, :class:`Case`, :func:`plan` (SeedSequence draws).
+
+Owns the arguments that define a campaign (and must match on resume), the per-case random streams
+``numpy.random.SeedSequence(seed, spawn_key=(i,))`` and the argument checks shared by the runner and the
+worst-case search.  Must not import the other ``fjms.campaign`` modules (it is their base), nor the plant,
+the LMI layer or the controllers at module level (``closed_loop`` only lazily, to read a TOML scenario).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from ..errors import ParameterError, ScenarioError, ShapeError
+
+
+CONTROLLERS = ("rchc", "rcmhhc")
+
+CONSTRAINT_MODES = ("paper", "consistent")
+
+DELTA_DESIGNS = ("uniform", "vertices", "grid", "lhs")
+
+#: Columns that legitimately differ between runs of the same case (timing and execution bookkeeping);
+#: every other column of a row is a function of (arguments, seed, case id) only.
+EXECUTION_COLUMNS = ("wall_time", "solve_time_median", "solve_time_max", "attempts")
+
+# Case ids are spawn keys; the LHS permutation uses a separate entropy word so it never collides with them.
+_LHS_WORD = 0x4C485331
+
+
+
+def _finite(name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real number, got {value!r}") from None
+    if isinstance(value, bool) or not math.isfinite(v):
+        raise ParameterError(f"{name} must be a finite real number, got {value!r}")
+    return v
+
+
+
+def _limit_pair(name: str, value: Any) -> tuple[float, float]:
+    """Two finite, positive constraint limits (u_max or q_max of eq. 16)."""
+    try:
+        a, b = value
+    except (TypeError, ValueError):
+        raise ShapeError(f"{name} must be a pair of limits, got {value!r}") from None
+    out = (_finite(f"{name}[0]", a), _finite(f"{name}[1]", b))
+    if min(out) <= 0:
+        raise ParameterError(f"{name} must be two limits > 0, got {value!r}")
+    return out
+
+
+
+def _integer(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ParameterError(f"{name} must be an integer, got {value!r}")
+    return int(value)
+
+
+
+@dataclass(frozen=True)
+class CampaignConfig:
+    """The arguments that define a campaign (and must match when it is resumed).
+
+    Parameters
+    ----------
+    n : int
+        Plan size N (number of cases), 1 ≤ N < 2**31.
+    seed : int
+        Root seed S ≥ 0 of ``numpy.random.SeedSequence``.
+    controller : {"rchc", "rcmhhc"}
+        RCHC = fixed gain of (51); RCMHHC = moving-horizon controller of (59).
+    constraint_mode : {"paper", "consistent"}
+        Form of the constraint LMI (54) used by RCMHHC (see ``FACTS.md``); recorded for RCHC.
+    scenario : dict or None
+        ``closed_loop.Scenario.to_dict()`` of the base scenario; None = the paper's section 6.
+    steps : int or None
+        Number of samples (overrides the scenario's), ≥ 1.
+    delta : {"uniform", "vertices", "grid", "lhs"}
+        Design of δ over [−F, F]²: i.i.d. uniform, the four vertices in turn, a ⌈√N⌉×⌈√N⌉ grid filled row
+        by row, or a Latin hypercube of size N.
+    delta_scale : float
+        F ≥ 0; F = 1 is the design set |δ_i| ≤ 1, the paper's +60 % is F = 3.  F·W_i < 1 is required,
+        otherwise a stiffness k̄_i(1 + W_i δ_i) could be ≤ 0.
+    disturbance_scale : float
+        A ≥ 0; the amplitude of ω is (π/6)·a (scenario amplitude × a) with a ~ U[0, A].
+    random_phase : bool
+        Phase of the disturbance sinusoid ~ U[0, 2π) [rad] instead of the scenario's.
+    x0_scale : float
+        X ≥ 0; link angles ~ U[−0.01X, 0.01X] rad, link rates ~ U[−0.1X, 0.1X] rad/s added to the scenario's
+        x0, motor angles and rates equal to the link ones (springs relaxed).
+    W : (float, float)
+        Normalised uncertainty weights W_k1, W_k2 of eq. (13), each in (0, 1).
+    evaluator : str
+        Name of the evaluator (what a case computes); part of the identity of a campaign.
+    backend : str
+        SDP backend of the RCMHHC per-step problem (a key of ``fjms.lmi.BACKENDS``, e.g. "cvxpy",
+        "clarabel_direct" once ``fjms.fastsdp`` is imported); recorded, unused by RCHC.
+    """
+
+    n: int
+    seed: int
+    controller: str = "rchc"
+    constraint_mode: str = "paper"
+    scenario: Mapping[str, Any] | None = None
+    steps: int | None = None
+    delta: str = "uniform"
+    delta_scale: float = 1.0
+    disturbance_scale: float = 1.0
+    random_phase: bool = False
+    x0_scale: float = 0.0
+    W: tuple[float, float] = (0.2, 0.2)
+    evaluator: str = ""
+    backend: str = "cvxpy"
+
+    def __post_init__(self) -> None:
+        n = _integer("n", self.n)
+        if n <= 0 or n >= 2**31:
+            raise ParameterError(f"n (number of cases) must satisfy 1 <= n < 2**31, got {n}")
+        seed = _integer("seed", self.seed)
+        if seed < 0:
+            raise ParameterError(f"seed must be >= 0, got {seed}")
+        if self.controller not in CONTROLLERS:
+            raise ParameterError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+        if self.constraint_mode not in CONSTRAINT_MODES:
+            raise ParameterError(
+                f"constraint_mode must be one of {CONSTRAINT_MODES}, got {self.constraint_mode!r}"
+            )
+        if self.delta not in DELTA_DESIGNS:
+            raise ParameterError(f"delta must be one of {DELTA_DESIGNS}, got {self.delta!r}")
+        if self.steps is not None:
+            steps = _integer("steps", self.steps)
+            if steps < 1:
+                raise ParameterError(f"steps must be >= 1, got {steps}")
+            object.__setattr__(self, "steps", steps)
+        F = _finite("delta_scale", self.delta_scale)
+        if F < 0:
+            raise ParameterError(f"delta_scale F must be >= 0, got {F}")
+        A = _finite("disturbance_scale", self.disturbance_scale)
+        if A < 0:
+            raise ParameterError(f"disturbance_scale A must be >= 0, got {A}")
+        X = _finite("x0_scale", self.x0_scale)
+        if X < 0:
+            raise ParameterError(f"x0_scale X must be >= 0, got {X}")
+        try:
+            W = tuple(_finite(f"W[{i}]", w) for i, w in enumerate(self.W))
+        except TypeError:
+            raise ParameterError(f"W must be a pair of floats, got {self.W!r}") from None
+        if len(W) != 2 or not all(0.0 < w < 1.0 for w in W):
+            raise ParameterError(f"W must be two weights in (0, 1), got {self.W!r}")
+        for i, w in enumerate(W):
+            if F * w >= 1.0:
+                raise ParameterError(
+                    f"delta_scale F={F} with W[{i}]={w} gives F*W = {F * w:.3g} >= 1: the stiffness "
+                    f"k̄(1 + W δ) would reach <= 0; need F < {1.0 / w:.6g}"
+                )
+        if not isinstance(self.backend, str) or not self.backend:
+            raise ParameterError(f"backend must be a non-empty string, got {self.backend!r}")
+        if not isinstance(self.random_phase, (bool, np.bool_)):
+            raise ParameterError(f"random_phase must be a bool, got {self.random_phase!r}")
+        if self.scenario is not None and not isinstance(self.scenario, Mapping):
+            raise ParameterError(f"scenario must be a dict (Scenario.to_dict()) or None, got {self.scenario!r}")
+        object.__setattr__(self, "n", n)
+        object.__setattr__(self, "seed", seed)
+        object.__setattr__(self, "delta_scale", F)
+        object.__setattr__(self, "disturbance_scale", A)
+        object.__setattr__(self, "x0_scale", X)
+        object.__setattr__(self, "W", W)
+        object.__setattr__(self, "random_phase", bool(self.random_phase))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-normalised arguments (tuples become lists), as written to ``campaign.json``."""
+        d = dataclasses.asdict(self)
+        d["scenario"] = None if self.scenario is None else dict(self.scenario)
+        return json.loads(json.dumps(d))
+
+
+
+@dataclass(frozen=True)
+class Case:
+    """One case of a plan.
+
+    Attributes
+    ----------
+    case_id : int
+        Index i in the plan (spawn key of its random stream).
+    delta : (float, float)
+        δ1, δ2; real stiffness k_j = k̄_j (1 + W_j δ_j), constant over the run (eq. 13).
+    amplitude_scale : float
+        a: the disturbance amplitude is (scenario amplitude) × a [rad/s for the link-rate channel].
+    phase : float or None
+        Disturbance phase [rad]; None = the scenario's own.
+    x0_offset : tuple of 8 floats
+        Added to the scenario's x0 (state order of eq. 10: q1, q̇1, q2, q̇2, θ1, θ̇1, θ2, θ̇2).
+    """
+
+    case_id: int
+    delta: tuple[float, float]
+    amplitude_scale: float
+    phase: float | None
+    x0_offset: tuple[float, ...]
+
+    def columns(self, config: CampaignConfig) -> dict[str, Any]:
+        """The identifying columns of this case's row."""
+        x = self.x0_offset
+        return {
+            "case_id": self.case_id,
+            "seed": config.seed,
+            "delta1": float(self.delta[0]),
+            "delta2": float(self.delta[1]),
+            "delta_scale": config.delta_scale,
+            "disturbance_scale": config.disturbance_scale,
+            "amplitude_scale": float(self.amplitude_scale),
+            "phase": float("nan") if self.phase is None else float(self.phase),
+            "x0_scale": config.x0_scale,
+            "x0_q1": float(x[0]),
+            "x0_dq1": float(x[1]),
+            "x0_q2": float(x[2]),
+            "x0_dq2": float(x[3]),
+            "controller": config.controller,
+            "constraint_mode": config.constraint_mode,
+        }
+
+
+
+def _case_rng(seed: int, case_id: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(case_id,)))
+
+
+
+def plan(config: CampaignConfig, ids: Iterable[int] | None = None) -> list[Case]:
+    """The cases of a campaign (all of them, or those with the given ids).
+
+    Every case draws nine uniforms from its own stream ``SeedSequence(seed, spawn_key=(i,))`` in a fixed
+    order (δ1, δ2, a, phase, q1, q̇1, q2, q̇2, spare) whatever the options, so that changing one option never
+    shifts another draw.
+
+    Parameters
+    ----------
+    config : CampaignConfig
+    ids : iterable of int, optional
+        Case ids in ``range(config.n)``; default all.
+
+    Returns
+    -------
+    list of Case
+    """
+    if not isinstance(config, CampaignConfig):
+        raise ParameterError(f"config must be a CampaignConfig, got {type(config).__name__}")
+    n, F, X = config.n, config.delta_scale, config.x0_scale
+    if ids is not None and (isinstance(ids, (str, bytes)) or not isinstance(ids, Iterable)):
+        raise ParameterError(f"ids must be an iterable of integer case ids, got {ids!r}")
+    id_list = list(range(n)) if ids is None else [_integer("case id", i) for i in ids]
+    for i in id_list:
+        if not 0 <= i < n:
+            raise ParameterError(f"case id must be in [0, {n}), got {i}")
+    if config.delta == "lhs":
+        lhs_rng = np.random.default_rng(np.random.SeedSequence([config.seed, _LHS_WORD]))
+        strata = np.stack([lhs_rng.permutation(n), lhs_rng.permutation(n)], axis=1)
+    m = max(1, math.ceil(math.sqrt(n)))
+    grid = np.linspace(-F, F, m) if m > 1 else np.zeros(1)
+    vertices = ((-F, -F), (F, -F), (-F, F), (F, F))
+    base_phase = None
+    cases = []
+    for i in id_list:
+        u = _case_rng(config.seed, i).random(9)
+        if config.delta == "uniform":
+            d = (F * (2 * u[0] - 1), F * (2 * u[1] - 1))
+        elif config.delta == "vertices":
+            d = vertices[i % 4]
+        elif config.delta == "grid":
+            d = (float(grid[i % m]), float(grid[i // m]))
+        else:  # lhs
+            v = (strata[i] + u[:2]) / n
+            d = (F * (2 * v[0] - 1), F * (2 * v[1] - 1))
+        a = config.disturbance_scale * u[2]
+        phase = 2 * math.pi * u[3] if config.random_phase else base_phase
+        q1, dq1, q2, dq2 = 0.01 * X * (2 * u[4] - 1), 0.1 * X * (2 * u[5] - 1), 0.01 * X * (
+            2 * u[6] - 1
+        ), 0.1 * X * (2 * u[7] - 1)
+        x0 = (q1, dq1, q2, dq2, q1, dq1, q2, dq2)
+        cases.append(Case(i, (float(d[0]), float(d[1])), float(a), phase, tuple(float(v) for v in x0)))
+    return cases
+
+
+
+def _check_path(name: str, value: Any) -> None:
+    if not isinstance(value, (str, os.PathLike)) or str(value) == "":
+        raise ParameterError(f"{name} must be a non-empty directory path, got {value!r}")
+
+
+
+def _check_progress(progress: Any) -> None:
+    if progress is not None and not callable(progress):
+        raise ParameterError(f"progress must be a callable(done, total) or None, got {type(progress).__name__}")
+
+
+
+def _check_params(params: Any) -> None:
+    if params is not None and not isinstance(params, Mapping) and not callable(getattr(params, "as_dict", None)):
+        raise ParameterError(f"params must be a fjms.Params, its as_dict() or None, got {type(params).__name__}")
+
+
+
+def _jsonable(obj: Any) -> Any:
+    if obj is None or isinstance(obj, (bool, int, float, str)):
+        return obj
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.generic,)):
+        return obj.item()
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: _jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    return repr(obj)
+
+
+
+def _scenario_dict(scenario: Any) -> dict[str, Any] | None:
+    if scenario is None:
+        return None
+    if isinstance(scenario, Mapping):
+        d = dict(scenario)
+    elif isinstance(scenario, (str, os.PathLike)):
+        from .. import closed_loop
+
+        d = closed_loop.Scenario.from_toml(scenario).to_dict()
+    elif hasattr(scenario, "to_dict"):
+        d = scenario.to_dict()
+    else:
+        d = None
+    if d is not None:
+        try:
+            return json.loads(json.dumps(_jsonable(d), allow_nan=False))
+        except ValueError as exc:  # NaN/inf in a value
+            raise ScenarioError(f"scenario values must be finite JSON values: {exc}") from None
+    raise ScenarioError(f"scenario must be a Scenario, a dict, a TOML path or None, got {type(scenario).__name__}")

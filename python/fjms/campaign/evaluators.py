@@ -1,0 +1,368 @@
+"""Evaluators — what a campaign case computes: fixed gain (RCHC), moving horizon (RCMHHC), linear test.
+
+An evaluator is a picklable dataclass with ``config``, ``name``, ``batch_size``, ``prepare(out_dir)`` and
+``evaluate(cases, prepared) -> list[dict]``.  Owns the per-case scenario, the RCHC gain record
+``DIR/gain.json`` and the rows' non-metric columns.  Imports config and metrics of this package and, lazily,
+``fjms.closed_loop``, ``fjms.plant``, ``fjms.model``, ``fjms.lmi``; must not import the store, the runners or
+the worst-case search (they use evaluators, not the other way round).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .._io import atomic_write_text
+from ..errors import ParameterError, SolverError, StateError
+from .config import CampaignConfig, Case, _jsonable
+from .metrics import metrics_batch, metrics_from_trajectory
+
+
+@functools.lru_cache(maxsize=1)
+def _package_version() -> str:
+    try:
+        from importlib.metadata import PackageNotFoundError, version
+
+        return version("fjms")
+    except Exception:  # PackageNotFoundError or a broken metadata install
+        return "unknown"
+
+
+
+def _case_scenario(base: Any, case: Case, W: Sequence[float]) -> Any:
+    """The closed_loop.Scenario of one case (constant stiffness k̄(1 + Wδ), scaled ω, phase, x0)."""
+    f1 = 1.0 + W[0] * case.delta[0]
+    f2 = 1.0 + W[1] * case.delta[1]
+    x0 = tuple(float(a + b) for a, b in zip(base.x0, case.x0_offset))
+    changes: dict[str, Any] = {
+        "stiffness": ((0, f1, f2),),
+        "w_amplitude": float(base.w_amplitude) * case.amplitude_scale,
+        "x0": x0,
+    }
+    if case.phase is not None:
+        changes["w_phase"] = float(case.phase)
+    return base.replace(**changes)
+
+
+
+def _load_gain(path: Path) -> dict[str, Any]:
+    """The RCHC gain record of an earlier run of this campaign, re-checked (never applied unchecked)."""
+    try:
+        rec = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise StateError(f"{path} exists but cannot be read ({exc}); delete it to re-solve the gain") from None
+    try:
+        K = np.asarray(rec["K"], dtype=float)
+        lam = float(rec["lam"])
+        float(rec["solve_time"])
+    except (KeyError, TypeError, ValueError):
+        raise StateError(f"{path} is not an RCHC gain record (needs K, lam, solve_time); delete it") from None
+    if K.shape != (2, 8) or not np.isfinite(K).all() or not math.isfinite(lam):
+        raise StateError(f"{path} holds a non-finite or mis-shaped gain (K shape {K.shape}); delete it")
+    return rec
+
+
+
+def _base_scenario(config: CampaignConfig) -> Any:
+    from .. import closed_loop
+
+    sc = closed_loop.Scenario() if config.scenario is None else closed_loop.Scenario.from_dict(dict(config.scenario))
+    # the stiffness schedule is replaced by each case's constant k̄(1 + Wδ); nominal until then
+    changes: dict[str, Any] = {"constraint_mode": config.constraint_mode, "stiffness": ((0, 1.0, 1.0),)}
+    if config.steps is not None:
+        S = config.steps
+        changes["steps"] = S
+        # a shorter run keeps the parts of the disturbance windows that fall inside it
+        changes["w_windows"] = tuple((a, min(b, S - 1), s) for a, b, s in sc.w_windows if a < S)
+    return sc.replace(**changes)
+
+
+
+@dataclass
+class FixedGainEvaluator:
+    """RCHC cases: gain K of (51) solved once per campaign, cases in batches through the Rust closed loop.
+
+    ``prepare(out_dir)`` solves the LMI problem (51) once (or loads ``DIR/gain.json`` written by an earlier
+    run of the same campaign, so a resumed campaign uses the identical gain), records solver, status,
+    iterations, solve time and verification there, and refuses a gain that failed its check
+    (:class:`fjms.errors.SolverError`).  ``evaluate`` runs the cases through
+    ``fjms.plant.simulate_fixed_gain`` (u(k) = K x(k), RK4 with ``substeps`` per sample) with each case's
+    constant stiffness, disturbance sequence and x0.
+
+    Parameters
+    ----------
+    config : CampaignConfig
+    params : fjms.Params or None
+        Plant parameters (None = Table 2).
+    batch_size : int
+        Cases per task.
+    threads : int or None
+        Rayon threads per batch call (None = all cores).
+    """
+
+    config: CampaignConfig
+    params: Any = None
+    batch_size: int = 64
+    threads: int | None = None
+    name: str = "fixed_gain"
+
+    def __post_init__(self) -> None:
+        if self.params is not None and not isinstance(self.params, Mapping):
+            self.params = self.params.as_dict()  # picklable
+
+    def prepare(self, out_dir: str | os.PathLike[str] | None) -> dict[str, Any]:
+        from .. import closed_loop
+        from ..params import Params
+
+        params = Params(**self.params) if self.params is not None else Params()
+        base = _base_scenario(self.config)
+        gain_path = None if out_dir is None else Path(out_dir) / "gain.json"
+        if gain_path is not None and gain_path.exists():
+            rec = _load_gain(gain_path)
+        else:
+            ctrl = closed_loop.build_controller("rchc", base, params=params, W=self.config.W)
+            res = ctrl.solve()
+            K = np.asarray(res.K, dtype=float)
+            if K.shape != (2, 8) or not np.isfinite(K).all():
+                raise SolverError(f"RCHC returned a non-finite or mis-shaped gain (status {res.status!r})")
+            verification = getattr(res, "verification", None)
+            rec = {
+                "K": K.tolist(),
+                "lam": float(res.lam),
+                "N": np.asarray(res.N, dtype=float).tolist(),
+                "status": str(res.status),
+                "solver": str(res.solver),
+                "iterations": int(res.iterations) if res.iterations is not None else None,
+                "solve_time": float(res.solve_time),
+                "verification": _jsonable(verification),
+                "rho_f": float(base.rho_f),
+            }
+            if gain_path is not None:
+                atomic_write_text(gain_path, json.dumps(rec, indent=2))
+        return {"gain": rec, "params": params.as_dict(), "scenario": base}
+
+    def evaluate(self, cases: Sequence[Case], prepared: Mapping[str, Any]) -> list[dict[str, Any]]:
+        from .. import plant
+
+        params, base, rec = _params(prepared["params"]), prepared["scenario"], prepared["gain"]
+        K = np.asarray(rec["K"], dtype=float)
+        t0 = time.perf_counter()
+        scenarios = [_case_scenario(base, c, self.config.W) for c in cases]
+        x0 = np.array([s.x0 for s in scenarios], dtype=float)
+        w_seq = np.stack([s.disturbance_sequence() for s in scenarios])
+        k_seq = np.stack([s.stiffness_sequence(params) for s in scenarios])
+        Bw = base.Bw(params)
+        traj = plant.simulate_fixed_gain(
+            K, x0, w_seq, k_seq, params=params, Bw=Bw, Ts=base.Ts, substeps=base.substeps, threads=self.threads
+        )
+        wall = (time.perf_counter() - t0) / max(1, len(cases))
+        u_max, q_max = _limits(params, self.config.W, base)
+        metrics = metrics_batch(traj.states, traj.inputs, traj.diverged_at, u_max=u_max, q_max=q_max)
+        rows = []
+        for b, c in enumerate(cases):
+            row = c.columns(self.config)
+            row.update(metrics[b])
+            row.update(
+                {
+                    "lambda_min": rec["lam"],
+                    "lambda_max": rec["lam"],
+                    "sigma_steps": 0,
+                    "fallback_steps": 0,
+                    "solver_failures": 0,
+                    "solve_time_median": rec["solve_time"],
+                    "solve_time_max": rec["solve_time"],
+                    "wall_time": wall,
+                    "error": "",
+                    "fjms_version": _package_version(),
+                }
+            )
+            rows.append(row)
+        return rows
+
+
+
+@dataclass
+class MovingHorizonEvaluator:
+    """RCMHHC cases, one per task: ``fjms.closed_loop.run(controller, scenario)`` on the nonlinear plant.
+
+    Per case: the case's Scenario (see :class:`Case`), a fresh controller from
+    ``closed_loop.build_controller("rcmhhc", ...)``, and the closed loop of eq. (58)-(60).  The row records
+    the constraint metrics plus min/max λ_k, the number of steps with σ > 0, with a fallback gain, and with a
+    solver status other than ``optimal`` or an unverified answer (``solver_failures``), and the median and
+    maximum solve time [s].
+    """
+
+    config: CampaignConfig
+    params: Any = None
+    batch_size: int = 1
+    name: str = "moving_horizon"
+
+    def __post_init__(self) -> None:
+        if self.params is not None and not isinstance(self.params, Mapping):
+            self.params = self.params.as_dict()  # picklable
+
+    def prepare(self, out_dir: str | os.PathLike[str] | None) -> dict[str, Any]:
+        from ..params import Params
+
+        params = Params(**self.params) if self.params is not None else Params()
+        return {"params": params.as_dict(), "scenario": _base_scenario(self.config)}
+
+    def evaluate(self, cases: Sequence[Case], prepared: Mapping[str, Any]) -> list[dict[str, Any]]:
+        from .. import closed_loop
+
+        params, base = _params(prepared["params"]), prepared["scenario"]
+        _check_backend(self.config.backend)  # registers the fast backends in this worker process
+        u_max, q_max = _limits(params, self.config.W, base)
+        rows = []
+        for c in cases:
+            t0 = time.perf_counter()
+            sc = _case_scenario(base, c, self.config.W)
+            ctrl = closed_loop.build_controller(
+                "rcmhhc", sc, params=params, W=self.config.W, backend=self.config.backend
+            )
+            res = closed_loop.run(ctrl, sc, params=params, W=self.config.W)
+            row = c.columns(self.config)
+            row.update(metrics_from_trajectory(res.x, res.u, int(res.diverged_at), u_max=u_max, q_max=q_max))
+            row.update(_moving_horizon_columns(res))
+            row["wall_time"] = time.perf_counter() - t0
+            row["error"] = ""
+            row["fjms_version"] = _package_version()
+            rows.append(row)
+        return rows
+
+
+
+def _moving_horizon_columns(res: Any) -> dict[str, Any]:
+    # only the samples that were run: after a divergence the rest hold status "not_run" and NaN, which is
+    # neither a solver failure nor a solve time (as in ClosedLoopResult.summary)
+    n = int(getattr(res, "steps_run", len(res.status)))
+    lam = np.asarray(res.lam, dtype=float)[:n]
+    sigma = np.asarray(res.sigma, dtype=float)[:n]
+    st = np.asarray(res.solve_time, dtype=float)[:n]
+    st = st[np.isfinite(st)]
+    verified = np.asarray(res.verified, dtype=bool)[:n]
+    status_bad = np.array([str(s) != "optimal" for s in list(res.status)[:n]], dtype=bool)
+    fin = lam[np.isfinite(lam)]
+    return {
+        "lambda_min": float(fin.min()) if fin.size else float("nan"),
+        "lambda_max": float(fin.max()) if fin.size else float("nan"),
+        "sigma_steps": int(np.count_nonzero(sigma > 0)),
+        "fallback_steps": int(np.count_nonzero(np.asarray(res.fallback, dtype=bool)[:n])),
+        "solver_failures": int(np.count_nonzero(status_bad | ~verified)),
+        "solve_time_median": float(np.median(st)) if st.size else float("nan"),
+        "solve_time_max": float(st.max()) if st.size else float("nan"),
+    }
+
+
+
+def _params(d: Mapping[str, float]) -> Any:
+    """fjms.Params from its as_dict() (the Rust-backed object does not pickle, so tasks carry the dict)."""
+    from ..params import Params
+
+    return Params(**d)
+
+
+
+def _limits(params: Any, W: Sequence[float], scenario: Any) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(u_max, q_max) from the LFT model (section 6: (100, 50) N·m, (0.15, 0.15) rad)."""
+    from .. import model
+
+    m = model.lft_model(params, W=tuple(W), disturbance=scenario.disturbance)
+    return tuple(float(v) for v in m.u_max), tuple(float(v) for v in m.q_max)  # type: ignore[return-value]
+
+
+
+@dataclass
+class LinearTestEvaluator:
+    """A cheap, deterministic stand-in case function for testing and benchmarking the machinery.
+
+    Each case is a discrete linear closed loop ``x⁺ = A(δ) x + b ω(k)`` of two decoupled damped oscillators
+    whose frequency scales with √(1 + W δ), driven by ω = a sin(kπ/10 + phase) for ``steps`` samples,
+    started at the case's x0; "inputs" are u = −[100, 50]·x_angles.  Rows have the same columns as the
+    real evaluators.  It is *not* the manipulator; it exists so that plan/runner/store can be tested
+    without the plant and the SDP solvers.
+
+    Parameters
+    ----------
+    config : CampaignConfig
+    steps : int
+    batch_size : int
+    delay : float
+        Seconds to sleep per case (to make tasks overlap in tests); 0 by default.
+    """
+
+    config: CampaignConfig
+    steps: int = 50
+    batch_size: int = 4
+    delay: float = 0.0
+    name: str = "linear_test"
+
+    def prepare(self, out_dir: str | os.PathLike[str] | None) -> dict[str, Any]:
+        return {"u_max": (100.0, 50.0), "q_max": (0.15, 0.15)}
+
+    def evaluate(self, cases: Sequence[Case], prepared: Mapping[str, Any]) -> list[dict[str, Any]]:
+        rows = []
+        for c in cases:
+            t0 = time.perf_counter()
+            if self.delay:
+                time.sleep(self.delay)
+            x = np.zeros((self.steps + 1, 8))
+            x[0] = c.x0_offset
+            u = np.zeros((self.steps, 2))
+            phase = 0.0 if c.phase is None else c.phase
+            for j in range(2):
+                wn = 10.0 * math.sqrt(1.0 + self.config.W[j] * c.delta[j]) * (1 + j)
+                Ts, zeta = 0.01, 0.05
+                A = np.array([[1.0, Ts], [-(wn**2) * Ts, 1.0 - 2 * zeta * wn * Ts]])
+                s = x[0, [2 * j, 2 * j + 1]].copy()
+                for k in range(self.steps):
+                    w = (math.pi / 6) * c.amplitude_scale * math.sin(k * math.pi / 10 + phase)
+                    u[k, j] = -(100.0, 50.0)[j] * s[0]
+                    s = A @ s + np.array([Ts * w, 0.0])
+                    x[k + 1, 2 * j], x[k + 1, 2 * j + 1] = s
+            row = c.columns(self.config)
+            row.update(metrics_from_trajectory(x, u, -1, u_max=prepared["u_max"], q_max=prepared["q_max"]))
+            row.update(
+                {
+                    "lambda_min": float("nan"),
+                    "lambda_max": float("nan"),
+                    "sigma_steps": 0,
+                    "fallback_steps": 0,
+                    "solver_failures": 0,
+                    "solve_time_median": 0.0,
+                    "solve_time_max": 0.0,
+                    "wall_time": time.perf_counter() - t0,
+                    "error": "",
+                    "fjms_version": _package_version(),
+                }
+            )
+            rows.append(row)
+        return rows
+
+
+
+def default_evaluator(config: CampaignConfig, *, params: Any = None, threads: int | None = None) -> Any:
+    """The evaluator of ``config.controller``: RCHC → :class:`FixedGainEvaluator`, RCMHHC → moving horizon."""
+    if config.controller == "rchc":
+        return FixedGainEvaluator(config, params=params, threads=threads)
+    return MovingHorizonEvaluator(config, params=params)
+
+
+
+def _check_backend(backend: str) -> None:
+    from .. import lmi
+
+    try:  # the fast backends register themselves on import
+        from .. import fastsdp  # noqa: F401
+    except ImportError:
+        pass
+    if not isinstance(backend, str) or backend not in lmi.BACKENDS:
+        raise ParameterError(f"backend must be one of {sorted(lmi.BACKENDS)}, got {backend!r}")

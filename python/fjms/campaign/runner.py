@@ -1,0 +1,287 @@
+"""The campaign driver :func:`run`: checks, ``campaign.json``, plan, then a runner, then compaction.
+
+Owns the arguments of a run, the resume rules (``DIR/campaign.json`` must match) and :class:`CampaignResult`;
+the execution itself is :mod:`fjms.campaign.processes` (local) or :mod:`fjms.campaign.dask_runner`.  May
+import every module of this package except the worst-case search; must not import ``fjms.report`` or the CLI.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from .._io import atomic_write_text
+from ..errors import ParameterError
+from .config import (
+    CampaignConfig,
+    _check_params,
+    _check_path,
+    _check_progress,
+    _finite,
+    _integer,
+    _scenario_dict,
+    plan,
+)
+from .dask_runner import _connect_dask
+from .evaluators import _base_scenario, _check_backend, _package_version, default_evaluator
+from .faults import FAULT_ENV, parse_faults
+from .processes import _execute
+from .store import _RUNS_NAME, Store
+
+
+_META_NAME = "campaign.json"
+
+_FORMAT = 1
+
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """Outcome of :func:`run`.
+
+    Attributes
+    ----------
+    out : Path
+        Campaign directory.
+    n_total : int
+        Plan size.
+    n_skipped : int
+        Cases already finished before this run (resume).
+    n_run : int
+        Cases finished by this run.
+    n_errors : int
+        Stored cases whose row carries an error text (all runs).
+    runs_path : Path
+        ``DIR/runs.parquet``.
+    wall_time : float
+        Seconds spent in this run.
+    """
+
+    out: Path
+    n_total: int
+    n_skipped: int
+    n_run: int
+    n_errors: int
+    runs_path: Path
+    wall_time: float
+
+
+
+def _versions() -> dict[str, str]:
+    out = {"fjms": _package_version(), "python": sys.version.split()[0]}
+    for mod in ("numpy", "scipy", "cvxpy", "clarabel", "pandas", "pyarrow"):
+        try:
+            out[mod] = __import__(mod).__version__
+        except Exception:
+            out[mod] = "unavailable"
+    return out
+
+
+
+def _prepare_dir(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".probe.", dir=out)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ParameterError(f"out directory {str(out)!r} is not writable: {exc}") from None
+
+
+
+def _check_meta(out: Path, config: CampaignConfig) -> None:
+    meta_path = out / _META_NAME
+    args = config.to_dict()
+    if meta_path.exists():
+        try:
+            meta = json.loads(meta_path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ParameterError(f"{meta_path} exists but cannot be read ({exc}); refusing to resume") from None
+        old = meta.get("arguments", {})
+        if old != args:
+            diff = sorted(k for k in set(old) | set(args) if old.get(k) != args.get(k))
+            detail = ", ".join(f"{k}: stored {old.get(k)!r} vs given {args.get(k)!r}" for k in diff)
+            raise ParameterError(
+                f"{out} holds a campaign with different arguments ({detail}); refusing to resume — "
+                f"use another --out directory or the original arguments"
+            )
+        return
+    meta = {
+        "format": _FORMAT,
+        "arguments": args,
+        "seed": config.seed,
+        "plan_size": config.n,
+        "versions": _versions(),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "fault_env": FAULT_ENV,
+    }
+    atomic_write_text(meta_path, json.dumps(meta, indent=2))
+
+
+
+def run(
+    out: str | os.PathLike[str],
+    n: int,
+    seed: int,
+    *,
+    controller: str = "rchc",
+    constraint_mode: str = "paper",
+    scenario: Any = None,
+    steps: int | None = None,
+    delta: str = "uniform",
+    delta_scale: float = 1.0,
+    disturbance_scale: float = 1.0,
+    random_phase: bool = False,
+    x0_scale: float = 0.0,
+    W: tuple[float, float] = (0.2, 0.2),
+    backend: str = "cvxpy",
+    params: Any = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    evaluator: Any = None,
+    batch_size: int | None = None,
+    max_attempts: int = 3,
+    connect_timeout: float = 5.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> CampaignResult:
+    """Run (or resume) a campaign in directory ``out``.
+
+    Parameters
+    ----------
+    out : path
+        Campaign directory (created); holds ``campaign.json``, ``store.sqlite``, ``runs.parquet``.
+    n, seed, controller, constraint_mode, steps, delta, delta_scale, disturbance_scale, random_phase, x0_scale, W
+        See :class:`CampaignConfig`.
+    scenario : closed_loop.Scenario, dict, path to a TOML file, or None
+        Base scenario (None = the paper's section 6).
+    params : fjms.Params, optional
+        Plant parameters (Table 2 by default).
+    workers : int, optional
+        Local worker processes (default ``os.cpu_count()``); ignored with ``scheduler``.
+    scheduler : str, optional
+        Dask scheduler address ``tcp://HOST:PORT``; checked before any work starts.
+    evaluator : object, optional
+        What a case computes (default: :func:`default_evaluator`); must be picklable.
+    batch_size : int, optional
+        Cases per task (default: the evaluator's, reduced so every worker gets work).
+    max_attempts : int
+        Attempts per case when workers die; then the case is stored with an error.
+    connect_timeout : float
+        Seconds to wait for the Dask scheduler.
+    progress : callable(done, total), optional
+        Called after every stored task (the CLI passes a tqdm bar here).
+
+    Returns
+    -------
+    CampaignResult
+
+    Raises
+    ------
+    fjms.errors.ParameterError
+        Invalid argument, unwritable ``out``, unreachable scheduler, or ``out`` holds a campaign with other
+        arguments — all raised before any case is run.
+    KeyboardInterrupt
+        After storing every finished case and compacting ``runs.parquet``.
+    """
+    t_start = time.perf_counter()
+    _check_path("out", out)
+    _check_progress(progress)
+    if evaluator is not None:
+        missing = [a for a in ("prepare", "evaluate", "batch_size") if not hasattr(evaluator, a)]
+        is_dc = dataclasses.is_dataclass(evaluator) and not isinstance(evaluator, type)
+        if missing or not is_dc or "config" not in {f.name for f in dataclasses.fields(evaluator)}:
+            raise ParameterError(
+                "evaluator must be a dataclass instance with a config field and prepare, evaluate, batch_size "
+                f"(like LinearTestEvaluator), got {type(evaluator).__name__}"
+                + (f" missing {', '.join(missing)}" if missing else "")
+            )
+    _check_params(params)
+    scen_dict = _scenario_dict(scenario)
+    name = getattr(evaluator, "name", None) if evaluator is not None else None
+    config = CampaignConfig(
+        n=n,
+        seed=seed,
+        controller=controller,
+        constraint_mode=constraint_mode,
+        scenario=scen_dict,
+        steps=steps,
+        delta=delta,
+        delta_scale=delta_scale,
+        disturbance_scale=disturbance_scale,
+        random_phase=random_phase,
+        x0_scale=x0_scale,
+        W=W,
+        evaluator=name or ("fixed_gain" if controller == "rchc" else "moving_horizon"),
+        backend=backend,
+    )
+    if config.controller == "rcmhhc" and evaluator is None:
+        _check_backend(config.backend)
+    if workers is None:
+        workers = os.cpu_count() or 1
+    workers = _integer("workers", workers)
+    if workers < 1:
+        raise ParameterError(f"workers must be >= 1, got {workers}")
+    max_attempts = _integer("max_attempts", max_attempts)
+    if max_attempts < 1:
+        raise ParameterError(f"max_attempts must be >= 1, got {max_attempts}")
+    if batch_size is not None and (_integer("batch_size", batch_size) < 1):
+        raise ParameterError(f"batch_size must be >= 1, got {batch_size}")
+    connect_timeout = _finite("connect_timeout", connect_timeout)
+    if connect_timeout <= 0:
+        raise ParameterError(f"connect_timeout must be > 0 seconds, got {connect_timeout}")
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise ParameterError(f"scheduler must be an address string like tcp://HOST:PORT, got {scheduler!r}")
+    if evaluator is None:
+        _base_scenario(config)  # a scenario that fails validation is refused before DIR is touched
+    faults = parse_faults(os.environ.get(FAULT_ENV))
+    out_path = Path(out)
+    _prepare_dir(out_path)
+
+    client = _connect_dask(scheduler, connect_timeout) if scheduler is not None else None
+    try:
+        if evaluator is None:
+            threads = None if client is not None else max(1, (os.cpu_count() or 1) // workers)
+            evaluator = default_evaluator(config, params=params, threads=threads)
+        elif getattr(evaluator, "config", config) != config:
+            evaluator = dataclasses.replace(evaluator, config=config)
+        _check_meta(out_path, config)
+        with Store(out_path) as store:
+            done_before = store.finished_ids()
+            todo = [i for i in range(config.n) if i not in done_before]
+            if progress is not None:
+                progress(len(done_before), config.n)
+            n_run = 0
+            if todo:
+                prepared = evaluator.prepare(out_path)
+                cases = {c.case_id: c for c in plan(config, todo)}
+                bs = batch_size or max(1, min(int(evaluator.batch_size), math.ceil(len(todo) / (4 * workers))))
+                try:
+                    n_run = _execute(
+                        store, evaluator, prepared, cases, bs, workers, client, faults, max_attempts,
+                        progress, len(done_before), config.n,
+                    )
+                except KeyboardInterrupt:
+                    store.compact()  # every finished case is already durable in the store
+                    raise
+            store.compact()
+            n_err = sum(1 for r in store.rows() if r.get("error"))
+    finally:
+        if client is not None:
+            client.close()
+    return CampaignResult(
+        out=out_path,
+        n_total=config.n,
+        n_skipped=len(done_before),
+        n_run=n_run,
+        n_errors=n_err,
+        runs_path=out_path / _RUNS_NAME,
+        wall_time=time.perf_counter() - t_start,
+    )
