@@ -10,6 +10,7 @@ solve). The one real solve is the module-scoped RCHC gain used to fuzz ``RCHC.st
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tempfile
 from pathlib import Path
@@ -422,7 +423,7 @@ def test_fuzz_rcmhhc_public_helpers(x: Any) -> None:
 
 
 # ------------------------------------------------------------------------------------------- closed_loop
-_SCENARIO_KEYS = [f.name for f in closed_loop.dataclasses.fields(closed_loop.Scenario)]
+_SCENARIO_KEYS = [f.name for f in dataclasses.fields(closed_loop.Scenario)]
 
 
 @FUZZ

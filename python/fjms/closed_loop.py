@@ -1,10 +1,15 @@
-"""The paper's simulation scenario (section 6) and the closed loop on the nonlinear plant.
+"""The closed loop on the nonlinear plant: :func:`run`, its :class:`ClosedLoopResult`, and :func:`build_controller`.
 
-A :class:`Scenario` holds everything section 6 fixes about one simulation run: the horizon, the sample time,
-the initial state, the disturbance signal of eq. (64), the real joint stiffness schedule of eq. (63) and the
-controller tuning (ρ_f, χ1, χ2, constraint mode).  :func:`run` closes the loop of any controller with the
-``reset(x0)`` / ``step(x) -> (K, record)`` protocol on the *nonlinear* two-link flexible-joint plant of
-eq. (3)-(4) (Rust core, :mod:`fjms.plant`) and returns a :class:`ClosedLoopResult` with per-sample arrays.
+:func:`run` closes the loop of any controller with the ``reset(x0)`` / ``step(x) -> (K, record)`` protocol on the
+*nonlinear* two-link flexible-joint plant of eq. (3)-(4) (Rust core, :mod:`fjms.plant`) over a
+:class:`fjms.scenario.Scenario` and returns a :class:`ClosedLoopResult` with per-sample arrays. It reads as
+set-up (:func:`_set_up`, :class:`_Samples`), the step loop (:func:`_loop_per_step`, or :func:`_loop_batched` for a
+fixed gain) and the assembly of the result (:func:`_assemble`).
+
+This module owns the loop and its result, not the scenario: :class:`Scenario` and its validation live in
+:mod:`fjms.scenario` and are re-exported here (``fjms.closed_loop.Scenario`` keeps working). It imports only
+:mod:`fjms.scenario`, the model/plant layer and (inside :func:`build_controller`) :mod:`fjms.controllers`; never
+campaign, report, plots or cli.
 
 Conventions
 -----------
@@ -22,17 +27,16 @@ Conventions
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .errors import ParameterError, ScenarioError, ShapeError, StateError
+from . import model, plant
+from .errors import ParameterError, ShapeError, StateError
 from .params import Params
 from .scenario import CONSTRAINT_MODES, MAX_STEPS, Scenario, _check_params, _check_scenario  # noqa: F401 (re-exported)
 
@@ -291,7 +295,7 @@ def build_controller(
     """
     import inspect
 
-    from . import controllers, model
+    from . import controllers
 
     scenario = _check_scenario(scenario)
     params = _check_params(params)
@@ -408,8 +412,25 @@ def run(
         Whatever the controller raises (e.g. SolverError without certified fallback) propagates, with a note
         naming the sample k.
     """
-    from . import model, plant
+    scenario, params = _check_run_arguments(controller, scenario, params, progress, batched)
+    t_start = time.perf_counter()
+    setup = _set_up(scenario, params, W)
+    samples = _Samples(scenario.steps, setup.x0)
+    try:
+        controller.reset(setup.x0.copy())
+    except Exception as e:
+        e.add_note("fjms.closed_loop.run: controller.reset(x0) failed")
+        raise
+    if batched is None:
+        batched = _is_fixed_gain(controller)
+    loop = _loop_batched if batched else _loop_per_step
+    diverged_at = loop(controller, scenario, params, setup, samples, progress)
+    return _assemble(scenario, params, setup, samples, diverged_at, t_start)
 
+
+# ------------------------------------------------------------------------------------------ run: set-up
+def _check_run_arguments(controller: Any, scenario: Any, params: Any, progress: Any, batched: Any):
+    """The argument checks of :func:`run`, in the order they are reported."""
     scenario = _check_scenario(scenario)
     params = _check_params(params)
     for meth in ("reset", "step"):
@@ -420,35 +441,54 @@ def run(
         raise ParameterError(f"progress must be None or a callable(done, total), got {type(progress).__name__}")
     if batched is not None and not isinstance(batched, (bool, np.bool_)):
         raise ParameterError(f"batched must be None or a bool, got {batched!r}")
-    S = scenario.steps
-    Ts = scenario.Ts
-    t_start = time.perf_counter()
+    return scenario, params
 
+
+@dataclass(frozen=True)
+class _SetUp:
+    """What a run computes once before the first sample: limits, Bω and the scenario's signals."""
+
+    u_max: np.ndarray
+    q_max: np.ndarray
+    Bw: np.ndarray
+    w_seq: np.ndarray
+    k_seq: np.ndarray
+    x0: np.ndarray
+
+
+def _set_up(scenario: Scenario, params: Params, W: Any) -> _SetUp:
     lft = model.lft_model(params=params, W=W, disturbance=scenario.disturbance)
-    u_max = np.asarray(lft.u_max, dtype=float).reshape(2)
-    q_max = np.asarray(lft.q_max, dtype=float).reshape(2)
-    Bw = scenario.Bw(params)
-    w_seq = scenario.disturbance_sequence()
-    k_seq = scenario.stiffness_sequence(params)
-    x0 = np.asarray(scenario.x0, dtype=float)
+    return _SetUp(
+        u_max=np.asarray(lft.u_max, dtype=float).reshape(2),
+        q_max=np.asarray(lft.q_max, dtype=float).reshape(2),
+        Bw=scenario.Bw(params),
+        w_seq=scenario.disturbance_sequence(),
+        k_seq=scenario.stiffness_sequence(params),
+        x0=np.asarray(scenario.x0, dtype=float),
+    )
 
-    X = np.full((S + 1, 8), np.nan)
-    X[0] = x0
-    U = np.full((S, 2), np.nan)
-    Ks = np.full((S, 2, 8), np.nan)
-    lam = np.full(S, np.nan)
-    rho = np.full(S, np.nan)
-    sigma = np.full(S, np.nan)
-    solve_time = np.full(S, np.nan)
-    ellipsoid = np.full(S, np.nan)
-    verified = np.zeros(S, dtype=bool)
-    fallback = np.zeros(S, dtype=bool)
-    certified = np.zeros(S, dtype=bool)
-    status = ["not_run"] * S
-    records: list[Any] = []
-    diverged_at = -1
 
-    def take(k: int, K: Any, record: Any) -> np.ndarray:
+class _Samples:
+    """The per-sample arrays a run fills (NaN / False / ``"not_run"`` where no sample was taken)."""
+
+    def __init__(self, S: int, x0: np.ndarray) -> None:
+        self.X = np.full((S + 1, 8), np.nan)
+        self.X[0] = x0
+        self.U = np.full((S, 2), np.nan)
+        self.Ks = np.full((S, 2, 8), np.nan)
+        self.lam = np.full(S, np.nan)
+        self.rho = np.full(S, np.nan)
+        self.sigma = np.full(S, np.nan)
+        self.solve_time = np.full(S, np.nan)
+        self.ellipsoid = np.full(S, np.nan)
+        self.verified = np.zeros(S, dtype=bool)
+        self.fallback = np.zeros(S, dtype=bool)
+        self.certified = np.zeros(S, dtype=bool)
+        self.status = ["not_run"] * S
+        self.records: list[Any] = []
+
+    def take(self, k: int, K: Any, record: Any) -> np.ndarray:
+        """Check the controller's answer at sample k, store it, and return K as a (2, 8) float array."""
         if isinstance(K, (str, bytes)) or np.iscomplexobj(K):
             raise ParameterError(f"controller returned a gain K that is not a real array at k={k}: {K!r}")
         try:
@@ -457,145 +497,155 @@ def run(
             raise ParameterError(f"controller returned a gain K that is not a real array at k={k}: {K!r}") from None
         if K.shape != (2, 8):
             raise ShapeError(f"controller returned a gain K of shape {K.shape} at k={k}, expected (2, 8)")
-        Ks[k] = K
-        lam[k] = _rec_float(record, "lam", k)
-        rho[k] = _rec_float(record, "rho", k)
-        sigma[k] = _rec_float(record, "sigma", k)
-        solve_time[k] = _rec_float(record, "solve_time", k)
-        ellipsoid[k] = _rec_float(record, "ellipsoid", k)
-        verified[k] = _rec_bool(record, "verified", k)
-        fallback[k] = _rec_bool(record, "fallback", k)
-        certified[k] = _rec_bool(record, "certified", k)
-        status[k] = str(_rec(record, "status", "unknown"))
-        records.append(record)
+        self.Ks[k] = K
+        self.lam[k] = _rec_float(record, "lam", k)
+        self.rho[k] = _rec_float(record, "rho", k)
+        self.sigma[k] = _rec_float(record, "sigma", k)
+        self.solve_time[k] = _rec_float(record, "solve_time", k)
+        self.ellipsoid[k] = _rec_float(record, "ellipsoid", k)
+        self.verified[k] = _rec_bool(record, "verified", k)
+        self.fallback[k] = _rec_bool(record, "fallback", k)
+        self.certified[k] = _rec_bool(record, "certified", k)
+        self.status[k] = str(_rec(record, "status", "unknown"))
+        self.records.append(record)
         return K
 
-    def call_step(k: int, x: np.ndarray):
-        try:
-            out = controller.step(x.copy())
-        except Exception as e:
-            e.add_note(f"fjms.closed_loop.run: controller.step failed at sample k={k} (t={k * Ts:.4g} s)")
-            raise
-        if not isinstance(out, (tuple, list)) or len(out) != 2:
-            raise ParameterError(f"controller.step(x) must return a tuple (K, record), got {type(out).__name__} "
-                                 f"at k={k}")
-        return out
 
+def _call_step(controller: Any, k: int, x: np.ndarray, Ts: float):
+    """``controller.step(x)`` at sample k; a failure gets a note naming k, a bad return a ParameterError."""
     try:
-        controller.reset(x0.copy())
+        out = controller.step(x.copy())
     except Exception as e:
-        e.add_note("fjms.closed_loop.run: controller.reset(x0) failed")
+        e.add_note(f"fjms.closed_loop.run: controller.step failed at sample k={k} (t={k * Ts:.4g} s)")
         raise
-    if batched is None:
-        batched = _is_fixed_gain(controller)
+    if not isinstance(out, (tuple, list)) or len(out) != 2:
+        raise ParameterError(f"controller.step(x) must return a tuple (K, record), got {type(out).__name__} "
+                             f"at k={k}")
+    return out
 
-    if batched:
-        K, record = call_step(0, X[0])
-        K = take(0, K, record)
-        if not np.all(np.isfinite(K)):
-            diverged_at = 0
-        else:
-            traj = plant.simulate_fixed_gain(
-                K,
-                X[0][None, :],
-                w_seq[None],
-                k_seq[None],
-                params=params,
-                Bw=Bw,
-                Ts=Ts,
+
+# ------------------------------------------------------------------------------------------ run: the loop
+def _loop_batched(controller: Any, scenario: Scenario, params: Params, setup: _SetUp, s: _Samples,
+                  progress: Callable[[int, int], None] | None) -> int:
+    """The gain of step(x(0)) over the whole run in one Rust call; returns diverged_at (−1: none)."""
+    S, Ts = scenario.steps, scenario.Ts
+    K, record = _call_step(controller, 0, s.X[0], Ts)
+    K = s.take(0, K, record)
+    if not np.all(np.isfinite(K)):
+        return 0
+    traj = plant.simulate_fixed_gain(
+        K,
+        s.X[0][None, :],
+        setup.w_seq[None],
+        setup.k_seq[None],
+        params=params,
+        Bw=setup.Bw,
+        Ts=Ts,
+        substeps=scenario.substeps,
+    )
+    states = np.asarray(traj.states)[0]
+    d = int(np.asarray(traj.diverged_at)[0])
+    n_applied = S if d < 0 else d  # inputs u(0) … u(n_applied − 1) were applied
+    s.X[: n_applied + 1] = states[: n_applied + 1]
+    if d >= 0:
+        s.X[d] = np.nan  # the plant's non-finite state, normalised to NaN
+    for k in range(1, n_applied):
+        # Real per-sample records (e.g. the ellipsoid value at x(k)); the gain must not change.
+        Kk, rec_k = _call_step(controller, k, s.X[k], Ts)
+        Kk = s.take(k, Kk, rec_k)
+        if not np.array_equal(Kk, K):
+            raise StateError(
+                f"closed_loop.run(batched=True): the controller's gain changed at k={k}; "
+                "use batched=False for a state-dependent controller"
+            )
+    with np.errstate(over="ignore", invalid="ignore"):  # a huge finite state before divergence
+        s.U[:n_applied] = s.X[:n_applied] @ K.T
+    if progress is not None:
+        progress(S, S)
+    return d
+
+
+def _loop_per_step(controller: Any, scenario: Scenario, params: Params, setup: _SetUp, s: _Samples,
+                   progress: Callable[[int, int], None] | None) -> int:
+    """step(x(k)) and one plant sample per k; returns diverged_at (−1: none)."""
+    S, Ts = scenario.steps, scenario.Ts
+    for k in range(S):
+        x = s.X[k]
+        K, record = _call_step(controller, k, x, Ts)
+        K = s.take(k, K, record)
+        with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+            u = K @ x
+        if not (np.all(np.isfinite(K)) and np.all(np.isfinite(u))):
+            return k
+        s.U[k] = u
+        x_next = np.asarray(
+            plant.rk4_step(
+                x, u, setup.w_seq[k], params=params, k=setup.k_seq[k], Bw=setup.Bw, Ts=Ts,
                 substeps=scenario.substeps,
-            )
-            states = np.asarray(traj.states)[0]
-            d = int(np.asarray(traj.diverged_at)[0])
-            n_applied = S if d < 0 else d  # inputs u(0) … u(n_applied − 1) were applied
-            X[: n_applied + 1] = states[: n_applied + 1]
-            if d >= 0:
-                X[d] = np.nan  # the plant's non-finite state, normalised to NaN
-            for k in range(1, n_applied):
-                # Real per-sample records (e.g. the ellipsoid value at x(k)); the gain must not change.
-                Kk, rec_k = call_step(k, X[k])
-                Kk = take(k, Kk, rec_k)
-                if not np.array_equal(Kk, K):
-                    raise StateError(
-                        f"closed_loop.run(batched=True): the controller's gain changed at k={k}; "
-                        "use batched=False for a state-dependent controller"
-                    )
-            with np.errstate(over="ignore", invalid="ignore"):  # a huge finite state before divergence
-                U[:n_applied] = X[:n_applied] @ K.T
-            diverged_at = d
-            if progress is not None:
-                progress(S, S)
-    else:
-        for k in range(S):
-            x = X[k]
-            K, record = call_step(k, x)
-            K = take(k, K, record)
-            with np.errstate(over="ignore", invalid="ignore"):  # checked just below
-                u = K @ x
-            if not (np.all(np.isfinite(K)) and np.all(np.isfinite(u))):
-                diverged_at = k
-                break
-            U[k] = u
-            x_next = np.asarray(
-                plant.rk4_step(
-                    x, u, w_seq[k], params=params, k=k_seq[k], Bw=Bw, Ts=Ts, substeps=scenario.substeps
-                ),
-                dtype=float,
-            )
-            if not np.all(np.isfinite(x_next)):
-                diverged_at = k + 1
-                break
-            X[k + 1] = x_next
-            if progress is not None:
-                progress(k + 1, S)
+            ),
+            dtype=float,
+        )
+        if not np.all(np.isfinite(x_next)):
+            return k + 1
+        s.X[k + 1] = x_next
+        if progress is not None:
+            progress(k + 1, S)
+    return -1
 
-    # The samples whose input was applied (x(k), u(k) finite): derived outputs.
-    n = S if diverged_at < 0 else diverged_at
+
+# ------------------------------------------------------------------------------- run: the result
+def _assemble(scenario: Scenario, params: Params, setup: _SetUp, s: _Samples, diverged_at: int,
+              t_start: float) -> ClosedLoopResult:
+    """Derived outputs (z2, z∞, dissipation) of the samples whose input was applied, and the result."""
+    S = scenario.steps
+    n = S if diverged_at < 0 else diverged_at  # samples with x(k), u(k) finite
     if diverged_at >= 0:
-        Ks[n:] = np.nan  # a gain returned at the diverging sample was never applied
+        s.Ks[n:] = np.nan  # a gain returned at the diverging sample was never applied
+    w_seq, k_seq = setup.w_seq, setup.k_seq
     z2 = np.full((S, 2), np.nan)
     for k in range(n):
-        xdot = np.asarray(plant.dynamics(X[k], U[k], w_seq[k], params=params, k=k_seq[k], Bw=Bw), dtype=float)
+        xdot = np.asarray(plant.dynamics(s.X[k], s.U[k], w_seq[k], params=params, k=k_seq[k], Bw=setup.Bw),
+                          dtype=float)
         z2[k] = xdot[[1, 3]]
     zinf = np.full((S, 4), np.nan)
-    zinf[:n, 0:2] = U[:n] / u_max
-    zinf[:n, 2:4] = X[:n][:, [0, 2]] / q_max
+    zinf[:n, 0:2] = s.U[:n] / setup.u_max
+    zinf[:n, 2:4] = s.X[:n][:, [0, 2]] / setup.q_max
 
     lam_bar = np.full(S, np.nan)
     dissipation = np.full(S, np.nan)
     energy_gain = np.full(S, np.nan)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # inf/NaN here are documented
-        _dissipation(n, lam, z2, w_seq, lam_bar, dissipation, energy_gain)
-    dissipation_bound = float(rho[0] * ellipsoid[0]) if records else float("nan")
-    if not np.any(x0):
+        _dissipation(n, s.lam, z2, w_seq, lam_bar, dissipation, energy_gain)
+    dissipation_bound = float(s.rho[0] * s.ellipsoid[0]) if s.records else float("nan")
+    if not np.any(setup.x0):
         dissipation_bound = 0.0  # x(0) = 0 ⇒ x(0)ᵀH_0x(0) = 0 whatever H_0 is.
 
     return ClosedLoopResult(
         scenario=scenario,
-        t=np.arange(S) * Ts,
-        x=X,
-        u=U,
-        K=Ks,
+        t=np.arange(S) * scenario.Ts,
+        x=s.X,
+        u=s.U,
+        K=s.Ks,
         w=w_seq,
         k_real=k_seq,
         z2=z2,
         zinf=zinf,
-        lam=lam,
-        rho=rho,
-        sigma=sigma,
-        solve_time=solve_time,
-        ellipsoid=ellipsoid,
-        status=status,
-        verified=verified,
-        fallback=fallback,
-        certified=certified,
-        records=records,
+        lam=s.lam,
+        rho=s.rho,
+        sigma=s.sigma,
+        solve_time=s.solve_time,
+        ellipsoid=s.ellipsoid,
+        status=s.status,
+        verified=s.verified,
+        fallback=s.fallback,
+        certified=s.certified,
+        records=s.records,
         lam_bar=lam_bar,
         dissipation=dissipation,
         dissipation_bound=dissipation_bound,
         energy_gain=energy_gain,
         diverged_at=diverged_at,
-        u_max=u_max,
-        q_max=q_max,
+        u_max=setup.u_max,
+        q_max=setup.q_max,
         wall_time=time.perf_counter() - t_start,
     )

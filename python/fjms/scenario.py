@@ -2,7 +2,13 @@
 
 A :class:`Scenario` holds everything section 6 fixes about one simulation run: the horizon, the sample time,
 the initial state, the disturbance signal of eq. (64), the real joint stiffness schedule of eq. (63) and the
-controller tuning (ρ_f, χ1, χ2, constraint mode).
+controller tuning (ρ_f, χ1, χ2, constraint mode). Every key is validated on construction (a
+:class:`fjms.errors.ScenarioError` names the key and the bound); :meth:`Scenario.from_toml` reads the same keys
+from a TOML file.
+
+This module owns the scenario only; the loop that runs it is :func:`fjms.closed_loop.run`, which re-exports
+:class:`Scenario` (``fjms.closed_loop.Scenario`` keeps working). It imports :mod:`fjms.params` and, for the
+channel names and Bω, :mod:`fjms.model`; never controllers, lmi, closed_loop, campaign or the face.
 """
 
 from __future__ import annotations
@@ -83,7 +89,7 @@ def _check_params(params: Any) -> Params:
 def _check_scenario(scenario: Any) -> "Scenario":
     s = Scenario() if scenario is None else scenario
     if not isinstance(s, Scenario):
-        raise ScenarioError(f"scenario must be a fjms.closed_loop.Scenario, got {type(s).__name__}")
+        raise ScenarioError(f"scenario must be a fjms.scenario.Scenario, got {type(s).__name__}")
     return s
 
 
@@ -112,10 +118,10 @@ class Scenario:
         RK4 substeps per sample, >= 1 (default 10, i.e. an internal step of 1 ms).
     x0 : tuple of 8 float
         Initial state x(0) = [q1, q̇1, q2, q̇2, θ1, θ̇1, θ2, θ̇2] [rad, rad/s]; finite.  The paper does not
-        give it (FACTS.md); the default is 0.
+        give it (docs/paper_errata.md); the default is 0.
     disturbance : str
         Name of the disturbance input channel Bω, one of :data:`fjms.model.DISTURBANCE_CHANNELS`.  The paper
-        does not give Bω (FACTS.md); the default ``"link_rate"`` adds ω to dq1/dt and dq2/dt.
+        does not give Bω (docs/paper_errata.md); the default ``"link_rate"`` adds ω to dq1/dt and dq2/dt.
     w_amplitude : float
         Amplitude of eq. (64), >= 0 (paper: π/6).  Its unit is that of the channel (rad/s for link_rate).
     w_phase : float
@@ -136,7 +142,7 @@ class Scenario:
         Weights of the RCMHHC objective (59), finite, >= 0 and not both 0 (paper: 0.1, 1).
     constraint_mode : {"paper", "consistent"}
         ``"paper"``: (54) with ρ_f as printed; ``"consistent"``: (54) tightened with ρ_f(1+σ) so that the
-        constraint guarantee survives σ > 0 (FACTS.md, "LMIs").
+        constraint guarantee survives σ > 0 (docs/paper_errata.md, section 2).
 
     Raises
     ------
