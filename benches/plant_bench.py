@@ -11,7 +11,7 @@ Rows:
 * ``scipy.integrate.solve_ivp`` (RK45 at default tolerances, and DOP853 at rtol 1e-10) over one 10 ms
   sample with the numpy right-hand side — reported per sample and per right-hand-side evaluation;
 * ``fjms.plant.simulate_fixed_gain`` — 150-sample runs (10 substeps) per second for threads = 1 and 2
-  with a stabilising LQR gain (scipy DARE on a ZOH of the paper's A, eq. 11-12 with FACTS.md fixes).
+  with a stabilising LQR gain (scipy DARE on a ZOH of the paper's A, eq. 11-12 with the fixes of docs/paper_errata.md).
 
 Targets (issue 2): >= 500x the numpy RK4 per step; >= 5,000 runs/s on 2 threads.
 

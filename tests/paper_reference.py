@@ -1,7 +1,7 @@
 """Independent references shared by the tests (not a test module).
 
 The paper's linearisation, eq. (11)–(12), typed in from the printed formulas with the motor rows corrected as in
-``shared/FACTS.md`` (A61 = k1/J1, A65 = −k1/J1, b6 = 1/J1, A83 = k2/J2, A87 = −k2/J2, b8 = 1/J2), and the α's of
+``docs/paper_errata.md`` (A61 = k1/J1, A65 = −k1/J1, b6 = 1/J1, A83 = k2/J2, A87 = −k2/J2, b8 = 1/J2), and the α's of
 eq. (4) computed here from the raw fields, so that no test compares fjms with fjms.
 """
 
@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-#: Table 2, typed in (J1, J2 = rotor inertias, FACTS.md), independent of fjms.Params' defaults.
+#: Table 2, typed in (J1, J2 = rotor inertias, docs/paper_errata.md), independent of fjms.Params' defaults.
 TABLE2 = SimpleNamespace(
     L1=0.5, L2=0.5, Lc1=0.25, Lc2=0.25, m1=20.0, m2=10.0, I1=5.6, I2=2.8, J1=6.183, J2=0.858,
     k1=1000.0, k2=1000.0, g=9.81,

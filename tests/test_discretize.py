@@ -1,5 +1,5 @@
 """fjms.discretize against independent references: scipy, a 50-digit mpmath exponential, the
-paper's A of eq. (11)-(12) built here from the printed formulas (with the FACTS.md fixes).
+paper's A of eq. (11)-(12) built here from the printed formulas (with the fixes of docs/paper_errata.md).
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ CASE_IDS = [c[0] for c in CASES]
 
 
 def test_paper_A_is_the_documented_one() -> None:
-    """Self-check of the reference: FACTS.md eigenvalues +-2.50, +-2.36, +-15.9j, +-41.0j."""
+    """Self-check of the reference: the eigenvalues of docs/paper_errata.md, +-2.50, +-2.36, +-15.9j, +-41.0j."""
     A, _ = paper_A_Bu()
     ev = np.linalg.eigvals(A)
     real = np.sort(ev[np.abs(ev.imag) < 1e-9].real)

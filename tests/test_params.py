@@ -1,6 +1,6 @@
 """fjms.Params: Table 2 defaults, immutability, validation rules and the alphas of eq. (4).
 
-References are the paper's Table 2 (with the J1/J2 reading of shared/FACTS.md) and the
+References are the paper's Table 2 (with the J1/J2 reading of docs/paper_errata.md) and the
 printed formulas of eq. (4), typed in here independently of the package.
 """
 
@@ -16,7 +16,7 @@ import pytest
 import fjms
 from fjms.errors import FjmsError, ParameterError
 
-# Table 2 of the paper; the row "6.183, 0.858 kg m^2" is J1, J2 (FACTS.md), I1, I2 = 5.6, 2.8.
+# Table 2 of the paper; the row "6.183, 0.858 kg m^2" is J1, J2 (docs/paper_errata.md), I1, I2 = 5.6, 2.8.
 TABLE2 = {
     "L1": 0.5,
     "L2": 0.5,

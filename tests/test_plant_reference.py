@@ -1,5 +1,5 @@
 """fjms.plant.dynamics against equations of motion derived here from the Lagrangian (sympy), and its
-Jacobian at the upright equilibrium against the paper's A, Bu of eq. (11)-(12) (FACTS.md fixes).
+Jacobian at the upright equilibrium against the paper's A, Bu of eq. (11)-(12) (fixes of docs/paper_errata.md).
 
 Model written down independently of the package: two links in a vertical plane, angles q1 (link 1
 from the upward vertical) and q2 (link 2 relative to link 1), centre of mass of link i at Lc_i from

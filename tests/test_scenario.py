@@ -67,7 +67,7 @@ def test_Bw_is_the_named_channel():
         )
     Bw = Scenario().Bw()
     expected = np.zeros((8, 2))
-    expected[0, 0] = expected[2, 1] = 1.0  # link rate: dq1/dt += ω1, dq2/dt += ω2 (FACTS.md)
+    expected[0, 0] = expected[2, 1] = 1.0  # link rate: dq1/dt += ω1, dq2/dt += ω2 (docs/paper_errata.md)
     np.testing.assert_array_equal(Bw, expected)
 
 

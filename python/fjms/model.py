@@ -10,7 +10,7 @@ The continuous model (eq. 17-20)::
     z2  = (C2 + E2 δ F1) x + (D2 + E2 δ F2) u + D2w ω        (z2 = q̈, eq. 16)
     z∞  = C∞ x + D∞ u                                        (normalised limits, eq. 16)
 
-with the fixes of ``shared/FACTS.md``: the motor rows of A follow eq. (3) (A61 = k1/J1,
+with the fixes of ``docs/paper_errata.md`` (section 1): the motor rows of A follow eq. (3) (A61 = k1/J1,
 A65 = -k1/J1, b6 = 1/J1, ...), E1 is 8×2 (printed transposed), the second "F2" of eq. (21)
 is E2 = rows 2 and 4 of E1, F2 = 0, C2 = rows 2 and 4 of A, D2 = 0 and D2w = rows 2 and 4
 of Bw (non-zero for the acceleration and torque channels).
@@ -89,7 +89,7 @@ def linearization(params: Params, k: Sequence[float] | None = None) -> tuple[np.
     Notes
     -----
     ``M0 q̈ = -(∂G/∂q + K) q + K θ`` and ``J θ̈ = τ - K (θ - q)``; the link rows equal the printed
-    A2j, A4j of eq. (12), the motor rows the corrected ones of ``shared/FACTS.md``.
+    A2j, A4j of eq. (12), the motor rows the corrected ones of ``docs/paper_errata.md``.
     """
     params = _check_params(params)
     if k is None:
@@ -131,8 +131,8 @@ def disturbance_matrix(name_or_array: str | Any, params: Params | None = None) -
         ``"link_rate"`` (default of :func:`lft_model`)
             ω adds to the link-angle rates, ``dq_i/dt = q̇_i + ω_i`` (rows 1, 3 = identity) [ω in rad/s].
             With x(0) = 0 and the ω of eq. (64) it reproduces the magnitude the paper reports
-            (peak ``|q|/q_max ≈ 0.25``, FACTS.md), which is why it is the default; it has D2w = 0,
-            matching the paper's structure of eq. (17).
+            (peak ``|q|/q_max ≈ 0.23`` against the paper's 0.25, docs/paper_errata.md), which is why it is the
+            default; it has D2w = 0, matching the paper's structure of eq. (17).
         ``"link_acc"``
             ω adds to the link accelerations (rows 2, 4 = identity) [rad/s²].
         ``"link_torque"``

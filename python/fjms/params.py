@@ -17,7 +17,7 @@ class Params:
     """Nominal parameters of the two-DOF FJMS, paper Table 2 (SI units).
 
     Table 2 of the paper lost a label; the row "6.183, 0.858 kg·m²" is the motor rotor inertias
-    ``J1, J2`` and ``I1, I2 = 5.6, 2.8`` are the link inertias (see ``shared/FACTS.md``).
+    ``J1, J2`` and ``I1, I2 = 5.6, 2.8`` are the link inertias (see ``docs/paper_errata.md``, section 1).
 
     Parameters
     ----------

@@ -4,7 +4,7 @@ use crate::error::{FjmsError, Result};
 
 /// Nominal parameters of the two-link flexible-joint manipulator, SI units (paper Table 2).
 ///
-/// Table 2 lost a label; following `shared/FACTS.md`, `J1, J2 = 6.183, 0.858 kg·m²` are the motor
+/// Table 2 lost a label; following `docs/paper_errata.md`, `J1, J2 = 6.183, 0.858 kg·m²` are the motor
 /// rotor inertias and `I1, I2 = 5.6, 2.8 kg·m²` the link inertias. `k1, k2` are the *nominal*
 /// stiffnesses k̄ of eq. (13); the real stiffness of a simulation is a separate argument.
 ///

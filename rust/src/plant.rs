@@ -118,7 +118,7 @@ mod tests {
         assert_eq!(f, State::zeros());
     }
 
-    /// The Jacobian at 0 reproduces the paper's link rows (eq. 11–12) and the FACTS.md motor rows.
+    /// The Jacobian at 0 reproduces the paper's link rows (eq. 11–12) and the motor rows corrected in `docs/paper_errata.md`.
     #[test]
     fn jacobian_matches_paper_a() {
         let p = plant();
