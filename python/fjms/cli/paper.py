@@ -1,11 +1,7 @@
-"""Console script ``fjms`` (argparse with subcommands).
+"""The ``paper`` subcommand of the ``fjms`` console script: section 6 of the paper, Figures 6–12.
 
-``fjms paper`` reproduces the simulation study of the paper's section 6 (Figures 6–12); the subcommands
-``campaign``, ``report`` and ``worst-case`` are registered by :mod:`fjms.cli_campaign`.
-
-Exit codes: 0 done; 2 bad arguments or bad scenario; 3 the run failed (solver failure without certified
-fallback, a diverged state, an output that cannot be written) — the message on stderr says why; 130 when
-interrupted with Ctrl-C during a run.
+:func:`register` adds it to the subparsers of :mod:`fjms.cli`.  Imports ``fjms.closed_loop``, ``fjms.plots``
+and pandas lazily inside the handler; must not import the campaign layer.
 """
 
 from __future__ import annotations
@@ -13,22 +9,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import platform
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from . import cli_campaign
-from .errors import FjmsError, ScenarioError
-
-__all__ = ["main", "build_parser", "EXIT_OK", "EXIT_USAGE", "EXIT_RUN_FAILED", "EXIT_INTERRUPTED"]
-
-EXIT_OK = 0
-EXIT_USAGE = 2
-EXIT_RUN_FAILED = 3
-EXIT_INTERRUPTED = 130
+from ..errors import FjmsError, ScenarioError
+from ._common import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, _versions
 
 _PAPER_DESCRIPTION = """\
 Reproduce the simulation study of section 6 of Li et al. (Mathematics 2023, 11, 3593): the fixed-gain robust
@@ -62,20 +50,9 @@ still writes its outputs), 130 interrupted.
 """
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``fjms`` console script (all subcommands registered)."""
-    parser = argparse.ArgumentParser(
-        prog="fjms",
-        description=(
-            "Robust constrained moving-horizon H-infinity control of a two-link flexible-joint manipulator "
-            "(Li et al., Mathematics 2023, 11, 3593). Exit codes: 0 done, 2 bad arguments or scenario, "
-            "3 the run failed."
-        ),
-    )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version('fjms')}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-
-    p = sub.add_parser(
+def register(subparsers: Any) -> None:
+    """Add ``paper`` to the ``fjms`` subparsers (its handler is set as ``handler``)."""
+    p = subparsers.add_parser(
         "paper",
         help="reproduce the paper's section 6 (Figures 6-12, summary.json, trajectories.parquet)",
         description=_PAPER_DESCRIPTION,
@@ -93,40 +70,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help="TOML scenario file overriding the paper's defaults (keys listed above)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
     p.set_defaults(handler=_cmd_paper)
-
-    cli_campaign.register(sub)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``fjms`` console script; returns the exit code (never raises SystemExit)."""
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as e:  # argparse: --help/--version (0) or a usage error (2)
-        return int(e.code) if isinstance(e.code, int) else EXIT_USAGE
-    return int(args.handler(args))
-
-
-# ------------------------------------------------------------------------------------------------ helpers
-def _version(dist: str) -> str:
-    from importlib import metadata
-
-    try:
-        return metadata.version(dist)
-    except metadata.PackageNotFoundError:
-        if dist == "fjms":
-            import fjms
-
-            return str(getattr(fjms, "__version__", "unknown"))
-        return "not installed"
-
-
-def _versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for d in ("fjms", "numpy", "scipy", "cvxpy", "clarabel", "cvxopt", "pandas", "pyarrow", "matplotlib"):
-        out[d] = _version(d)
-    return out
 
 
 def _err(msg: str) -> None:
@@ -181,10 +124,9 @@ def _table(summaries: dict[str, dict[str, Any]]) -> str:
     return "\n".join([line(head), line(["-" * w for w in width])] + [line(r) for r in cells])
 
 
-# -------------------------------------------------------------------------------------------- fjms paper
 def _cmd_paper(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
-    from .closed_loop import Scenario, build_controller, run
+    from ..closed_loop import Scenario, build_controller, run
 
     try:
         scenario = Scenario.from_toml(args.scenario) if args.scenario is not None else Scenario()
@@ -249,7 +191,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         frame["controller"] = frame["controller"].astype(str)
         frame.to_parquet(out / "trajectories.parquet", index=False)
 
-        from .plots import paper_figures
+        from ..plots import paper_figures
 
         paper_figures(results, out)
 

@@ -1,0 +1,296 @@
+"""The ``campaign``, ``report`` and ``worst-case`` subcommands of the ``fjms`` console script.
+
+:func:`register` adds them to the subparsers object of :mod:`fjms.cli`.  Each handler takes the parsed
+arguments and returns an exit code: 0 done, 2 bad arguments (also: unwritable DIR, unreachable scheduler,
+resuming with other arguments), 3 the run failed, 130 interrupted (Ctrl-C; every finished case is on disk).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+from ..errors import FjmsError, ParameterError, ScenarioError, ShapeError
+
+__all__ = ["register", "cmd_campaign", "cmd_report", "cmd_worst_case"]
+
+EXIT_OK, EXIT_USAGE, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 2, 3, 130
+
+_CAMPAIGN_DESCRIPTION = """\
+Monte Carlo robustness campaign over the stiffness uncertainty delta on the nonlinear closed loop.
+
+Each case starts from the scenario (default: the paper's section 6) with delta ~ [-F, F]^2 and the real
+stiffness k = kbar (1 + W delta) constant over the run (F = 1 is the design set, the paper's +60 % is F = 3;
+F*W >= 1 is refused), disturbance amplitude (pi/6)*a with a ~ U[0, A], phase ~ U[0, 2 pi) with
+--random-phase, and link angles ~ U[-0.01 X, 0.01 X] rad, link rates ~ U[-0.1 X, 0.1 X] rad/s (motor
+states equal to the link ones). Case i depends only on (--seed, i).
+
+Outputs in DIR: campaign.json (arguments, seed, versions, plan size), store.sqlite (durable per-case rows;
+rerunning the same command resumes and skips finished cases; other arguments are refused), runs.parquet
+(one row per case, written atomically), gain.json (RCHC: the fixed gain of (51) and its solve record),
+summary.json (as written by `fjms report DIR`).
+
+Fault injection for tests: FJMS_FAULT_INJECT="kill:3,raise:5,driver-kill:7,driver-int:7" (see
+fjms.campaign).
+"""
+
+
+def _nonneg_float(name: str) -> Callable[[str], float]:
+    def conv(s: str) -> float:
+        try:
+            v = float(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {s!r}") from None
+        if not math.isfinite(v) or v < 0:
+            raise argparse.ArgumentTypeError(f"{name} must be finite and >= 0, got {s}")
+        return v
+
+    return conv
+
+
+def _pos_float(name: str) -> Callable[[str], float]:
+    def conv(s: str) -> float:
+        v = _nonneg_float(name)(s)
+        if v == 0:
+            raise argparse.ArgumentTypeError(f"{name} must be > 0, got {s}")
+        return v
+
+    return conv
+
+
+def _int_at_least(name: str, lo: int) -> Callable[[str], int]:
+    def conv(s: str) -> int:
+        try:
+            v = int(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {s!r}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"{name} must be >= {lo}, got {v}")
+        return v
+
+    return conv
+
+
+def register(subparsers: Any) -> None:
+    """Add ``campaign``, ``report`` and ``worst-case`` to the ``fjms`` subparsers.
+
+    Each subcommand sets ``func`` (and ``handler``, the name :mod:`fjms.cli` calls) to its handler.
+    """
+    p = subparsers.add_parser(
+        "campaign",
+        help="Monte Carlo robustness campaign over delta (local processes or Dask)",
+        description=_CAMPAIGN_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="campaign directory (created/resumed)")
+    p.add_argument("--n", required=True, type=_int_at_least("--n", 1), metavar="N", help="number of cases, >= 1")
+    p.add_argument("--seed", required=True, type=_int_at_least("--seed", 0), metavar="S", help="root seed, >= 0")
+    p.add_argument("--controller", choices=("rchc", "rcmhhc"), default="rchc",
+                   help="rchc: fixed gain of (51), batched; rcmhhc: moving horizon (59), one SDP per sample")
+    p.add_argument("--constraint-mode", choices=("paper", "consistent"), default="paper",
+                   help="RCMHHC constraint LMI (54) form (default paper)")
+    p.add_argument("--scenario", type=Path, metavar="FILE", default=None, help="TOML scenario file")
+    p.add_argument("--steps", type=_int_at_least("--steps", 1), metavar="K", default=None,
+                   help="samples per case (default: the scenario's, 150)")
+    p.add_argument("--delta", choices=("uniform", "vertices", "grid", "lhs"), default="uniform",
+                   help="design of delta over [-F, F]^2 (default uniform)")
+    p.add_argument("--delta-scale", type=_nonneg_float("--delta-scale"), default=1.0, metavar="F",
+                   help="bound F of |delta_i| (default 1 = design set; F*W < 1 required)")
+    p.add_argument("--disturbance-scale", type=_nonneg_float("--disturbance-scale"), default=1.0, metavar="A",
+                   help="amplitude factor a ~ U[0, A] (default 1)")
+    p.add_argument("--random-phase", action="store_true", help="disturbance phase ~ U[0, 2 pi)")
+    p.add_argument("--x0-scale", type=_nonneg_float("--x0-scale"), default=0.0, metavar="X",
+                   help="initial-state spread X (default 0: the scenario's x0)")
+    p.add_argument("--backend", default="cvxpy", metavar="NAME",
+                   help="RCMHHC per-step SDP backend (cvxpy, clarabel_direct, clarabel_update; default cvxpy)")
+    p.add_argument("--workers", type=_int_at_least("--workers", 1), default=None, metavar="W",
+                   help="local worker processes (default: number of cores)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="Dask scheduler tcp://HOST:PORT (default: local processes)")
+    p.add_argument("--connect-timeout", type=_pos_float("--connect-timeout"), default=5.0, metavar="SEC",
+                   help="seconds to wait for the Dask scheduler (default 5)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_campaign, handler=cmd_campaign)
+
+    r = subparsers.add_parser(
+        "report",
+        help="summarise campaign directories (summary.json, figures)",
+        description="Write DIR/summary.json for every DIR (violation rate per constraint with a 95 % Wilson "
+        "interval, quantiles of the peaks, divergence / solver-failure / fallback rates, wall time) and the "
+        "figures campaign_peaks.png and campaign_delta_plane.png (all DIRs side by side) into --out "
+        "(default: the first DIR). A table is printed on stdout.",
+    )
+    r.add_argument("dirs", nargs="+", type=Path, metavar="DIR", help="campaign directories")
+    r.add_argument("--out", type=Path, default=None, metavar="FIGDIR", help="directory of the figures")
+    r.add_argument("--no-figures", action="store_true", help="only summary.json")
+    r.add_argument("--quiet", action="store_true", help="no table on stdout")
+    r.set_defaults(func=cmd_report, handler=cmd_report)
+
+    w = subparsers.add_parser(
+        "worst-case",
+        help="search delta (and disturbance amplitude/phase) for the largest constraint violation",
+        description="Evaluate the four vertices of [-F, F]^2 first, then run scipy's bounded Nelder-Mead over "
+        "(delta1, delta2, a, phase) within the bounds until --budget closed-loop runs are spent, maximising "
+        "max_i max_k |z_inf,i(k)| (1 = constraint bound) on the nonlinear closed loop. Writes worst_case.json "
+        "(worst point, all evaluations, the LMI's guaranteed bounds beside what was achieved) and "
+        "worst_case.csv (its trajectory) to --out.",
+    )
+    w.add_argument("--controller", choices=("rchc", "rcmhhc"), required=True)
+    w.add_argument("--budget", type=_int_at_least("--budget", 4), default=40, metavar="N",
+                   help="closed-loop evaluations, >= 4 (default 40)")
+    w.add_argument("--out", type=Path, required=True, metavar="DIR", help="output directory")
+    w.add_argument("--delta-scale", type=_nonneg_float("--delta-scale"), default=1.0, metavar="F")
+    w.add_argument("--disturbance-scale", type=_nonneg_float("--disturbance-scale"), default=1.0, metavar="A",
+                   help="upper bound of the amplitude factor a (default 1)")
+    w.add_argument("--fixed-phase", action="store_true", help="do not search the disturbance phase")
+    w.add_argument("--constraint-mode", choices=("paper", "consistent"), default="paper")
+    w.add_argument("--backend", default="cvxpy", metavar="NAME", help="RCMHHC per-step SDP backend")
+    w.add_argument("--scenario", type=Path, metavar="FILE", default=None)
+    w.add_argument("--steps", type=_int_at_least("--steps", 1), metavar="K", default=None)
+    w.add_argument("--quiet", action="store_true")
+    w.set_defaults(func=cmd_worst_case, handler=cmd_worst_case)
+
+
+def _err(cmd: str, msg: str) -> None:
+    print(f"fjms {cmd}: error: {msg}", file=sys.stderr)
+
+
+def _classify(cmd: str, exc: BaseException) -> int:
+    if isinstance(exc, (ParameterError, ScenarioError, ShapeError)):
+        _err(cmd, str(exc))
+        return EXIT_USAGE
+    _err(cmd, f"{type(exc).__name__}: {exc}")
+    return EXIT_RUN_FAILED
+
+
+class _Bar:
+    """Lazily created tqdm bar driven by progress(done, total) callbacks."""
+
+    def __init__(self, desc: str, unit: str, quiet: bool):
+        self.desc, self.unit, self.quiet, self.bar = desc, unit, quiet, None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.quiet:
+            return
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=done, desc=self.desc, unit=self.unit, file=sys.stderr,
+                            dynamic_ncols=True)
+            return
+        self.bar.update(done - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def cmd_campaign(args: argparse.Namespace) -> int:
+    """Handler of ``fjms campaign``."""
+    from .. import campaign
+
+    bar = _Bar("cases", "case", args.quiet)
+    try:
+        res = campaign.run(
+            args.out, args.n, args.seed,
+            controller=args.controller, constraint_mode=args.constraint_mode, scenario=args.scenario,
+            steps=args.steps, delta=args.delta, delta_scale=args.delta_scale,
+            disturbance_scale=args.disturbance_scale, random_phase=args.random_phase, x0_scale=args.x0_scale,
+            backend=args.backend, workers=args.workers, scheduler=args.scheduler, connect_timeout=args.connect_timeout, progress=bar,
+        )
+    except KeyboardInterrupt:
+        bar.close()
+        _err("campaign", f"interrupted; every finished case is stored in {args.out} (rerun the same command to resume)")
+        return EXIT_INTERRUPTED
+    except (FjmsError, OSError) as exc:
+        bar.close()
+        return _classify("campaign", exc)
+    bar.close()
+    from .. import report
+
+    try:
+        report.write_summary(res.out)
+    except KeyboardInterrupt:
+        _err("campaign", f"interrupted while writing summary.json; every case is stored in {args.out} "
+             "(run `fjms report DIR` to write it)")
+        return EXIT_INTERRUPTED
+    except (FjmsError, OSError) as exc:
+        return _classify("campaign", exc)
+    if not args.quiet:
+        print(
+            f"{res.n_total} cases in {res.out} ({res.n_skipped} already done, {res.n_run} run now, "
+            f"{res.n_errors} with errors) in {res.wall_time:.1f} s -> {res.runs_path}"
+        )
+    return EXIT_OK
+
+
+def _pct(r: dict[str, Any]) -> str:
+    if r.get("rate") is None:
+        return "-"
+    lo, hi = r["wilson95"]
+    return f"{100 * r['rate']:5.1f} % [{100 * lo:4.1f}, {100 * hi:4.1f}]"
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """Handler of ``fjms report``."""
+    from .. import report
+
+    try:
+        summaries = {str(d): report.write_summary(d) for d in args.dirs}
+        files = [] if args.no_figures else report.figures(args.dirs, args.out or args.dirs[0])
+    except KeyboardInterrupt:
+        _err("report", "interrupted")
+        return EXIT_INTERRUPTED
+    except (FjmsError, OSError) as exc:
+        return _classify("report", exc)
+    if not args.quiet:
+        for d, s in summaries.items():
+            print(f"{d}: {s['n_evaluated']} cases evaluated, {s['errors']['count']} errors")
+            for c in ("u1", "u2", "q1", "q2", "any"):
+                print(f"  violation {c:>3}: {_pct(s['violation'][c])}")
+            for k in ("diverged", "solver_failure", "fallback"):
+                print(f"  {k:>14}: {_pct(s[k])}")
+            wp = s["peaks"].get("worst_peak_norm", {})
+            if "q50" in wp:
+                print(f"  worst peak |z_inf|: median {wp['q50']:.3f}, q95 {wp['q95']:.3f}, max {wp['max']:.3f}")
+        for f in files:
+            print(f"  figure: {f}")
+    return EXIT_OK
+
+
+def cmd_worst_case(args: argparse.Namespace) -> int:
+    """Handler of ``fjms worst-case``."""
+    from .. import campaign
+
+    bar = _Bar("evaluations", "run", args.quiet)
+    try:
+        res = campaign.worst_case(
+            args.controller, budget=args.budget, delta_scale=args.delta_scale,
+            amplitude_bounds=(0.0, args.disturbance_scale), search_phase=not args.fixed_phase,
+            constraint_mode=args.constraint_mode, scenario=args.scenario, steps=args.steps, out=args.out,
+            backend=args.backend,
+            progress=bar,
+        )
+    except KeyboardInterrupt:
+        bar.close()
+        _err("worst-case", "interrupted")
+        return EXIT_INTERRUPTED
+    except (FjmsError, OSError) as exc:
+        bar.close()
+        return _classify("worst-case", exc)
+    bar.close()
+    if not args.quiet:
+        g = res.guarantee
+        print(f"worst case ({args.controller}, {len(res.evaluations)} evaluations): delta = "
+              f"({res.delta[0]:+.4f}, {res.delta[1]:+.4f}), a = {res.amplitude_scale:.4f}, phase = {res.phase:.4f} rad")
+        print(f"  worst peak max|z_inf| = {res.worst_peak_norm:.4f}   (LMI constraint bound: "
+              f"{g['constraint_bound']:.1f}; delta inside design set: {g['delta_inside_design_set']})")
+        print(f"  H-inf bound lambda = {g['lmi_lambda_max']:.4g}, achieved ||z2||/||w|| = "
+              f"{g['achieved_l2_gain_w_to_z2']:.4g}, max x'Hx/rho = {g['ellipsoid_max']:.4g} "
+              f"(guarantee premise x'Hx <= rho {'holds' if g['ellipsoid_premise_holds'] else 'violated'})")
+        print(json.dumps({"files": [str(f) for f in res.files]}))
+    return EXIT_OK
