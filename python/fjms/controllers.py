@@ -17,7 +17,7 @@ RCMHHC failure policy (per sample k)
    solution is feasible in the paper's mode; omitted when <= 0 or at k = 0 where the growth starts
    from 0), values above ``sigma_max`` are not tried.
 4. *Fallback*: the previous gain, with ``H_k = H_{k-1}``, ``h_k = h_{k-1}`` and σ = σ_fb (not capped).
-   In ``constraint_mode="paper"`` it satisfies (53)-(56), (60) exactly (FACTS.md), so it is
+   In ``constraint_mode="paper"`` it satisfies (53)-(56), (60) exactly (docs/paper_errata.md, section 2), so it is
    ``certified``; in ``"consistent"`` mode it is certified only if the tightened (54) still holds,
    which is checked in closed form. At k = 0 the "previous" gain is the RCHC gain (51).
 """
@@ -29,7 +29,6 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from . import fastsdp as _fastsdp  # noqa: F401  (registers lmi.BACKENDS["clarabel_direct"])
 from . import lmi
 from .errors import SolverError, StateError
 

@@ -1,12 +1,28 @@
 """LMI formulations of RCHC (eq. 51) and RCMHHC (eq. 59), their solution and verification.
 
-This module is the single source of the conic formulation: :func:`lmi_blocks` assembles every
+A package with one topic per module, data flowing one way (each module imports only those above
+it in this list):
+
+========================== ===================================================================
+``lmi.checks``             argument checks of the package, the model-matrix dictionary
+``lmi.coordinates``        congruence coordinates ``x = L x̃`` (:class:`Coordinates`, seeds)
+``lmi.formulation``        the single source of the LMIs (:func:`lmi_blocks`) and the DPP
+                           problem (:class:`HinfSDP`, :func:`get_sdp`)
+``lmi.conic_form``         the parameter → conic-data map (:class:`CompiledSDP`, :func:`conic_data`)
+``lmi.backends``           one module per solve backend, :data:`BACKENDS` filled in
+                           ``lmi.backends.registry``
+``lmi.verification``       :func:`verify` in numpy (shares no code with any backend)
+``lmi.solve``              the staged solve (:func:`solve_rchc`, :func:`solve_rcmhhc`)
+========================== ===================================================================
+
+This package is the single source of the conic formulation: :func:`lmi_blocks` assembles every
 LMI of the paper from a dictionary of model matrices and the decision values, either as cvxpy
 expressions (to solve) or as numpy arrays (to verify), so that the solved and the checked
-inequalities cannot drift apart. :class:`HinfSDP` wraps it in a DPP-parametrised cvxpy problem.
+inequalities cannot drift apart. It must not import the controllers, the closed loop or anything
+above them.
 
-Conventions (``shared/FACTS.md``)
----------------------------------
+Conventions (docs/paper_errata.md, section 2)
+---------------------------------------------
 * δ = diag(δ1, δ2) has scalar blocks, so the "diagonal T_b with antisymmetric elements" is 0:
   ``T_b = V_b = 0`` is forced, ``T_a = -T_c``, ``V_a = -V_c`` with ``T_c, V_c`` positive diagonal.
   (53)/(42) then is the scaled robust H∞ LMI of size 24 (blocks 8, 2, 2, 8, 2, 2).
@@ -19,32 +35,29 @@ Conventions (``shared/FACTS.md``)
 * The direct term D2ω (ω → z2) sits in the ω column of the z2 row of (53); it is 0 for the
   paper's link-rate channel.
 
-Conditioning
-------------
+Conditioning (docs/paper_errata.md, section 3)
+----------------------------------------------
 Clarabel fails (NumericalError, or an inaccurate answer that is not robustly stabilising) on
 the problem in the physical coordinates. Every problem is therefore solved in coordinates
 ``x = L x̃`` with ``N ≈ L Lᵀ`` (a Cholesky factor of a near-optimal N: the previous step's, or a
 first-stage solve) and with the uncertainty channels balanced by ``E1 δ F1 = (E1 S) δ (S⁻¹ F1)``.
 Both are exact congruences: the feasible set, λ and ρ are unchanged, and ``N = L Ñ Lᵀ``,
 ``R = R̃ Lᵀ``, ``T_c = S T̃_c S`` map the answer back. Verification is done in the physical
-coordinates and again in the chol(N) coordinates of the answer itself.
-
-Measured (2-core machine, shared load; scripts /tmp/control/measure_channels.py and
-scenario_run.py of the issue-3 report): with the LQR seed (q, r) = (1, 1) Clarabel solves
-RCHC for all four channels in one stage (21-28 iterations) and agrees with CVXOPT to <= 1.1e-5
-in λ²; along the 150-step paper scenario every σ = 0 problem that is infeasible made Clarabel
-report NumericalError / infeasible_inaccurate (never a false "optimal"), CVXOPT then certified
-infeasibility, and the σ_fb re-solve in the previous step's coordinates was accepted.
+coordinates and again in the chol(N) coordinates of the answer itself. With the LQR seed
+(q, r) = (1, 1) Clarabel solves RCHC for all four disturbance channels and agrees with CVXOPT
+(tests/test_lmi.py::test_rchc_all_channels_two_solvers, slow); on infeasible σ = 0 problems it
+reports a solver error, never a false "optimal", and CVXOPT certifies infeasibility
+(test_rcmhhc_infeasible_at_sigma0_certified_by_cvxopt, test_solver_error_is_unknown_never_a_solution).
 """
 
 from __future__ import annotations
 
-from .backends.base import RawSolution, raw_outcome
-from .backends.clarabel_direct import CompiledSDP, ConicData, compiled, conic_data, reference_conic_data
+from .backends.base import Backend, RawSolution, raw_outcome
 from .backends.registry import BACKENDS, _check_backend
 from .checks import (CONSTRAINT_MODES, FORMS, SOLVERS, X_ABS_MAX, _MATRIX_NAMES, _MATRIX_SHAPES, _check_choice,
                      _check_x_magnitude, _int_at_least, _nonneg, _real, check_dmodel, check_matrices, check_rho_f,
                      check_solver_opts, check_state, check_weights, model_matrices)
+from .conic_form import CompiledSDP, ConicData, compiled, conic_data, reference_conic_data
 from .coordinates import Coordinates, initial_coordinates, seed_coordinates, transform_matrices
 from .formulation import HinfSDP, get_sdp, lmi_blocks
 from .solve import EXCEPTION_STATUS, LMISolution, solve_rchc, solve_rcmhhc
@@ -55,6 +68,7 @@ __all__ = [
     "FORMS",
     "CONSTRAINT_MODES",
     "BACKENDS",
+    "Backend",
     "raw_outcome",
     "MIN_EIG_REL_TOL",
     "Coordinates",
@@ -62,8 +76,16 @@ __all__ = [
     "LMISolution",
     "Verification",
     "HinfSDP",
+    "ConicData",
+    "CompiledSDP",
+    "compiled",
+    "conic_data",
+    "reference_conic_data",
+    "get_sdp",
     "model_matrices",
     "transform_matrices",
+    "seed_coordinates",
+    "initial_coordinates",
     "lmi_blocks",
     "solve_rchc",
     "solve_rcmhhc",

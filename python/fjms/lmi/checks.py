@@ -1,4 +1,10 @@
-"""Argument checks and model data of :mod:`fjms.lmi` (moved from lmi.py; clean-up follows)."""
+"""Argument checks of :mod:`fjms.lmi` and the model-matrix dictionary of eq. (27).
+
+Owns the choice tuples (:data:`SOLVERS`, :data:`FORMS`, :data:`CONSTRAINT_MODES`), the checks of
+the package's arguments (ρ_f, χ1/χ2, states, solver options, the twelve model matrices) and
+:func:`model_matrices`. Generic checks live in :mod:`fjms._validate`. Must not import any other
+module of the package.
+"""
 
 from __future__ import annotations
 

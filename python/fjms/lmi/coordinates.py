@@ -1,4 +1,10 @@
-"""Congruence coordinates of :mod:`fjms.lmi` (moved from lmi.py; clean-up follows)."""
+"""Congruence coordinates ``x = L x̃`` and channel scaling S of :mod:`fjms.lmi`.
+
+Owns :class:`Coordinates`, :func:`transform_matrices` (model matrices in the solve coordinates),
+the back-transform of an answer, and the first-stage seeds (:func:`seed_coordinates`,
+:func:`initial_coordinates`). All are exact congruences (docs/paper_errata.md, section 3): only
+the solver's conditioning depends on them. Imports only :mod:`.checks` of the package.
+"""
 
 from __future__ import annotations
 

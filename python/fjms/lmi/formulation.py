@@ -1,4 +1,11 @@
-"""The LMIs and the DPP problem of :mod:`fjms.lmi` (moved from lmi.py; clean-up follows)."""
+"""The single source of the formulation: the LMIs of (42), (50), (53)-(56) and the DPP problem.
+
+Owns :func:`lmi_blocks` (every LMI, written once, evaluated either as cvxpy expressions or in
+numpy), :class:`HinfSDP` (the DPP-parametrised cvxpy problem of (51) / (59)) and :func:`get_sdp`
+(one compiled problem per (kind, form, with_56) and process). Conventions: the docstring of
+:mod:`fjms.lmi` and docs/paper_errata.md, section 2. Imports only :mod:`.checks` of the package:
+no backend, no verification, no solve logic.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,10 @@
-"""The staged solve of :mod:`fjms.lmi` (moved from lmi.py; clean-up follows)."""
+"""The staged solve: :func:`solve_rchc` (eq. 51), :func:`solve_rcmhhc` (eq. 59), :class:`LMISolution`.
+
+Owns the driver that sets the DPP parameters in the solve coordinates, calls a backend of
+:data:`fjms.lmi.BACKENDS` (the only broad ``except`` around solver code), back-transforms,
+verifies (:func:`fjms.lmi.verify`) and re-conditions from the answer's N. Top of the package:
+every other module of :mod:`fjms.lmi` may be imported here, and none of them imports this one.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,10 @@
-"""Verification of :mod:`fjms.lmi` (moved from lmi.py; clean-up follows)."""
+"""Verification of a candidate answer in numpy: :func:`verify` and its parts.
+
+Owns :class:`Verification`, :func:`verify`, :func:`schur_checks`, :func:`ellipsoid_bounds` and
+the tolerances :data:`MIN_EIG_REL_TOL`, :data:`SCHUR_TOL`. It evaluates the LMIs through the
+numpy side of :func:`fjms.lmi.lmi_blocks` and must share no code with any solver: it must not
+import :mod:`.backends`, :mod:`.conic_form`, cvxpy or a solver, nor the staged solve.
+"""
 
 from __future__ import annotations
 

@@ -1,13 +1,23 @@
-"""What a backend returns (moved from lmi.py; clean-up follows)."""
+"""The contract of a solve backend: what it returns (:class:`RawSolution`) and the one mapping
+from a cvxpy status to it (:func:`raw_outcome`).
+
+A backend is a callable ``solve(sdp, solver, solver_opts) -> RawSolution`` that solves the
+:class:`fjms.lmi.HinfSDP` at its current parameter values (already in the solve coordinates) and
+leaves the values on the cvxpy variables. It never verifies and never raises for a solver
+failure (that is ``status="unknown"``); bad ``solver``/``solver_opts`` raise ParameterError.
+Must not import a backend, the registry, the verification or the staged solve.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from ..formulation import HinfSDP
+
+__all__ = ["RawSolution", "raw_outcome", "Backend"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,3 +62,7 @@ def raw_outcome(sdp: HinfSDP, raw: str, message: str) -> tuple[str, dict[str, np
             status = "unknown"
             message = "solver reported optimal without finite values"
     return status, values, message
+
+
+#: The type of a backend: ``solve(sdp, solver, solver_opts) -> RawSolution``.
+Backend = Callable[[HinfSDP, str, Mapping[str, Any] | None], RawSolution]

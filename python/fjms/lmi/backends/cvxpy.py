@@ -1,4 +1,8 @@
-"""Backend "cvxpy" (moved from lmi.py; clean-up follows)."""
+"""Backend ``"cvxpy"``: the reference path, ``problem.solve`` with Clarabel or CVXOPT.
+
+Owns the reference solve (cvxpy canonicalises the DPP problem at every call) and the recovery of
+CVXOPT's iteration count. Must not import the registry, the verification or the staged solve.
+"""
 
 from __future__ import annotations
 
@@ -11,8 +15,16 @@ import numpy as np
 from ..formulation import HinfSDP
 from .base import RawSolution, raw_outcome
 
+__all__ = ["NAME", "solve"]
 
-def _solve_cvxpy(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) -> RawSolution:
+#: Key of this backend in :data:`fjms.lmi.BACKENDS`.
+NAME = "cvxpy"
+
+
+def solve(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) -> RawSolution:
+    """Backend ``"cvxpy"``: ``sdp.problem.solve`` with Clarabel (``max_threads=1`` unless given) or
+    CVXOPT (``kktsolver="robust"`` unless given); a solver error is ``"solver_error"``, never raised.
+    """
     import cvxpy as cp
 
     opts = dict(solver_opts or {})

@@ -1,19 +1,31 @@
-"""The backend registry (moved from lmi.py; clean-up follows)."""
+"""The backend registry: :data:`BACKENDS`, filled here explicitly (no backend registers itself).
+
+Owns :data:`BACKENDS` and :func:`_check_backend`. Imports the backend modules and nothing above
+them (not the verification, not the staged solve).
+
+Adding a backend: write ``fjms/lmi/backends/<name>.py`` with ``NAME = "<name>"`` and
+``solve(sdp, solver, solver_opts) -> RawSolution`` (the contract of :mod:`.base`), add ``<name>``
+to the import line below and one entry ``<name>.NAME: <name>.solve,`` to :data:`BACKENDS`.
+"""
 
 from __future__ import annotations
 
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from ...errors import ParameterError
-from ..formulation import HinfSDP
-from . import clarabel_direct
-from .base import RawSolution
-from .cvxpy import _solve_cvxpy
+from . import clarabel_direct, cvxpy
+from .base import Backend
 
-#: Solve backends: name -> callable(sdp, solver, solver_opts) -> RawSolution. A fast path
-#: (issue 6) registers itself here; "cvxpy" is the reference.
-BACKENDS: dict[str, Callable[[HinfSDP, str, Mapping[str, Any] | None], RawSolution]] = {"cvxpy": _solve_cvxpy}
-BACKENDS.setdefault(clarabel_direct.BACKEND_NAME, clarabel_direct.solve)
+__all__ = ["BACKENDS"]
+
+#: Solve backends: name -> ``solve(sdp, solver, solver_opts) -> RawSolution``; "cvxpy" is the
+#: reference path (cvxpy's own canonicalisation), "clarabel_direct" Clarabel on the cached conic
+#: data (issue 6). Tests may add entries (e.g. ``monkeypatch.setitem``); the staged solve reads it
+#: at every call.
+BACKENDS: dict[str, Backend] = {
+    cvxpy.NAME: cvxpy.solve,
+    clarabel_direct.NAME: clarabel_direct.solve,
+}
 
 
 def _check_backend(backend: Any) -> str:

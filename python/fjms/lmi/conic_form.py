@@ -1,0 +1,169 @@
+"""The parameter → conic-data map of one :class:`fjms.lmi.HinfSDP` (solver-independent).
+
+Owns :class:`ConicData`, :class:`CompiledSDP`, :func:`compiled`, :func:`conic_data` and
+:func:`reference_conic_data`. Must not import a backend, the verification or the staged solve:
+every backend that solves the conic form (``clarabel_direct`` today, an interior-point method
+later) builds on this module, never the other way round.
+
+The DPP problem is compiled **once** to Clarabel's conic form
+``min qᵀx + d  s.t.  A x + s = b,  s ∈ K`` (``K`` = non-negative orthant × PSD cones, upper
+triangles stacked column by column with √2 off-diagonals) and, per compiled problem, the map
+"parameter values → (q, d, A, b)" that cvxpy itself uses (``ParamConeProg.apply_parameters``)
+is kept, so a step costs one sparse tensor product instead of a cvxpy canonicalisation. The data
+are therefore *the same numbers* cvxpy would hand to Clarabel (tests/test_fastsdp.py proves it
+entry for entry on real closed-loop problems). The sparsity pattern of A is fixed
+(``keep_zeros=True``: every entry that any parameter can touch is stored), so a solver object can
+be kept per pattern and refreshed (:attr:`CompiledSDP.workspace`). A change of the congruence
+coordinates of :class:`fjms.lmi.Coordinates` changes ``A`` (the model matrices are parameters),
+not only ``b``.
+"""
+
+from __future__ import annotations
+
+import warnings
+import weakref
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .formulation import HinfSDP
+
+__all__ = ["ConicData", "CompiledSDP", "compiled", "conic_data", "reference_conic_data"]
+
+
+@dataclass(frozen=True, eq=False)
+class ConicData:
+    """Clarabel's standard form ``min qᵀx + d  s.t.  A x + s = b, s ∈ cones``.
+
+    Attributes
+    ----------
+    q : ndarray (n,)
+    d : float
+        Constant offset of the objective.
+    A : scipy.sparse.csc_matrix (m, n)
+        Fixed sparsity pattern (explicit zeros kept where a parameter can act).
+    b : ndarray (m,)
+    cones : list
+        Clarabel cone objects (non-negative orthant, PSD triangle cones) in row order.
+    """
+
+    q: np.ndarray
+    d: float
+    A: Any
+    b: np.ndarray
+    cones: list
+
+
+class CompiledSDP:
+    """The conic-data map of one :class:`fjms.lmi.HinfSDP` and its inversion chain.
+
+    Parameters
+    ----------
+    sdp : fjms.lmi.HinfSDP
+        Compiled once here via ``problem.get_problem_data(cp.CLARABEL)``; afterwards only its
+        parameter values are read.
+
+    Attributes
+    ----------
+    n, m : int
+        Number of conic variables and rows.
+    dims, cones
+        cvxpy's cone dimensions and the matching Clarabel cone objects.
+    workspace : dict
+        Per-backend reusable solver objects (key: backend name), kept as long as this compiled
+        problem: the pattern of A never changes, so a backend may build its solver once.
+    rebuilds, updates : int
+        How often a backend that keeps a solver object (``clarabel_direct`` with
+        ``UPDATE_SETTINGS``) had to build a new one, and how often it refreshed the existing one.
+    """
+
+    def __init__(self, sdp: HinfSDP) -> None:
+        import cvxpy as cp
+        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+
+        self._sdp_ref = weakref.ref(sdp)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            data, chain, inverse_data = sdp.problem.get_problem_data(cp.CLARABEL, solver_opts={})
+        self.param_prog = data[cp.settings.PARAM_PROB]
+        self.chain = chain
+        self.inverse_data = inverse_data
+        self.dims = data["dims"]
+        self.cones = dims_to_solver_cones(self.dims)
+        self.n = int(data["c"].size)
+        self.m = int(data["b"].size)
+        self._pattern: tuple[np.ndarray, np.ndarray] | None = None
+        self.workspace: dict[str, Any] = {}
+        self.rebuilds = 0
+        self.updates = 0
+
+    @property
+    def sdp(self) -> HinfSDP:
+        """The compiled :class:`fjms.lmi.HinfSDP` (held weakly: the cache key keeps it alive)."""
+        sdp = self._sdp_ref()
+        if sdp is None:  # pragma: no cover - the cache holds the sdp alive as long as needed
+            raise RuntimeError("internal: HinfSDP was garbage-collected")
+        return sdp
+
+    def conic_data(self) -> ConicData:
+        """(q, d, A, b) at the current parameter values of the HinfSDP, fixed pattern."""
+        import scipy.sparse as sp
+
+        q, d, A, b = self.param_prog.apply_parameters(keep_zeros=True)
+        A = sp.csc_matrix(-A)  # cvxpy: A x + b ∈ K  →  Clarabel: (−A) x + s = b
+        A.has_sorted_indices = False
+        A.sort_indices()
+        if self._pattern is None:
+            self._pattern = (A.indptr.copy(), A.indices.copy())
+        return ConicData(np.asarray(q, float), float(d), A, np.asarray(b, float).reshape(-1), self.cones)
+
+    def same_pattern(self, A: Any) -> bool:
+        """True iff the CSC matrix ``A`` has the fixed pattern of this problem's A."""
+        if self._pattern is None:
+            return False
+        ip, ix = self._pattern
+        return A.indptr.shape == ip.shape and A.indices.shape == ix.shape and bool(
+            np.array_equal(A.indptr, ip) and np.array_equal(A.indices, ix)
+        )
+
+    def unpack(self, result: Any) -> str:
+        """Map a Clarabel-format result back through cvxpy's inversion chain onto the HinfSDP's
+        variables; returns cvxpy's status word. cvxpy's inaccuracy warnings are silenced: the
+        status is recorded by the caller, never applied silently."""
+        sdp = self.sdp
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sdp.problem.unpack_results(result, self.chain, self.inverse_data)
+        return str(sdp.problem.status)
+
+
+_COMPILED: "weakref.WeakKeyDictionary[HinfSDP, CompiledSDP]" = weakref.WeakKeyDictionary()
+
+
+def compiled(sdp: HinfSDP) -> CompiledSDP:
+    """The (cached) :class:`CompiledSDP` of ``sdp``."""
+    c = _COMPILED.get(sdp)
+    if c is None:
+        c = CompiledSDP(sdp)
+        _COMPILED[sdp] = c
+    return c
+
+
+def conic_data(sdp: HinfSDP) -> ConicData:
+    """Fast-path conic data of ``sdp`` at its current parameter values."""
+    return compiled(sdp).conic_data()
+
+
+def reference_conic_data(sdp: HinfSDP) -> ConicData:
+    """The conic data cvxpy builds from scratch (full ``get_problem_data``), for comparison."""
+    import cvxpy as cp
+    import scipy.sparse as sp
+    from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        data, _, inv = sdp.problem.get_problem_data(cp.CLARABEL, solver_opts={})
+    A = sp.csc_matrix(data["A"])
+    return ConicData(np.asarray(data["c"], float), float(inv[-1][cp.settings.OFFSET]) if cp.settings.OFFSET in inv[-1]
+                     else 0.0, A, np.asarray(data["b"], float), dims_to_solver_cones(data["dims"]))
