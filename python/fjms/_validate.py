@@ -75,3 +75,18 @@ def finite_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise ParameterError(f"{name} must be finite (no NaN/inf)")
     return arr
+
+
+def real_array(name: str, value: Any, context: str = "") -> np.ndarray:
+    """``numpy.asarray(value, float)`` for real numeric input, else :class:`ParameterError` naming ``name``.
+
+    Strings, complex values (which numpy would only warn about and truncate) and anything numpy cannot
+    convert are refused: "``name`` must be a real array ``context``, got ...". No shape or finiteness
+    check (callers add theirs with their own bounds).
+    """
+    if isinstance(value, (str, bytes)) or np.iscomplexobj(value):
+        raise ParameterError(f"{name} must be a real array{context}, got {_short(value)}")
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real array{context}, got {_short(value)}") from None

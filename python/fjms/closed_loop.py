@@ -36,9 +36,10 @@ from typing import Any
 import numpy as np
 
 from . import model, plant
+from ._validate import real_array
 from .errors import ParameterError, ShapeError, StateError
-from .params import Params
-from .scenario import CONSTRAINT_MODES, MAX_STEPS, Scenario, _check_params, _check_scenario  # noqa: F401 (re-exported)
+from .params import Params, params_or_default
+from .scenario import CONSTRAINT_MODES, MAX_STEPS, Scenario, _check_scenario  # noqa: F401 (re-exported)
 
 __all__ = [
     "Scenario",
@@ -298,7 +299,7 @@ def build_controller(
     from . import controllers
 
     scenario = _check_scenario(scenario)
-    params = _check_params(params)
+    params = params_or_default(params)
     key = name.lower() if isinstance(name, str) else None
     if key not in CONTROLLER_NAMES:
         raise ParameterError(f"controller name must be one of {CONTROLLER_NAMES}, got {name!r}")
@@ -432,7 +433,7 @@ def run(
 def _check_run_arguments(controller: Any, scenario: Any, params: Any, progress: Any, batched: Any):
     """The argument checks of :func:`run`, in the order they are reported."""
     scenario = _check_scenario(scenario)
-    params = _check_params(params)
+    params = params_or_default(params)
     for meth in ("reset", "step"):
         if not callable(getattr(controller, meth, None)):
             raise ParameterError(f"controller must have a callable {meth}() (the reset/step protocol), "
@@ -489,12 +490,7 @@ class _Samples:
 
     def take(self, k: int, K: Any, record: Any) -> np.ndarray:
         """Check the controller's answer at sample k, store it, and return K as a (2, 8) float array."""
-        if isinstance(K, (str, bytes)) or np.iscomplexobj(K):
-            raise ParameterError(f"controller returned a gain K that is not a real array at k={k}: {K!r}")
-        try:
-            K = np.asarray(K, dtype=float)
-        except (TypeError, ValueError):
-            raise ParameterError(f"controller returned a gain K that is not a real array at k={k}: {K!r}") from None
+        K = real_array("the gain K returned by controller.step", K, f" at k={k}")
         if K.shape != (2, 8):
             raise ShapeError(f"controller returned a gain K of shape {K.shape} at k={k}, expected (2, 8)")
         self.Ks[k] = K

@@ -31,7 +31,7 @@ import numpy as np
 from . import discretize as _disc
 from .errors import ParameterError, ShapeError
 from ._validate import finite_array
-from .params import Params
+from .params import Params, params_or_default
 
 __all__ = [
     "DISTURBANCE_CHANNELS",
@@ -57,17 +57,9 @@ Q_MAX: tuple[float, float] = (0.15, 0.15)
 _QDDOT_ROWS = (1, 3)  # 0-based rows of q̇1, q̇2 in ẋ: z2 = q̈ picks these rows
 
 
-def _check_params(params: Any) -> Params:
-    """``params`` as a :class:`fjms.Params` (None -> Table 2); anything else -> ParameterError."""
-    p = Params() if params is None else params
-    if not isinstance(p, Params):
-        raise ParameterError(f"params must be fjms.Params, got {type(p).__name__}")
-    return p
-
-
 def inertia_matrix0(params: Params) -> np.ndarray:
     """Link inertia matrix M(q) of eq. (4) at q = 0, shape (2, 2) [kg·m²]."""
-    a1, a2, a3, _, _ = _check_params(params).alphas
+    a1, a2, a3, _, _ = params_or_default(params).alphas
     return np.array([[a1 + a2 + 2.0 * a3, a2 + a3], [a2 + a3, a2]])
 
 
@@ -91,7 +83,7 @@ def linearization(params: Params, k: Sequence[float] | None = None) -> tuple[np.
     ``M0 q̈ = -(∂G/∂q + K) q + K θ`` and ``J θ̈ = τ - K (θ - q)``; the link rows equal the printed
     A2j, A4j of eq. (12), the motor rows the corrected ones of ``docs/paper_errata.md``.
     """
-    params = _check_params(params)
+    params = params_or_default(params)
     if k is None:
         k = (params.k1, params.k2)
     kk = finite_array("k", k, (2,))
@@ -149,7 +141,7 @@ def disturbance_matrix(name_or_array: str | Any, params: Params | None = None) -
     ShapeError
         Array not of shape (8, 2).
     """
-    p = _check_params(params)
+    p = params_or_default(params)
     if isinstance(name_or_array, str):
         name = name_or_array
         if name not in DISTURBANCE_CHANNELS:
@@ -288,15 +280,7 @@ class LFTModel:
 
     def at(self, delta: Sequence[float]) -> dict[str, np.ndarray]:
         """Matrices of eq. (19) with δ closed: ``A + E1 δ F1``, ``Bu + E1 δ F2``, ``C2 + E2 δ F1``, ``D2 + E2 δ F2``."""
-        d = np.diag(finite_array("delta", delta, (2,)))
-        with np.errstate(over="ignore", invalid="ignore"):  # checked just below
-            out = {
-                "A": self.A + self.E1 @ d @ self.F1,
-                "Bu": self.Bu + self.E1 @ d @ self.F2,
-                "C2": self.C2 + self.E2 @ d @ self.F1,
-                "D2": self.D2 + self.E2 @ d @ self.F2,
-            }
-        return _finite_matrices("delta", np.diag(d), out)
+        return _close_delta(delta, self.A, self.Bu, self.C2, self.D2, self.E1, self.E2, self.F1, self.F2)
 
     def stiffness(self, delta: Sequence[float]) -> np.ndarray:
         """Real stiffness ``k = k̄ (1 + W δ)`` [N·m/rad], eq. (13), shape (2,)."""
@@ -408,15 +392,7 @@ class DiscreteLFTModel:
 
     def at(self, delta: Sequence[float]) -> dict[str, np.ndarray]:
         """Matrices of eq. (27) with δ closed: Ad + E1d δ F1d, Bud + E1d δ F2d, C2d + E2d δ F1d, D2d + E2d δ F2d."""
-        d = np.diag(finite_array("delta", delta, (2,)))
-        with np.errstate(over="ignore", invalid="ignore"):  # checked just below
-            out = {
-                "A": self.Ad + self.E1d @ d @ self.F1d,
-                "Bu": self.Bud + self.E1d @ d @ self.F2d,
-                "C2": self.C2d + self.E2d @ d @ self.F1d,
-                "D2": self.D2d + self.E2d @ d @ self.F2d,
-            }
-        return _finite_matrices("delta", np.diag(d), out)
+        return _close_delta(delta, self.Ad, self.Bud, self.C2d, self.D2d, self.E1d, self.E2d, self.F1d, self.F2d)
 
     def exact_discrete(self, delta: Sequence[float]) -> ExactDiscrete:
         """Exact ZOH at k = k̄(1 + W δ) with this model's Ts (cached per δ)."""
@@ -444,6 +420,15 @@ class DiscreteLFTModel:
     @property
     def q_max(self) -> tuple[float, float]:
         return self.continuous.q_max
+
+
+def _close_delta(delta: Any, A: np.ndarray, Bu: np.ndarray, C2: np.ndarray, D2: np.ndarray, E1: np.ndarray,
+                 E2: np.ndarray, F1: np.ndarray, F2: np.ndarray) -> dict[str, np.ndarray]:
+    """``A + E1 δ F1``, ``Bu + E1 δ F2``, ``C2 + E2 δ F1``, ``D2 + E2 δ F2`` (continuous or discrete matrices)."""
+    d = np.diag(finite_array("delta", delta, (2,)))
+    with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+        out = {"A": A + E1 @ d @ F1, "Bu": Bu + E1 @ d @ F2, "C2": C2 + E2 @ d @ F1, "D2": D2 + E2 @ d @ F2}
+    return _finite_matrices("delta", np.diag(d), out)
 
 
 def _finite_matrices(name: str, value: Any, mats: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -492,7 +477,7 @@ def lft_model(
     ShapeError
         W not of length 2, disturbance array not 8×2.
     """
-    p = _check_params(params)
+    p = params_or_default(params)
     Wa = finite_array("W", W, (2,))
     if np.any(Wa <= 0.0) or np.any(Wa >= 1.0):
         raise ParameterError(f"W must lie in the open interval (0, 1), got {Wa.tolist()}")

@@ -8,8 +8,9 @@ from typing import Any
 
 from . import _core
 from ._validate import as_float
+from .errors import ParameterError
 
-__all__ = ["Params"]
+__all__ = ["Params", "params_or_default"]
 
 
 @dataclass(frozen=True)
@@ -85,3 +86,20 @@ class Params:
         alpha_4 = (m1 Lc1 + m2 L1) g, alpha_5 = m2 g Lc2.
         """
         return self._inner.alphas()  # type: ignore[attr-defined]
+
+
+def params_or_default(params: Any, name: str = "params") -> Params:
+    """``params`` if it is a :class:`Params`, Table 2 (``Params()``) for None.
+
+    The one check behind every ``params=`` argument of the package (plant, model, scenario, closed loop).
+
+    Raises
+    ------
+    fjms.errors.ParameterError
+        Anything else; the message names ``name``.
+    """
+    if params is None:
+        return Params()
+    if not isinstance(params, Params):
+        raise ParameterError(f"{name} must be a fjms.Params (None: Table 2), got {type(params).__name__}")
+    return params

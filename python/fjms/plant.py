@@ -23,8 +23,7 @@ import numpy as np
 
 from . import _core
 from ._validate import as_float, as_float_array, as_int
-from .errors import ParameterError
-from .params import Params
+from .params import Params, params_or_default
 
 __all__ = ["dynamics", "rk4_step", "simulate", "simulate_fixed_gain", "Trajectories", "MAX_THREADS"]
 
@@ -63,11 +62,7 @@ class Trajectories:
 
 
 def _inner(params: Params | None) -> Any:
-    if params is None:
-        params = Params()
-    if not isinstance(params, Params):
-        raise ParameterError(f"params must be a fjms.Params, got {type(params).__name__}")
-    return params._inner  # type: ignore[attr-defined]
+    return params_or_default(params)._inner  # type: ignore[attr-defined]
 
 
 def _rk4_settings(Ts: Any, substeps: Any) -> tuple[float, int]:
@@ -78,6 +73,20 @@ def _threads(threads: Any) -> int | None:
     if threads is None:
         return None
     return as_int("threads", threads, minimum=1, maximum=MAX_THREADS)
+
+
+def _batch_arguments(arrays: tuple[tuple[str, Any, int | None], ...], params: Any, Bw: Any, Ts: Any, substeps: Any,
+                     threads: Any) -> tuple[Any, ...]:
+    """The arguments of the batched core calls, converted in the core's order.
+
+    ``arrays`` are the leading ``(name, value, ndim)`` arrays of the call (``K``, ``x0``, the sequences); the
+    rest is the same for :func:`simulate` and :func:`simulate_fixed_gain`. Returns
+    ``(*arrays, params._inner, Bw, ts, substeps, threads)``; exact shapes are checked by the Rust core, which
+    names the argument.
+    """
+    ts, n = _rk4_settings(Ts, substeps)
+    converted = tuple(as_float_array(name, value, ndim=ndim) for name, value, ndim in arrays)
+    return (*converted, _inner(params), as_float_array("Bw", Bw), ts, n, _threads(threads))
 
 
 def dynamics(x: Any, u: Any, w: Any, *, params: Params | None = None, k: Any, Bw: Any) -> np.ndarray:
@@ -180,19 +189,8 @@ def simulate(
     -------
     Trajectories
     """
-    ts, n = _rk4_settings(Ts, substeps)
-    states, inputs, div = _core.simulate(
-        as_float_array("x0", x0, ndim=2),
-        as_float_array("u_seq", u_seq, ndim=3),
-        as_float_array("w_seq", w_seq, ndim=3),
-        as_float_array("k_seq", k_seq, ndim=3),
-        _inner(params),
-        as_float_array("Bw", Bw),
-        ts,
-        n,
-        _threads(threads),
-    )
-    return Trajectories(states, inputs, div)
+    arrays = (("x0", x0, 2), ("u_seq", u_seq, 3), ("w_seq", w_seq, 3), ("k_seq", k_seq, 3))
+    return Trajectories(*_core.simulate(*_batch_arguments(arrays, params, Bw, Ts, substeps, threads)))
 
 
 def simulate_fixed_gain(
@@ -224,16 +222,5 @@ def simulate_fixed_gain(
     Trajectories
         ``inputs[b, j] = K @ states[b, j]`` while the case is finite.
     """
-    ts, n = _rk4_settings(Ts, substeps)
-    states, inputs, div = _core.simulate_fixed_gain(
-        as_float_array("K", K),
-        as_float_array("x0", x0, ndim=2),
-        as_float_array("w_seq", w_seq, ndim=3),
-        as_float_array("k_seq", k_seq, ndim=3),
-        _inner(params),
-        as_float_array("Bw", Bw),
-        ts,
-        n,
-        _threads(threads),
-    )
-    return Trajectories(states, inputs, div)
+    arrays = (("K", K, None), ("x0", x0, 2), ("w_seq", w_seq, 3), ("k_seq", k_seq, 3))
+    return Trajectories(*_core.simulate_fixed_gain(*_batch_arguments(arrays, params, Bw, Ts, substeps, threads)))

@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ParameterError, ScenarioError
-from .params import Params
+from .errors import ScenarioError
+from .params import Params, params_or_default
 
 __all__ = ["Scenario", "CONSTRAINT_MODES"]
 
@@ -77,13 +77,6 @@ def _rows(key: str, v: Any, width: int) -> list[tuple[Any, ...]]:
             raise ScenarioError(f"scenario key {key!r}: row {i} must be a list of {width} numbers, got {r!r}")
         rows.append(tuple(r))
     return rows
-
-
-def _check_params(params: Any) -> Params:
-    p = Params() if params is None else params
-    if not isinstance(p, Params):
-        raise ParameterError(f"params must be fjms.Params, got {type(p).__name__}")
-    return p
 
 
 def _check_scenario(scenario: Any) -> "Scenario":
@@ -259,7 +252,7 @@ class Scenario:
         ndarray, shape (steps, 2)
             [N·m/rad].
         """
-        params = _check_params(params)
+        params = params_or_default(params)
         out = np.empty((self.steps, 2))
         for a, f1, f2 in self.stiffness:
             out[a:, 0] = params.k1 * f1
@@ -272,7 +265,7 @@ class Scenario:
         """The disturbance input matrix Bω (8, 2) of the named channel (:func:`fjms.model.disturbance_matrix`)."""
         from . import model
 
-        return np.asarray(model.disturbance_matrix(self.disturbance, _check_params(params)))
+        return np.asarray(model.disturbance_matrix(self.disturbance, params_or_default(params)))
 
     # ---------------------------------------------------------------------------------------- conversion
     def to_dict(self) -> dict[str, Any]:
