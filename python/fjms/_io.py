@@ -1,7 +1,11 @@
-"""Crash-safe file output shared by the campaign store and the reports (internal)."""
+"""Crash-safe file output and JSON conversion shared by the campaign store and the reports (internal).
+
+Lowest layer with ``errors`` and ``_validate``: imports nothing of ``fjms``.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import tempfile
@@ -60,3 +64,21 @@ def json_safe(obj: Any) -> Any:
     if isinstance(obj, (list, tuple)):
         return [json_safe(v) for v in obj]
     return obj
+
+
+def jsonable(obj: Any) -> Any:
+    """``obj`` as JSON-ready Python values: numpy arrays and scalars unwrapped, mappings with str keys, tuples
+    as lists, dataclass instances as dicts of their fields, anything else as its ``repr``; NaN stays NaN."""
+    if obj is None or isinstance(obj, (bool, int, float, str)):
+        return obj
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.generic,)):
+        return obj.item()
+    if isinstance(obj, Mapping):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    return repr(obj)

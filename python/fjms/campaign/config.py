@@ -17,6 +17,7 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
+from .._io import jsonable
 from ..errors import ParameterError, ScenarioError, ShapeError
 
 
@@ -34,7 +35,6 @@ EXECUTION_COLUMNS = ("wall_time", "solve_time_median", "solve_time_max", "attemp
 _LHS_WORD = 0x4C485331
 
 
-
 def _finite(name: str, value: Any) -> float:
     try:
         v = float(value)
@@ -43,7 +43,6 @@ def _finite(name: str, value: Any) -> float:
     if isinstance(value, bool) or not math.isfinite(v):
         raise ParameterError(f"{name} must be a finite real number, got {value!r}")
     return v
-
 
 
 def _limit_pair(name: str, value: Any) -> tuple[float, float]:
@@ -58,12 +57,10 @@ def _limit_pair(name: str, value: Any) -> tuple[float, float]:
     return out
 
 
-
 def _integer(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise ParameterError(f"{name} must be an integer, got {value!r}")
     return int(value)
-
 
 
 @dataclass(frozen=True)
@@ -79,7 +76,7 @@ class CampaignConfig:
     controller : {"rchc", "rcmhhc"}
         RCHC = fixed gain of (51); RCMHHC = moving-horizon controller of (59).
     constraint_mode : {"paper", "consistent"}
-        Form of the constraint LMI (54) used by RCMHHC (see ``FACTS.md``); recorded for RCHC.
+        Form of the constraint LMI (54) used by RCMHHC (see docs/paper_errata.md, "The paper's (54) versus the consistent mode"); recorded for RCHC.
     scenario : dict or None
         ``closed_loop.Scenario.to_dict()`` of the base scenario; None = the paper's section 6.
     steps : int or None
@@ -183,7 +180,6 @@ class CampaignConfig:
         return json.loads(json.dumps(d))
 
 
-
 @dataclass(frozen=True)
 class Case:
     """One case of a plan.
@@ -230,10 +226,8 @@ class Case:
         }
 
 
-
 def _case_rng(seed: int, case_id: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(case_id,)))
-
 
 
 def plan(config: CampaignConfig, ids: Iterable[int] | None = None) -> list[Case]:
@@ -291,11 +285,9 @@ def plan(config: CampaignConfig, ids: Iterable[int] | None = None) -> list[Case]
     return cases
 
 
-
 def _check_path(name: str, value: Any) -> None:
     if not isinstance(value, (str, os.PathLike)) or str(value) == "":
         raise ParameterError(f"{name} must be a non-empty directory path, got {value!r}")
-
 
 
 def _check_progress(progress: Any) -> None:
@@ -303,28 +295,9 @@ def _check_progress(progress: Any) -> None:
         raise ParameterError(f"progress must be a callable(done, total) or None, got {type(progress).__name__}")
 
 
-
 def _check_params(params: Any) -> None:
     if params is not None and not isinstance(params, Mapping) and not callable(getattr(params, "as_dict", None)):
         raise ParameterError(f"params must be a fjms.Params, its as_dict() or None, got {type(params).__name__}")
-
-
-
-def _jsonable(obj: Any) -> Any:
-    if obj is None or isinstance(obj, (bool, int, float, str)):
-        return obj
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.generic,)):
-        return obj.item()
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: _jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-    return repr(obj)
-
 
 
 def _scenario_dict(scenario: Any) -> dict[str, Any] | None:
@@ -342,7 +315,7 @@ def _scenario_dict(scenario: Any) -> dict[str, Any] | None:
         d = None
     if d is not None:
         try:
-            return json.loads(json.dumps(_jsonable(d), allow_nan=False))
+            return json.loads(json.dumps(jsonable(d), allow_nan=False))
         except ValueError as exc:  # NaN/inf in a value
             raise ScenarioError(f"scenario values must be finite JSON values: {exc}") from None
     raise ScenarioError(f"scenario must be a Scenario, a dict, a TOML path or None, got {type(scenario).__name__}")

@@ -6,17 +6,16 @@ must not import the local process runner, :mod:`fjms.campaign.runner` or the wor
 
 from __future__ import annotations
 
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 from ..errors import ParameterError
 from .config import Case
-from .faults import _error_row, _run_task
+from .faults import _Recorder, _run_task
 from .store import Store
 
 
 #: Dask exceptions that mean "the worker running it went away", not "the case failed".
 _DASK_LOST = ("KilledWorker", "CommClosedError", "CancelledError", "FutureCancelledError", "WorkerLostError")
-
 
 
 def _connect_dask(scheduler: str, timeout: float) -> Any:
@@ -36,22 +35,19 @@ def _connect_dask(scheduler: str, timeout: float) -> Any:
         ) from None
 
 
-
 def _execute_dask(
     client: Any,
     store: Store,
     evaluator: Any,
     prepared: Any,
-    cases: dict[int, Case],
+    cases: Mapping[int, Case],
     pending: list[list[int]],
     faults: Mapping[str, frozenset[int]],
-    on_rows: Callable[[list[dict[str, Any]]], None],
-    give_up: Callable[[list[int], str], list[int]],
-) -> int:
+    rec: _Recorder,
+) -> None:
+    """Run the tasks ``pending`` on the Dask cluster of ``client``; rows go to ``rec``."""
     from distributed import as_completed
 
-    config = evaluator.config
-    n0 = len(store.finished_ids())
     # evaluator and prepared context travel inside each task (they are small): scattered data would be lost
     # with the worker holding it, taking every dependent task with it
     futs = {}
@@ -68,12 +64,11 @@ def _execute_dask(
                     rows = fut.result()
                 except Exception as exc:
                     if type(exc).__name__ in _DASK_LOST:
-                        pending.extend([[i] for i in give_up(ids, f"dask worker lost: {exc}")])
+                        pending.extend([[i] for i in rec.give_up(ids, f"dask worker lost: {exc}")])
                         continue
-                    rows = [_error_row(cases[i], config, f"{type(exc).__name__}: {exc}") for i in ids]
-                on_rows(rows)
+                    rows = rec.error_rows(ids, exc)
+                rec.on_rows(rows)
     except BaseException:
         for f in futs:
             f.cancel()
         raise
-    return len(store.finished_ids()) - n0

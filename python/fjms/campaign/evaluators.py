@@ -20,9 +20,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .._io import atomic_write_text
+from .._io import atomic_write_text, jsonable
 from ..errors import ParameterError, SolverError, StateError
-from .config import CampaignConfig, Case, _jsonable
+from .config import CampaignConfig, Case
 from .metrics import metrics_batch, metrics_from_trajectory
 
 
@@ -34,7 +34,6 @@ def _package_version() -> str:
         return version("fjms")
     except Exception:  # PackageNotFoundError or a broken metadata install
         return "unknown"
-
 
 
 def _case_scenario(base: Any, case: Case, W: Sequence[float]) -> Any:
@@ -50,7 +49,6 @@ def _case_scenario(base: Any, case: Case, W: Sequence[float]) -> Any:
     if case.phase is not None:
         changes["w_phase"] = float(case.phase)
     return base.replace(**changes)
-
 
 
 def _load_gain(path: Path) -> dict[str, Any]:
@@ -70,7 +68,6 @@ def _load_gain(path: Path) -> dict[str, Any]:
     return rec
 
 
-
 def _base_scenario(config: CampaignConfig) -> Any:
     from .. import closed_loop
 
@@ -83,7 +80,6 @@ def _base_scenario(config: CampaignConfig) -> Any:
         # a shorter run keeps the parts of the disturbance windows that fall inside it
         changes["w_windows"] = tuple((a, min(b, S - 1), s) for a, b, s in sc.w_windows if a < S)
     return sc.replace(**changes)
-
 
 
 @dataclass
@@ -142,7 +138,7 @@ class FixedGainEvaluator:
                 "solver": str(res.solver),
                 "iterations": int(res.iterations) if res.iterations is not None else None,
                 "solve_time": float(res.solve_time),
-                "verification": _jsonable(verification),
+                "verification": jsonable(verification),
                 "rho_f": float(base.rho_f),
             }
             if gain_path is not None:
@@ -186,7 +182,6 @@ class FixedGainEvaluator:
             )
             rows.append(row)
         return rows
-
 
 
 @dataclass
@@ -239,7 +234,6 @@ class MovingHorizonEvaluator:
         return rows
 
 
-
 def _moving_horizon_columns(res: Any) -> dict[str, Any]:
     # only the samples that were run: after a divergence the rest hold status "not_run" and NaN, which is
     # neither a solver failure nor a solve time (as in ClosedLoopResult.summary)
@@ -262,13 +256,11 @@ def _moving_horizon_columns(res: Any) -> dict[str, Any]:
     }
 
 
-
 def _params(d: Mapping[str, float]) -> Any:
     """fjms.Params from its as_dict() (the Rust-backed object does not pickle, so tasks carry the dict)."""
     from ..params import Params
 
     return Params(**d)
-
 
 
 def _limits(params: Any, W: Sequence[float], scenario: Any) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -277,7 +269,6 @@ def _limits(params: Any, W: Sequence[float], scenario: Any) -> tuple[tuple[float
 
     m = model.lft_model(params, W=tuple(W), disturbance=scenario.disturbance)
     return tuple(float(v) for v in m.u_max), tuple(float(v) for v in m.q_max)  # type: ignore[return-value]
-
 
 
 @dataclass
@@ -348,13 +339,11 @@ class LinearTestEvaluator:
         return rows
 
 
-
 def default_evaluator(config: CampaignConfig, *, params: Any = None, threads: int | None = None) -> Any:
     """The evaluator of ``config.controller``: RCHC → :class:`FixedGainEvaluator`, RCMHHC → moving horizon."""
     if config.controller == "rchc":
         return FixedGainEvaluator(config, params=params, threads=threads)
     return MovingHorizonEvaluator(config, params=params)
-
 
 
 def _check_backend(backend: str) -> None:

@@ -15,15 +15,16 @@ holds comma-separated ``ACTION:CASE_ID`` items:
     the driver raises ``KeyboardInterrupt`` (as Ctrl-C would) right after case ``i`` has been stored.
 
 Attempts are counted in the store, so "first attempt" survives a driver restart.  The worker-side faults are
-applied in :func:`_run_task` (the function every runner ships to its workers), the driver-side ones by the
-runners.  Imports config and evaluators of this package; must not import the store or the runners.
+applied in :func:`_run_task` (the function every runner ships to its workers), the driver-side ones in
+:class:`_Recorder` (what every runner does with a finished task).  Imports config and evaluators of this package;
+must not import the store (it is handed one) or the runners.
 """
 
 from __future__ import annotations
 
 import os
 import signal
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from ..errors import ParameterError, StateError
 from .config import CampaignConfig, Case
@@ -35,10 +36,8 @@ FAULT_ENV = "FJMS_FAULT_INJECT"
 FAULT_ACTIONS = ("kill", "kill-always", "raise", "driver-kill", "driver-int")
 
 
-
 class InjectedFault(RuntimeError):
     """The error raised by a ``raise:i`` item of ``FJMS_FAULT_INJECT`` (test-only)."""
-
 
 
 def parse_faults(spec: str | None) -> dict[str, frozenset[int]]:
@@ -61,13 +60,11 @@ def parse_faults(spec: str | None) -> dict[str, frozenset[int]]:
     return {a: frozenset(v) for a, v in out.items()}
 
 
-
 def _error_row(case: Case, config: CampaignConfig, message: str) -> dict[str, Any]:
     row = case.columns(config)
     row["error"] = message
     row["fjms_version"] = _package_version()
     return row
-
 
 
 def _run_task(
@@ -109,3 +106,58 @@ def _run_task(
     for c in cases:
         rows[c.case_id]["attempts"] = int(attempts.get(c.case_id, 1))
     return [rows[c.case_id] for c in cases]
+
+
+class _Recorder:
+    """The driver's side of finished tasks, shared by the local and the Dask runner.
+
+    :meth:`on_rows` stores rows durably (one transaction per task), reports progress and applies the
+    driver-side faults; :meth:`give_up` decides which cases of a lost task get another attempt and stores the
+    others as ``WorkerLost`` errors.  ``n_new`` counts the rows this run stored.
+    """
+
+    def __init__(
+        self,
+        store: Any,
+        cases: Mapping[int, Case],
+        config: CampaignConfig,
+        faults: Mapping[str, frozenset[int]],
+        max_attempts: int,
+        progress: Callable[[int, int], None] | None,
+        done0: int,
+        total: int,
+    ):
+        self.store, self.cases, self.config, self.faults = store, cases, config, faults
+        self.max_attempts, self.progress, self.done, self.total = max_attempts, progress, done0, total
+        self.n_new = 0
+
+    def on_rows(self, rows: list[dict[str, Any]]) -> None:
+        k = self.store.put(rows)
+        self.n_new += k
+        self.done += k
+        if self.progress is not None:
+            self.progress(self.done, self.total)
+        for r in rows:
+            cid = int(r["case_id"])
+            if cid in self.faults["driver-kill"]:
+                os.kill(os.getpid(), signal.SIGKILL)
+            if cid in self.faults["driver-int"]:
+                raise KeyboardInterrupt(f"{FAULT_ENV} driver-int:{cid}")
+
+    def error_rows(self, ids: Sequence[int], exc: BaseException) -> list[dict[str, Any]]:
+        """Rows carrying a transport failure (pickling, a failed future) for every case of a task."""
+        return [_error_row(self.cases[i], self.config, f"{type(exc).__name__}: {exc}") for i in ids]
+
+    def give_up(self, ids: list[int], why: str) -> list[int]:
+        """Split ids into those still allowed another attempt and store the others as errors."""
+        att = self.store.attempts(ids)
+        retry = [i for i in ids if att[i] < self.max_attempts]
+        dead = [i for i in ids if att[i] >= self.max_attempts]
+        if dead:
+            rows = []
+            for i in dead:
+                r = _error_row(self.cases[i], self.config, f"WorkerLost: {why} ({att[i]} attempts)")
+                r["attempts"] = att[i]
+                rows.append(r)
+            self.on_rows(rows)
+        return retry

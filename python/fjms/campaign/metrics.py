@@ -19,7 +19,6 @@ from .config import _integer, _limit_pair
 CONSTRAINTS = ("u1", "u2", "q1", "q2")
 
 
-
 def metrics_from_trajectory(
     x: np.ndarray,
     u: np.ndarray,
@@ -85,7 +84,6 @@ def metrics_from_trajectory(
     out["diverged"] = diverged
     out["diverged_at"] = int(diverged_at)
     return out
-
 
 
 def metrics_batch(

@@ -1,8 +1,8 @@
 """The local runner: a process pool with an orphan watchdog, suspects rerun alone after a worker crash.
 
-Owns :func:`_execute` (submit tasks, store rows as they finish, replace dead workers; hands over to the Dask
-runner when a client is given).  Imports config, faults, store and the Dask runner of this package; must not
-import :mod:`fjms.campaign.runner` or the worst-case search.
+Owns :func:`_execute` (submit tasks, hand rows to the driver's recorder as they finish, replace dead
+workers).  Imports config, faults and store of this package; must not import the Dask runner,
+:mod:`fjms.campaign.runner` or the worst-case search.
 """
 
 from __future__ import annotations
@@ -13,17 +13,11 @@ import multiprocessing
 import os
 import signal
 import time
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping
 
 from .config import Case
-from .dask_runner import _execute_dask
-from .faults import FAULT_ENV, _error_row, _run_task
+from .faults import _Recorder, _run_task
 from .store import Store
-
-
-def _chunks(ids: Sequence[int], size: int) -> list[list[int]]:
-    return [list(ids[k : k + size]) for k in range(0, len(ids), size)]
-
 
 
 def _proc_identity(pid: int) -> tuple[str, str] | None:
@@ -47,14 +41,12 @@ def _proc_identity(pid: int) -> tuple[str, str] | None:
     return (fields[0], fields[19])  # state, starttime (fields 3 and 22 of proc(5))
 
 
-
 def _orphan_watchdog(driver: int, start: str) -> None:
     while True:
         time.sleep(0.5)
         ident = _proc_identity(driver)
         if ident is None or ident[0] in ("Z", "X") or (start and ident[1] != start):
             os._exit(1)
-
 
 
 def _worker_init(driver: int, start: str) -> None:
@@ -70,7 +62,6 @@ def _worker_init(driver: int, start: str) -> None:
     threading.Thread(target=_orphan_watchdog, args=(driver, start), daemon=True, name="fjms-orphan-watchdog").start()
 
 
-
 def _new_pool(workers: int) -> cf.ProcessPoolExecutor:
     ctx = multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn")
     ident = _proc_identity(os.getpid())
@@ -80,59 +71,17 @@ def _new_pool(workers: int) -> cf.ProcessPoolExecutor:
     )
 
 
-
 def _execute(
     store: Store,
     evaluator: Any,
     prepared: Any,
-    cases: dict[int, Case],
-    bs: int,
+    cases: Mapping[int, Case],
+    pending: list[list[int]],
     workers: int,
-    client: Any,
     faults: Mapping[str, frozenset[int]],
-    max_attempts: int,
-    progress: Callable[[int, int], None] | None,
-    done0: int,
-    total: int,
-) -> int:
-    """Submit tasks, store results as they finish, replace dead workers; returns #cases stored."""
-    config = evaluator.config
-    pending = _chunks(sorted(cases), bs)
-    done = done0
-    n_new = 0
-
-    def on_rows(rows: list[dict[str, Any]]) -> None:
-        nonlocal done, n_new
-        k = store.put(rows)
-        n_new += k
-        done += k
-        if progress is not None:
-            progress(done, total)
-        for r in rows:
-            cid = int(r["case_id"])
-            if cid in faults["driver-kill"]:
-                os.kill(os.getpid(), signal.SIGKILL)
-            if cid in faults["driver-int"]:
-                raise KeyboardInterrupt(f"{FAULT_ENV} driver-int:{cid}")
-
-    def give_up(ids: list[int], why: str) -> list[int]:
-        """Split ids into those still allowed another attempt and store the others as errors."""
-        att = store.attempts(ids)
-        retry = [i for i in ids if att[i] < max_attempts]
-        dead = [i for i in ids if att[i] >= max_attempts]
-        if dead:
-            rows = []
-            for i in dead:
-                r = _error_row(cases[i], config, f"WorkerLost: {why} ({att[i]} attempts)")
-                r["attempts"] = att[i]
-                rows.append(r)
-            on_rows(rows)
-        return retry
-
-    if client is not None:
-        _execute_dask(client, store, evaluator, prepared, cases, pending, faults, on_rows, give_up)
-        return n_new
-
+    rec: _Recorder,
+) -> None:
+    """Run the tasks ``pending`` (lists of case ids) in local worker processes; rows go to ``rec``."""
     # A sliding window of 2·W tasks in flight.  A dead worker breaks the whole pool and every task in flight
     # fails with it, so the cases of those tasks become *suspects*: they are rerun one case at a time in a
     # single-worker pool, where a crash can only be the running case's own.  A case is given up (stored with
@@ -173,8 +122,8 @@ def _execute(
                         broken.append(ids)
                         continue
                     except Exception as exc:  # pickling or other transport failure: store the error per case
-                        rows = [_error_row(cases[i], config, f"{type(exc).__name__}: {exc}") for i in ids]
-                    on_rows(rows)
+                        rows = rec.error_rows(ids, exc)
+                    rec.on_rows(rows)
                 while not (broken or dead) and source and len(inflight) < window:
                     submit_next()
         except BaseException:
@@ -188,7 +137,6 @@ def _execute(
         pool.shutdown(wait=True)
         for ids in broken:
             if isolate:  # a lone case crashed its worker: it is the culprit
-                suspects.extendleft([[i] for i in give_up(ids, "worker process died")])
+                suspects.extendleft([[i] for i in rec.give_up(ids, "worker process died")])
             else:
                 suspects.extend([[i] for i in ids])
-    return n_new

@@ -12,7 +12,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,17 +29,16 @@ from .config import (
     _scenario_dict,
     plan,
 )
-from .dask_runner import _connect_dask
+from .dask_runner import _connect_dask, _execute_dask
 from .evaluators import _base_scenario, _check_backend, _package_version, default_evaluator
-from .faults import FAULT_ENV, parse_faults
+from .faults import FAULT_ENV, _Recorder, parse_faults
 from .processes import _execute
-from .store import _RUNS_NAME, Store
+from .store import _RUNS_NAME, Store, _prepare_dir
 
 
 _META_NAME = "campaign.json"
 
 _FORMAT = 1
-
 
 
 @dataclass(frozen=True)
@@ -74,7 +72,6 @@ class CampaignResult:
     wall_time: float
 
 
-
 def _versions() -> dict[str, str]:
     out = {"fjms": _package_version(), "python": sys.version.split()[0]}
     for mod in ("numpy", "scipy", "cvxpy", "clarabel", "pandas", "pyarrow"):
@@ -83,18 +80,6 @@ def _versions() -> dict[str, str]:
         except Exception:
             out[mod] = "unavailable"
     return out
-
-
-
-def _prepare_dir(out: Path) -> None:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".probe.", dir=out)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise ParameterError(f"out directory {str(out)!r} is not writable: {exc}") from None
-
 
 
 def _check_meta(out: Path, config: CampaignConfig) -> None:
@@ -124,7 +109,6 @@ def _check_meta(out: Path, config: CampaignConfig) -> None:
         "fault_env": FAULT_ENV,
     }
     atomic_write_text(meta_path, json.dumps(meta, indent=2))
-
 
 
 def run(
@@ -263,14 +247,17 @@ def run(
                 prepared = evaluator.prepare(out_path)
                 cases = {c.case_id: c for c in plan(config, todo)}
                 bs = batch_size or max(1, min(int(evaluator.batch_size), math.ceil(len(todo) / (4 * workers))))
+                pending = [todo[k : k + bs] for k in range(0, len(todo), bs)]
+                rec = _Recorder(store, cases, config, faults, max_attempts, progress, len(done_before), config.n)
                 try:
-                    n_run = _execute(
-                        store, evaluator, prepared, cases, bs, workers, client, faults, max_attempts,
-                        progress, len(done_before), config.n,
-                    )
+                    if client is not None:
+                        _execute_dask(client, store, evaluator, prepared, cases, pending, faults, rec)
+                    else:
+                        _execute(store, evaluator, prepared, cases, pending, workers, faults, rec)
                 except KeyboardInterrupt:
                     store.compact()  # every finished case is already durable in the store
                     raise
+                n_run = rec.n_new
             store.compact()
             n_err = sum(1 for r in store.rows() if r.get("error"))
     finally:

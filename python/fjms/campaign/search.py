@@ -1,7 +1,7 @@
 """The worst-case search :func:`worst_case`: vertices of δ, then bounded Nelder–Mead, rerun of the worst point.
 
-Imports config, evaluators and the runner's directory check of this package; must not import the store or
-the process/Dask runners (it evaluates in the calling process).
+Imports config, evaluators and the directory check of the store module of this package; must not import the
+runners (it evaluates in the calling process and stores nothing in ``store.sqlite``).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .._io import atomic_write_bytes, atomic_write_text, json_safe
+from .._io import atomic_write_bytes, atomic_write_text, json_safe, jsonable
 from ..errors import ParameterError
 from .config import (
     CampaignConfig,
@@ -25,11 +25,10 @@ from .config import (
     _check_progress,
     _finite,
     _integer,
-    _jsonable,
     _scenario_dict,
 )
 from .evaluators import _base_scenario, _case_scenario, _check_backend, _params, default_evaluator
-from .runner import _prepare_dir
+from .store import _prepare_dir
 
 
 @dataclass(frozen=True)
@@ -64,7 +63,6 @@ class WorstCaseResult:
     evaluations: list[dict[str, Any]]
     guarantee: dict[str, Any]
     files: list[Path] = field(default_factory=list)
-
 
 
 def worst_case(
@@ -199,20 +197,19 @@ def worst_case(
         amplitude_scale=float(theta[2]),
         phase=ph,
         worst_peak_norm=float(best["obj"]),
-        row=_jsonable(best["row"]),
+        row=jsonable(best["row"]),
         evaluations=evaluations,
         guarantee=guarantee,
         files=files,
     )
     if out is not None:
         p = Path(out) / "worst_case.json"
-        record = json_safe(_jsonable({k: getattr(result, k) for k in
+        record = json_safe(jsonable({k: getattr(result, k) for k in
                                          ("delta", "amplitude_scale", "phase", "worst_peak_norm", "row",
                                           "guarantee", "evaluations")}))
         atomic_write_text(p, json.dumps(record, indent=2, allow_nan=False))
         result.files.append(p)
     return result
-
 
 
 def _guarantee(
@@ -256,7 +253,6 @@ def _guarantee(
         files.append(p)
     g["_files"] = files
     return g
-
 
 
 def _nanmax_or_nan(a: Any) -> float:

@@ -14,15 +14,24 @@ import tempfile
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
-from .._io import fsync_dir
+from .._io import fsync_dir, jsonable
 from ..errors import ParameterError, StateError
-from .config import _integer, _jsonable
+from .config import _integer
 
 
 _STORE_NAME = "store.sqlite"
 
 _RUNS_NAME = "runs.parquet"
 
+
+def _prepare_dir(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".probe.", dir=out)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ParameterError(f"out directory {str(out)!r} is not writable: {exc}") from None
 
 
 class Store:
@@ -107,7 +116,7 @@ class Store:
             if not isinstance(r, Mapping) or "case_id" not in r:
                 raise ParameterError(f"rows[{j}] must be a mapping with a 'case_id' key, got {r!r:.80}")
             cid = _integer(f"rows[{j}]['case_id']", r["case_id"])
-            items.append((cid, json.dumps(_jsonable(dict(r)), allow_nan=True)))
+            items.append((cid, json.dumps(jsonable(dict(r)), allow_nan=True)))
         new = 0
         with self._transaction():
             for cid, text in items:

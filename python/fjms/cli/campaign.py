@@ -3,6 +3,8 @@
 :func:`register` adds them to the subparsers object of :mod:`fjms.cli`.  Each handler takes the parsed
 arguments and returns an exit code: 0 done, 2 bad arguments (also: unwritable DIR, unreachable scheduler,
 resuming with other arguments), 3 the run failed, 130 interrupted (Ctrl-C; every finished case is on disk).
+Imports ``fjms.campaign`` and ``fjms.report`` lazily inside the handlers (``fjms --help`` stays fast); must
+not import the ``paper`` subcommand.
 """
 
 from __future__ import annotations
@@ -15,10 +17,10 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..errors import FjmsError, ParameterError, ScenarioError, ShapeError
+from ._common import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE
 
 __all__ = ["register", "cmd_campaign", "cmd_report", "cmd_worst_case"]
 
-EXIT_OK, EXIT_USAGE, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 2, 3, 130
 
 _CAMPAIGN_DESCRIPTION = """\
 Monte Carlo robustness campaign over the stiffness uncertainty delta on the nonlinear closed loop.
@@ -35,7 +37,7 @@ rerunning the same command resumes and skips finished cases; other arguments are
 summary.json (as written by `fjms report DIR`).
 
 Fault injection for tests: FJMS_FAULT_INJECT="kill:3,raise:5,driver-kill:7,driver-int:7" (see
-fjms.campaign).
+fjms.campaign.faults).
 """
 
 
