@@ -9,7 +9,8 @@ fixed gain) and the assembly of the result (:func:`_assemble`).
 This module owns the loop and its result, not the scenario: :class:`Scenario` and its validation live in
 :mod:`fjms.scenario` and are re-exported here (``fjms.closed_loop.Scenario`` keeps working). It imports only
 :mod:`fjms.scenario`, the model/plant layer and (inside :func:`build_controller`) :mod:`fjms.controllers`; never
-campaign, report, plots or cli.
+campaign, report, plots or cli. (About 650 lines, a little over the ~600 guide: the result's summaries and
+long-format frame are kept beside the loop that fills its arrays.)
 
 Conventions
 -----------

@@ -1,7 +1,8 @@
 """Matrix exponential and zero-order-hold discretisation (paper eq. 27), computed in Rust.
 
 All three functions accept anything ``numpy.asarray(..., float)`` converts and return new
-C-contiguous float64 arrays.
+C-contiguous float64 arrays. A facade over the Rust core: it imports only ``fjms._core`` and
+:mod:`fjms._validate` (never the model or anything above it).
 """
 
 from __future__ import annotations

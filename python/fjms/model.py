@@ -19,6 +19,9 @@ The discrete model (eq. 27) is the exact zero-order hold of the nominal matrices
 through the Rust core (:func:`fjms.discretize.zoh`); the uncertainty enters it only to first
 order in δ (``E1d = ∫ e^{Aτ} dτ E1``), see :meth:`DiscreteLFTModel.exact_discrete` for the
 exact discretisation of the linearisation at a given δ.
+
+This module owns the linear models; it imports :mod:`fjms.params`, :mod:`fjms.discretize` and the
+foundations, never the LMIs, the controllers, the loop or anything above them (tests/test_architecture.py).
 """
 
 from __future__ import annotations

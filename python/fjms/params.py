@@ -1,4 +1,8 @@
-"""Physical parameters of the two-link flexible-joint manipulator (paper Table 2)."""
+"""Physical parameters of the two-link flexible-joint manipulator (paper Table 2).
+
+Owns :class:`Params` and the one ``params=`` check of the package (:func:`params_or_default`). Imports only the
+Rust core, :mod:`fjms.errors` and :mod:`fjms._validate`; never the model, the LMIs or anything above them.
+"""
 
 from __future__ import annotations
 

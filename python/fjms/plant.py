@@ -12,6 +12,9 @@ scenario, so they are an argument, not a parameter). Integration is classical RK
 Arrays may be anything ``numpy.asarray(..., float)`` converts, in any memory layout.
 Errors: wrong shapes raise :class:`fjms.errors.ShapeError`; NaN/inf, ``k <= 0``, ``Ts <= 0``,
 ``substeps < 1`` raise :class:`fjms.errors.ParameterError`; both name the argument.
+
+A facade over the Rust core: it converts arguments and calls ``fjms._core``; it imports only the core,
+:mod:`fjms.params`, :mod:`fjms.errors` and :mod:`fjms._validate` (never the model, the LMIs or the loop).
 """
 
 from __future__ import annotations
