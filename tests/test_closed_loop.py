@@ -447,3 +447,17 @@ def test_batched_path_never_calls_the_plant_with_a_non_finite_gain(monkeypatch):
     K[0, 2] = np.inf
     r = run(FixedGain(K=K), Scenario(steps=5, w_windows=((0, 4, 1.0),), stiffness=((0, 1.0, 1.0),)), batched=True)
     assert r.diverged_at == 0 and r.steps_run == 0 and np.all(np.isnan(r.u))
+
+
+def test_link_rate_is_the_only_channel_with_the_papers_magnitude():
+    """docs/paper_errata.md (Bω not in the paper): with x(0) = 0 and the ω of eq. (64), RCHC's peak |q|/q_max is
+    0.228 on the link-rate channel (paper: 0.2478) and one to three orders of magnitude smaller on the others."""
+    peaks = {}
+    for ch in model.DISTURBANCE_CHANNELS:
+        s = Scenario(disturbance=ch)
+        r = run(closed_loop.build_controller("rchc", s), s)
+        peaks[ch] = float(np.nanmax(np.abs(r.zinf[:, 2:4])))
+    assert peaks["link_rate"] == pytest.approx(0.228, abs=0.005), peaks
+    assert peaks["link_acc"] == pytest.approx(0.020, abs=0.002), peaks
+    assert peaks["link_torque"] == pytest.approx(0.0054, abs=0.0005), peaks
+    assert peaks["motor_torque"] == pytest.approx(0.0011, abs=0.0002), peaks
