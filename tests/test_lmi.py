@@ -362,3 +362,73 @@ def test_backend_panic_is_unknown_but_interrupt_propagates(dm, monkeypatch):
     assert sol.status == "unknown" and "PanicException" in sol.message and sol.K is None
     with pytest.raises(KeyboardInterrupt):
         lmi.solve_rchc(dm, backend="interrupted")
+
+
+# ------------------------------------------------------------------------------------------------
+# the fast verification against the straightforward loop (issue 9, item 4)
+# ------------------------------------------------------------------------------------------------
+
+
+def assert_same_verification(fast, ref):
+    """Same decision and reasons; the same numbers up to rounding (‖M‖₂ from eigvalsh, not the SVD)."""
+    assert fast.passed == ref.passed
+    assert fast.reasons == ref.reasons
+    assert list(fast.lmi_min_eig) == list(ref.lmi_min_eig)
+    for name in (*ref.lmi_min_eig, "min_eig", "min_eig_scaled", "rho_lft", "rho_exact"):
+        a = fast.lmi_min_eig[name] if name in ref.lmi_min_eig else getattr(fast, name)
+        b = ref.lmi_min_eig[name] if name in ref.lmi_min_eig else getattr(ref, name)
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-13, err_msg=name)
+    if ref.zinf_bound is None:
+        assert fast.zinf_bound is None
+    else:
+        np.testing.assert_allclose(fast.zinf_bound, ref.zinf_bound, rtol=1e-12)
+
+
+def candidates(sol, kind):
+    """The solved values, and perturbed or broken versions of them (each must be checked alike)."""
+    base = {"N": sol.N, "R": sol.R, "lam2": sol.lam2, "tc": sol.tc}
+    if kind == "rcmhhc":
+        base["rho"] = sol.rho
+    if sol.vc is not None:
+        base["vc"] = sol.vc
+    rng = np.random.default_rng(11)
+    E = rng.standard_normal((8, 8))
+    out = [base, {**base, "K": sol.K}]
+    out += [{**base, "N": base["N"] + eps * (E + E.T) * np.abs(base["N"]).max()} for eps in (1e-12, 1e-9, 1e-5, 1e-2)]
+    out += [{**base, "R": base["R"] * 1.5}, {**base, "lam2": base["lam2"] * 0.5}, {**base, "tc": -base["tc"]},
+            {**base, "N": -base["N"]}, {**base, "N": np.full((8, 8), np.nan)}, {**base, "R": np.full((2, 8), 1e300)},
+            {**base, "N": base["N"] * 1e300}, {**base, "tc": np.array([np.inf, 1.0])},
+            {**base, "K": np.full((2, 8), 1e307)}, {**base, "K": np.full((2, 8), np.nan)},
+            {**base, "K": sol.K * 3.0}]
+    if kind == "rcmhhc":
+        out += [{**base, "rho": base["rho"] * 0.5}, {**base, "rho": base["rho"] * 100.0}]
+    if "vc" in base:
+        out += [{**base, "vc": -base["vc"]}]
+    return out
+
+
+def test_fast_verify_equals_straightforward_loop(dm, rchc):
+    """lmi.verify (batched eigenvalue problems, cached exact discretisations) returns the same
+    Verification as the one-matrix-at-a-time loop, on real, perturbed and broken candidates."""
+    from fjms.lmi._verify_loop import schur_checks_loop, verify_loop
+
+    x = np.array([0.008, -0.05, -0.006, 0.07, 0.008, -0.05, -0.006, 0.07])
+    cases = [("rchc", "reduced", False, rchc, {"inv_rho54": 1.0 / RHO_F}, RHO_F)]
+    paper = lmi.solve_rchc(dm, RHO_F, form="paper")
+    cases.append(("rchc", "paper", False, paper, {"inv_rho54": 1.0 / RHO_F}, RHO_F))
+    for ck, form in ((None, "reduced"), (30.0, "reduced"), (30.0, "paper")):
+        sol = lmi.solve_rcmhhc(dm, x, sigma=1.0, ck=ck, form=form)
+        assert sol.K is not None, sol.message
+        data = {"x": x, "rho_bound": 2.0 * RHO_F, "inv_rho54": 1.0 / RHO_F, **({"ck": ck} if ck is not None else {})}
+        cases.append(("rcmhhc", form, ck is not None, sol, data, None))
+    n_checked = n_failed = 0
+    for kind, form, with_56, sol, data, rho_f in cases:
+        for values in candidates(sol, kind):
+            for n_grid in (5, 3, 0):
+                kw = dict(kind=kind, form=form, with_56=with_56, data=data, rho_f=rho_f, n_grid=n_grid)
+                assert_same_verification(lmi.verify(dm, values, **kw), verify_loop(dm, values, **kw))
+                n_checked += 1
+            n_failed += not verify_loop(dm, values, **kw).passed
+    assert n_checked >= 150 and n_failed >= 60  # both outcomes, many reasons
+    for K in (rchc.K, rchc.K * 3.0, np.full((2, 8), 1e307)):
+        assert lmi.schur_checks(dm, K) == pytest.approx(schur_checks_loop(dm, K), rel=1e-12)

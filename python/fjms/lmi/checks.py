@@ -126,15 +126,28 @@ def check_matrices(M: Any, name: str = "M") -> dict[str, np.ndarray]:
     return {k: finite_array(f"{name}[{k!r}]", M[k], _MATRIX_SHAPES[k]) for k in _MATRIX_NAMES}
 
 
-def check_dmodel(dmodel: Any) -> Any:
-    """A discrete LFT model: the twelve matrices of eq. (27) (shapes, finite) and ``exact_discrete``."""
+def _dmodel_arrays(dmodel: Any) -> dict[str, np.ndarray]:
+    """The twelve matrices of ``dmodel`` as float arrays, each checked like :func:`finite_array`
+    (a finite float64 ndarray of the right shape is taken as it is, without a copy)."""
     missing = [k for k in _MATRIX_NAMES if not hasattr(dmodel, k)]
     if missing or not callable(getattr(dmodel, "exact_discrete", None)):
         raise ParameterError(
             f"dmodel must be a fjms.model.DiscreteLFTModel (missing {missing or ['exact_discrete']})"
         )
+    out = {}
     for k in _MATRIX_NAMES:
-        finite_array(f"dmodel.{k}", getattr(dmodel, k), _MATRIX_SHAPES[k])
+        a = getattr(dmodel, k)
+        if not (type(a) is np.ndarray and a.dtype == np.float64 and a.shape == _MATRIX_SHAPES[k]
+                and np.isfinite(a).all()):
+            finite_array(f"dmodel.{k}", a, _MATRIX_SHAPES[k])  # raises the error that names the matrix
+            a = np.asarray(a, dtype=float)
+        out[k] = a
+    return out
+
+
+def check_dmodel(dmodel: Any) -> Any:
+    """A discrete LFT model: the twelve matrices of eq. (27) (shapes, finite) and ``exact_discrete``."""
+    _dmodel_arrays(dmodel)
     return dmodel
 
 
@@ -143,5 +156,4 @@ def model_matrices(dmodel: Any) -> dict[str, np.ndarray]:
 
     Raises ParameterError / ShapeError (via :func:`check_dmodel`) for anything else.
     """
-    check_dmodel(dmodel)
-    return {k: np.asarray(getattr(dmodel, k), dtype=float) for k in _MATRIX_NAMES}
+    return _dmodel_arrays(dmodel)

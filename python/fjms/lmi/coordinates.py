@@ -77,29 +77,42 @@ class Coordinates:
                 raise ParameterError(f"M is missing the matrix {key!r}")
         E1d = finite_array("M['E1d']", M["E1d"], (8, 2))
         F1d = finite_array("M['F1d']", M["F1d"], (2, 8))
-        with np.errstate(all="ignore"):  # an N of extreme scale fails the finiteness checks, never warns
-            N = 0.5 * (N + N.T)
-            try:
-                w, V = np.linalg.eigh(N)
-            except np.linalg.LinAlgError as exc:
-                raise SolverError(f"cannot build coordinates from N: {exc}") from None
-            if not np.all(np.isfinite(w)) or w[-1] <= 0.0:
-                raise SolverError("cannot build coordinates from a non-positive N")
-            w = np.maximum(w, w[-1] * 1e-12)
-            try:
-                L = np.linalg.cholesky((V * w) @ V.T)
-                Linv = np.linalg.inv(L)
-            except np.linalg.LinAlgError as exc:
-                raise SolverError(f"cannot build coordinates from N: {exc}") from None
-            e = np.linalg.norm(Linv @ E1d, axis=0)
-            f = np.linalg.norm(F1d @ L, axis=1)
-            s = np.sqrt(np.where((e > 0) & (f > 0), f / np.where(e > 0, e, 1.0), 1.0))
-        if not (np.all(np.isfinite(L)) and np.all(np.isfinite(s)) and np.all(s > 0)):
-            raise SolverError("cannot build coordinates from N: its Cholesky factor or channel scales are not finite")
+        L, _, s = _factor_N(N, E1d, F1d)
+        return _from_factor(cls, L, s, source)
+
+
+def _factor_N(N: np.ndarray, E1d: np.ndarray, F1d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The arithmetic of :meth:`Coordinates.from_N` on validated input: ``(L, inv(L), s)``.
+
+    Raises SolverError where from_N does (no positive eigenvalue, failed factorisation, not finite).
+    """
+    with np.errstate(all="ignore"):  # an N of extreme scale fails the finiteness checks, never warns
+        N = 0.5 * (N + N.T)
         try:
-            return cls(L, s, source)
-        except ParameterError as exc:  # ill-conditioned beyond the floor: not usable coordinates
+            w, V = np.linalg.eigh(N)
+        except np.linalg.LinAlgError as exc:
             raise SolverError(f"cannot build coordinates from N: {exc}") from None
+        if not np.all(np.isfinite(w)) or w[-1] <= 0.0:
+            raise SolverError("cannot build coordinates from a non-positive N")
+        w = np.maximum(w, w[-1] * 1e-12)
+        try:
+            L = np.linalg.cholesky((V * w) @ V.T)
+            Linv = np.linalg.inv(L)
+        except np.linalg.LinAlgError as exc:
+            raise SolverError(f"cannot build coordinates from N: {exc}") from None
+        e = np.linalg.norm(Linv @ E1d, axis=0)
+        f = np.linalg.norm(F1d @ L, axis=1)
+        s = np.sqrt(np.where((e > 0) & (f > 0), f / np.where(e > 0, e, 1.0), 1.0))
+    if not (np.all(np.isfinite(L)) and np.all(np.isfinite(s)) and np.all(s > 0)):
+        raise SolverError("cannot build coordinates from N: its Cholesky factor or channel scales are not finite")
+    return L, Linv, s
+
+
+def _from_factor(cls: type, L: np.ndarray, s: np.ndarray, source: str) -> "Coordinates":
+    try:
+        return cls(L, s, source)
+    except ParameterError as exc:  # ill-conditioned beyond the floor: not usable coordinates
+        raise SolverError(f"cannot build coordinates from N: {exc}") from None
 
 
 def transform_matrices(M: Mapping[str, np.ndarray], c: Coordinates) -> dict[str, np.ndarray]:

@@ -8,8 +8,9 @@ import :mod:`.backends`, :mod:`.conic_form`, cvxpy or a solver, nor the staged s
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
@@ -17,8 +18,8 @@ from ..errors import ParameterError, ShapeError
 from .._validate import finite_array
 from .checks import (FORMS, _check_choice, _check_x_magnitude, _int_at_least, _nonneg, check_rho_f, check_state,
                      model_matrices)
-from .coordinates import Coordinates, transform_matrices
-from .formulation import _NumpyLib, lmi_blocks
+from .coordinates import _factor_N, _transform
+from .formulation import lmi_blocks
 
 #: Relative tolerance of the LMI check: min eig(M) >= -MIN_EIG_REL_TOL * ||M||_2.
 MIN_EIG_REL_TOL = 1e-7
@@ -70,6 +71,69 @@ def _delta_points(n_grid: int = 5) -> np.ndarray:
     return np.vstack([verts, grid])
 
 
+def _distinct(points: np.ndarray) -> np.ndarray:
+    """The rows of ``points`` without repeats, first occurrence first (the grid contains the vertices)."""
+    seen: set[tuple[float, float]] = set()
+    keep = []
+    for i, d in enumerate(points):
+        key = (float(d[0]), float(d[1]))
+        if key not in seen:
+            seen.add(key)
+            keep.append(i)
+    return points[keep]
+
+
+#: Per discrete model (held weakly) and grid size: the exact-ZOH (Ad(δ), Bud(δ)) at the distinct
+#: δ points of the Schur check, stacked. They do not depend on the answer, and the model caches
+#: ``exact_discrete`` per δ itself, so this only saves the 25 look-ups and the stacking per call.
+_EXACT_STACKS: "weakref.WeakKeyDictionary[Any, dict[int, tuple[np.ndarray, np.ndarray]]]" = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def _exact_stacks(dmodel: Any, n_grid: int) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        per = _EXACT_STACKS.get(dmodel)
+    except TypeError:  # not weakly referenceable / not hashable: no cache, same numbers
+        per = None
+    hit = None if per is None else per.get(n_grid)
+    if hit is not None:
+        return hit
+    ex = [dmodel.exact_discrete(d) for d in _distinct(_delta_points(n_grid))]
+    hit = (np.array([np.asarray(e.Ad, dtype=float) for e in ex]), np.array([np.asarray(e.Bud, dtype=float) for e in ex]))
+    try:
+        _EXACT_STACKS.setdefault(dmodel, {})[n_grid] = hit
+    except TypeError:
+        pass
+    return hit
+
+
+def _spectral_radii(A: np.ndarray) -> np.ndarray:
+    """max |eig| of each matrix of the stack ``A`` (P, n, n) in one LAPACK sweep; inf where a matrix
+    is not finite (overflow) or the eigenvalue iteration fails (never stable)."""
+    r = np.full(A.shape[0], np.inf)
+    ok = np.all(np.isfinite(A), axis=(1, 2))
+    if np.any(ok):
+        try:
+            r[ok] = np.max(np.abs(np.linalg.eigvals(A[ok])), axis=1)
+        except np.linalg.LinAlgError:  # one failed: find it, matrix by matrix
+            r[ok] = [_spectral_radius(a) for a in A[ok]]
+    return r
+
+
+def _schur_radii(dmodel: Any, M: Mapping[str, np.ndarray], K: np.ndarray, n_grid: int) -> tuple[float, float]:
+    """:func:`schur_checks` on validated input (M = :func:`model_matrices` of dmodel)."""
+    with np.errstate(over="ignore", invalid="ignore"):  # a huge finite K: radius inf, see _spectral_radii
+        Acl = M["Ad"] + M["Bud"] @ K
+        Fk = M["F1d"] + M["F2d"] @ K
+        verts = _delta_points(0)[:4]
+        lft = Acl[None, :, :] + (M["E1d"][None, :, :] * verts[:, None, :]) @ Fk  # E1d δ = E1d·diag(d), exact
+        Ad_ex, Bud_ex = _exact_stacks(dmodel, n_grid)
+        ex = Ad_ex + Bud_ex @ K
+    radii = _spectral_radii(np.concatenate([lft, ex]))
+    return max(0.0, float(np.max(radii[:4]))), max(0.0, float(np.max(radii[4:])))
+
+
 def schur_checks(dmodel: Any, K: np.ndarray, n_grid: int = 5) -> tuple[float, float]:
     """Spectral radii of the closed loop u = K x (item 2 of the verification).
 
@@ -79,21 +143,13 @@ def schur_checks(dmodel: Any, K: np.ndarray, n_grid: int = 5) -> tuple[float, fl
         max over the four δ vertices of ρ(Ad + Bud K + E1d δ (F1d + F2d K)) (eq. 28).
     rho_exact : float
         max over the vertices and an n_grid × n_grid grid of ρ(e^{A(δ)Ts} + Bud(δ) K), exact ZOH.
+
+    All closed loops are decomposed in one stacked ``np.linalg.eigvals``; the exact
+    discretisations are cached per dmodel.
     """
     K = finite_array("K", K, (2, 8))
     n_grid = _int_at_least("n_grid", n_grid, 0, 100)
-    M = model_matrices(dmodel)
-    with np.errstate(over="ignore", invalid="ignore"):  # a huge finite K: radius inf, see _spectral_radius
-        Acl = M["Ad"] + M["Bud"] @ K
-        Fk = M["F1d"] + M["F2d"] @ K
-        r_lft = 0.0
-        for d in _delta_points(0)[:4]:
-            r_lft = max(r_lft, _spectral_radius(Acl + M["E1d"] @ np.diag(d) @ Fk))
-        r_ex = 0.0
-        for d in _delta_points(n_grid):
-            ex = dmodel.exact_discrete(d)
-            r_ex = max(r_ex, _spectral_radius(ex.Ad + ex.Bud @ K))
-    return r_lft, r_ex
+    return _schur_radii(dmodel, model_matrices(dmodel), K, n_grid)
 
 
 def _spectral_radius(A: np.ndarray) -> float:
@@ -122,26 +178,130 @@ def ellipsoid_bounds(dmodel: Any, N: np.ndarray, K: np.ndarray, rho: float) -> n
     return np.where(np.isnan(out), np.inf, out)
 
 
-def _lmi_min_eigs(M: Mapping[str, np.ndarray], v: Mapping[str, Any], *, kind: str, form: str,
-                  with_56: bool) -> tuple[dict[str, float], float]:
-    """λ_min(M)/‖M‖₂ for every LMI of :func:`lmi_blocks` at numeric values (-inf if not finite)."""
-    per: dict[str, float] = {}
-    blocks = lmi_blocks(M, v, kind=kind, form=form, with_56=with_56, lib=_NumpyLib)
-    for name, mats in blocks.items():
-        for j, m in enumerate(mats):
-            m = np.asarray(m, dtype=float)
-            if not np.all(np.isfinite(m)):
-                rel = -np.inf
-            else:
-                nrm = float(np.linalg.norm(m, 2))
-                if m.shape == (1, 1):  # scalar (56) of the reduced form: c_k − ρ, relative to c_k
-                    nrm = max(abs(float(v.get("ck", 0.0))), abs(float(v.get("rho", 0.0))))
-                try:
-                    rel = float(np.linalg.eigvalsh(m)[0]) / nrm if nrm > 0 else 0.0
-                except np.linalg.LinAlgError:  # no convergence: not verified
-                    rel = -np.inf
-            per[name if len(mats) == 1 else f"{name}_{j + 1}"] = rel
-    return per, min(per.values())
+class _Stacked(np.ndarray):
+    """A stack of matrices (S, r, c) whose ``.T`` transposes each matrix, not the stack."""
+
+    @property
+    def T(self) -> "_Stacked":  # type: ignore[override]
+        return np.swapaxes(self, -1, -2)
+
+
+class _StackLib:
+    """The numpy side of :func:`lmi_blocks` on S value sets at once (leading axis = the set).
+
+    Every operation of lmi_blocks acts matrix by matrix on the stack (``@``, ``+``, ``.T``), so
+    each slice of a result is what :class:`fjms.lmi.formulation._NumpyLib` gives for that set.
+    Inputs: matrices as :class:`_Stacked` (S, r, c); ``lam2`` (S, 1, 1); scalars (S,); ``x`` (S, 8);
+    ``tc`` (S, 2); ``vc`` as (4, S, 2) so that ``vc[i]`` is the stack of the i-th rows.
+    """
+
+    @staticmethod
+    def bmat(rows):
+        S = next(b.shape[0] for row in rows for b in row if b.ndim == 3)
+        heights = [row[0].shape[-2] for row in rows]
+        widths = [b.shape[-1] for b in rows[0]]
+        out = np.empty((S, sum(heights), sum(widths)))
+        r0 = 0
+        for row, h in zip(rows, heights):
+            c0 = 0
+            for b, w in zip(row, widths):
+                out[:, r0 : r0 + h, c0 : c0 + w] = b  # a 2-D block is the same for every set
+                c0 += w
+            r0 += h
+        return out.view(_Stacked)
+
+    @staticmethod
+    def diag(v):
+        v = np.asarray(v)
+        return (v[:, :, None] * np.eye(v.shape[1])).view(_Stacked)
+
+    @staticmethod
+    def sym(X):
+        return 0.5 * (X + X.T)
+
+    @staticmethod
+    def scalar_block(v):
+        return np.asarray(v, dtype=float).reshape(-1, 1, 1).view(_Stacked)
+
+    @staticmethod
+    def row(X, i):
+        return X[:, i : i + 1, :]
+
+    @staticmethod
+    def col(x):
+        return np.asarray(x, dtype=float)[:, :, None].view(_Stacked)
+
+
+def _stack_sets(sets: list[tuple[Mapping[str, np.ndarray], Mapping[str, Any]]]) -> tuple[dict, dict]:
+    """The (M, v) pairs of ``sets`` as the stacked inputs of :class:`_StackLib`."""
+    Ms = {k: np.array([Mx[k] for Mx, _ in sets], dtype=float).view(_Stacked) for k in sets[0][0]}
+    vs: dict[str, Any] = {}
+    for k in sets[0][1]:
+        arr = np.array([np.asarray(vx[k], dtype=float) for _, vx in sets])
+        if k in ("N", "R", "K"):
+            arr = arr.view(_Stacked)
+        elif k == "lam2":
+            arr = arr.reshape(-1, 1, 1).view(_Stacked)
+        elif k == "vc":
+            arr = np.ascontiguousarray(arr.transpose(1, 0, 2))
+        vs[k] = arr
+    return Ms, vs
+
+
+def _lmi_min_eigs(sets: list[tuple[Mapping[str, np.ndarray], Mapping[str, Any]]], *, kind: str, form: str,
+                  with_56: bool) -> list[tuple[dict[str, float], float]]:
+    """λ_min(M)/‖M‖₂ for every LMI of :func:`lmi_blocks` at numeric values (-inf if not finite),
+    for each (model matrices, values) pair of ``sets``: one lmi_blocks evaluation on the stacked
+    sets, one stacked ``eigvalsh`` per block size.
+
+    ‖M‖₂ of the symmetric M is max |λ| from the same decomposition (the largest singular value,
+    up to rounding). The scalar (56) of the reduced form, c_k − ρ, is taken relative to
+    max(|c_k|, |ρ|).
+    """
+    S = len(sets)
+    Ms, vs = _stack_sets(sets)
+    blocks = lmi_blocks(Ms, vs, kind=kind, form=form, with_56=with_56, lib=_StackLib)
+    keys: list[str] = []
+    mats: list[np.ndarray] = []  # each (S, n, n)
+    for name, group in blocks.items():
+        for j, m in enumerate(group):
+            keys.append(name if len(group) == 1 else f"{name}_{j + 1}")
+            mats.append(np.asarray(m))
+    rel = np.full((len(mats), S), -np.inf)
+    by_size: dict[int, list[int]] = {}
+    for i, m in enumerate(mats):
+        by_size.setdefault(m.shape[-1], []).append(i)
+    for n, idx in by_size.items():
+        A = np.concatenate([mats[i] for i in idx])  # (len(idx)·S, n, n), matrix i of set s at i·S + s
+        fin = np.all(np.isfinite(A), axis=(1, 2))
+        r = np.full(A.shape[0], -np.inf)
+        if n == 1:  # scalar (56) of the reduced form: c_k − ρ, relative to c_k
+            nrm = np.maximum(np.abs(np.asarray(vs.get("ck", np.zeros(S)), dtype=float)),
+                             np.abs(np.asarray(vs.get("rho", np.zeros(S)), dtype=float)))
+            nrm = np.tile(nrm, len(idx))
+            val = A[:, 0, 0]
+            r = np.where(fin, np.where(nrm > 0, val / np.where(nrm > 0, nrm, 1.0), 0.0), -np.inf)
+        elif np.any(fin):
+            try:
+                w = np.linalg.eigvalsh(A[fin])
+            except np.linalg.LinAlgError:  # one did not converge: find it, matrix by matrix
+                w = None
+                for t in np.flatnonzero(fin):
+                    try:
+                        wt = np.linalg.eigvalsh(A[t])
+                    except np.linalg.LinAlgError:
+                        continue  # not verified: stays -inf
+                    nt = max(abs(float(wt[0])), abs(float(wt[-1])))
+                    r[t] = float(wt[0]) / nt if nt > 0 else 0.0
+            if w is not None:
+                nrm = np.maximum(np.abs(w[:, 0]), np.abs(w[:, -1]))
+                r[fin] = np.where(nrm > 0, w[:, 0] / np.where(nrm > 0, nrm, 1.0), 0.0)
+        rel[idx] = r.reshape(len(idx), S)
+    out: list[tuple[dict[str, float], float]] = []
+    for si in range(S):
+        per = {key: float(rel[i, si]) for i, key in enumerate(keys)}
+        out.append((per, min(per.values())))
+    return out
 
 
 def _shaped(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -155,6 +315,19 @@ def _shaped(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
     if arr.shape != shape:
         raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
     return arr
+
+
+class _Scaling(NamedTuple):
+    L: np.ndarray
+    s: np.ndarray
+
+
+def _transform_checked(M: Mapping[str, np.ndarray], c: _Scaling, Linv: np.ndarray) -> dict[str, np.ndarray]:
+    """:func:`fjms.lmi.transform_matrices` on already validated M, ``Linv = inv(c.L)`` (same overflow refusal)."""
+    out = _transform(M, c.L, Linv, np.diag(c.s), np.diag(1.0 / c.s))
+    if not all(np.isfinite(x).all() for x in out.values()):
+        raise ParameterError("c: the model matrices overflow in these coordinates (L or s too large)")
+    return out
 
 
 def _check_values(values: Any, data: Any, *, kind: str, form: str, with_56: Any) -> None:
@@ -245,16 +418,15 @@ def _verify(dmodel: Any, values: Mapping[str, Any], *, kind: str, form: str, wit
         reasons.append("T_c not positive")
     if form == "paper" and np.any(np.asarray(v["vc"]) <= 0.0):
         reasons.append("V_c not positive")
-    per, worst = _lmi_min_eigs(M, v, kind=kind, form=form, with_56=with_56)
-    for key, rel in per.items():
-        if not rel >= -MIN_EIG_REL_TOL:
-            reasons.append(f"LMI ({key}) min eig/norm = {rel:.3e} < -{MIN_EIG_REL_TOL:g}")
-    worst_scaled = -np.inf
+    sets: list[tuple[Mapping[str, np.ndarray], Mapping[str, Any]]] = [(M, v)]
     if n_pd and np.all(np.isfinite(N)):
         # The same LMIs after the congruence x = L x̃, L = chol(N) (Ñ = I): congruence preserves
         # inertia, and in these coordinates the relative test is not blunted by N's spread.
-        c = Coordinates.from_N(N, M, source="check")
-        Li = np.linalg.inv(c.L)
+        # L, s of Coordinates.from_N(N, M) and inv(L), without re-validating M and N. (from_N's last
+        # check, cond₁(L) <= 1e14, cannot fail here: the eigenvalue floor 1e-12 bounds cond₂(N) by
+        # 1e12, so cond₁(L) <= 8·1e6.)
+        L, Li, s = _factor_N(N, M["E1d"], M["F1d"])
+        c = _Scaling(L, s)
         vs = dict(v)
         vs["N"] = Li @ N @ Li.T
         vs["R"] = np.asarray(v["R"]) @ Li.T
@@ -263,7 +435,15 @@ def _verify(dmodel: Any, values: Mapping[str, Any], *, kind: str, form: str, wit
             vs["vc"] = np.asarray(v["vc"]) / (c.s**2)[None, :]
         if "x" in v:
             vs["x"] = Li @ np.asarray(v["x"], dtype=float)
-        per_s, worst_scaled = _lmi_min_eigs(transform_matrices(M, c), vs, kind=kind, form=form, with_56=with_56)
+        sets.append((_transform_checked(M, c, Li), vs))
+    results = _lmi_min_eigs(sets, kind=kind, form=form, with_56=with_56)
+    per, worst = results[0]
+    for key, rel in per.items():
+        if not rel >= -MIN_EIG_REL_TOL:
+            reasons.append(f"LMI ({key}) min eig/norm = {rel:.3e} < -{MIN_EIG_REL_TOL:g}")
+    worst_scaled = -np.inf
+    if len(results) > 1:
+        per_s, worst_scaled = results[1]
         for key, rel in per_s.items():
             if not rel >= -MIN_EIG_REL_TOL:
                 reasons.append(f"LMI ({key}) in N-scaled coordinates: min eig/norm = {rel:.3e}")
@@ -285,7 +465,7 @@ def _verify(dmodel: Any, values: Mapping[str, Any], *, kind: str, form: str, wit
         K = np.linalg.solve(N, np.asarray(v["R"]).T).T if n_pd else np.full((2, 8), np.nan)
     zb = None
     if np.all(np.isfinite(K)):
-        r_lft, r_ex = schur_checks(dmodel, K, n_grid)
+        r_lft, r_ex = _schur_radii(dmodel, M, np.asarray(K, dtype=float), n_grid)
         if not r_lft < SCHUR_TOL:
             reasons.append(f"LFT closed loop not Schur stable at a δ vertex (spectral radius {r_lft:.9f})")
         if not r_ex < SCHUR_TOL:
