@@ -77,13 +77,20 @@ def test_conic_data_equals_cvxpy(dmodel, problems):
         _solve(dmodel, p, "direct")  # leaves the sdp's parameters at this problem
         sdp = lmi.get_sdp("rcmhhc", "reduced", p["ck"] is not None)
         fast = fastsdp.conic_data(sdp)
+        assert lmi.compiled(sdp)._map not in (None, False)  # the one-product map is in use, not the fallback
         ref = fastsdp.reference_conic_data(sdp)
-        assert fast.A.shape == ref.A.shape
-        np.testing.assert_array_equal(fast.A.toarray(), ref.A.toarray())
-        np.testing.assert_array_equal(fast.b, ref.b)
-        np.testing.assert_array_equal(fast.q, ref.q)
-        assert fast.d == ref.d
-        assert [str(c) for c in fast.cones] == [str(c) for c in ref.cones]
+        apply = lmi.compiled(sdp).conic_data_apply()  # cvxpy's apply_parameters on the same compiled problem
+        for other in (ref, apply):
+            assert fast.A.shape == other.A.shape
+            np.testing.assert_array_equal(fast.A.toarray(), other.A.toarray())
+            np.testing.assert_array_equal(fast.b, other.b)
+            np.testing.assert_array_equal(fast.q, other.q)
+            assert fast.d == other.d
+            assert [str(c) for c in fast.cones] == [str(c) for c in other.cones]
+        # and the stored entries themselves, explicit zeros included (what a kept solver's update needs)
+        np.testing.assert_array_equal(fast.A.indptr, apply.A.indptr)
+        np.testing.assert_array_equal(fast.A.indices, apply.A.indices)
+        np.testing.assert_array_equal(fast.A.data, apply.A.data)
         # fixed sparsity pattern (what Clarabel's update needs) across coordinates and data
         key = p["ck"] is not None
         pat = (fast.A.indptr.tobytes(), fast.A.indices.tobytes())
@@ -199,3 +206,18 @@ def test_rchc_fast_path_equals_reference(dmodel):
     assert abs(sol.lam - ref.lam) <= 1e-5 * ref.lam
     X = np.random.default_rng(3).standard_normal((8, 5))
     assert np.linalg.norm((sol.K - ref.K) @ X) <= 1e-4 * np.linalg.norm(ref.K @ X)
+
+
+def test_conic_data_equals_cvxpy_rchc_and_paper_form(dmodel, problems):
+    """The one-product map of the other compiled problems: RCHC (51) and the paper form of (59)."""
+    lmi.solve_rchc(dmodel, 10.0, backend=fastsdp.BACKEND_NAME)
+    p = problems[2]
+    lmi.solve_rcmhhc(dmodel, p["x"], sigma=p["sigma"], ck=p["ck"], form="paper", coords=p["coords"],
+                     backend=fastsdp.BACKEND_NAME, max_stages=1)
+    for sdp in (lmi.get_sdp("rchc", "reduced", False), lmi.get_sdp("rcmhhc", "paper", True)):
+        fast, ref = lmi.conic_data(sdp), lmi.reference_conic_data(sdp)
+        assert lmi.compiled(sdp)._map not in (None, False)
+        np.testing.assert_array_equal(fast.A.toarray(), ref.A.toarray())
+        np.testing.assert_array_equal(fast.b, ref.b)
+        np.testing.assert_array_equal(fast.q, ref.q)
+        assert fast.d == ref.d

@@ -94,6 +94,7 @@ class CompiledSDP:
         self.n = int(data["c"].size)
         self.m = int(data["b"].size)
         self._pattern: tuple[np.ndarray, np.ndarray] | None = None
+        self._map: tuple | bool | None = None
         self.workspace: dict[str, Any] = {}
         self.rebuilds = 0
         self.updates = 0
@@ -107,7 +108,30 @@ class CompiledSDP:
         return sdp
 
     def conic_data(self) -> ConicData:
-        """(q, d, A, b) at the current parameter values of the HinfSDP, fixed pattern."""
+        """(q, d, A, b) at the current parameter values of the HinfSDP, fixed pattern.
+
+        One sparse matrix–vector product per part onto the fixed CSC pattern (:meth:`_fast_map`);
+        the same numbers as :meth:`conic_data_apply`, cvxpy's own ``apply_parameters``, which is
+        used instead where the fast map could not be built.
+        """
+        if self._map is None:
+            self._map = self._fast_map()
+        if self._map is False:
+            return self.conic_data_apply()
+        import scipy.sparse as sp
+
+        TA, A_indices, A_indptr, Tb, b_rows, Tq = self._map
+        p = self._param_vec()
+        A = sp.csc_matrix((TA @ p, A_indices, A_indptr), shape=(self.m, self.n))
+        A.has_sorted_indices = True
+        b = np.zeros(self.m)
+        b[b_rows] = Tb @ p
+        qd = Tq @ p
+        return ConicData(qd[: self.n], float(qd[self.n]), A, b, self.cones)
+
+    def conic_data_apply(self) -> ConicData:
+        """The same data through cvxpy's ``ParamConeProg.apply_parameters(keep_zeros=True)`` (the
+        straightforward map: ≈ 1-2 ms per call; kept as the reference of :meth:`conic_data`)."""
         import scipy.sparse as sp
 
         q, d, A, b = self.param_prog.apply_parameters(keep_zeros=True)
@@ -117,6 +141,61 @@ class CompiledSDP:
         if self._pattern is None:
             self._pattern = (A.indptr.copy(), A.indices.copy())
         return ConicData(np.asarray(q, float), float(d), A, np.asarray(b, float).reshape(-1), self.cones)
+
+    def _param_vec(self) -> np.ndarray:
+        """cvxpy's flattened parameter vector (with the constant 1), as apply_parameters builds it."""
+        from cvxpy.cvxcore.python import canonInterface
+
+        pp = self.param_prog
+        return canonInterface.get_parameter_vector(
+            pp.total_param_size, pp.param_id_to_col, pp.param_id_to_size,
+            lambda i: np.array(pp.id_to_param[i].value),
+        )
+
+    def _fast_map(self) -> tuple | bool:
+        """The rows of cvxpy's reduced parameter tensor, reordered once onto Clarabel's data.
+
+        cvxpy's ``reduced_A`` (CSR) maps the parameter vector p to the stored entries of the
+        matrix [A b] (CSC pattern ``problem_data_index``). Its rows are split here into those of
+        −A, sorted into the final CSC order (negated: −Σ = Σ of the negated terms exactly), and
+        those of b; q and d come from the objective tensor. Each row keeps its stored order, so
+        every entry is summed exactly as cvxpy sums it. Checked once against
+        :meth:`conic_data_apply` at the current parameters (pattern and values bit for bit);
+        False (use apply_parameters) if that check or the construction fails.
+        """
+        import scipy.sparse as sp
+
+        try:
+            ref = self.conic_data_apply()
+            pp = self.param_prog
+            red = pp.reduced_A
+            red.cache(True)
+            if red.problem_data_index is None or pp.lb_tensor is not None or pp.ub_tensor is not None:
+                return False
+            indices, indptr, shape = red.problem_data_index
+            if tuple(shape) != (self.m, self.n + 1):
+                return False
+            T = sp.csr_matrix(red.reduced_mat)
+            cols = np.repeat(np.arange(shape[1]), np.diff(indptr))
+            rows = np.asarray(indices)
+            kA = np.flatnonzero(cols < self.n)
+            kA = kA[np.lexsort((rows[kA], cols[kA]))]
+            kb = np.flatnonzero(cols == self.n)
+            A_indices = rows[kA].astype(ref.A.indices.dtype)
+            A_indptr = np.concatenate([[0], np.cumsum(np.bincount(cols[kA], minlength=self.n))]).astype(
+                ref.A.indptr.dtype)
+            TA = T[kA]
+            TA.data = -TA.data
+            Tq = sp.csr_matrix(pp.q)
+            fast = (TA, A_indices, A_indptr, T[kb], rows[kb], Tq)
+            self._map = fast
+            got = self.conic_data()
+        except Exception:  # noqa: BLE001 - any surprise in cvxpy's internals: use its public map
+            return False
+        same = (np.array_equal(got.A.indptr, ref.A.indptr) and np.array_equal(got.A.indices, ref.A.indices)
+                and np.array_equal(got.A.data, ref.A.data) and np.array_equal(got.b, ref.b)
+                and np.array_equal(got.q, ref.q) and got.d == ref.d)
+        return fast if same else False
 
     def same_pattern(self, A: Any) -> bool:
         """True iff the CSC matrix ``A`` has the fixed pattern of this problem's A."""

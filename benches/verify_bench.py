@@ -1,0 +1,115 @@
+"""Cost of the per-step work around the solver: ``lmi.verify`` and the parameter → conic-data map.
+
+Problems: the accepted per-step answers of RCMHHC (backend ``clarabel_direct``) along the first
+``--steps`` samples of the paper scenario (x(0) = 0, ω of eq. 64 on the link-rate channel,
+stiffness 0.8·k̄ then 1.2·k̄ from k = 30), closed on the Rust plant. For each step the bench
+times, in this one process and on one core (CPU time, ``time.process_time``):
+
+* ``lmi.verify`` (batched) against ``lmi._verify_loop.verify_loop`` (the straightforward
+  one-matrix-at-a-time version it replaced), and checks that both decide alike;
+* ``CompiledSDP.conic_data`` (one sparse product per part on the fixed pattern) against
+  ``CompiledSDP.conic_data_apply`` (cvxpy's ``apply_parameters``), and checks they are equal.
+
+Usage::
+
+    python3 benches/verify_bench.py              # 40 steps, 200 repeats per step and variant
+    python3 benches/verify_bench.py --steps 10 --repeats 50
+"""
+
+from __future__ import annotations
+
+import os
+
+# one core: a multi-threaded BLAS on the shared 2-core machine costs 10-50x on these small matrices
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import subprocess  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from fjms import controllers, lmi, plant  # noqa: E402
+from fjms.closed_loop import Scenario  # noqa: E402
+from fjms.lmi._verify_loop import verify_loop  # noqa: E402
+from fjms.model import lft_model  # noqa: E402
+from fjms.params import Params  # noqa: E402
+
+
+def collect(steps: int) -> tuple[object, list[dict]]:
+    """(dmodel, per-step problems): the accepted answer of each step with the data it was verified on."""
+    params = Params()
+    scen = Scenario()  # the paper scenario; only its first `steps` samples are run
+    steps = min(steps, scen.steps)
+    dm = lft_model(params=params, disturbance=scen.disturbance).discretize(scen.Ts)
+    ctrl = controllers.RCMHHC(dm, rho_f=scen.rho_f, backend="clarabel_direct")
+    w, ks, Bw = scen.disturbance_sequence(), scen.stiffness_sequence(params), scen.Bw(params)
+    x = np.zeros(8)
+    ctrl.reset(x)
+    out = []
+    for k in range(steps):
+        ck = None if ctrl.H_prev is None else max(float(x @ ctrl.H_prev @ x) + ctrl.h0 - ctrl.h_prev, 0.0)
+        nh = len(ctrl.history)
+        K, rec = ctrl.step(x)
+        sols = [s for s in ctrl.history[nh:] if s.accepted]
+        if sols and not rec.fallback:
+            sol = sols[-1]
+            rb = ctrl.rho_f * (1.0 + rec.sigma)
+            data = {"x": x.copy(), "rho_bound": rb, "inv_rho54": 1.0 / ctrl.rho_f, "chi1": ctrl.chi1,
+                    "chi2": ctrl.chi2, **({"ck": ck} if ck is not None else {})}
+            values = {"N": sol.N, "R": sol.R, "lam2": sol.lam2, "tc": sol.tc, "rho": sol.rho, "K": sol.K}
+            out.append({"values": values, "data": data, "with_56": ck is not None, "sigma": rec.sigma,
+                        "coords": sol.coordinates})
+        x = plant.rk4_step(x, K @ x, w[k], params=params, k=ks[k], Bw=Bw)
+    return dm, out
+
+
+def cpu_per_call(fn, repeats: int) -> float:
+    fn()
+    t0 = time.process_time()
+    for _ in range(repeats):
+        fn()
+    return (time.process_time() - t0) / repeats
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=40, help="closed-loop samples of the paper scenario (default 40)")
+    ap.add_argument("--repeats", type=int, default=200, help="timed calls per step and variant (default 200)")
+    args = ap.parse_args()
+    print("load before:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
+    dm, probs = collect(args.steps)
+    print(f"{len(probs)} accepted per-step answers of {args.steps} samples")
+    t_fast, t_loop, t_map, t_apply = [], [], [], []
+    for p in probs:
+        kw = dict(kind="rcmhhc", form="reduced", with_56=p["with_56"], data=p["data"])
+        a, b = lmi.verify(dm, p["values"], **kw), verify_loop(dm, p["values"], **kw)
+        if a.passed != b.passed or a.reasons != b.reasons:
+            raise SystemExit(f"verify and verify_loop disagree: {a.reasons} vs {b.reasons}")
+        t_fast.append(cpu_per_call(lambda: lmi.verify(dm, p["values"], **kw), args.repeats))
+        t_loop.append(cpu_per_call(lambda: verify_loop(dm, p["values"], **kw), args.repeats))
+        # the conic data of this step's problem in the coordinates it was solved in
+        sdp = lmi.get_sdp("rcmhhc", "reduced", p["with_56"])
+        lmi.solve_rcmhhc(dm, p["data"]["x"], sigma=p["sigma"], ck=p["data"].get("ck"), coords=p["coords"],
+                         backend="clarabel_direct", max_stages=1)
+        comp = lmi.compiled(sdp)
+        f, r = comp.conic_data(), comp.conic_data_apply()
+        if not (np.array_equal(f.A.data, r.A.data) and np.array_equal(f.A.indices, r.A.indices)
+                and np.array_equal(f.b, r.b) and np.array_equal(f.q, r.q)):
+            raise SystemExit("conic_data and apply_parameters disagree")
+        t_map.append(cpu_per_call(comp.conic_data, args.repeats))
+        t_apply.append(cpu_per_call(comp.conic_data_apply, args.repeats))
+    ms = lambda t: 1e3 * float(np.median(t))  # noqa: E731
+    p95 = lambda t: 1e3 * float(np.percentile(t, 95))  # noqa: E731
+    print(f"verify (batched)         median {ms(t_fast):.3f} ms, p95 {p95(t_fast):.3f} ms")
+    print(f"verify_loop (before)     median {ms(t_loop):.3f} ms, p95 {p95(t_loop):.3f} ms"
+          f"   ratio {np.median(np.array(t_fast) / np.array(t_loop)):.2f}")
+    print(f"conic_data (one product) median {ms(t_map):.3f} ms, p95 {p95(t_map):.3f} ms")
+    print(f"apply_parameters (before) median {ms(t_apply):.3f} ms, p95 {p95(t_apply):.3f} ms"
+          f"   ratio {np.median(np.array(t_map) / np.array(t_apply)):.3f}")
+    print("load after:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
+
+
+if __name__ == "__main__":
+    main()
