@@ -6,6 +6,7 @@
 //! The crate knows nothing of Python; the bindings live in `py/` behind the `python` feature.
 
 pub mod batch;
+pub mod conic;
 pub mod discretize;
 pub mod error;
 pub mod integrate;

@@ -6,6 +6,8 @@
 
 use std::borrow::Cow;
 
+mod conic;
+
 use nalgebra::{DMatrix, SMatrix, SVector};
 use numpy::{IntoPyArray, PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyRuntimeError;
@@ -295,6 +297,8 @@ fn paper_zoh<'py>(py: Python<'py>, a: Arr<'py>, b: Arr<'py>, ts: f64) -> PyResul
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyParams>()?;
+    m.add_class::<conic::PyConicSolver>()?;
+    m.add_function(wrap_pyfunction!(conic::conic_default_settings, m)?)?;
     m.add_function(wrap_pyfunction!(dynamics, m)?)?;
     m.add_function(wrap_pyfunction!(rk4_step, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;

@@ -1,0 +1,300 @@
+"""Facade over the Rust interior-point solver for small dense conic programs (``fjms._core``).
+
+Owns the Python face of the solver: argument checks, cone lists, settings, and the
+:class:`ConicSolution` record. Layer: above ``params/plant/discretize``, below ``lmi``; it must
+not import :mod:`fjms.lmi`, the controllers or anything above them.
+
+The problem is Clarabel's conic form without a quadratic term::
+
+    minimise  qᵀx   subject to   A x + s = b,   s ∈ K = ℝ₊ˡ × S₊^{k₁} × …
+
+PSD blocks in Clarabel's triangle convention (upper triangle column by column, off-diagonal
+entries × √2), so the data cvxpy compiles for Clarabel (:func:`fjms.lmi.conic_data`) feed it
+unchanged. The method (``rust/src/conic``): homogeneous self-dual embedding, Nesterov–Todd
+scaling, Mehrotra predictor–corrector, normal equations built column-wise from the sparse
+columns of ``A`` (SDPA's formula), Cholesky with static and dynamic regularisation and iterative
+refinement, exact step lengths; termination and settings as documented in
+``rust/src/conic/settings.rs`` and :data:`DEFAULT_SETTINGS`.
+
+Statuses: ``optimal``, ``primal_infeasible`` (``z`` holds a Farkas certificate with ``bᵀz = −1``),
+``dual_infeasible`` (``x``, ``s`` certify unboundedness with ``qᵀx = −1``), ``max_iterations``,
+``max_time``, ``numerical_error``. Only ``optimal`` carries a solution, and even that is a
+solver's word: callers verify (:func:`fjms.lmi.verify`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from . import _core
+from .errors import ParameterError, ShapeError
+
+__all__ = [
+    "DEFAULT_SETTINGS",
+    "STATUSES",
+    "ConicSolution",
+    "ConicSolver",
+    "normalize_cones",
+    "solve",
+]
+
+#: Settings and their defaults, read from the Rust core (``rust/src/conic/settings.rs``, where
+#: each is documented); ``verbose`` is a bool, the iteration limits are integers.
+DEFAULT_SETTINGS: dict[str, Any] = {
+    k: (bool(v) if k == "verbose" else int(v) if k in ("max_iter", "iterative_refinement_max_iter") else v)
+    for k, v in _core.conic_default_settings()
+}
+
+#: Every status a solve can end with.
+STATUSES = ("optimal", "primal_infeasible", "dual_infeasible", "max_iterations", "max_time", "numerical_error")
+
+
+@dataclass(frozen=True, eq=False)
+class ConicSolution:
+    """Outcome of one solve.
+
+    Attributes
+    ----------
+    status : str
+        One of :data:`STATUSES`.
+    x : ndarray (n,)
+    s, z : ndarray (m,)
+        Primal slack and dual variable: the last iterate divided by τ, or the normalised
+        certificate for the infeasible statuses (see the module docstring).
+    iterations : int
+    pobj, dobj : float
+        ``qᵀx`` and ``−bᵀz`` of the last iterate.
+    gap_abs, gap_rel : float
+        ``|pobj − dobj|`` and ``|pobj − dobj| / max(1, min(|pobj|, |dobj|))``.
+    res_primal, res_dual : float
+        Normalised residuals ``‖Ax + s − b‖∞ / max(1, ‖b‖∞ + ‖x‖∞ + ‖s‖∞)`` and
+        ``‖Aᵀz + q‖∞ / max(1, ‖q‖∞ + ‖x‖∞ + ‖z‖∞)``.
+    res_primal_inf, res_dual_inf : float
+        ``‖Aᵀz‖∞ / (−bᵀz)`` and ``‖Ax + s‖∞ / (−qᵀx)`` of the last (unscaled) iterate.
+    tau, kappa : float
+        Homogeneous variables at the end.
+    solve_time : float
+        Seconds inside the Rust solver (the GIL is released meanwhile).
+    phase_time : tuple of 4 floats
+        Seconds in Schur build + Cholesky, NT scaling, direction solves, step lengths.
+    """
+
+    status: str
+    x: np.ndarray
+    s: np.ndarray
+    z: np.ndarray
+    iterations: int
+    pobj: float
+    dobj: float
+    gap_abs: float
+    gap_rel: float
+    res_primal: float
+    res_dual: float
+    res_primal_inf: float
+    res_dual_inf: float
+    tau: float
+    kappa: float
+    solve_time: float
+    phase_time: tuple[float, float, float, float] = field(default=(0.0, 0.0, 0.0, 0.0))
+
+    @property
+    def solved(self) -> bool:
+        """True for ``optimal`` only."""
+        return self.status == "optimal"
+
+    @property
+    def gap(self) -> float:
+        """Relative duality gap ``(pobj − dobj) / max(1, |pobj|)`` (NaN unless optimal)."""
+        if not self.solved:
+            return math.nan
+        return (self.pobj - self.dobj) / max(1.0, abs(self.pobj))
+
+
+def _cone_entry(i: int, c: Any) -> tuple[str, int]:
+    name = type(c).__name__
+    if name in ("NonnegativeConeT", "PyNonnegativeConeT"):
+        kind, size = "l", getattr(c, "dim", None)
+    elif name in ("PSDTriangleConeT", "PyPSDTriangleConeT"):
+        kind, size = "s", getattr(c, "dim", None)
+    elif isinstance(c, tuple) and len(c) == 2 and isinstance(c[0], str):
+        kind, size = c
+    else:
+        raise ParameterError(
+            f"cones[{i}] must be ('l', n), ('s', n), clarabel.NonnegativeConeT or clarabel.PSDTriangleConeT, got {c!r}"
+        )
+    if kind not in ("l", "s"):
+        raise ParameterError(f"cones[{i}] must be of kind 'l' or 's', got {kind!r}")
+    if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or int(size) < 1:
+        raise ParameterError(f"cones[{i}] must have an integer size >= 1, got {size!r}")
+    return kind, int(size)
+
+
+def normalize_cones(cones: Iterable[Any]) -> list[tuple[str, int]]:
+    """``[("l", n) | ("s", k), …]`` from tuples or Clarabel cone objects (``s``: matrix order)."""
+    if isinstance(cones, (str, bytes)) or not isinstance(cones, Iterable):
+        raise ParameterError(f"cones must be a list of cones, got {type(cones).__name__}")
+    out = [_cone_entry(i, c) for i, c in enumerate(cones)]
+    if not out:
+        raise ParameterError("cones must be non-empty")
+    return out
+
+
+def _cone_rows(cones: list[tuple[str, int]]) -> int:
+    return sum(n if k == "l" else n * (n + 1) // 2 for k, n in cones)
+
+
+def _settings(settings: Mapping[str, Any]) -> list[tuple[str, float]]:
+    out = []
+    for key, val in settings.items():
+        if key not in DEFAULT_SETTINGS:
+            raise ParameterError(f"settings: unknown setting {key!r} (known: {', '.join(DEFAULT_SETTINGS)})")
+        if key == "verbose":
+            if not isinstance(val, (bool, np.bool_)):
+                raise ParameterError(f"settings: verbose must be a bool, got {val!r}")
+            out.append((key, 1.0 if val else 0.0))
+            continue
+        if isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating)):
+            raise ParameterError(f"settings: {key} must be a number, got {val!r}")
+        v = float(val)
+        if isinstance(DEFAULT_SETTINGS[key], int) and not (math.isfinite(v) and v == int(v)):
+            raise ParameterError(f"settings: {key} must be an integer, got {val!r}")
+        out.append((key, v))
+    return out
+
+
+def _vector(name: str, v: Any, length: int) -> np.ndarray:
+    try:
+        a = np.asarray(v)
+    except Exception as exc:  # noqa: BLE001 - any conversion failure is the caller's bad input
+        raise ShapeError(f"{name} must be a 1-d float array of length {length}: {exc}") from None
+    if a.dtype.kind not in "fiu" or a.dtype == np.bool_:
+        raise ShapeError(f"{name} must be a real float array, got dtype {a.dtype}")
+    if a.shape != (length,):
+        raise ShapeError(f"{name} must have shape ({length},), got {a.shape}")
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        i = int(np.flatnonzero(~np.isfinite(a))[0])
+        raise ParameterError(f"{name}[{i}] must be finite, got {a[i]}")
+    return a
+
+
+def _csc(A: Any) -> Any:
+    import scipy.sparse as sp
+
+    if sp.issparse(A):
+        M = sp.csc_matrix(A)
+    else:
+        a = np.asarray(A)
+        if a.ndim != 2:
+            raise ShapeError(f"A must be a 2-d sparse matrix or array, got shape {a.shape}")
+        M = sp.csc_matrix(a)
+    if M.dtype.kind not in "fiu" or M.dtype == np.bool_:
+        raise ShapeError(f"A must hold real numbers, got dtype {M.dtype}")
+    M = M.astype(np.float64, copy=True)
+    M.sum_duplicates()  # canonical: sorted indices, no duplicates (explicit zeros kept)
+    return M
+
+
+class ConicSolver:
+    """The solver's work space for one sparsity pattern of ``A`` and one cone list.
+
+    Parameters
+    ----------
+    A : scipy.sparse matrix or 2-d array, shape (m, n)
+        Its pattern (including explicit zeros) is fixed here; :meth:`solve_data` then takes the
+        values in that pattern's order, :meth:`solve` any matrix with the same pattern.
+    cones : list
+        ``("l", n)`` / ``("s", k)`` tuples or Clarabel cone objects, in row order.
+    """
+
+    def __init__(self, A: Any, cones: Iterable[Any]) -> None:
+        M = _csc(A)
+        self.cones = normalize_cones(cones)
+        m, n = M.shape
+        if n < 1:
+            raise ShapeError(f"A must have at least one column (variable), got shape {M.shape}")
+        if m < 1:
+            raise ShapeError(f"A must have at least one row, got shape {M.shape}")
+        rows = _cone_rows(self.cones)
+        if rows != m:
+            raise ParameterError(f"cones must cover the m = {m} rows of A, they cover {rows}")
+        self.shape = (m, n)
+        self.indptr = M.indptr.astype(np.int64)
+        self.indices = M.indices.astype(np.int64)
+        self._inner = _core.ConicSolver(m, n, self.indptr, self.indices, self.cones)
+
+    @property
+    def nnz(self) -> int:
+        return int(self.indices.size)
+
+    def _data_of(self, A: Any) -> np.ndarray:
+        M = _csc(A)
+        if M.shape != self.shape:
+            raise ShapeError(f"A must have shape {self.shape}, got {M.shape}")
+        if not (np.array_equal(M.indptr, self.indptr) and np.array_equal(M.indices, self.indices)):
+            raise ShapeError("A must have the sparsity pattern this ConicSolver was built for")
+        return M.data
+
+    def solve(self, q: Any, A: Any, b: Any, **settings: Any) -> ConicSolution:
+        """Solves with the matrix ``A`` (same pattern as at construction)."""
+        return self.solve_data(q, self._data_of(A), b, **settings)
+
+    def solve_data(self, q: Any, data: Any, b: Any, **settings: Any) -> ConicSolution:
+        """Solves with ``A``'s values ``data`` in the pattern's (CSC) order.
+
+        Parameters
+        ----------
+        q : array (n,)
+        data : array (nnz,)
+        b : array (m,)
+        **settings
+            Any of :data:`DEFAULT_SETTINGS`; unknown keys raise :class:`ParameterError`.
+        """
+        m, n = self.shape
+        st = _settings(settings)
+        qv, dv, bv = _vector("q", q, n), _vector("A.data", data, self.nnz), _vector("b", b, m)
+        r = self._inner.solve(qv, dv, bv, st)
+        return ConicSolution(
+            status=r["status"],
+            x=r["x"],
+            s=r["s"],
+            z=r["z"],
+            iterations=int(r["iterations"]),
+            pobj=r["pobj"],
+            dobj=r["dobj"],
+            gap_abs=r["gap_abs"],
+            gap_rel=r["gap_rel"],
+            res_primal=r["res_primal"],
+            res_dual=r["res_dual"],
+            res_primal_inf=r["res_primal_inf"],
+            res_dual_inf=r["res_dual_inf"],
+            tau=r["tau"],
+            kappa=r["kappa"],
+            solve_time=r["solve_time"],
+            phase_time=tuple(r["phase_time"]),
+        )
+
+
+def solve(q: Any, A: Any, b: Any, cones: Iterable[Any], **settings: Any) -> ConicSolution:
+    """Solves ``min qᵀx s.t. A x + s = b, s ∈ K`` once (a fresh :class:`ConicSolver`).
+
+    Parameters
+    ----------
+    q : array (n,)
+    A : scipy.sparse matrix or 2-d array (m, n)
+    b : array (m,)
+    cones : list
+        ``("l", n)`` / ``("s", k)`` (``k`` = matrix order) or Clarabel cone objects.
+    **settings
+        Any of :data:`DEFAULT_SETTINGS` (Clarabel's names and meaning).
+
+    Returns
+    -------
+    ConicSolution
+    """
+    solver = ConicSolver(A, cones)
+    return solver.solve(q, A, b, **settings)

@@ -1,0 +1,436 @@
+//! The cone of positive semidefinite `k × k` matrices in Clarabel's triangle convention
+//! (`PSDTriangleConeT(k)`): a symmetric `S` is stored as the upper triangle column by column,
+//! off-diagonal entries multiplied by √2, so that `svec(A)ᵀ svec(B) = tr(AB)`. Index of `(i, j)`,
+//! `i ≤ j`: `j (j + 1) / 2 + i` (= numpy's `M[np.tril_indices(k)]` for symmetric `M`).
+//!
+//! Nesterov–Todd scaling as in CVXOPT (Vandenberghe 2010, §4): with `S = Lₛ Lₛᵀ`, `Z = L_z L_zᵀ`
+//! and the SVD `L_zᵀ Lₛ = U Λ Vᵀ`, `R = Lₛ V Λ^{-1/2}`, `R⁻¹ = Λ^{-1/2} Uᵀ L_zᵀ`; then
+//! `W(Z) = Rᵀ Z R = Λ = R⁻¹ S R⁻ᵀ = W⁻ᵀ(S)` and `(WᵀW)⁻¹(Y) = P Y P` with `P = R⁻ᵀR⁻¹`. Only
+//! `R⁻¹` is formed: the Newton system is solved in the scaled space with `W⁻ᵀ` and its adjoint
+//! `W⁻¹` alone, because `R` and `R⁻¹` computed separately stop being inverses to working
+//! accuracy as `μ → 0` (their product drifts from `I` by `ε·cond(R)²`). The scaled point `λ` is
+//! diagonal, so `λ∘u` and `λ\u` act entry-wise on svec vectors.
+//!
+//! Schur complement (SDPA's column-wise formula): for each column `j` of `A` that touches the
+//! block, `Y_j = P G_j P` with `G_j = smat(A[rows, j])` is built from the non-zero rows of `G_j`
+//! only, and `H_ij += ⟨G_i, Y_j⟩` runs over the stored entries of column `i`.
+
+use super::super::dense;
+use super::super::problem::CscPattern;
+
+const SQRT2: f64 = std::f64::consts::SQRT_2;
+
+/// svec index of `(i, j)` (any order) in a block of order `k`.
+#[inline]
+pub fn svec_index(i: usize, j: usize) -> usize {
+    let (i, j) = if i <= j { (i, j) } else { (j, i) };
+    j * (j + 1) / 2 + i
+}
+
+/// Length of svec of a `k × k` matrix.
+pub fn svec_len(k: usize) -> usize {
+    k * (k + 1) / 2
+}
+
+/// svec → full symmetric row-major `k × k`.
+pub fn smat(k: usize, v: &[f64], m: &mut [f64]) {
+    for j in 0..k {
+        for i in 0..=j {
+            let x = v[j * (j + 1) / 2 + i];
+            if i == j {
+                m[i * k + i] = x;
+            } else {
+                let y = x / SQRT2;
+                m[i * k + j] = y;
+                m[j * k + i] = y;
+            }
+        }
+    }
+}
+
+/// Symmetric row-major `k × k` → svec (the average of `m_ij` and `m_ji` is stored).
+pub fn svec(k: usize, m: &[f64], v: &mut [f64]) {
+    for j in 0..k {
+        for i in 0..=j {
+            v[j * (j + 1) / 2 + i] = if i == j { m[i * k + i] } else { (m[i * k + j] + m[j * k + i]) * (0.5 * SQRT2) };
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Entry {
+    a: usize,
+    b: usize,
+    data: usize,
+    scale: f64,
+}
+
+/// One PSD block of the cone product, with its scaling and the work space of its kernels.
+#[derive(Debug, Clone)]
+pub struct PsdCone {
+    /// First row of the block in `A`.
+    pub offset: usize,
+    /// Matrix order `k`.
+    pub order: usize,
+    /// `k (k + 1) / 2`.
+    pub dim: usize,
+    lambda: Vec<f64>,
+    rinv: Vec<f64>,
+    rinvt: Vec<f64>,
+    p: Vec<f64>,
+    // scratch (k × k)
+    m1: Vec<f64>,
+    m2: Vec<f64>,
+    m3: Vec<f64>,
+    m4: Vec<f64>,
+    sig: Vec<f64>,
+    // pattern: columns of A touching the block, their entries and distinct rows
+    cols: Vec<usize>,
+    col_start: Vec<usize>,
+    entries: Vec<Entry>,
+    row_start: Vec<usize>,
+    rows: Vec<usize>,
+}
+
+impl PsdCone {
+    /// The block of order `order` starting at row `offset` of `pattern`.
+    pub fn new(offset: usize, order: usize, pattern: &CscPattern) -> Self {
+        let k = order;
+        let dim = svec_len(k);
+        // svec position → (i, j)
+        let mut pos = vec![(0usize, 0usize); dim];
+        for j in 0..k {
+            for i in 0..=j {
+                pos[svec_index(i, j)] = (i, j);
+            }
+        }
+        let (mut cols, mut col_start, mut entries) = (Vec::new(), vec![0], Vec::new());
+        let (mut row_start, mut rows) = (vec![0], Vec::new());
+        let mut mark = vec![false; k];
+        for j in 0..pattern.ncols {
+            let before = entries.len();
+            for p in pattern.indptr[j]..pattern.indptr[j + 1] {
+                let r = pattern.indices[p];
+                if r >= offset && r < offset + dim {
+                    let (a, b) = pos[r - offset];
+                    entries.push(Entry { a, b, data: p, scale: if a == b { 1.0 } else { 1.0 / SQRT2 } });
+                }
+            }
+            if entries.len() > before {
+                cols.push(j);
+                col_start.push(entries.len());
+                for e in &entries[before..] {
+                    for r in [e.a, e.b] {
+                        if !mark[r] {
+                            mark[r] = true;
+                            rows.push(r);
+                        }
+                    }
+                }
+                let start = *row_start.last().unwrap_or(&0);
+                rows[start..].sort_unstable();
+                for &r in &rows[start..] {
+                    mark[r] = false;
+                }
+                row_start.push(rows.len());
+            }
+        }
+        let kk = k * k;
+        let mut eye = vec![0.0; kk];
+        for i in 0..k {
+            eye[i * k + i] = 1.0;
+        }
+        PsdCone {
+            offset,
+            order: k,
+            dim,
+            lambda: vec![1.0; k],
+            rinv: eye.clone(),
+            rinvt: eye.clone(),
+            p: eye,
+            m1: vec![0.0; kk],
+            m2: vec![0.0; kk],
+            m3: vec![0.0; kk],
+            m4: vec![0.0; kk],
+            sig: vec![0.0; k],
+            cols,
+            col_start,
+            entries,
+            row_start,
+            rows,
+        }
+    }
+
+    pub fn degree(&self) -> usize {
+        self.order
+    }
+
+    pub fn identity_scaling(&mut self) {
+        let k = self.order;
+        self.lambda.fill(1.0);
+        for buf in [&mut self.rinv, &mut self.rinvt, &mut self.p] {
+            buf.fill(0.0);
+            for i in 0..k {
+                buf[i * k + i] = 1.0;
+            }
+        }
+    }
+
+    /// Nesterov–Todd scaling at `(s, z)`; false if either is not positive definite.
+    pub fn update_scaling(&mut self, s: &[f64], z: &[f64]) -> bool {
+        let k = self.order;
+        // m1 = Ls, m2 = Lz
+        smat(k, s, &mut self.m1);
+        smat(k, z, &mut self.m2);
+        if !dense::cholesky(k, &mut self.m1) || !dense::cholesky(k, &mut self.m2) {
+            return false;
+        }
+        // m3 = Lzᵀ Ls
+        dense::transpose(k, &self.m2, &mut self.m4);
+        dense::matmul(k, &self.m4, &self.m1, &mut self.m3);
+        // SVD: m3 = U Λ Vᵀ; U → rinv (temp), V → m1 (not needed: R = Ls V Λ^{-1/2} is never formed)
+        if !dense::svd(k, &self.m3, &mut self.rinv, &mut self.sig, &mut self.m1) {
+            return false;
+        }
+        if self.sig.iter().any(|&x| !(x > 0.0 && x.is_finite())) {
+            return false;
+        }
+        self.lambda.copy_from_slice(&self.sig);
+        // R⁻¹ = Λ^{-1/2} Uᵀ L_zᵀ: m3 = Uᵀ, m4 = L_zᵀ (still)
+        dense::transpose(k, &self.rinv, &mut self.m3);
+        dense::matmul(k, &self.m3, &self.m4, &mut self.m1);
+        for i in 0..k {
+            let f = 1.0 / self.lambda[i].sqrt();
+            for j in 0..k {
+                self.rinv[i * k + j] = self.m1[i * k + j] * f;
+            }
+        }
+        dense::transpose(k, &self.rinv, &mut self.rinvt);
+        dense::matmul(k, &self.rinvt, &self.rinv, &mut self.p);
+        dense::symmetrize(k, &mut self.p);
+        true
+    }
+
+    pub fn lambda_sq(&self, out: &mut [f64]) {
+        out.fill(0.0);
+        for i in 0..self.order {
+            out[svec_index(i, i)] = self.lambda[i] * self.lambda[i];
+        }
+    }
+
+    pub fn add_e(&self, out: &mut [f64], a: f64) {
+        for i in 0..self.order {
+            out[svec_index(i, i)] += a;
+        }
+    }
+
+    /// `λ \ v`: the `u` with `λ∘u = v` (entry-wise for diagonal `λ`).
+    pub fn lambda_inv_circ(&self, v: &[f64], out: &mut [f64]) {
+        for j in 0..self.order {
+            for i in 0..=j {
+                let q = svec_index(i, j);
+                out[q] = 2.0 * v[q] / (self.lambda[i] + self.lambda[j]);
+            }
+        }
+    }
+
+    /// Jordan product `svec((AB + BA)/2)`.
+    pub fn circ(&mut self, a: &[f64], b: &[f64], out: &mut [f64]) {
+        let k = self.order;
+        smat(k, a, &mut self.m1);
+        smat(k, b, &mut self.m2);
+        dense::matmul(k, &self.m1, &self.m2, &mut self.m3);
+        svec(k, &self.m3, out); // svec averages m3 and m3ᵀ = (AB + BA)/2
+    }
+
+    /// `out = svec(l · smat(v) · r)`.
+    fn congruence(&mut self, inverse_t: bool, v: &[f64], out: &mut [f64]) {
+        let k = self.order;
+        smat(k, v, &mut self.m1);
+        let (l, r) = if inverse_t { (&self.rinv, &self.rinvt) } else { (&self.rinvt, &self.rinv) };
+        dense::matmul(k, l, &self.m1, &mut self.m2);
+        dense::matmul(k, &self.m2, r, &mut self.m3);
+        svec(k, &self.m3, out);
+    }
+
+    /// `W⁻ᵀ v = R⁻¹ V R⁻ᵀ`.
+    pub fn w_inv_t(&mut self, v: &[f64], out: &mut [f64]) {
+        self.congruence(true, v, out)
+    }
+
+    /// `W⁻¹ v = R⁻ᵀ V R⁻¹`.
+    pub fn w_inv(&mut self, v: &[f64], out: &mut [f64]) {
+        self.congruence(false, v, out)
+    }
+
+    /// Largest `α` with `λ + α d ⪰ 0` (infinity if none binds; NaN if `d` is not finite).
+    pub fn step_length(&mut self, d: &[f64]) -> f64 {
+        let k = self.order;
+        smat(k, d, &mut self.m1);
+        for i in 0..k {
+            for j in 0..k {
+                self.m1[i * k + j] /= (self.lambda[i] * self.lambda[j]).sqrt();
+            }
+        }
+        let e = dense::min_eigenvalue(k, &self.m1);
+        if e.is_nan() {
+            f64::NAN
+        } else if e >= 0.0 {
+            f64::INFINITY
+        } else {
+            -1.0 / e
+        }
+    }
+
+    /// Smallest `t` with `smat(v) + t I ⪰ 0` (= −λ_min).
+    pub fn max_shift(&mut self, v: &[f64]) -> f64 {
+        let k = self.order;
+        smat(k, v, &mut self.m1);
+        -dense::min_eigenvalue(k, &self.m1)
+    }
+
+    /// Adds this block's `Σ ⟨G_i, P G_j P⟩` to the upper triangle of `h` (`n × n` row-major).
+    pub fn schur_add(&mut self, data: &[f64], h: &mut [f64], n: usize) {
+        let k = self.order;
+        let (t, y, p) = (&mut self.m1, &mut self.m2, &self.p);
+        for jj in 0..self.cols.len() {
+            let j = self.cols[jj];
+            let ents = &self.entries[self.col_start[jj]..self.col_start[jj + 1]];
+            let rows = &self.rows[self.row_start[jj]..self.row_start[jj + 1]];
+            // T = G_j P on the rows of G_j
+            for &r in rows {
+                t[r * k..(r + 1) * k].fill(0.0);
+            }
+            for e in ents {
+                let g = data[e.data] * e.scale;
+                let (ta, pb) = (e.a * k, e.b * k);
+                for c in 0..k {
+                    t[ta + c] += g * p[pb + c];
+                }
+                if e.a != e.b {
+                    let (tb, pa) = (e.b * k, e.a * k);
+                    for c in 0..k {
+                        t[tb + c] += g * p[pa + c];
+                    }
+                }
+            }
+            // Y = P T = Σ_r P[:, r] T[r, :]
+            y.fill(0.0);
+            for i in 0..k {
+                let yi = &mut y[i * k..(i + 1) * k];
+                for &r in rows {
+                    let pir = p[i * k + r];
+                    let tr = &t[r * k..(r + 1) * k];
+                    for (yc, tc) in yi.iter_mut().zip(tr) {
+                        *yc += pir * tc;
+                    }
+                }
+            }
+            // H_ij += ⟨G_i, Y⟩ for the columns i ≤ j of the block
+            for ii in 0..=jj {
+                let i = self.cols[ii];
+                let mut acc = 0.0;
+                for e in &self.entries[self.col_start[ii]..self.col_start[ii + 1]] {
+                    let g = data[e.data] * e.scale;
+                    acc += if e.a == e.b { g * y[e.a * k + e.a] } else { g * (y[e.a * k + e.b] + y[e.b * k + e.a]) };
+                }
+                h[i * n + j] += acc;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pd(k: usize, seed: usize) -> Vec<f64> {
+        let mut b = vec![0.0; k * k];
+        for (q, x) in b.iter_mut().enumerate() {
+            *x = (((q + seed) * 2654435761usize) % 1000) as f64 / 1000.0 - 0.5;
+        }
+        let mut bt = vec![0.0; k * k];
+        dense::transpose(k, &b, &mut bt);
+        let mut a = vec![0.0; k * k];
+        dense::matmul(k, &b, &bt, &mut a);
+        for i in 0..k {
+            a[i * k + i] += 0.1;
+        }
+        a
+    }
+
+    #[test]
+    fn svec_round_trip_and_inner_product() {
+        let k = 4;
+        let (a, b) = (pd(k, 1), pd(k, 2));
+        let (mut va, mut vb, mut back) = (vec![0.0; 10], vec![0.0; 10], vec![0.0; 16]);
+        svec(k, &a, &mut va);
+        svec(k, &b, &mut vb);
+        smat(k, &va, &mut back);
+        for q in 0..16 {
+            assert!((back[q] - a[q]).abs() < 1e-15);
+        }
+        let tr: f64 = (0..k).flat_map(|i| (0..k).map(move |j| (i, j))).map(|(i, j)| a[i * k + j] * b[j * k + i]).sum();
+        let dot: f64 = va.iter().zip(&vb).map(|(x, y)| x * y).sum();
+        assert!((tr - dot).abs() < 1e-12);
+        assert_eq!(svec_index(1, 3), svec_index(3, 1));
+        assert_eq!(svec_index(3, 3), 9);
+    }
+
+    #[test]
+    fn nt_scaling_identities() {
+        let k = 5;
+        let pat = CscPattern::new(15, 0, vec![0], vec![]).unwrap();
+        let mut c = PsdCone::new(0, k, &pat);
+        let (sm, zm) = (pd(k, 3), pd(k, 7));
+        let (mut s, mut z) = (vec![0.0; 15], vec![0.0; 15]);
+        svec(k, &sm, &mut s);
+        svec(k, &zm, &mut z);
+        assert!(c.update_scaling(&s, &z));
+        let mut lam = vec![0.0; 15];
+        for i in 0..k {
+            lam[svec_index(i, i)] = c.lambda[i];
+        }
+        // W⁻ᵀ s = λ and W⁻¹ λ = z
+        let (mut a, mut b) = (vec![0.0; 15], vec![0.0; 15]);
+        c.w_inv_t(&s, &mut a);
+        c.w_inv(&lam, &mut b);
+        for q in 0..15 {
+            assert!((a[q] - lam[q]).abs() < 1e-10, "W⁻ᵀ s != λ");
+            assert!((b[q] - z[q]).abs() < 1e-10, "W⁻¹ λ != z");
+        }
+        // W⁻¹ is the adjoint of W⁻ᵀ: ⟨W⁻ᵀ u, v⟩ = ⟨u, W⁻¹ v⟩
+        let u: Vec<f64> = (0..15).map(|q| (q as f64 * 0.37).sin()).collect();
+        let v: Vec<f64> = (0..15).map(|q| (q as f64 * 0.71).cos()).collect();
+        c.w_inv_t(&u, &mut a);
+        c.w_inv(&v, &mut b);
+        let l: f64 = a.iter().zip(&v).map(|(x, y)| x * y).sum();
+        let r: f64 = u.iter().zip(&b).map(|(x, y)| x * y).sum();
+        assert!((l - r).abs() < 1e-10);
+        // λ \ (λ∘v) = v
+        let v: Vec<f64> = (0..15).map(|q| q as f64 * 0.1 - 0.7).collect();
+        let _ = (&sm, &zm);
+        let mut lv = vec![0.0; 15];
+        let mut l = vec![0.0; 15];
+        c.circ(&lam, &v, &mut lv);
+        c.lambda_inv_circ(&lv, &mut l);
+        for q in 0..15 {
+            assert!((l[q] - v[q]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn exact_max_step() {
+        let k = 3;
+        let pat = CscPattern::new(6, 0, vec![0], vec![]).unwrap();
+        let mut c = PsdCone::new(0, k, &pat);
+        c.identity_scaling(); // λ = e
+                              // d = −2 I: boundary at α = 1/2
+        let mut d = vec![0.0; 6];
+        c.add_e(&mut d, -2.0);
+        assert!((c.step_length(&d) - 0.5).abs() < 1e-14);
+        c.add_e(&mut d, 4.0);
+        assert_eq!(c.step_length(&d), f64::INFINITY);
+        assert!((c.max_shift(&d) + 2.0).abs() < 1e-14);
+    }
+}

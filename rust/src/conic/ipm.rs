@@ -1,0 +1,535 @@
+//! The interior-point loop: homogeneous self-dual embedding, Nesterov–Todd scaling, Mehrotra
+//! predictor–corrector (after CVXOPT's `conelp`, Vandenberghe 2010, and Clarabel's termination
+//! criteria).
+//!
+//! Problem `min qᵀx  s.t.  A x + s = b,  s ∈ K`; dual `max −bᵀz  s.t.  Aᵀz + q = 0,  z ∈ K`.
+//! The embedding keeps `(x, s, z, τ, κ)` with `s, z ∈ int K`, `τ, κ > 0` and drives the residuals
+//!
+//! ```text
+//!   r_x = Aᵀz + q τ,   r_z = A x + s − b τ,   r_τ = qᵀx + bᵀz + κ
+//! ```
+//!
+//! to zero together with `μ = (sᵀz + τκ)/(ν + 1)` (`ν` = barrier degree). Termination, with
+//! `x̄ = x/τ`, `s̄ = s/τ`, `z̄ = z/τ`, `pobj = qᵀx̄`, `dobj = −bᵀz̄`:
+//!
+//! - **optimal**: (`|pobj − dobj| ≤ tol_gap_abs` or `|pobj − dobj| / max(1, min(|pobj|, |dobj|))
+//!   ≤ tol_gap_rel`) and `‖A x̄ + s̄ − b‖∞ / max(1, ‖b‖∞ + ‖x̄‖∞ + ‖s̄‖∞) ≤ tol_feas` and
+//!   `‖Aᵀz̄ + q‖∞ / max(1, ‖q‖∞ + ‖x̄‖∞ + ‖z̄‖∞) ≤ tol_feas`;
+//! - **primal infeasible**: `−bᵀz ≥ tol_infeas_abs ‖z‖∞` and `‖Aᵀz‖∞ ≤ tol_infeas_rel (−bᵀz)`;
+//!   the certificate is `z / (−bᵀz)` (so `bᵀz = −1`, `z ∈ K`, `‖Aᵀz‖∞ ≤ tol_infeas_rel`);
+//! - **dual infeasible**: `−qᵀx ≥ tol_infeas_abs ‖x‖∞` and `‖A x + s‖∞ ≤ tol_infeas_rel (−qᵀx)`;
+//!   the certificate is `(x, s) / (−qᵀx)`.
+//!
+//! Start (CVXOPT): `x̂ = argmin ‖A x − b‖`, `ŝ = b − A x̂`, `ẑ = argmin ‖z‖ s.t. Aᵀz + q = 0`,
+//! each shifted by `(1 + t) e` into the interior when its cone violation `t` is not negative;
+//! `τ = κ = 1`.
+
+use std::time::Instant;
+
+use super::cones::Cone;
+use super::kkt::{self, Data, Kkt};
+use super::problem::CscPattern;
+use super::settings::Settings;
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// Converged to the tolerances.
+    Optimal,
+    /// A Farkas certificate `z` (in `Solution::z`, normalised `bᵀz = −1`).
+    PrimalInfeasible,
+    /// A certificate of unboundedness `(x, s)` (normalised `qᵀx = −1`).
+    DualInfeasible,
+    /// `max_iter` reached.
+    MaxIterations,
+    /// `time_limit` reached.
+    MaxTime,
+    /// A factorisation failed, an iterate left the cone, or the step became too short.
+    NumericalError,
+}
+
+impl Status {
+    /// Lower-case name (`"optimal"`, `"primal_infeasible"`, …).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Status::Optimal => "optimal",
+            Status::PrimalInfeasible => "primal_infeasible",
+            Status::DualInfeasible => "dual_infeasible",
+            Status::MaxIterations => "max_iterations",
+            Status::MaxTime => "max_time",
+            Status::NumericalError => "numerical_error",
+        }
+    }
+}
+
+/// Result of one solve. For `Optimal`, `MaxIterations`, `MaxTime` and `NumericalError`, `x`,
+/// `s`, `z` are the last iterate divided by `τ`; for the infeasible statuses they hold the
+/// normalised certificate (the other vectors are zero).
+#[derive(Debug, Clone)]
+pub struct Solution {
+    pub status: Status,
+    pub x: Vec<f64>,
+    pub s: Vec<f64>,
+    pub z: Vec<f64>,
+    /// Interior-point iterations (Newton systems factored).
+    pub iterations: u32,
+    pub pobj: f64,
+    pub dobj: f64,
+    /// `|pobj − dobj|`.
+    pub gap_abs: f64,
+    /// `|pobj − dobj| / max(1, min(|pobj|, |dobj|))`.
+    pub gap_rel: f64,
+    /// Normalised primal residual (see the module docs).
+    pub res_primal: f64,
+    /// Normalised dual residual.
+    pub res_dual: f64,
+    /// `‖Aᵀz‖∞ / (−bᵀz)` of the final iterate (infinity if `bᵀz ≥ 0`).
+    pub res_primal_inf: f64,
+    /// `‖A x + s‖∞ / (−qᵀx)` of the final iterate (infinity if `qᵀx ≥ 0`).
+    pub res_dual_inf: f64,
+    pub tau: f64,
+    pub kappa: f64,
+    /// Wall-clock seconds inside [`Ipm::solve`].
+    pub solve_time: f64,
+    /// Seconds per phase: `[schur build + factor, scaling, solves, step lengths]`.
+    pub phase_time: [f64; 4],
+}
+
+/// State and work space of the method for one pattern, reused across solves.
+#[derive(Debug, Clone)]
+pub struct Ipm {
+    pub(crate) pattern: CscPattern,
+    pub(crate) cones: Vec<Cone>,
+    degree: usize,
+    kkt: Kkt,
+    // iterate
+    x: Vec<f64>,
+    s: Vec<f64>,
+    z: Vec<f64>,
+    // residuals
+    rx: Vec<f64>,
+    rz: Vec<f64>,
+    // directions
+    dx: Vec<f64>,
+    dz: Vec<f64>,
+    ds: Vec<f64>,
+    dxa: Vec<f64>,
+    dza: Vec<f64>,
+    // scaled quantities
+    lam2: Vec<f64>,
+    ws: Vec<f64>,
+    u: Vec<f64>,
+    dzt: Vec<f64>,
+    dst: Vec<f64>,
+    corr: Vec<f64>,
+    rhsx: Vec<f64>,
+    rhsz: Vec<f64>,
+    tmpm: Vec<f64>,
+    tmpn: Vec<f64>,
+}
+
+struct Metrics {
+    pobj: f64,
+    dobj: f64,
+    gap_abs: f64,
+    gap_rel: f64,
+    res_primal: f64,
+    res_dual: f64,
+    res_primal_inf: f64,
+    res_dual_inf: f64,
+    primal_inf: bool,
+    dual_inf: bool,
+}
+
+impl Ipm {
+    /// Work space for `pattern` and `cones` (already validated by the caller).
+    pub fn new(pattern: CscPattern, cones: Vec<Cone>) -> Self {
+        let (m, n) = (pattern.nrows, pattern.ncols);
+        let degree = cones.iter().map(Cone::degree).sum();
+        let v = |k: usize| vec![0.0; k];
+        Ipm {
+            kkt: Kkt::new(n, m),
+            pattern,
+            cones,
+            degree,
+            x: v(n),
+            s: v(m),
+            z: v(m),
+            rx: v(n),
+            rz: v(m),
+            dx: v(n),
+            dz: v(m),
+            ds: v(m),
+            dxa: v(n),
+            dza: v(m),
+            lam2: v(m),
+            ws: v(m),
+            u: v(m),
+            dzt: v(m),
+            dst: v(m),
+            corr: v(m),
+            rhsx: v(n),
+            rhsz: v(m),
+            tmpm: v(m),
+            tmpn: v(n),
+        }
+    }
+
+    fn max_shift(&mut self, which_s: bool) -> f64 {
+        let v = if which_s { &self.s } else { &self.z };
+        let mut t = f64::NEG_INFINITY;
+        for c in self.cones.iter_mut() {
+            let (o, d) = (c.offset(), c.dim());
+            t = t.max(c.max_shift(&v[o..o + d]));
+        }
+        t
+    }
+
+    fn add_e(cones: &[Cone], v: &mut [f64], a: f64) {
+        for c in cones {
+            let (o, d) = (c.offset(), c.dim());
+            c.add_e(&mut v[o..o + d], a);
+        }
+    }
+
+    fn initial_point(&mut self, d: &Data<'_>, st: &Settings) -> bool {
+        for c in self.cones.iter_mut() {
+            c.identity_scaling();
+        }
+        if !self.kkt.factor(d, &mut self.cones, st) {
+            return false;
+        }
+        // primal: [0 Aᵀ; A −I](x, v) = (0, b), s = −v;  dual: (…)(x, z) = (−q, 0)
+        self.tmpn.fill(0.0);
+        let (mut x, mut v) = (std::mem::take(&mut self.x), std::mem::take(&mut self.tmpm));
+        self.kkt.solve(d, &mut self.cones, st, (&self.tmpn, d.b, 0.0, f64::NAN), &mut x, &mut v);
+        for i in 0..v.len() {
+            self.s[i] = -v[i];
+        }
+        self.x = x;
+        for (t, qi) in self.tmpn.iter_mut().zip(d.q) {
+            *t = -qi;
+        }
+        self.rhsz.fill(0.0);
+        let mut xx = std::mem::take(&mut self.dx);
+        self.kkt.solve(d, &mut self.cones, st, (&self.tmpn, &self.rhsz, 0.0, f64::NAN), &mut xx, &mut v);
+        self.z.copy_from_slice(&v);
+        self.dx = xx;
+        self.tmpm = v;
+        for which_s in [true, false] {
+            let t = self.max_shift(which_s);
+            let v = if which_s { &mut self.s } else { &mut self.z };
+            let nrm = kkt::norm_inf(v).max(1.0);
+            if !t.is_finite() {
+                return false;
+            }
+            if t >= -1e-8 * nrm {
+                Self::add_e(&self.cones, v, 1.0 + t);
+            }
+        }
+        true
+    }
+
+    fn metrics(&mut self, d: &Data<'_>, tau: f64, kappa: f64, st: &Settings) -> Metrics {
+        let _ = kappa;
+        let (n, m) = (self.x.len(), self.s.len());
+        // r_x = Aᵀz + qτ, r_z = Ax + s − bτ
+        kkt::at_mul(d.pattern, d.a, &self.z, &mut self.rx);
+        let atz = kkt::norm_inf(&self.rx);
+        for i in 0..n {
+            self.rx[i] += d.q[i] * tau;
+        }
+        kkt::a_mul(d.pattern, d.a, &self.x, &mut self.rz);
+        for i in 0..m {
+            self.rz[i] += self.s[i];
+        }
+        let axs = kkt::norm_inf(&self.rz);
+        for i in 0..m {
+            self.rz[i] -= d.b[i] * tau;
+        }
+        let (qx, bz) = (kkt::dot(d.q, &self.x), kkt::dot(d.b, &self.z));
+        let pobj = qx / tau;
+        let dobj = -bz / tau;
+        let gap_abs = (pobj - dobj).abs();
+        let gap_rel = gap_abs / 1f64.max(pobj.abs().min(dobj.abs()));
+        let (nx, ns, nz) = (kkt::norm_inf(&self.x) / tau, kkt::norm_inf(&self.s) / tau, kkt::norm_inf(&self.z) / tau);
+        let res_primal = kkt::norm_inf(&self.rz) / tau / 1f64.max(kkt::norm_inf(d.b) + nx + ns);
+        let res_dual = kkt::norm_inf(&self.rx) / tau / 1f64.max(kkt::norm_inf(d.q) + nx + nz);
+        let res_primal_inf = if bz < 0.0 { atz / -bz } else { f64::INFINITY };
+        let res_dual_inf = if qx < 0.0 { axs / -qx } else { f64::INFINITY };
+        let primal_inf =
+            bz < 0.0 && -bz >= st.tol_infeas_abs * kkt::norm_inf(&self.z) && res_primal_inf <= st.tol_infeas_rel;
+        let dual_inf =
+            qx < 0.0 && -qx >= st.tol_infeas_abs * kkt::norm_inf(&self.x) && res_dual_inf <= st.tol_infeas_rel;
+        Metrics {
+            pobj,
+            dobj,
+            gap_abs,
+            gap_rel,
+            res_primal,
+            res_dual,
+            res_primal_inf,
+            res_dual_inf,
+            primal_inf,
+            dual_inf,
+        }
+    }
+
+    fn step_length(&mut self, dtau: f64, dkappa: f64, tau: f64, kappa: f64) -> f64 {
+        let mut a = f64::INFINITY;
+        for c in self.cones.iter_mut() {
+            let (o, d) = (c.offset(), c.dim());
+            a = a.min(c.step_length(&self.dst[o..o + d]));
+            a = a.min(c.step_length(&self.dzt[o..o + d]));
+        }
+        if dtau < 0.0 {
+            a = a.min(-tau / dtau);
+        }
+        if dkappa < 0.0 {
+            a = a.min(-kappa / dkappa);
+        }
+        a
+    }
+
+    /// `u = λ \ v` block by block.
+    fn lambda_inv_circ(&mut self, v_is_corr: bool) {
+        let v = if v_is_corr { &self.corr } else { &self.lam2 };
+        for c in self.cones.iter() {
+            let (o, d) = (c.offset(), c.dim());
+            c.lambda_inv_circ(&v[o..o + d], &mut self.u[o..o + d]);
+        }
+    }
+
+    /// Solves with the given problem values.
+    pub fn solve(&mut self, q: &[f64], a: &[f64], b: &[f64], st: &Settings) -> Solution {
+        let t0 = Instant::now();
+        let pattern = self.pattern.clone();
+        let d = Data { pattern: &pattern, a, q, b };
+        let mut phase = [0.0f64; 4];
+        let (mut tau, mut kappa) = (1.0f64, 1.0f64);
+        let mut iterations = 0u32;
+        let nu = (self.degree + 1) as f64;
+        let finish = |ipm: &mut Ipm, status: Status, tau: f64, kappa: f64, it: u32, met: &Metrics, ph: [f64; 4]| {
+            ipm.result(status, tau, kappa, it, met, t0, ph, &d)
+        };
+        if !self.initial_point(&d, st) {
+            let met = self.metrics(&d, tau, kappa, st);
+            return finish(self, Status::NumericalError, tau, kappa, 0, &met, phase);
+        }
+        loop {
+            let met = self.metrics(&d, tau, kappa, st);
+            let vals_ok = met.pobj.is_finite() && met.dobj.is_finite() && met.res_primal.is_finite();
+            if !vals_ok {
+                return finish(self, Status::NumericalError, tau, kappa, iterations, &met, phase);
+            }
+            if (met.gap_abs <= st.tol_gap_abs || met.gap_rel <= st.tol_gap_rel)
+                && met.res_primal <= st.tol_feas
+                && met.res_dual <= st.tol_feas
+            {
+                return finish(self, Status::Optimal, tau, kappa, iterations, &met, phase);
+            }
+            if met.primal_inf {
+                return finish(self, Status::PrimalInfeasible, tau, kappa, iterations, &met, phase);
+            }
+            if met.dual_inf {
+                return finish(self, Status::DualInfeasible, tau, kappa, iterations, &met, phase);
+            }
+            if iterations >= st.max_iter {
+                return finish(self, Status::MaxIterations, tau, kappa, iterations, &met, phase);
+            }
+            if t0.elapsed().as_secs_f64() >= st.time_limit {
+                return finish(self, Status::MaxTime, tau, kappa, iterations, &met, phase);
+            }
+            if st.verbose {
+                eprintln!(
+                    "it {iterations:3} pobj {:+.8e} dobj {:+.8e} gap {:.1e} rp {:.1e} rd {:.1e} tau {:.2e} kap {:.2e} pinf {:.1e}",
+                    met.pobj, met.dobj, met.gap_rel, met.res_primal, met.res_dual, tau, kappa, met.res_primal_inf
+                );
+            }
+            iterations += 1;
+            let rt = kkt::dot(d.q, &self.x) + kkt::dot(d.b, &self.z) + kappa;
+
+            // scaling and factorisation
+            let tp = Instant::now();
+            let mut ok = true;
+            for c in self.cones.iter_mut() {
+                let (o, dim) = (c.offset(), c.dim());
+                ok &= c.update_scaling(&self.s[o..o + dim], &self.z[o..o + dim]);
+            }
+            phase[1] += tp.elapsed().as_secs_f64();
+            if !ok {
+                return finish(self, Status::NumericalError, tau, kappa, iterations, &met, phase);
+            }
+            let tp = Instant::now();
+            if !self.kkt.factor(&d, &mut self.cones, st) {
+                return finish(self, Status::NumericalError, tau, kappa, iterations, &met, phase);
+            }
+            phase[0] += tp.elapsed().as_secs_f64();
+            let tp = Instant::now();
+            self.kkt.prepare(&d, &mut self.cones);
+            let mu = (kkt::dot(&self.s, &self.z) + tau * kappa) / nu;
+            let kt = kappa / tau;
+
+            // affine direction: d_s = −λ∘λ, d_κ = −τκ
+            for c in self.cones.iter() {
+                let (o, dim) = (c.offset(), c.dim());
+                c.lambda_sq(&mut self.lam2[o..o + dim]);
+            }
+            for v in self.lam2.iter_mut() {
+                *v = -*v;
+            }
+            self.lambda_inv_circ(false);
+            let dkappa_rhs = -tau * kappa;
+            let (dtau_a, dkappa_a) = self.direction(&d, st, 1.0, dkappa_rhs, rt, kt, tau, kappa);
+            phase[2] += tp.elapsed().as_secs_f64();
+            let tp = Instant::now();
+            let alpha_aff = self.step_length(dtau_a, dkappa_a, tau, kappa);
+            phase[3] += tp.elapsed().as_secs_f64();
+            if alpha_aff.is_nan() {
+                return finish(self, Status::NumericalError, tau, kappa, iterations, &met, phase);
+            }
+            let sigma = (1.0 - alpha_aff.min(1.0)).powi(3);
+
+            // combined direction: d_s = −λ∘λ + σμe − ds̃ₐ∘dz̃ₐ, d_κ = −τκ + σμ − Δτₐ Δκₐ
+            let tp = Instant::now();
+            self.dxa.copy_from_slice(&self.dx);
+            self.dza.copy_from_slice(&self.dz);
+            for ci in 0..self.cones.len() {
+                let (o, dim) = (self.cones[ci].offset(), self.cones[ci].dim());
+                let (ds, dz, out) = (&self.dst[o..o + dim], &self.dzt[o..o + dim], &mut self.corr[o..o + dim]);
+                self.cones[ci].circ(ds, dz, out);
+            }
+            for i in 0..self.corr.len() {
+                self.corr[i] = self.lam2[i] - self.corr[i];
+            }
+            Self::add_e(&self.cones, &mut self.corr, sigma * mu);
+            self.lambda_inv_circ(true);
+            let dkappa_rhs = -tau * kappa + sigma * mu - dtau_a * dkappa_a;
+            let (dtau, dkappa) = self.direction(&d, st, 1.0 - sigma, dkappa_rhs, rt, kt, tau, kappa);
+            phase[2] += tp.elapsed().as_secs_f64();
+            let tp = Instant::now();
+            let amax = self.step_length(dtau, dkappa, tau, kappa);
+            phase[3] += tp.elapsed().as_secs_f64();
+            if amax.is_nan() {
+                return finish(self, Status::NumericalError, tau, kappa, iterations, &met, phase);
+            }
+            let alpha = (st.max_step_fraction * amax).min(1.0);
+            if st.verbose {
+                eprintln!(
+                    "      alpha_aff {alpha_aff:.3e} sigma {sigma:.2e} alpha {alpha:.3e} mu {mu:.2e} dynreg {}",
+                    self.kkt.dynamic_pivots
+                );
+            }
+            if alpha < st.min_step_length {
+                return finish(self, Status::NumericalError, tau, kappa, iterations, &met, phase);
+            }
+            for i in 0..self.x.len() {
+                self.x[i] += alpha * self.dx[i];
+            }
+            for i in 0..self.s.len() {
+                self.s[i] += alpha * self.ds[i];
+                self.z[i] += alpha * self.dz[i];
+            }
+            tau += alpha * dtau;
+            kappa += alpha * dkappa;
+            if !(tau > 0.0 && kappa > 0.0) {
+                return finish(self, Status::NumericalError, tau, kappa, iterations, &met, phase);
+            }
+        }
+    }
+
+    /// Solves one Newton direction: linear residuals scaled by `eta`, complementarity through
+    /// `self.u = λ \ d_s` (already set) and `d_κ`. Leaves `dx`, `dz`, `ds` and the scaled
+    /// `dz̃ = W dz`, `ds̃ = W⁻ᵀ ds`; returns `(Δτ, Δκ)`.
+    ///
+    /// `Δs` is taken from the primal equation `A Δx + Δs − b Δτ = −η r_z` itself, so the linear
+    /// residuals fall by exactly `(1 − α η)` whatever the rounding in the scaling.
+    #[allow(clippy::too_many_arguments)]
+    fn direction(
+        &mut self,
+        d: &Data<'_>,
+        st: &Settings,
+        eta: f64,
+        dkappa_rhs: f64,
+        rt: f64,
+        kt: f64,
+        tau: f64,
+        kappa: f64,
+    ) -> (f64, f64) {
+        // r_x' = −η r_x;  r̂ = W⁻ᵀ(−η r_z) − u;  r_τ' = −η r_τ − d_κ/τ
+        for i in 0..self.rx.len() {
+            self.rhsx[i] = -eta * self.rx[i];
+        }
+        for i in 0..self.rz.len() {
+            self.tmpm[i] = -eta * self.rz[i];
+        }
+        kkt::scale(&mut self.cones, true, &self.tmpm, &mut self.ws);
+        for i in 0..self.rz.len() {
+            self.rhsz[i] = self.ws[i] - self.u[i];
+        }
+        let rhs_t = -eta * rt - dkappa_rhs / tau;
+        let dtau =
+            self.kkt.solve(d, &mut self.cones, st, (&self.rhsx, &self.rhsz, rhs_t, kt), &mut self.dx, &mut self.dzt);
+        kkt::scale(&mut self.cones, false, &self.dzt, &mut self.dz);
+        // Δs = −η r_z − A Δx + b Δτ
+        kkt::a_mul(d.pattern, d.a, &self.dx, &mut self.ds);
+        for i in 0..self.ds.len() {
+            self.ds[i] = self.tmpm[i] - self.ds[i] + d.b[i] * dtau;
+        }
+        kkt::scale(&mut self.cones, true, &self.ds, &mut self.dst);
+        let dkappa = (dkappa_rhs - kappa * dtau) / tau;
+        (dtau, dkappa)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn result(
+        &mut self,
+        status: Status,
+        tau: f64,
+        kappa: f64,
+        iterations: u32,
+        met: &Metrics,
+        t0: Instant,
+        phase_time: [f64; 4],
+        d: &Data<'_>,
+    ) -> Solution {
+        let (n, m) = (self.x.len(), self.s.len());
+        let (mut x, mut s, mut z) = (vec![0.0; n], vec![0.0; m], vec![0.0; m]);
+        match status {
+            Status::PrimalInfeasible => {
+                let f = -1.0 / kkt::dot(d.b, &self.z);
+                z.iter_mut().zip(&self.z).for_each(|(o, v)| *o = v * f);
+            }
+            Status::DualInfeasible => {
+                let f = -1.0 / kkt::dot(d.q, &self.x);
+                x.iter_mut().zip(&self.x).for_each(|(o, v)| *o = v * f);
+                s.iter_mut().zip(&self.s).for_each(|(o, v)| *o = v * f);
+            }
+            _ => {
+                let f = 1.0 / tau;
+                x.iter_mut().zip(&self.x).for_each(|(o, v)| *o = v * f);
+                s.iter_mut().zip(&self.s).for_each(|(o, v)| *o = v * f);
+                z.iter_mut().zip(&self.z).for_each(|(o, v)| *o = v * f);
+            }
+        }
+        Solution {
+            status,
+            x,
+            s,
+            z,
+            iterations,
+            pobj: met.pobj,
+            dobj: met.dobj,
+            gap_abs: met.gap_abs,
+            gap_rel: met.gap_rel,
+            res_primal: met.res_primal,
+            res_dual: met.res_dual,
+            res_primal_inf: met.res_primal_inf,
+            res_dual_inf: met.res_dual_inf,
+            tau,
+            kappa,
+            solve_time: t0.elapsed().as_secs_f64(),
+            phase_time,
+        }
+    }
+}

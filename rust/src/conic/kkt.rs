@@ -1,0 +1,289 @@
+//! The Newton system of the homogeneous embedding, reduced to the normal equations
+//! (Schur complement) `H = Aᵀ (WᵀW)⁻¹ A = ÂᵀÂ`, `Â = W⁻ᵀA` (`n × n`, dense Cholesky), apart
+//! from the IPM loop.
+//!
+//! Each direction solves, in the scaled space (`v = W Δz`, `b̂ = W⁻ᵀ b`), for given right-hand
+//! sides `(r_x, r̂, r_τ)` and `k_t = κ/τ`,
+//!
+//! ```text
+//!   Âᵀ v + q Δτ                 = r_x
+//!   Â Δx − v − b̂ Δτ             = r̂
+//!   qᵀ Δx + b̂ᵀ v − k_t Δτ       = r_τ
+//! ```
+//!
+//! by two solves with `H` (the second, for the `Δτ` column `(−q, b̂)`, is shared by all directions
+//! of an iteration) and iterative refinement on these three equations. Only `W⁻ᵀ` and its adjoint
+//! `W⁻¹` appear (both from the same `R⁻¹`), so the refinement converges to working accuracy; it
+//! also removes the static and dynamic regularisation of the Cholesky factorisation.
+
+use super::cones::Cone;
+use super::dense;
+use super::problem::CscPattern;
+use super::settings::Settings;
+
+/// `out = W⁻ᵀ v` (`inverse_t`) or `W⁻¹ v`, block by block.
+pub fn scale(cones: &mut [Cone], inverse_t: bool, v: &[f64], out: &mut [f64]) {
+    for c in cones.iter_mut() {
+        let (o, d) = (c.offset(), c.dim());
+        let (vi, oi) = (&v[o..o + d], &mut out[o..o + d]);
+        if inverse_t {
+            c.w_inv_t(vi, oi)
+        } else {
+            c.w_inv(vi, oi)
+        }
+    }
+}
+
+/// `out = A x`.
+pub fn a_mul(p: &CscPattern, data: &[f64], x: &[f64], out: &mut [f64]) {
+    out.fill(0.0);
+    for j in 0..p.ncols {
+        let xj = x[j];
+        if xj != 0.0 {
+            for q in p.indptr[j]..p.indptr[j + 1] {
+                out[p.indices[q]] += data[q] * xj;
+            }
+        }
+    }
+}
+
+/// `out = Aᵀ z`.
+pub fn at_mul(p: &CscPattern, data: &[f64], z: &[f64], out: &mut [f64]) {
+    for j in 0..p.ncols {
+        let mut v = 0.0;
+        for q in p.indptr[j]..p.indptr[j + 1] {
+            v += data[q] * z[p.indices[q]];
+        }
+        out[j] = v;
+    }
+}
+
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+pub fn norm_inf(a: &[f64]) -> f64 {
+    a.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+/// Work space of the normal equations; sized once per pattern.
+#[derive(Debug, Clone)]
+pub struct Kkt {
+    n: usize,
+    h: Vec<f64>,
+    /// Jacobi scaling `D = diag(H)^{-1/2}`: the factor is of `D H D` (unit diagonal).
+    dscale: Vec<f64>,
+    /// `b̂ = W⁻ᵀ b` at the current scaling.
+    bhat: Vec<f64>,
+    /// Solution of the `Δτ` column: `Âᵀv₁ = −q`, `Â x₁ − v₁ = b̂`.
+    x1: Vec<f64>,
+    v1: Vec<f64>,
+    mq: Vec<f64>,
+    tm: Vec<f64>,
+    tm2: Vec<f64>,
+    tx: Vec<f64>,
+    e1: Vec<f64>,
+    e2: Vec<f64>,
+    cx: Vec<f64>,
+    cv: Vec<f64>,
+    /// Pivots replaced by dynamic regularisation in the last factorisation.
+    pub dynamic_pivots: usize,
+}
+
+/// The data of one solve, borrowed.
+pub struct Data<'a> {
+    pub pattern: &'a CscPattern,
+    pub a: &'a [f64],
+    pub q: &'a [f64],
+    pub b: &'a [f64],
+}
+
+/// Right-hand sides `(r_x, r̂, r_τ, k_t)`; `k_t = NaN` leaves the `Δτ` column and the third
+/// equation out (`Δτ = 0`): the initial point's least-squares systems.
+pub type Rhs<'a> = (&'a [f64], &'a [f64], f64, f64);
+
+impl Kkt {
+    pub fn new(n: usize, m: usize) -> Self {
+        let v = |k: usize| vec![0.0; k];
+        Kkt {
+            n,
+            h: v(n * n),
+            dscale: v(n),
+            bhat: v(m),
+            x1: v(n),
+            v1: v(m),
+            mq: v(n),
+            tm: v(m),
+            tm2: v(m),
+            tx: v(n),
+            e1: v(n),
+            e2: v(m),
+            cx: v(n),
+            cv: v(m),
+            dynamic_pivots: 0,
+        }
+    }
+
+    /// Builds `H = Aᵀ (WᵀW)⁻¹ A` at the cones' current scaling and factors `D H D + ε I`
+    /// (`D = diag(H)^{-1/2}`, so the regularisation thresholds are relative to a unit diagonal).
+    /// Returns false if the factorisation failed (non-finite pivot).
+    pub fn factor(&mut self, d: &Data<'_>, cones: &mut [Cone], st: &Settings) -> bool {
+        let n = self.n;
+        self.h.fill(0.0);
+        for c in cones.iter_mut() {
+            c.schur_add(d.a, &mut self.h, n);
+        }
+        for i in 0..n {
+            let hii = self.h[i * n + i];
+            if !hii.is_finite() {
+                return false;
+            }
+            self.dscale[i] = if hii > 0.0 { 1.0 / hii.sqrt() } else { 1.0 };
+        }
+        for i in 0..n {
+            for j in i..n {
+                let v = self.h[i * n + j] * self.dscale[i] * self.dscale[j];
+                self.h[i * n + j] = v;
+                self.h[j * n + i] = v;
+            }
+            self.h[i * n + i] += st.static_regularization_constant;
+        }
+        match dense::cholesky_regularized(
+            n,
+            &mut self.h,
+            st.dynamic_regularization_eps,
+            st.dynamic_regularization_delta,
+        ) {
+            Some(k) => {
+                self.dynamic_pivots = k;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// `b̂ = W⁻ᵀ b` and the `Δτ` column, once per factorisation.
+    pub fn prepare(&mut self, d: &Data<'_>, cones: &mut [Cone]) {
+        scale(cones, true, d.b, &mut self.bhat);
+        for (o, qi) in self.mq.iter_mut().zip(d.q) {
+            *o = -qi;
+        }
+        let (mq, bhat) = (std::mem::take(&mut self.mq), std::mem::take(&mut self.bhat));
+        let (mut x1, mut v1) = (std::mem::take(&mut self.x1), std::mem::take(&mut self.v1));
+        self.solve_reduced(d, cones, &mq, &bhat, &mut x1, &mut v1);
+        (self.mq, self.bhat, self.x1, self.v1) = (mq, bhat, x1, v1);
+    }
+
+    /// `b̂` of the current scaling.
+    pub fn bhat(&self) -> &[f64] {
+        &self.bhat
+    }
+
+    /// `[0 Âᵀ; Â −I] (dx, v) = (p, r̂)` through `H`: `dx = H⁻¹(p + Âᵀr̂)`, `v = Â dx − r̂`.
+    fn solve_reduced(&mut self, d: &Data<'_>, cones: &mut [Cone], p: &[f64], r: &[f64], dx: &mut [f64], v: &mut [f64]) {
+        scale(cones, false, r, &mut self.tm);
+        at_mul(d.pattern, d.a, &self.tm, &mut self.tx);
+        for i in 0..self.n {
+            dx[i] = (p[i] + self.tx[i]) * self.dscale[i];
+        }
+        dense::cholesky_solve(self.n, &self.h, dx);
+        for (x, d) in dx.iter_mut().zip(&self.dscale) {
+            *x *= d;
+        }
+        a_mul(d.pattern, d.a, dx, &mut self.tm);
+        scale(cones, true, &self.tm, v);
+        for (vi, ri) in v.iter_mut().zip(r) {
+            *vi -= ri;
+        }
+    }
+
+    fn combine(&mut self, d: &Data<'_>, rt: f64, kt: f64, dx: &mut [f64], v: &mut [f64]) -> f64 {
+        if kt.is_nan() {
+            return 0.0;
+        }
+        let den = dot(d.q, &self.x1) + dot(&self.bhat, &self.v1) - kt;
+        let dtau = (rt - dot(d.q, dx) - dot(&self.bhat, v)) / den;
+        for (x, x1) in dx.iter_mut().zip(&self.x1) {
+            *x += dtau * x1;
+        }
+        for (z, z1) in v.iter_mut().zip(&self.v1) {
+            *z += dtau * z1;
+        }
+        dtau
+    }
+
+    /// Residual of the three equations at `(dx, v, dtau)` into `e1`, `e2`; returns `(e3, ‖e‖∞)`.
+    fn residual(
+        &mut self,
+        d: &Data<'_>,
+        cones: &mut [Cone],
+        rhs: Rhs<'_>,
+        dx: &[f64],
+        v: &[f64],
+        dtau: f64,
+    ) -> (f64, f64) {
+        let (rx, rhat, rt, kt) = rhs;
+        let bhat_on = !kt.is_nan();
+        scale(cones, false, v, &mut self.tm);
+        at_mul(d.pattern, d.a, &self.tm, &mut self.e1);
+        for i in 0..self.n {
+            self.e1[i] = rx[i] - self.e1[i] - d.q[i] * dtau;
+        }
+        a_mul(d.pattern, d.a, dx, &mut self.tm);
+        scale(cones, true, &self.tm, &mut self.tm2);
+        for i in 0..self.e2.len() {
+            let bt = if bhat_on { self.bhat[i] * dtau } else { 0.0 };
+            self.e2[i] = rhat[i] - (self.tm2[i] - v[i] - bt);
+        }
+        let e3 = if bhat_on { rt - (dot(d.q, dx) + dot(&self.bhat, v) - kt * dtau) } else { 0.0 };
+        let nrm = norm_inf(&self.e1).max(norm_inf(&self.e2)).max(e3.abs());
+        (e3, if nrm.is_finite() { nrm } else { f64::INFINITY })
+    }
+
+    /// One Newton direction `(dx, v = W Δz, Δτ)` with iterative refinement; returns `Δτ`.
+    pub fn solve(
+        &mut self,
+        d: &Data<'_>,
+        cones: &mut [Cone],
+        st: &Settings,
+        rhs: Rhs<'_>,
+        dx: &mut [f64],
+        v: &mut [f64],
+    ) -> f64 {
+        let (rx, rhat, rt, kt) = rhs;
+        self.solve_reduced(d, cones, rx, rhat, dx, v);
+        let mut dtau = self.combine(d, rt, kt, dx, v);
+        let bound = st.iterative_refinement_reltol * (1.0 + norm_inf(rx).max(norm_inf(rhat)).max(rt.abs()));
+        let (mut e3, mut nrm) = self.residual(d, cones, rhs, dx, v, dtau);
+        for _ in 0..st.iterative_refinement_max_iter {
+            if nrm <= bound {
+                break;
+            }
+            let (e1, e2) = (std::mem::take(&mut self.e1), std::mem::take(&mut self.e2));
+            let (mut cx, mut cv) = (std::mem::take(&mut self.cx), std::mem::take(&mut self.cv));
+            self.solve_reduced(d, cones, &e1, &e2, &mut cx, &mut cv);
+            let ct = self.combine(d, e3, kt, &mut cx, &mut cv);
+            (self.e1, self.e2) = (e1, e2);
+            let apply = |dx: &mut [f64], v: &mut [f64], sign: f64| {
+                dx.iter_mut().zip(&cx).for_each(|(x, c)| *x += sign * c);
+                v.iter_mut().zip(&cv).for_each(|(x, c)| *x += sign * c);
+            };
+            apply(dx, v, 1.0);
+            dtau += ct;
+            let (ne3, nn) = self.residual(d, cones, rhs, dx, v, dtau);
+            if nn >= nrm {
+                apply(dx, v, -1.0); // no improvement: undo and stop
+                dtau -= ct;
+                (self.cx, self.cv) = (cx, cv);
+                break;
+            }
+            let ratio = nrm / nn;
+            (e3, nrm) = (ne3, nn);
+            (self.cx, self.cv) = (cx, cv);
+            if ratio < st.iterative_refinement_stop_ratio {
+                break;
+            }
+        }
+        dtau
+    }
+}

@@ -1,0 +1,97 @@
+//! A primal–dual interior-point solver for small dense conic programs with linear-matrix-
+//! inequality cones — the per-step SDP of the moving-horizon controller (≈ 56 variables, one
+//! 24×24 and five 9×9 PSD blocks, a 2-row orthant).
+//!
+//! ```text
+//!   minimise  qᵀx   subject to   A x + s = b,   s ∈ K = ℝ₊ˡ × S₊^{k₁} × …
+//! ```
+//!
+//! with Clarabel's data conventions (PSD blocks as svec: upper triangle column by column,
+//! off-diagonals × √2), so the conic data cvxpy compiles for Clarabel feed it unchanged.
+//!
+//! Layout (after Clarabel.rs's `solver/core`): [`settings`] (documented defaults), [`problem`]
+//! (pattern and cone validation), [`cones`] (a file per cone: scaling, Jordan algebra, exact step
+//! length, Schur contribution), [`kkt`] (normal equations, Cholesky, iterative refinement) apart
+//! from the loop in [`ipm`] (homogeneous self-dual embedding, Nesterov–Todd scaling, Mehrotra
+//! predictor–corrector). A [`ConicSolver`] is built once per sparsity pattern and reused.
+
+// Index loops over several parallel arrays read closer to the formulas than zipped iterators.
+#![allow(clippy::needless_range_loop)]
+
+pub mod cones;
+pub mod dense;
+pub mod ipm;
+pub mod kkt;
+pub mod problem;
+pub mod settings;
+
+pub use ipm::{Solution, Status};
+pub use problem::{ConeSpec, CscPattern};
+pub use settings::{Settings, SETTING_NAMES};
+
+use crate::error::{check_finite, FjmsError, Result};
+use cones::{Cone, NonnegCone, PsdCone};
+
+/// The solver for one sparsity pattern of `A` and one cone list; holds its work space.
+#[derive(Debug, Clone)]
+pub struct ConicSolver {
+    ipm: ipm::Ipm,
+    nnz: usize,
+}
+
+impl ConicSolver {
+    /// Validates the pattern and the cones (their rows must add up to `A`'s) and sizes the work
+    /// space.
+    pub fn new(pattern: CscPattern, cones: &[ConeSpec]) -> Result<Self> {
+        if pattern.ncols == 0 {
+            return Err(FjmsError::shape("A", "(m, n) with n >= 1 variables", format!("({}, 0)", pattern.nrows)));
+        }
+        if pattern.nrows == 0 {
+            return Err(FjmsError::shape("A", "(m, n) with m >= 1 rows", format!("(0, {})", pattern.ncols)));
+        }
+        problem::check_cones(cones, pattern.nrows)?;
+        let mut list = Vec::with_capacity(cones.len());
+        let mut offset = 0;
+        for c in cones {
+            list.push(match *c {
+                ConeSpec::Nonneg(n) => Cone::Nonneg(NonnegCone::new(offset, n, &pattern)),
+                ConeSpec::Psd(n) => Cone::Psd(Box::new(PsdCone::new(offset, n, &pattern))),
+            });
+            offset += c.rows();
+        }
+        let nnz = pattern.nnz();
+        Ok(ConicSolver { ipm: ipm::Ipm::new(pattern, list), nnz })
+    }
+
+    /// Number of variables `n`.
+    pub fn n(&self) -> usize {
+        self.ipm.pattern.ncols
+    }
+
+    /// Number of rows `m`.
+    pub fn m(&self) -> usize {
+        self.ipm.pattern.nrows
+    }
+
+    /// Number of stored entries of `A`.
+    pub fn nnz(&self) -> usize {
+        self.nnz
+    }
+
+    /// Solves `min qᵀx s.t. A x + s = b, s ∈ K` for the values `a_data` (in the pattern's order).
+    /// Wrong lengths or non-finite values are errors naming the argument; a problem the method
+    /// cannot finish returns `MaxIterations`, `MaxTime` or `NumericalError`, never a panic.
+    pub fn solve(&mut self, q: &[f64], a_data: &[f64], b: &[f64], settings: &Settings) -> Result<Solution> {
+        let (n, m) = (self.n(), self.m());
+        for (name, v, len) in [("q", q, n), ("A.data", a_data, self.nnz), ("b", b, m)] {
+            if v.len() != len {
+                return Err(FjmsError::shape(name, format!("({len},)"), format!("({},)", v.len())));
+            }
+            check_finite(name, v)?;
+        }
+        Ok(self.ipm.solve(q, a_data, b, settings))
+    }
+}
+
+#[cfg(test)]
+mod tests;

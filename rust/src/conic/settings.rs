@@ -1,0 +1,222 @@
+//! Solver settings: names and meaning follow Clarabel's (`tol_gap_abs`, `tol_feas`, …) so that a
+//! user who knows Clarabel reads them the same way; the defaults are documented beside each field.
+
+use crate::error::{FjmsError, Result};
+
+/// Settings of the interior-point method ([`super::ConicSolver::solve`]).
+///
+/// Termination (see [`super::ipm`] for the exact residual definitions):
+/// *optimal* when (`gap_abs ≤ tol_gap_abs` or `gap_rel ≤ tol_gap_rel`) and both normalised
+/// residuals are ≤ `tol_feas`; *primal infeasible* when the dual iterate `z` is a Farkas
+/// certificate to `tol_infeas_rel` (`‖Aᵀz‖∞ ≤ tol_infeas_rel · (−bᵀz)` and
+/// `−bᵀz ≥ tol_infeas_abs · ‖z‖∞`); *dual infeasible* likewise for `x`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// Absolute duality gap `|pobj − dobj|` (default 1e-8).
+    pub tol_gap_abs: f64,
+    /// Relative duality gap `|pobj − dobj| / max(1, min(|pobj|, |dobj|))` (default 1e-8).
+    pub tol_gap_rel: f64,
+    /// Normalised primal and dual residuals (default 1e-8).
+    pub tol_feas: f64,
+    /// Minimum `−bᵀz / ‖z‖∞` (or `−qᵀx / ‖x‖∞`) of an infeasibility certificate (default 1e-8).
+    pub tol_infeas_abs: f64,
+    /// Maximum `‖Aᵀz‖∞ / (−bᵀz)` (or `‖Ax + s‖∞ / (−qᵀx)`) of a certificate (default 1e-8).
+    pub tol_infeas_rel: f64,
+    /// Iteration limit (default 200, Clarabel's).
+    pub max_iter: u32,
+    /// Fraction of the maximum step to the cone boundary (default 0.99).
+    pub max_step_fraction: f64,
+    /// Static regularisation added to the Jacobi-scaled Schur complement `D H D` (unit diagonal;
+    /// default 0: `H` is positive definite when `A` has full column rank, and a shift costs
+    /// accuracy late in the solve, where `cond(H) ~ 1/μ²`).
+    pub static_regularization_constant: f64,
+    /// A Cholesky pivot of `D H D` at or below `dynamic_regularization_eps` … (default 0)
+    pub dynamic_regularization_eps: f64,
+    /// … is replaced by `dynamic_regularization_delta` (default 1e-15; iterative refinement
+    /// removes the perturbation).
+    pub dynamic_regularization_delta: f64,
+    /// Iterative refinement steps per linear solve at most (default 5).
+    pub iterative_refinement_max_iter: u32,
+    /// Refinement stops when the residual is ≤ this times the right-hand side's norm (default 1e-13).
+    pub iterative_refinement_reltol: f64,
+    /// Refinement stops when a step shrinks the residual by less than this factor (default 5).
+    pub iterative_refinement_stop_ratio: f64,
+    /// Steps shorter than this end the solve with `NumericalError` (default 1e-8).
+    pub min_step_length: f64,
+    /// Wall-clock limit in seconds (default infinity); reached → `MaxTime`.
+    pub time_limit: f64,
+    /// One line per iteration on standard error (default false).
+    pub verbose: bool,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            tol_gap_abs: 1e-8,
+            tol_gap_rel: 1e-8,
+            tol_feas: 1e-8,
+            tol_infeas_abs: 1e-8,
+            tol_infeas_rel: 1e-8,
+            max_iter: 200,
+            max_step_fraction: 0.99,
+            static_regularization_constant: 0.0,
+            dynamic_regularization_eps: 0.0,
+            dynamic_regularization_delta: 1e-15,
+            iterative_refinement_max_iter: 5,
+            iterative_refinement_reltol: 1e-13,
+            iterative_refinement_stop_ratio: 5.0,
+            min_step_length: 1e-8,
+            time_limit: f64::INFINITY,
+            verbose: false,
+        }
+    }
+}
+
+/// Names accepted by [`Settings::set`], in declaration order.
+pub const SETTING_NAMES: &[&str] = &[
+    "tol_gap_abs",
+    "tol_gap_rel",
+    "tol_feas",
+    "tol_infeas_abs",
+    "tol_infeas_rel",
+    "max_iter",
+    "max_step_fraction",
+    "static_regularization_constant",
+    "dynamic_regularization_eps",
+    "dynamic_regularization_delta",
+    "iterative_refinement_max_iter",
+    "iterative_refinement_reltol",
+    "iterative_refinement_stop_ratio",
+    "min_step_length",
+    "time_limit",
+    "verbose",
+];
+
+fn positive(name: &str, v: f64) -> Result<f64> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(FjmsError::param(name, "finite and > 0", v))
+    }
+}
+
+fn nonneg(name: &str, v: f64) -> Result<f64> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(FjmsError::param(name, "finite and >= 0", v))
+    }
+}
+
+fn count(name: &str, v: f64, min: f64, max: f64) -> Result<u32> {
+    if v.is_finite() && v.fract() == 0.0 && v >= min && v <= max {
+        Ok(v as u32)
+    } else {
+        Err(FjmsError::param(name, format!("an integer in [{min}, {max}]"), v))
+    }
+}
+
+impl Settings {
+    /// Sets one setting by name; unknown names and out-of-range values are errors naming them.
+    pub fn set(&mut self, name: &str, v: f64) -> Result<()> {
+        match name {
+            "tol_gap_abs" => self.tol_gap_abs = positive(name, v)?,
+            "tol_gap_rel" => self.tol_gap_rel = positive(name, v)?,
+            "tol_feas" => self.tol_feas = positive(name, v)?,
+            "tol_infeas_abs" => self.tol_infeas_abs = positive(name, v)?,
+            "tol_infeas_rel" => self.tol_infeas_rel = positive(name, v)?,
+            "max_iter" => self.max_iter = count(name, v, 1.0, 1e6)?,
+            "max_step_fraction" => {
+                if !(v.is_finite() && v > 0.0 && v < 1.0) {
+                    return Err(FjmsError::param(name, "in (0, 1)", v));
+                }
+                self.max_step_fraction = v;
+            }
+            "static_regularization_constant" => self.static_regularization_constant = nonneg(name, v)?,
+            "dynamic_regularization_eps" => self.dynamic_regularization_eps = nonneg(name, v)?,
+            "dynamic_regularization_delta" => self.dynamic_regularization_delta = positive(name, v)?,
+            "iterative_refinement_max_iter" => self.iterative_refinement_max_iter = count(name, v, 0.0, 100.0)?,
+            "iterative_refinement_reltol" => self.iterative_refinement_reltol = positive(name, v)?,
+            "iterative_refinement_stop_ratio" => {
+                if !(v.is_finite() && v >= 1.0) {
+                    return Err(FjmsError::param(name, "finite and >= 1", v));
+                }
+                self.iterative_refinement_stop_ratio = v;
+            }
+            "min_step_length" => self.min_step_length = positive(name, v)?,
+            "time_limit" => {
+                if v.is_nan() || v <= 0.0 {
+                    return Err(FjmsError::param(name, "> 0 (inf for none)", v));
+                }
+                self.time_limit = v;
+            }
+            "verbose" => {
+                if v != 0.0 && v != 1.0 {
+                    return Err(FjmsError::param(name, "0 or 1 (false or true)", v));
+                }
+                self.verbose = v == 1.0;
+            }
+            _ => {
+                return Err(FjmsError::Parameter {
+                    name: "settings".into(),
+                    bound: format!("one of {}", SETTING_NAMES.join(", ")),
+                    value: format!("{name:?}"),
+                })
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Settings {
+    /// The value of a setting by name (booleans as 0/1), `None` for an unknown name.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        Some(match name {
+            "tol_gap_abs" => self.tol_gap_abs,
+            "tol_gap_rel" => self.tol_gap_rel,
+            "tol_feas" => self.tol_feas,
+            "tol_infeas_abs" => self.tol_infeas_abs,
+            "tol_infeas_rel" => self.tol_infeas_rel,
+            "max_iter" => self.max_iter as f64,
+            "max_step_fraction" => self.max_step_fraction,
+            "static_regularization_constant" => self.static_regularization_constant,
+            "dynamic_regularization_eps" => self.dynamic_regularization_eps,
+            "dynamic_regularization_delta" => self.dynamic_regularization_delta,
+            "iterative_refinement_max_iter" => self.iterative_refinement_max_iter as f64,
+            "iterative_refinement_reltol" => self.iterative_refinement_reltol,
+            "iterative_refinement_stop_ratio" => self.iterative_refinement_stop_ratio,
+            "min_step_length" => self.min_step_length,
+            "time_limit" => self.time_limit,
+            "verbose" => f64::from(u8::from(self.verbose)),
+            _ => return None,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn set_validates() {
+        let mut s = Settings::default();
+        s.set("tol_feas", 1e-9).unwrap();
+        assert_eq!(s.tol_feas, 1e-9);
+        assert!(s.set("tol_feas", 0.0).is_err());
+        assert!(s.set("tol_feas", f64::NAN).is_err());
+        assert!(s.set("max_iter", 0.0).is_err());
+        assert!(s.set("max_iter", 2.5).is_err());
+        assert!(s.set("max_step_fraction", 1.0).is_err());
+        assert!(s.set("bogus", 1.0).is_err());
+        for name in SETTING_NAMES {
+            let v = match *name {
+                "max_step_fraction" => 0.5,
+                "verbose" => 1.0,
+                _ => 2.0,
+            };
+            s.set(name, v).unwrap();
+            assert_eq!(s.get(name), Some(v), "{name}");
+        }
+        assert_eq!(s.get("bogus"), None);
+    }
+}

@@ -1,0 +1,212 @@
+//! Problems with known answers: LPs and SDPs with a known optimum, infeasible and unbounded
+//! problems with certificates, a problem without a strict interior, and the Schur complement
+//! against its definition.
+
+use super::cones::psd::{svec, svec_len};
+use super::*;
+
+/// Dense (row-major m × n) → CSC pattern + data, keeping explicit zeros out.
+fn csc(m: usize, n: usize, dense: &[f64]) -> (CscPattern, Vec<f64>) {
+    let (mut indptr, mut indices, mut data) = (vec![0], vec![], vec![]);
+    for j in 0..n {
+        for i in 0..m {
+            let v = dense[i * n + j];
+            if v != 0.0 {
+                indices.push(i);
+                data.push(v);
+            }
+        }
+        indptr.push(indices.len());
+    }
+    (CscPattern::new(m, n, indptr, indices).unwrap(), data)
+}
+
+fn solve(m: usize, n: usize, a: &[f64], q: &[f64], b: &[f64], cones: &[ConeSpec]) -> Solution {
+    let (p, data) = csc(m, n, a);
+    let mut s = ConicSolver::new(p, cones).unwrap();
+    s.solve(q, &data, b, &Settings::default()).unwrap()
+}
+
+#[test]
+fn lp_known_optimum() {
+    // min −x1 − x2  s.t.  x1 + 2x2 ≤ 4, 3x1 + x2 ≤ 6, x ≥ 0  →  x = (8/5, 6/5), −14/5
+    let a = [1.0, 2.0, 3.0, 1.0, -1.0, 0.0, 0.0, -1.0];
+    let sol = solve(4, 2, &a, &[-1.0, -1.0], &[4.0, 6.0, 0.0, 0.0], &[ConeSpec::Nonneg(4)]);
+    assert_eq!(sol.status, Status::Optimal);
+    assert!((sol.x[0] - 1.6).abs() < 1e-7 && (sol.x[1] - 1.2).abs() < 1e-7, "{:?}", sol.x);
+    assert!((sol.pobj + 2.8).abs() < 1e-7);
+    // dual: z ≥ 0 with Aᵀz + q = 0
+    assert!(sol.z.iter().all(|&z| z >= 0.0));
+    assert!((sol.z[0] - 0.4).abs() < 1e-7 && (sol.z[1] - 0.2).abs() < 1e-7, "{:?}", sol.z);
+}
+
+#[test]
+fn sdp_max_eigenvalue() {
+    // min t  s.t.  t I − M ⪰ 0  →  t = λ_max(M)
+    let k = 3;
+    let mm = [2.0, -1.0, 0.0, -1.0, 2.0, -1.0, 0.0, -1.0, 2.0];
+    let mut eye = vec![0.0; 9];
+    for i in 0..k {
+        eye[i * k + i] = 1.0;
+    }
+    let (mut bm, mut ai) = (vec![0.0; 6], vec![0.0; 6]);
+    svec(k, &mm, &mut bm);
+    svec(k, &eye, &mut ai);
+    let b: Vec<f64> = bm.iter().map(|v| -v).collect();
+    let a: Vec<f64> = ai.iter().map(|v| -v).collect();
+    let sol = solve(6, 1, &a, &[1.0], &b, &[ConeSpec::Psd(3)]);
+    assert_eq!(sol.status, Status::Optimal);
+    let exact = 2.0 + std::f64::consts::SQRT_2;
+    assert!((sol.x[0] - exact).abs() < 1e-7, "{} vs {exact}", sol.x[0]);
+    assert!(sol.iterations < 30);
+}
+
+#[test]
+fn sdp_two_variables_and_mixed_cones() {
+    // min x1 + x2  s.t.  [[x1, 1], [1, x2]] ⪰ 0, x1 ≤ 10  →  x = (1, 1), value 2
+    let r2 = std::f64::consts::SQRT_2;
+    // rows: l(1): 10 − x1 ≥ 0 ; s(2): svec = (x1, √2, x2)
+    let a = [1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, -1.0];
+    let sol = solve(4, 2, &a, &[1.0, 1.0], &[10.0, 0.0, r2, 0.0], &[ConeSpec::Nonneg(1), ConeSpec::Psd(2)]);
+    assert_eq!(sol.status, Status::Optimal);
+    // x enters to second order around the optimum (x1 x2 = 1): 1e-8 in the objective is ~1e-6 in x
+    assert!((sol.x[0] - 1.0).abs() < 1e-5 && (sol.x[1] - 1.0).abs() < 1e-5, "{:?}", sol.x);
+    assert!((sol.pobj - 2.0).abs() < 1e-7);
+    assert!(sol.gap_rel <= 1e-8);
+}
+
+#[test]
+fn primal_infeasible_certificate() {
+    // x ≥ 1 and x ≤ 0
+    let sol = solve(2, 1, &[-1.0, 1.0], &[1.0], &[-1.0, 0.0], &[ConeSpec::Nonneg(2)]);
+    assert_eq!(sol.status, Status::PrimalInfeasible);
+    let (z, b) = (&sol.z, [-1.0, 0.0]);
+    let bz: f64 = z.iter().zip(&b).map(|(x, y)| x * y).sum();
+    assert!((bz + 1.0).abs() < 1e-12);
+    assert!((z[1] - z[0]).abs() <= 1e-8, "Aᵀz = {}", z[1] - z[0]);
+    assert!(z.iter().all(|&v| v >= 0.0));
+}
+
+#[test]
+fn sdp_infeasible_certificate() {
+    // [[x, 1], [1, −x]] ⪰ 0 is empty (x ≥ 0 and −x ≥ 0 and −x² − 1 ≥ 0)
+    let r2 = std::f64::consts::SQRT_2;
+    let sol = solve(3, 1, &[-1.0, 0.0, 1.0], &[0.0], &[0.0, r2, 0.0], &[ConeSpec::Psd(2)]);
+    assert_eq!(sol.status, Status::PrimalInfeasible, "{sol:?}");
+    let atz = -sol.z[0] + sol.z[2];
+    assert!(atz.abs() <= 1e-8);
+    let bz = r2 * sol.z[1];
+    assert!((bz + 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn dual_infeasible_certificate() {
+    // min −x  s.t.  x ≥ 0 : unbounded
+    let sol = solve(1, 1, &[-1.0], &[-1.0], &[0.0], &[ConeSpec::Nonneg(1)]);
+    assert_eq!(sol.status, Status::DualInfeasible);
+    assert!((sol.x[0] - 1.0).abs() < 1e-12);
+    assert!((-sol.x[0] + sol.s[0]).abs() < 1e-8);
+}
+
+#[test]
+fn no_strict_interior() {
+    // [[1, x], [x, 0]] ⪰ 0 forces x = 0; min −x → 0
+    let r2 = std::f64::consts::SQRT_2;
+    let sol = solve(3, 1, &[0.0, -r2, 0.0], &[-1.0], &[1.0, 0.0, 0.0], &[ConeSpec::Psd(2)]);
+    assert!(matches!(sol.status, Status::Optimal), "{sol:?}");
+    assert!(sol.x[0].abs() < 1e-4, "{}", sol.x[0]);
+}
+
+#[test]
+fn workspace_reuse_is_repeatable() {
+    let a = [1.0, 2.0, 3.0, 1.0, -1.0, 0.0, 0.0, -1.0];
+    let (p, data) = csc(4, 2, &a);
+    let mut s = ConicSolver::new(p, &[ConeSpec::Nonneg(4)]).unwrap();
+    let st = Settings::default();
+    let one = s.solve(&[-1.0, -1.0], &data, &[4.0, 6.0, 0.0, 0.0], &st).unwrap();
+    let _other = s.solve(&[1.0, -3.0], &data, &[4.0, 6.0, 0.0, 0.0], &st).unwrap();
+    let two = s.solve(&[-1.0, -1.0], &data, &[4.0, 6.0, 0.0, 0.0], &st).unwrap();
+    assert_eq!(one.x, two.x);
+    assert_eq!(one.iterations, two.iterations);
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let (p, data) = csc(4, 2, &[1.0, 2.0, 3.0, 1.0, -1.0, 0.0, 0.0, -1.0]);
+    assert!(ConicSolver::new(p.clone(), &[ConeSpec::Nonneg(3)]).is_err());
+    assert!(ConicSolver::new(p.clone(), &[ConeSpec::Nonneg(4), ConeSpec::Psd(0)]).is_err());
+    assert!(ConicSolver::new(p.clone(), &[]).is_err());
+    let mut s = ConicSolver::new(p, &[ConeSpec::Nonneg(4)]).unwrap();
+    let st = Settings::default();
+    assert!(s.solve(&[1.0], &data, &[0.0; 4], &st).is_err());
+    assert!(s.solve(&[1.0, f64::NAN], &data, &[0.0; 4], &st).is_err());
+    assert!(s.solve(&[1.0, 1.0], &data[..3], &[0.0; 4], &st).is_err());
+    assert!(CscPattern::new(2, 1, vec![0, 2], vec![1, 0]).is_err());
+    assert!(CscPattern::new(2, 1, vec![0, 1], vec![2]).is_err());
+    assert!(CscPattern::new(2, 1, vec![0], vec![]).is_err());
+    assert!(CscPattern::new(2, 0, vec![0], vec![]).is_ok());
+    assert!(ConicSolver::new(CscPattern::new(2, 0, vec![0], vec![]).unwrap(), &[ConeSpec::Nonneg(2)]).is_err());
+}
+
+#[test]
+fn max_iterations_is_reported() {
+    let a = [1.0, 2.0, 3.0, 1.0, -1.0, 0.0, 0.0, -1.0];
+    let (p, data) = csc(4, 2, &a);
+    let mut s = ConicSolver::new(p, &[ConeSpec::Nonneg(4)]).unwrap();
+    let st = Settings { max_iter: 2, ..Default::default() };
+    let sol = s.solve(&[-1.0, -1.0], &data, &[4.0, 6.0, 0.0, 0.0], &st).unwrap();
+    assert_eq!(sol.status, Status::MaxIterations);
+    assert_eq!(sol.iterations, 2);
+}
+
+#[test]
+fn schur_complement_matches_definition() {
+    // random-ish A over l(2) × s(3) × s(2): H from schur_add == Σ_j Aᵀ (WᵀW)⁻¹ A e_j
+    let (m, n) = (2 + svec_len(3) + svec_len(2), 4);
+    let a: Vec<f64> = (0..m * n).map(|q| if q % 3 == 0 { 0.0 } else { ((q * 37) % 17) as f64 / 17.0 - 0.5 }).collect();
+    let (p, data) = csc(m, n, &a);
+    let specs = [ConeSpec::Nonneg(2), ConeSpec::Psd(3), ConeSpec::Psd(2)];
+    let mut solver = ConicSolver::new(p.clone(), &specs).unwrap();
+    let cones = &mut solver.ipm.cones;
+    // an interior (s, z): s = e + small, z = 2e + small
+    let mut s = vec![0.0; m];
+    let mut z = vec![0.0; m];
+    for c in cones.iter() {
+        let (o, d) = (c.offset(), c.dim());
+        c.add_e(&mut s[o..o + d], 1.0);
+        c.add_e(&mut z[o..o + d], 2.0);
+    }
+    for i in 0..m {
+        s[i] += 0.05 * ((i * 7 % 5) as f64 - 2.0) / 2.0;
+        z[i] += 0.07 * ((i * 3 % 4) as f64 - 1.5) / 1.5;
+    }
+    for c in cones.iter_mut() {
+        let (o, d) = (c.offset(), c.dim());
+        assert!(c.update_scaling(&s[o..o + d], &z[o..o + d]));
+    }
+    let mut h = vec![0.0; n * n];
+    for c in cones.iter_mut() {
+        c.schur_add(&data, &mut h, n);
+    }
+    let mut col = vec![0.0; m];
+    let mut wcol = vec![0.0; m];
+    let mut aw = vec![0.0; n];
+    for j in 0..n {
+        let mut e = vec![0.0; n];
+        e[j] = 1.0;
+        kkt::a_mul(&p, &data, &e, &mut col);
+        // (WᵀW)⁻¹ = W⁻¹ W⁻ᵀ
+        let mut tmp = vec![0.0; m];
+        kkt::scale(cones, true, &col, &mut tmp);
+        kkt::scale(cones, false, &tmp, &mut wcol);
+        kkt::at_mul(&p, &data, &wcol, &mut aw);
+        for i in 0..=j {
+            assert!(
+                (h[i * n + j] - aw[i]).abs() < 1e-12 * (1.0 + aw[i].abs()),
+                "H[{i},{j}] {} vs {}",
+                h[i * n + j],
+                aw[i]
+            );
+        }
+    }
+}

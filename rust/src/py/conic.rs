@@ -1,0 +1,125 @@
+//! Bindings of the conic solver (`fjms._core.ConicSolver`); the public face is `fjms.conic`.
+
+use numpy::{IntoPyArray, PyReadonlyArray1, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::conic::{ConeSpec, ConicSolver, CscPattern, Settings, SETTING_NAMES};
+use crate::error::FjmsError;
+
+fn index_vec(name: &str, a: &PyReadonlyArray1<'_, i64>) -> Result<Vec<usize>, FjmsError> {
+    a.as_array()
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| usize::try_from(v).map_err(|_| FjmsError::param(format!("{name}[{i}]"), ">= 0", v as f64)))
+        .collect()
+}
+
+fn f64_slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> Result<&'a [f64], FjmsError> {
+    a.as_slice().map_err(|_| FjmsError::shape(name, "a contiguous 1-d float64 array", format!("{:?}", a.shape())))
+}
+
+/// Work space of the interior-point solver for one sparsity pattern and cone list.
+#[pyclass(name = "ConicSolver", module = "fjms._core")]
+pub struct PyConicSolver {
+    inner: ConicSolver,
+}
+
+#[pymethods]
+impl PyConicSolver {
+    /// `cones`: list of `("l", n)` / `("s", n)` in row order.
+    #[new]
+    fn new(
+        m: i64,
+        n: i64,
+        indptr: PyReadonlyArray1<'_, i64>,
+        indices: PyReadonlyArray1<'_, i64>,
+        cones: Vec<(String, i64)>,
+    ) -> PyResult<Self> {
+        let m = usize::try_from(m).map_err(|_| FjmsError::param("m", ">= 0", m as f64))?;
+        let n = usize::try_from(n).map_err(|_| FjmsError::param("n", ">= 0", n as f64))?;
+        let pattern = CscPattern::new(m, n, index_vec("A.indptr", &indptr)?, index_vec("A.indices", &indices)?)?;
+        let mut specs = Vec::with_capacity(cones.len());
+        for (i, (kind, size)) in cones.iter().enumerate() {
+            let size = usize::try_from(*size)
+                .map_err(|_| FjmsError::param(format!("cones[{i}]"), "of size >= 1", *size as f64))?;
+            specs.push(match kind.as_str() {
+                "l" => ConeSpec::Nonneg(size),
+                "s" => ConeSpec::Psd(size),
+                _ => {
+                    return Err(FjmsError::Parameter {
+                        name: format!("cones[{i}]"),
+                        bound: "of kind 'l' (non-negative orthant) or 's' (PSD triangle)".into(),
+                        value: format!("{kind:?}"),
+                    }
+                    .into())
+                }
+            });
+        }
+        Ok(PyConicSolver { inner: ConicSolver::new(pattern, &specs)? })
+    }
+
+    #[getter]
+    fn n(&self) -> usize {
+        self.inner.n()
+    }
+
+    #[getter]
+    fn m(&self) -> usize {
+        self.inner.m()
+    }
+
+    #[getter]
+    fn nnz(&self) -> usize {
+        self.inner.nnz()
+    }
+
+    /// Solves for the values `(q, A.data, b)`; returns a dict (status, x, s, z, iterations, …).
+    #[pyo3(signature = (q, data, b, settings=Vec::new()))]
+    fn solve<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'py, f64>,
+        data: PyReadonlyArray1<'py, f64>,
+        b: PyReadonlyArray1<'py, f64>,
+        settings: Vec<(String, f64)>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let mut st = Settings::default();
+        for (k, v) in &settings {
+            st.set(k, *v)?;
+        }
+        let (q, data, b) = (f64_slice("q", &q)?, f64_slice("A.data", &data)?, f64_slice("b", &b)?);
+        let inner = &mut self.inner;
+        let sol = py.detach(|| inner.solve(q, data, b, &st))?;
+        let d = PyDict::new(py);
+        d.set_item("status", sol.status.as_str())?;
+        d.set_item("x", sol.x.into_pyarray(py))?;
+        d.set_item("s", sol.s.into_pyarray(py))?;
+        d.set_item("z", sol.z.into_pyarray(py))?;
+        d.set_item("iterations", sol.iterations)?;
+        for (k, v) in [
+            ("pobj", sol.pobj),
+            ("dobj", sol.dobj),
+            ("gap_abs", sol.gap_abs),
+            ("gap_rel", sol.gap_rel),
+            ("res_primal", sol.res_primal),
+            ("res_dual", sol.res_dual),
+            ("res_primal_inf", sol.res_primal_inf),
+            ("res_dual_inf", sol.res_dual_inf),
+            ("tau", sol.tau),
+            ("kappa", sol.kappa),
+            ("solve_time", sol.solve_time),
+        ] {
+            d.set_item(k, v)?;
+        }
+        d.set_item("phase_time", sol.phase_time.to_vec())?;
+        Ok(d)
+    }
+}
+
+/// Settings names and their defaults, as `[(name, default)]` (booleans as 0/1).
+#[pyfunction]
+pub fn conic_default_settings() -> Vec<(&'static str, f64)> {
+    let s = Settings::default();
+    SETTING_NAMES.iter().map(|&k| (k, s.get(k).unwrap_or(f64::NAN))).collect()
+}
