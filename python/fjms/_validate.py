@@ -90,3 +90,68 @@ def real_array(name: str, value: Any, context: str = "") -> np.ndarray:
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise ParameterError(f"{name} must be a real array{context}, got {_short(value)}") from None
+
+
+# -- scalar and choice checks of fjms.lmi (and whoever needs the same bounds) -----------------------
+
+
+def real_scalar(name: str, value: Any, bound: str = "") -> float:
+    """A real scalar as float: bool, str, bytes, complex and arrays with ndim > 0 raise
+    :class:`ParameterError` ("``name`` must be a real number``bound``, got ..."). NaN/inf are passed
+    on: the caller checks finiteness with its own bound."""
+    if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)) or (
+        isinstance(value, np.ndarray) and (value.ndim != 0 or np.iscomplexobj(value))
+    ):
+        raise ParameterError(f"{name} must be a real number{bound}, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real number{bound}, got {value!r}") from None
+
+
+def nonneg_scalar(name: str, value: Any) -> float:
+    """A finite real scalar >= 0 as float, else :class:`ParameterError` naming ``name``."""
+    f = real_scalar(name, value, " >= 0")
+    if not np.isfinite(f) or f < 0.0:
+        raise ParameterError(f"{name} must be finite and >= 0, got {value!r}")
+    return f
+
+
+def int_at_least(name: str, value: Any, minimum: int, maximum: int | None = None) -> int:
+    """An integer (not bool) in ``[minimum, maximum]`` (no upper bound if None), else
+    :class:`ParameterError` ("``name`` must be an integer >= minimum [and <= maximum], got ...")."""
+    if (isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum
+            or (maximum is not None and value > maximum)):
+        hi = "" if maximum is None else f" and <= {maximum}"
+        raise ParameterError(f"{name} must be an integer >= {minimum}{hi}, got {value!r}")
+    return int(value)
+
+
+def choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    """``value`` if it is one of the strings ``choices`` (checked as a str first: an unhashable or
+    array value is a ParameterError, not a TypeError), else :class:`ParameterError`."""
+    if not isinstance(value, str) or value not in choices:
+        raise ParameterError(f"{name} must be one of {choices}, got {value!r}")
+    return value
+
+
+def flag(name: str, value: Any) -> bool:
+    """A bool (Python or numpy) as bool, else :class:`ParameterError` ("``name`` must be a bool")."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ParameterError(f"{name} must be a bool, got {value!r}")
+    return bool(value)
+
+
+def shaped_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """A real float array of exactly ``shape`` (no copy if already one); NaN/inf allowed — for values
+    that are checked, not refused (a solver's answer). Strings, complex and non-numeric input raise
+    :class:`ParameterError`, another shape :class:`ShapeError`."""
+    if isinstance(value, (str, bytes)) or np.iscomplexobj(value):
+        raise ParameterError(f"{name} must be a real array of shape {shape}, got {type(value).__name__}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real array of shape {shape}") from None
+    if arr.shape != shape:
+        raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
+    return arr

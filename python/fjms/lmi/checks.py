@@ -13,7 +13,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import ParameterError, ShapeError
-from .._validate import finite_array
+from .._validate import choice, finite_array, flag, int_at_least, nonneg_scalar, real_scalar
 
 SOLVERS: tuple[str, ...] = ("clarabel", "cvxopt")
 FORMS: tuple[str, ...] = ("reduced", "paper")
@@ -28,43 +28,25 @@ _MATRIX_SHAPES: dict[str, tuple[int, int]] = {
 }
 
 
-def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
-    if not isinstance(value, str) or value not in choices:
-        raise ParameterError(f"{name} must be one of {choices}, got {value!r}")
-    return value
+# The generic checks live in fjms._validate; these names are the ones the package (and its
+# callers: controllers, tests) have always used.
+_check_choice = choice
+_real = real_scalar
+_nonneg = nonneg_scalar
+_int_at_least = int_at_least
+
+#: The two problems: (51) and (59).
+KINDS: tuple[str, ...] = ("rchc", "rcmhhc")
+
+
+def check_problem(kind: Any, form: Any, with_56: Any) -> tuple[str, str, bool]:
+    """Which problem: ``kind`` in :data:`KINDS`, ``form`` in :data:`FORMS`, ``with_56`` a bool."""
+    return choice("kind", kind, KINDS), choice("form", form, FORMS), flag("with_56", with_56)
 
 
 #: Largest |x_i| the per-step problem accepts: beyond it the quadratic forms xᵀHx of (55)/(56) and of
 #: the verification overflow double precision (far outside any physical state of the manipulator).
 X_ABS_MAX = 1e100
-
-
-def _real(name: str, value: Any, bound: str = "") -> float:
-    """A real scalar (bool, str, complex and arrays with ndim > 0 refused), as float; finiteness is
-    checked by the caller."""
-    if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)) or (
-        isinstance(value, np.ndarray) and (value.ndim != 0 or np.iscomplexobj(value))
-    ):
-        raise ParameterError(f"{name} must be a real number{bound}, got {value!r}")
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a real number{bound}, got {value!r}") from None
-
-
-def _nonneg(name: str, value: Any) -> float:
-    f = _real(name, value, " >= 0")
-    if not np.isfinite(f) or f < 0.0:
-        raise ParameterError(f"{name} must be finite and >= 0, got {value!r}")
-    return f
-
-
-def _int_at_least(name: str, value: Any, minimum: int, maximum: int | None = None) -> int:
-    if (isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum
-            or (maximum is not None and value > maximum)):
-        hi = "" if maximum is None else f" and <= {maximum}"
-        raise ParameterError(f"{name} must be an integer >= {minimum}{hi}, got {value!r}")
-    return int(value)
 
 
 def _check_x_magnitude(x: np.ndarray, name: str = "x") -> np.ndarray:

@@ -14,7 +14,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import ParameterError, SolverError
-from .checks import FORMS, _MATRIX_NAMES, _check_choice, _nonneg, check_matrices, check_state, check_weights
+from .checks import (FORMS, KINDS, _MATRIX_NAMES, _check_choice, _nonneg, check_matrices, check_problem, check_state,
+                     check_weights)
 
 
 class _NumpyLib:
@@ -113,7 +114,7 @@ def lmi_blocks(
     ParameterError
         Unknown kind/form, or a matrix of ``M`` or an entry of ``v`` that the requested LMIs need is missing.
     """
-    _check_choice("kind", kind, ("rchc", "rcmhhc"))
+    _check_choice("kind", kind, KINDS)
     _check_choice("form", form, FORMS)
     if not isinstance(M, Mapping) or not isinstance(v, Mapping):
         raise ParameterError("M and v must be mappings (model matrices, decision values)")
@@ -188,11 +189,8 @@ class HinfSDP:
     def __init__(self, kind: str, form: str = "reduced", with_56: bool = True) -> None:
         import cvxpy as cp
 
-        self.kind = _check_choice("kind", kind, ("rchc", "rcmhhc"))
-        self.form = _check_choice("form", form, FORMS)
-        if not isinstance(with_56, (bool, np.bool_)):
-            raise ParameterError(f"with_56 must be a bool, got {with_56!r}")
-        self.with_56 = bool(with_56) and kind == "rcmhhc"
+        self.kind, self.form, with_56 = check_problem(kind, form, with_56)
+        self.with_56 = with_56 and kind == "rcmhhc"
         P = {
             "Ad": cp.Parameter((8, 8), name="Ad"),
             "Bud": cp.Parameter((8, 2), name="Bud"),
@@ -289,11 +287,8 @@ _SDP_CACHE: dict[tuple[str, str, bool], HinfSDP] = {}
 
 def get_sdp(kind: str, form: str, with_56: bool) -> HinfSDP:
     """A compiled :class:`HinfSDP` (cached per process: compile once, only parameters change)."""
-    _check_choice("kind", kind, ("rchc", "rcmhhc"))
-    _check_choice("form", form, FORMS)
-    if not isinstance(with_56, (bool, np.bool_)):
-        raise ParameterError(f"with_56 must be a bool, got {with_56!r}")
-    key = (kind, form, bool(with_56) and kind == "rcmhhc")
+    kind, form, with_56 = check_problem(kind, form, with_56)
+    key = (kind, form, with_56 and kind == "rcmhhc")
     sdp = _SDP_CACHE.get(key)
     if sdp is None:
         sdp = HinfSDP(*key)

@@ -14,6 +14,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .._validate import flag
 from ..errors import FjmsError, ParameterError, SolverError
 from .backends.base import RawSolution
 from .backends.registry import BACKENDS, _check_backend
@@ -190,8 +191,7 @@ def _solve(
     max_stages = _int_at_least("max_stages", max_stages, 1, 100)  # >= 1: at least one solve happens
     if coords is not None and not isinstance(coords, Coordinates):
         raise ParameterError(f"coords must be None or a fjms.lmi.Coordinates, got {type(coords).__name__}")
-    if not isinstance(retry_seeds, (bool, np.bool_)):
-        raise ParameterError(f"retry_seeds must be a bool, got {retry_seeds!r}")
+    retry_seeds = flag("retry_seeds", retry_seeds)
     solver_opts = check_solver_opts(solver_opts)
     M = model_matrices(dmodel)
     starts = [coords] if coords is not None else []

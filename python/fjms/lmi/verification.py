@@ -14,10 +14,10 @@ from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
-from ..errors import ParameterError, ShapeError
-from .._validate import finite_array
-from .checks import (FORMS, _check_choice, _check_x_magnitude, _int_at_least, _nonneg, check_rho_f, check_state,
-                     model_matrices)
+from ..errors import ParameterError
+from .._validate import finite_array, shaped_array
+from .checks import (_check_x_magnitude, _int_at_least, _nonneg, check_rho_f, check_state,
+                     check_problem, model_matrices)
 from .coordinates import _factor_N, _transform
 from .formulation import lmi_blocks
 
@@ -183,7 +183,7 @@ class _Stacked(np.ndarray):
 
     @property
     def T(self) -> "_Stacked":  # type: ignore[override]
-        return np.swapaxes(self, -1, -2)
+        return self.swapaxes(-1, -2)
 
 
 class _StackLib:
@@ -304,19 +304,6 @@ def _lmi_min_eigs(sets: list[tuple[Mapping[str, np.ndarray], Mapping[str, Any]]]
     return out
 
 
-def _shaped(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
-    """A real float array of ``shape`` (NaN/inf allowed: a solver's answer is checked, not refused)."""
-    if isinstance(value, (str, bytes)) or np.iscomplexobj(value):
-        raise ParameterError(f"{name} must be a real array of shape {shape}, got {type(value).__name__}")
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a real array of shape {shape}") from None
-    if arr.shape != shape:
-        raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
-    return arr
-
-
 class _Scaling(NamedTuple):
     L: np.ndarray
     s: np.ndarray
@@ -332,10 +319,7 @@ def _transform_checked(M: Mapping[str, np.ndarray], c: _Scaling, Linv: np.ndarra
 
 def _check_values(values: Any, data: Any, *, kind: str, form: str, with_56: Any) -> None:
     """Presence and shapes of the candidate ``values`` and the problem ``data`` of :func:`verify`."""
-    _check_choice("kind", kind, ("rchc", "rcmhhc"))
-    _check_choice("form", form, FORMS)
-    if not isinstance(with_56, (bool, np.bool_)):
-        raise ParameterError(f"with_56 must be a bool, got {with_56!r}")
+    check_problem(kind, form, with_56)
     for name, mp in (("values", values), ("data", data)):
         if not isinstance(mp, Mapping):
             raise ParameterError(f"{name} must be a mapping, got {type(mp).__name__}")
@@ -347,9 +331,9 @@ def _check_values(values: Any, data: Any, *, kind: str, form: str, with_56: Any)
     for key, shape in shapes.items():
         if key not in values:
             raise ParameterError(f"values is missing {key!r} (needed: {sorted(shapes)})")
-        _shaped(f"values[{key!r}]", values[key], shape)
+        shaped_array(f"values[{key!r}]", values[key], shape)
     if "K" in values and values["K"] is not None:
-        _shaped("values['K']", values["K"], (2, 8))
+        shaped_array("values['K']", values["K"], (2, 8))
     need = ["inv_rho54"] + (["x", "rho_bound"] if kind == "rcmhhc" else []) + (["ck"] if with_56 else [])
     for key in need:
         if key not in data:
