@@ -33,7 +33,7 @@ import numpy as np
 
 from . import discretize as _disc
 from .errors import ParameterError, ShapeError
-from ._validate import finite_array
+from ._validate import finite_array, real_scalar
 from .params import Params, params_or_default
 
 __all__ = [
@@ -442,12 +442,7 @@ def _finite_matrices(name: str, value: Any, mats: dict[str, np.ndarray]) -> dict
 
 
 def _check_Ts(Ts: Any) -> float:
-    if isinstance(Ts, (bool, np.bool_, str, bytes)) or (isinstance(Ts, np.ndarray) and Ts.ndim != 0):
-        raise ParameterError(f"Ts must be a real number > 0 s, got {Ts!r}")
-    try:
-        t = float(Ts)
-    except (TypeError, ValueError):
-        raise ParameterError(f"Ts must be a real number > 0 s, got {Ts!r}") from None
+    t = real_scalar("Ts", Ts, " > 0 s")
     if not np.isfinite(t) or t <= 0.0:
         raise ParameterError(f"Ts must be finite and > 0 s, got {Ts!r}")
     return t
