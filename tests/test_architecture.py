@@ -24,7 +24,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors", "_validate", "_io"),  # foundations: no fjms imports but each other
     ("params", "plant", "discretize", "_core"),  # the Rust core and its facades
     ("model",),  # the LFT model (eq. 10-21, 27)
-    ("conic",),  # the conic solver interface (planned; placed so it lands below lmi)
+    ("conic",),  # facade over the Rust interior-point solver (knows no LMI)
     ("lmi", "fastsdp"),  # LMIs, backends, verification, staged solve; fastsdp re-exports a backend
     ("controllers",),  # RCHC, RCMHHC
     ("scenario", "closed_loop"),  # the paper's scenario and the loop on the nonlinear plant
