@@ -13,18 +13,19 @@ from __future__ import annotations
 from typing import Any
 
 from ...errors import ParameterError
-from . import clarabel_direct, cvxpy
+from . import clarabel_direct, cvxpy, ipm
 from .base import Backend
 
 __all__ = ["BACKENDS"]
 
 #: Solve backends: name -> ``solve(sdp, solver, solver_opts) -> RawSolution``; "cvxpy" is the
 #: reference path (cvxpy's own canonicalisation), "clarabel_direct" Clarabel on the cached conic
-#: data (issue 6). Tests may add entries (e.g. ``monkeypatch.setitem``); the staged solve reads it
-#: at every call.
+#: data (issue 6), "ipm" the Rust interior-point solver on the same data (issue 9). Tests may add
+#: entries (e.g. ``monkeypatch.setitem``); the staged solve reads it at every call.
 BACKENDS: dict[str, Backend] = {
     cvxpy.NAME: cvxpy.solve,
     clarabel_direct.NAME: clarabel_direct.solve,
+    ipm.NAME: ipm.solve,
 }
 
 
