@@ -126,7 +126,7 @@ def lmi_blocks(
     if missing_M or missing_v:
         raise ParameterError(f"lmi_blocks: M is missing {missing_M}, v is missing {missing_v}")
     N, R, lam2, tc = v["N"], v["R"], v["lam2"], v["tc"]
-    Z = np.zeros
+    Z = getattr(lib, "zeros", np.zeros)  # a lib may mark zero blocks instead of allocating them
     I2 = np.eye(2)
     Tc = lib.diag(tc)
     AN = M["Ad"] @ N + M["Bud"] @ R

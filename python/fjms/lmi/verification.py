@@ -186,6 +186,16 @@ class _Stacked(np.ndarray):
         return self.swapaxes(-1, -2)
 
 
+class _Zero:
+    """A zero block of lmi_blocks: only its shape is used (the stacked matrix starts as zeros)."""
+
+    __slots__ = ("shape", "ndim")
+
+    def __init__(self, shape: tuple[int, int]) -> None:
+        self.shape = shape
+        self.ndim = 2
+
+
 class _StackLib:
     """The numpy side of :func:`lmi_blocks` on S value sets at once (leading axis = the set).
 
@@ -196,16 +206,21 @@ class _StackLib:
     """
 
     @staticmethod
+    def zeros(shape):
+        return _Zero(shape)
+
+    @staticmethod
     def bmat(rows):
         S = next(b.shape[0] for row in rows for b in row if b.ndim == 3)
         heights = [row[0].shape[-2] for row in rows]
         widths = [b.shape[-1] for b in rows[0]]
-        out = np.empty((S, sum(heights), sum(widths)))
+        out = np.zeros((S, sum(heights), sum(widths)))
         r0 = 0
         for row, h in zip(rows, heights):
             c0 = 0
             for b, w in zip(row, widths):
-                out[:, r0 : r0 + h, c0 : c0 + w] = b  # a 2-D block is the same for every set
+                if type(b) is not _Zero:
+                    out[:, r0 : r0 + h, c0 : c0 + w] = b  # a 2-D block is the same for every set
                 c0 += w
             r0 += h
         return out.view(_Stacked)
@@ -272,18 +287,18 @@ def _lmi_min_eigs(sets: list[tuple[Mapping[str, np.ndarray], Mapping[str, Any]]]
     for i, m in enumerate(mats):
         by_size.setdefault(m.shape[-1], []).append(i)
     for n, idx in by_size.items():
-        A = np.concatenate([mats[i] for i in idx])  # (len(idx)·S, n, n), matrix i of set s at i·S + s
-        fin = np.all(np.isfinite(A), axis=(1, 2))
+        A = mats[idx[0]] if len(idx) == 1 else np.concatenate([mats[i] for i in idx])  # matrix i, set s at i·S + s
+        fin = np.isfinite(A.reshape(A.shape[0], -1)).all(axis=1)
         r = np.full(A.shape[0], -np.inf)
-        if n == 1:  # scalar (56) of the reduced form: c_k − ρ, relative to c_k
-            nrm = np.maximum(np.abs(np.asarray(vs.get("ck", np.zeros(S)), dtype=float)),
-                             np.abs(np.asarray(vs.get("rho", np.zeros(S)), dtype=float)))
-            nrm = np.tile(nrm, len(idx))
-            val = A[:, 0, 0]
-            r = np.where(fin, np.where(nrm > 0, val / np.where(nrm > 0, nrm, 1.0), 0.0), -np.inf)
-        elif np.any(fin):
+        if n == 1:  # scalar (56) of the reduced form: c_k − ρ, relative to max(|c_k|, |ρ|)
+            ck, rho = vs.get("ck"), vs.get("rho")
+            for t in np.flatnonzero(fin):
+                nrm = max(0.0 if ck is None else abs(float(ck[t % S])), 0.0 if rho is None else abs(float(rho[t % S])))
+                r[t] = float(A[t, 0, 0]) / nrm if nrm > 0 else 0.0
+        elif fin.any():
+            every = bool(fin.all())
             try:
-                w = np.linalg.eigvalsh(A[fin])
+                w = np.linalg.eigvalsh(A if every else A[fin])
             except np.linalg.LinAlgError:  # one did not converge: find it, matrix by matrix
                 w = None
                 for t in np.flatnonzero(fin):
@@ -294,8 +309,13 @@ def _lmi_min_eigs(sets: list[tuple[Mapping[str, np.ndarray], Mapping[str, Any]]]
                     nt = max(abs(float(wt[0])), abs(float(wt[-1])))
                     r[t] = float(wt[0]) / nt if nt > 0 else 0.0
             if w is not None:
-                nrm = np.maximum(np.abs(w[:, 0]), np.abs(w[:, -1]))
-                r[fin] = np.where(nrm > 0, w[:, 0] / np.where(nrm > 0, nrm, 1.0), 0.0)
+                lo = w[:, 0]
+                nrm = np.maximum(np.abs(lo), np.abs(w[:, -1]))
+                ratio = np.divide(lo, nrm, out=np.zeros_like(lo), where=nrm > 0)
+                if every:
+                    r = ratio
+                else:
+                    r[fin] = ratio
         rel[idx] = r.reshape(len(idx), S)
     out: list[tuple[dict[str, float], float]] = []
     for si in range(S):
