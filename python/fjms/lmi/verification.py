@@ -247,13 +247,22 @@ class _StackLib:
         return np.asarray(x, dtype=float)[:, :, None].view(_Stacked)
 
 
-def _stack_sets(sets: list[tuple[Mapping[str, np.ndarray], Mapping[str, Any]]]) -> tuple[dict, dict]:
-    """The (M, v) pairs of ``sets`` as the stacked inputs of :class:`_StackLib`."""
+def _block_values(kind: str, form: str, with_56: bool) -> list[str]:
+    """The entries of the values that :func:`lmi_blocks` reads for this problem (as it lists them)."""
+    need = ["N", "R", "lam2", "tc", "inv_rho54"] + (["vc"] if form == "paper" else [])
+    if kind == "rcmhhc":
+        need += ["rho", "x"] + (["ck"] if with_56 else [])
+    return need
+
+
+def _stack_sets(sets: list[tuple[Mapping[str, np.ndarray], Mapping[str, Any]]], need: list[str]) -> tuple[dict, dict]:
+    """The (M, v) pairs of ``sets`` as the stacked inputs of :class:`_StackLib` (only the ``need``
+    entries of v: others are not read by lmi_blocks and are not checked either)."""
     Ms = {k: np.array([Mx[k] for Mx, _ in sets], dtype=float).view(_Stacked) for k in sets[0][0]}
     vs: dict[str, Any] = {}
-    for k in sets[0][1]:
+    for k in need:
         arr = np.array([np.asarray(vx[k], dtype=float) for _, vx in sets])
-        if k in ("N", "R", "K"):
+        if k in ("N", "R"):
             arr = arr.view(_Stacked)
         elif k == "lam2":
             arr = arr.reshape(-1, 1, 1).view(_Stacked)
@@ -274,7 +283,7 @@ def _lmi_min_eigs(sets: list[tuple[Mapping[str, np.ndarray], Mapping[str, Any]]]
     max(|c_k|, |ρ|).
     """
     S = len(sets)
-    Ms, vs = _stack_sets(sets)
+    Ms, vs = _stack_sets(sets, _block_values(kind, form, with_56))
     blocks = lmi_blocks(Ms, vs, kind=kind, form=form, with_56=with_56, lib=_StackLib)
     keys: list[str] = []
     mats: list[np.ndarray] = []  # each (S, n, n)
