@@ -402,6 +402,8 @@ def candidates(sol, kind):
             {**base, "K": sol.K * 3.0}]
     if kind == "rcmhhc":
         out += [{**base, "rho": base["rho"] * 0.5}, {**base, "rho": base["rho"] * 100.0}]
+    else:  # an entry the RCHC LMIs do not read is ignored, whatever it holds
+        out += [{**base, "rho": complex(1.0, 2.0)}]
     if "vc" in base:
         out += [{**base, "vc": -base["vc"]}]
     return out
