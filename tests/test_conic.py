@@ -25,16 +25,15 @@ from __future__ import annotations
 
 import math
 
+import clarabel
 import numpy as np
 import pytest
 import scipy.sparse as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-clarabel = pytest.importorskip("clarabel")
-
-from fjms import conic  # noqa: E402
-from fjms.errors import ParameterError, ShapeError  # noqa: E402
+from fjms import conic
+from fjms.errors import ParameterError, ShapeError
 
 SQRT2 = math.sqrt(2.0)
 SEED = 20261216
@@ -125,6 +124,21 @@ def random_matrix(rng: np.random.Generator, m: int, n: int) -> np.ndarray:
         mask[rng.integers(0, m, n), np.arange(n)] = False
         A[mask] = 0.0
     return A
+
+
+def test_svec_helpers():
+    """The test's own svec: a round trip, and ⟨svec X, svec Y⟩ = tr(XY) (the √2 scaling)."""
+    rng = np.random.default_rng((SEED, 0))
+    for k in range(1, 7):
+        X, Y = (rng.standard_normal((k, k)) for _ in range(2))
+        X, Y = X + X.T, Y + Y.T
+        np.testing.assert_allclose(smat(svec(X), k), X, rtol=0, atol=1e-14)
+        assert abs(svec(X) @ svec(Y) - np.trace(X @ Y)) <= 1e-12 * max(1.0, np.abs(X).sum() * np.abs(Y).sum())
+        assert svec(X).size == cone_rows([("s", k)])
+    # upper triangle column by column: (0,0), (0,1), (1,1), (0,2), ...
+    M = np.arange(9.0).reshape(3, 3)
+    M = M + M.T
+    np.testing.assert_allclose(svec(M), [M[0, 0], SQRT2 * M[0, 1], M[1, 1], SQRT2 * M[0, 2], SQRT2 * M[1, 2], M[2, 2]])
 
 
 # --------------------------------------------------------------------------------------------
@@ -394,7 +408,8 @@ def test_lp_unique_vertex(i):
 
 @pytest.mark.parametrize("i", range(15))
 def test_lambda_max(i):
-    """λ_max(M) = min t s.t. tI − M ⪰ 0 (numpy eigvalsh); the dual Z is a density matrix with ⟨M, Z⟩ = λ_max."""
+    """λ_max(M) = min t s.t. tI − M ⪰ 0 (numpy eigvalsh); the dual Z is a density matrix with
+    ⟨M, Z⟩ = λ_max."""
     rng = np.random.default_rng((SEED, 7, i))
     k = int(rng.integers(2, 9))
     M = rng.standard_normal((k, k)) * rng.uniform(0.1, 10.0)
@@ -409,6 +424,8 @@ def test_lambda_max(i):
     assert abs(np.trace(Z) - 1.0) <= 1e-8
     assert abs(np.sum(M * Z) - lam) <= 1e-7 * max(1.0, abs(lam))
     assert np.linalg.eigvalsh(Z)[0] >= -1e-9
+    cstat, cobj = clarabel_solve(np.array([1.0]), A, b, [("s", k)])  # the convention, by the reference
+    assert cstat == "Solved" and abs(cobj - lam) <= 1e-7 * max(1.0, abs(lam))
     # S = tI − M: PSD, singular on the top eigenvector
     S = smat(r.s, k)
     np.testing.assert_allclose(S, r.x[0] * np.eye(k) - M, atol=1e-8 * max(1.0, abs(lam)))
@@ -428,16 +445,18 @@ def test_no_strict_interior_lp():
 
 
 def test_no_strict_interior_sdp():
-    """[[x₁, x₂], [x₂, 0]] ⪰ 0 forces x₂ = 0, and x₁ ≤ 1: min x₁ − x₂ = 0 (the PSD block has no interior point)."""
+    """[[x₁, x₂], [x₂, 0]] ⪰ 0 forces x₂ = 0, and x₁ ≤ 1: min x₁ − x₂ = 0 at x = 0 (the PSD block
+    has no interior point)."""
     # s = b − A x: orthant row 1 − x₁; PSD block svec([[x₁, x₂], [x₂, 0]]) = (x₁, √2 x₂, 0)
     A = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, -SQRT2], [0.0, 0.0]])
     b = np.array([1.0, 0.0, 0.0, 0.0])
     q = np.array([1.0, -1.0])
     r = conic.solve(q, sp.csc_matrix(A), b, [("l", 1), ("s", 2)])
-    assert r.status in ("optimal", "numerical_error", "max_iterations")
-    if r.status == "optimal":
-        assert abs(r.pobj) <= 1e-6
-        assert abs(r.x[1]) <= 1e-3 and -1e-6 <= r.x[0] <= 1e-3
+    assert r.status == "optimal"
+    assert abs(r.pobj) <= 1e-6
+    assert abs(r.x[1]) <= 1e-4 and -1e-8 <= r.x[0] <= 1e-4
+    cstat, cobj = clarabel_solve(q, A, b, [("l", 1), ("s", 2)])
+    assert cstat in ("Solved", "AlmostSolved") and abs(cobj) <= 1e-6
 
 
 def test_clarabel_cone_objects_and_tuples_agree():
@@ -521,6 +540,16 @@ def test_tiny_time_limit():
         assert rel(r.pobj, float(q @ built_optimum((SEED, 10, 9))[4])) <= 1e-6
     r = conic.solve(q, sp.csc_matrix(A), b, cones, time_limit=math.inf)
     assert r.status in ("optimal", "numerical_error")
+
+
+def test_verbose_prints_and_changes_nothing(capfd):
+    q, A, b, cones, *_ = built_optimum((SEED, 10, 3))
+    quiet = conic.solve(q, sp.csc_matrix(A), b, cones)
+    assert capfd.readouterr().err == ""
+    loud = conic.solve(q, sp.csc_matrix(A), b, cones, verbose=True)
+    err = capfd.readouterr().err
+    assert err.count("\nit ") + err.startswith("it ") >= loud.iterations
+    _same_solution(quiet, loud)
 
 
 def test_settings_table_matches_clarabel_names():
@@ -730,7 +759,8 @@ _VALID_SETTINGS = st.fixed_dictionaries({}, optional={
     "static_regularization_constant": st.sampled_from([0.0, 1e-14, 1e-10, 1e-6]),
     "dynamic_regularization_eps": st.sampled_from([0.0, 1e-13, 1e-8]),
     "dynamic_regularization_delta": st.sampled_from([1e-15, 1e-8, 1e-4]),
-    "iterative_refinement_max_iter": st.integers(0, 20), "time_limit": st.sampled_from([1e-9, 10.0, math.inf, math.inf, math.inf]),
+    "iterative_refinement_max_iter": st.integers(0, 20),
+    "time_limit": st.sampled_from([1e-9, 10.0, math.inf, math.inf, math.inf]),
     "verbose": st.just(False),
 })
 _GARBAGE = ("cones", "rows", "no variables", "A values", "A dtype", "q length", "b length", "q values",
