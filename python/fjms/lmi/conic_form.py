@@ -112,7 +112,10 @@ class CompiledSDP:
 
         One sparse matrix–vector product per part onto the fixed CSC pattern (:meth:`_fast_map`);
         the same numbers as :meth:`conic_data_apply`, cvxpy's own ``apply_parameters``, which is
-        used instead where the fast map could not be built.
+        used instead where the fast map could not be built. Measured with
+        ``python3 benches/verify_bench.py`` (40 per-step problems of the paper scenario, one core,
+        CPU time, both maps in one process): median 0.061-0.068 ms against 0.87-0.93 ms for
+        apply_parameters (ratio 0.07), machine load 1.6-5 (``uptime``).
         """
         if self._map is None:
             self._map = self._fast_map()

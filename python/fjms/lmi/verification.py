@@ -396,6 +396,18 @@ def verify(
 
     ``data`` holds inv_rho54 and, for RCMHHC, x, ck, rho_bound.
 
+    Cost: the eigenvalue problems are batched (one ``eigvals`` for the 29 closed loops, one
+    ``eigvalsh`` per LMI size for both coordinate sets, evaluated by one stacked
+    :func:`lmi_blocks`) and the exact discretisations are stacked once per dmodel. Measured with
+    ``python3 benches/verify_bench.py`` (40 per-step answers of the paper scenario, one core, CPU
+    time, reference in the same process): median 1.02-1.08 ms (p95 1.5-1.6 ms) against
+    2.6-2.9 ms for the one-matrix-at-a-time loop of :mod:`fjms.lmi._verify_loop` (ratio
+    0.37-0.39), at machine load 1.6-5 (``uptime``, 2 cores shared); 0.84 ms best of five on one
+    candidate. About 0.3 ms of it is LAPACK's ``eigvals`` of the 29 8×8 closed loops. The checks,
+    tolerances and reasons are those of the loop (tests/test_lmi.py::
+    test_fast_verify_equals_straightforward_loop); ‖M‖₂ is max |λ| of the symmetric M instead of
+    its largest singular value (equal up to rounding).
+
     Raises
     ------
     ParameterError, ShapeError

@@ -40,8 +40,8 @@ interior-point iterations (median; max 64) at ≈ 5-7 ms each with faer (QDLDL: 
 chordal decomposition splits the 24×24 LMI, largest remaining block 18×18), so a verified step
 costs ≈ 110-170 ms CPU on either path
 (91 % of it inside Clarabel's iterations, 5 ms its set-up, 2 ms the parameter map, 5 ms
-:func:`fjms.lmi.verify`), and
-no Clarabel setting reaches the 10 ms goal. Keeping the solver object (:data:`UPDATE_SETTINGS`)
+:func:`fjms.lmi.verify` when measured; since issue 9 the map costs ≈ 0.07 ms and verify ≈ 1 ms,
+``python3 benches/verify_bench.py``), and no Clarabel setting reaches the 10 ms goal. Keeping the solver object (:data:`UPDATE_SETTINGS`)
 saves only its ≈ 4 ms set-up and, without chordal decomposition, verifies less often.
 
 Design that can reach the goal (issue 6 report): a homogeneous self-dual interior-point method
