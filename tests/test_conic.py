@@ -301,8 +301,8 @@ def test_every_built_optimum_is_solved():
 @pytest.mark.slow
 def test_built_optimum_many():
     """More and larger problems (PSD order up to 8, up to 25 variables): no wrong answer, no false
-    infeasibility; a floor of 90 % solved guards against regressions (measured: 1430 of 1500, the
-    rest ``numerical_error``; the target is all, see test_every_built_optimum_is_solved)."""
+    infeasibility; a floor of 90 % solved guards against regressions (measured when written: 1430 of
+    1500, 68 ``numerical_error``, 2 ``max_iterations``; the target is all, see test_every_built_optimum_is_solved)."""
     statuses = [check_optimum((SEED, 2, i), max_order=8, max_n=25) for i in range(N_OPTIMUM_SLOW)]
     solved = statuses.count("optimal")
     assert solved >= 0.90 * len(statuses), f"{solved} of {len(statuses)} optimal"
@@ -732,6 +732,33 @@ def test_bad_dtype_of_A_names_A(A):
         raise AssertionError(f"{type(exc).__name__}: {exc}") from None
     else:
         raise AssertionError("accepted")
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="fjms.conic._settings calls float(val) unguarded: a Python int too large for a "
+                   "float raises OverflowError instead of ParameterError naming the setting")
+@pytest.mark.parametrize("key", ["tol_feas", "max_iter"])
+def test_huge_integer_setting_names_it(key):
+    try:
+        conic.solve(_Q, _A, _B, _L3, **{key: 10**400})
+    except ParameterError as exc:
+        assert key in str(exc)
+    except Exception as exc:  # noqa: BLE001 - the bug: any other exception type
+        raise AssertionError(f"{type(exc).__name__}: {exc}") from None
+    else:
+        raise AssertionError("accepted")
+
+
+def test_solves_in_threads_match_sequential():
+    """The GIL is released during a solve: separate solvers in threads give what sequential solves give."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    probs = [built_optimum((SEED, 12, i), max_order=8, max_n=25)[:4] for i in range(8)]
+    seq = [conic.solve(q, sp.csc_matrix(A), b, cones) for q, A, b, cones in probs]
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        par = list(pool.map(lambda p: conic.solve(p[0], sp.csc_matrix(p[1]), p[2], p[3]), probs * 2))
+    for a, b in zip(seq * 2, par):
+        _same_solution(a, b)
 
 
 # --------------------------------------------------------------------------------------------
