@@ -302,7 +302,8 @@ def test_every_built_optimum_is_solved():
 def test_built_optimum_many():
     """More and larger problems (PSD order up to 8, up to 25 variables): no wrong answer, no false
     infeasibility; a floor of 90 % solved guards against regressions (measured when written: 1430 of
-    1500, 68 ``numerical_error``, 2 ``max_iterations``; the target is all, see test_every_built_optimum_is_solved)."""
+    1500, 68 ``numerical_error``, 2 ``max_iterations``; the target is all, see
+    test_every_built_optimum_is_solved)."""
     statuses = [check_optimum((SEED, 2, i), max_order=8, max_n=25) for i in range(N_OPTIMUM_SLOW)]
     solved = statuses.count("optimal")
     assert solved >= 0.90 * len(statuses), f"{solved} of {len(statuses)} optimal"
