@@ -3,13 +3,16 @@
 Measured in one process, against a baseline run in the same process:
 
 * baseline: one direct call of the Rust batched closed loop ``fjms.plant.simulate_fixed_gain`` over all N cases
-  (same gain, same per-case stiffness / disturbance / x0 arrays, all rayon threads) — the ceiling for what a
-  campaign can reach;
+  (same gain, same per-case stiffness / disturbance / x0 arrays, built the way the evaluator builds them, all
+  rayon threads) — the ceiling for what a campaign can reach;
 * ``fjms.campaign.run`` with 1 and 2 local worker processes (150 samples, 10 RK4 substeps per sample,
   δ ~ U[−3, 3]², random phase, x0 scale 1), each in a fresh directory: everything included (process start-up,
   planning, durable SQLite commits, compaction to runs.parquet), the RCHC gain pre-solved once (``gain.json``
   copied in) so that the SDP solve is not counted per campaign;
 * RCMHHC: ``campaign.run(controller="rcmhhc")`` with 2 workers over a few full 150-sample cases.
+
+Each fixed-gain figure is the median of ``--repeat`` runs (default 3; the baseline is run before each
+campaign run), so that one burst of load on a shared machine does not decide the ratio.
 
 Usage::
 
@@ -28,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from fjms import campaign, plant
+from fjms.campaign.evaluators import _case_arrays
 
 
 def main() -> None:
@@ -36,6 +40,7 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=None, help="fixed-gain cases (default 2000, --quick 400)")
     ap.add_argument("--backend", default="cvxpy", help="RCMHHC SDP backend (default cvxpy)")
     ap.add_argument("--mh", type=int, default=None, help="moving-horizon cases (default 4, --quick 2; 0 = skip)")
+    ap.add_argument("--repeat", type=int, default=3, help="fixed-gain runs per figure, median reported (default 3)")
     args = ap.parse_args()
     n = args.n or (400 if args.quick else 2000)
     n_mh = args.mh if args.mh is not None else (2 if args.quick else 4)
@@ -56,32 +61,35 @@ def main() -> None:
         cases = campaign.plan(cfg)
         base = prepared["scenario"]
         params = campaign._params(prepared["params"])
-        t0 = time.perf_counter()
-        scen = [campaign._case_scenario(base, c, cfg.W) for c in cases]
-        x0 = np.array([s.x0 for s in scen])
-        w = np.stack([s.disturbance_sequence() for s in scen])
-        k = np.stack([s.stiffness_sequence(params) for s in scen])
-        traj = plant.simulate_fixed_gain(np.asarray(prepared["gain"]["K"]), x0, w, k, params=params,
-                                         Bw=base.Bw(params), Ts=base.Ts, substeps=base.substeps)
-        t_raw = time.perf_counter() - t0
-        if traj.states.shape != (n, base.steps + 1, 8):  # not assert: must hold under python -O too
-            raise RuntimeError(f"baseline trajectory has shape {traj.states.shape}, expected {(n, base.steps + 1, 8)}")
-        rate_raw = n / t_raw
 
-        rates = {}
-        for workers in (1, 2):
-            d = root / f"w{workers}"
-            d.mkdir()
-            shutil.copy(gain_file, d / "gain.json")
+        def baseline() -> float:
             t0 = time.perf_counter()
-            res = campaign.run(d, n, 1, workers=workers, **kw)
-            dt = time.perf_counter() - t0
-            if res.n_run != n or res.n_errors:  # a rate over failed or skipped cases would be meaningless
-                raise RuntimeError(f"campaign with {workers} workers ran {res.n_run}/{n} cases, {res.n_errors} errors")
-            rates[workers] = n / dt
+            x0, w, k = _case_arrays(base, cases, cfg.W, params)
+            traj = plant.simulate_fixed_gain(np.asarray(prepared["gain"]["K"]), x0, w, k, params=params,
+                                             Bw=base.Bw(params), Ts=base.Ts, substeps=base.substeps)
+            t_raw = time.perf_counter() - t0
+            if traj.states.shape != (n, base.steps + 1, 8):  # not assert: must hold under python -O too
+                raise RuntimeError(f"baseline trajectory has shape {traj.states.shape}, expected {(n, base.steps + 1, 8)}")
+            return n / t_raw
+
+        raw_rates, rates = [], {1: [], 2: []}
+        for rep in range(max(1, args.repeat)):
+            for workers in (1, 2):
+                raw_rates.append(baseline())
+                d = root / f"w{workers}-{rep}"
+                d.mkdir()
+                shutil.copy(gain_file, d / "gain.json")
+                t0 = time.perf_counter()
+                res = campaign.run(d, n, 1, workers=workers, **kw)
+                dt = time.perf_counter() - t0
+                if res.n_run != n or res.n_errors:  # a rate over failed or skipped cases would be meaningless
+                    raise RuntimeError(f"campaign with {workers} workers ran {res.n_run}/{n} cases, {res.n_errors} errors")
+                rates[workers].append(n / dt)
+        rate_raw = float(np.median(raw_rates))
+        rates = {w: float(np.median(r)) for w, r in rates.items()}
 
         print(f"fixed gain (RCHC), N = {n} cases, {base.steps} samples, {base.substeps} substeps "
-              f"(gain of (51) solved once in {t_gain:.2f} s, not counted below)")
+              f"(gain of (51) solved once in {t_gain:.2f} s, not counted below; medians of {max(1, args.repeat)} runs)")
         print(f"  baseline: direct simulate_fixed_gain, 1 call : {rate_raw:9.1f} cases/s")
         print(f"  campaign.run, 1 worker                      : {rates[1]:9.1f} cases/s  "
               f"(ratio to baseline {rates[1] / rate_raw:.3f})")

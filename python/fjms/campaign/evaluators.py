@@ -51,6 +51,34 @@ def _case_scenario(base: Any, case: Case, W: Sequence[float]) -> Any:
     return base.replace(**changes)
 
 
+def _case_arrays(
+    base: Any, cases: Sequence[Case], W: Sequence[float], params: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x0 (B, 8), ω (B, S, 2) and stiffness (B, S, 2) of B cases without building B Scenario objects.
+
+    Equal, bit for bit, to ``x0``, ``disturbance_sequence()`` and ``stiffness_sequence(params)`` of each
+    :func:`_case_scenario` (the same floating-point operations in the same order, vectorised over the
+    cases; ``tests/test_campaign.py::test_case_arrays_equal_the_case_scenarios`` checks it).  Building and
+    validating a Scenario per case cost about as much as a third of the batched simulation itself
+    (``benches/campaign_bench.py``).  ω is eq. (64): sign · a·w_amplitude · sin(kπ/10 + phase) inside each
+    window of the base scenario; the stiffness is k̄_i(1 + W_i δ_i) from k = 0 on.
+    """
+    B, S = len(cases), int(base.steps)
+    offsets = np.array([c.x0_offset for c in cases], dtype=float).reshape(B, 8)
+    x0 = np.asarray(base.x0, dtype=float)[None, :] + offsets
+    amp = np.array([float(base.w_amplitude) * c.amplitude_scale for c in cases], dtype=float)
+    phase = np.array([float(base.w_phase) if c.phase is None else float(c.phase) for c in cases], dtype=float)
+    w = np.zeros((B, S, 2))
+    for a, b, sign in base.w_windows:
+        k = np.arange(a, b + 1)
+        w[:, a : b + 1, :] = (sign * amp[:, None] * np.sin(k[None, :] * math.pi / 10 + phase[:, None]))[:, :, None]
+    f = np.array([(1.0 + W[0] * c.delta[0], 1.0 + W[1] * c.delta[1]) for c in cases], dtype=float).reshape(B, 2)
+    stiff = np.empty((B, S, 2))
+    stiff[:, :, 0] = (params.k1 * f[:, 0])[:, None]
+    stiff[:, :, 1] = (params.k2 * f[:, 1])[:, None]
+    return x0, w, stiff
+
+
 def _load_gain(path: Path) -> dict[str, Any]:
     """The RCHC gain record of an earlier run of this campaign, re-checked (never applied unchecked)."""
     try:
@@ -106,7 +134,7 @@ class FixedGainEvaluator:
 
     config: CampaignConfig
     params: Any = None
-    batch_size: int = 64
+    batch_size: int = 256
     threads: int | None = None
     name: str = "fixed_gain"
 
@@ -151,10 +179,7 @@ class FixedGainEvaluator:
         params, base, rec = _params(prepared["params"]), prepared["scenario"], prepared["gain"]
         K = np.asarray(rec["K"], dtype=float)
         t0 = time.perf_counter()
-        scenarios = [_case_scenario(base, c, self.config.W) for c in cases]
-        x0 = np.array([s.x0 for s in scenarios], dtype=float)
-        w_seq = np.stack([s.disturbance_sequence() for s in scenarios])
-        k_seq = np.stack([s.stiffness_sequence(params) for s in scenarios])
+        x0, w_seq, k_seq = _case_arrays(base, cases, self.config.W, params)
         Bw = base.Bw(params)
         traj = plant.simulate_fixed_gain(
             K, x0, w_seq, k_seq, params=params, Bw=Bw, Ts=base.Ts, substeps=base.substeps, threads=self.threads

@@ -133,23 +133,27 @@ def metrics_batch(
     n_any = any_v.sum(axis=1)
     finite = np.isfinite(x).all(axis=(1, 2)) & np.isfinite(u).all(axis=(1, 2))
     worst = np.maximum(pu.max(axis=1), pq.max(axis=1))
+    # Python scalars in one conversion per array (same values as float()/int()/bool() of each element)
+    pu_l, pq_l, cu_l, cq_l = pu.tolist(), pq.tolist(), cu.tolist(), cq.tolist()
+    n_l, worst_l, d_l = n_any.tolist(), worst.tolist(), d.tolist()
+    div_l = ((d >= 0) | ~finite).tolist()
     out = []
-    for b in range(x.shape[0]):
+    for b in range(B):
         out.append(
             {
-                "peak_u_norm_1": float(pu[b, 0]),
-                "peak_u_norm_2": float(pu[b, 1]),
-                "peak_q_norm_1": float(pq[b, 0]),
-                "peak_q_norm_2": float(pq[b, 1]),
-                "viol_steps_u1": int(cu[b, 0]),
-                "viol_steps_u2": int(cu[b, 1]),
-                "viol_steps_q1": int(cq[b, 0]),
-                "viol_steps_q2": int(cq[b, 1]),
-                "violation_steps": int(n_any[b]),
-                "worst_peak_norm": float(worst[b]),
-                "max_violation": max(0.0, float(worst[b]) - 1.0),
-                "diverged": bool(d[b] >= 0 or not finite[b]),
-                "diverged_at": int(d[b]),
+                "peak_u_norm_1": pu_l[b][0],
+                "peak_u_norm_2": pu_l[b][1],
+                "peak_q_norm_1": pq_l[b][0],
+                "peak_q_norm_2": pq_l[b][1],
+                "viol_steps_u1": cu_l[b][0],
+                "viol_steps_u2": cu_l[b][1],
+                "viol_steps_q1": cq_l[b][0],
+                "viol_steps_q2": cq_l[b][1],
+                "violation_steps": n_l[b],
+                "worst_peak_norm": worst_l[b],
+                "max_violation": max(0.0, worst_l[b] - 1.0),
+                "diverged": div_l[b],
+                "diverged_at": d_l[b],
             }
         )
     return out
