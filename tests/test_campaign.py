@@ -358,6 +358,55 @@ def test_cli_campaign_bad_arguments_exit_2(tmp_path, capsys):
 
 
 # ------------------------------------------------------------------------- real evaluators (plant, SDP)
+@pytest.mark.parametrize("opts", [dict(delta_scale=3.0, random_phase=True, x0_scale=1.0), dict(),
+                                  dict(steps=37, disturbance_scale=5.0, delta="lhs")])
+def test_case_arrays_equal_the_case_scenarios(opts):
+    """The fixed-gain evaluator's vectorised x0, omega and stiffness are those of each case's Scenario, bit for bit,
+    whatever batch the case is in."""
+    import fjms
+    from fjms.campaign.evaluators import _case_arrays
+
+    cfg = CampaignConfig(n=60, seed=4, **opts)
+    base, params = campaign._base_scenario(cfg), fjms.Params()
+    cases = campaign.plan(cfg)
+    x0, w, k = _case_arrays(base, cases, cfg.W, params)
+    scen = [campaign._case_scenario(base, c, cfg.W) for c in cases]
+    np.testing.assert_array_equal(x0, np.array([s.x0 for s in scen]))
+    np.testing.assert_array_equal(w, np.stack([s.disturbance_sequence() for s in scen]))
+    np.testing.assert_array_equal(k, np.stack([s.stiffness_sequence(params) for s in scen]))
+    x0b, wb, kb = _case_arrays(base, cases[5:12], cfg.W, params)
+    np.testing.assert_array_equal(wb, w[5:12])
+    np.testing.assert_array_equal(x0b, x0[5:12])
+
+
+def test_planner_chunks_equal_the_plan():
+    """Cases drawn chunk by chunk (on the workers) are the cases of plan(), also for the LHS design."""
+    import pickle
+
+    from fjms.campaign.config import _Planner
+
+    for design in ("uniform", "lhs", "grid", "vertices"):
+        cfg = CampaignConfig(n=50, seed=9, delta=design, random_phase=True, x0_scale=1.0)
+        ref = campaign.plan(cfg)
+        chunk = pickle.loads(pickle.dumps(_Planner(cfg).chunk([7, 3, 41])))
+        assert list(chunk) == [ref[7], ref[3], ref[41]] and len(chunk) == 3 and chunk[1] == ref[3]
+        assert _Planner(cfg, [1, 2])[2] == ref[2]
+
+
+def test_store_put_encoded_and_error_count(tmp_path):
+    from fjms.campaign.store import _row_json
+
+    with campaign.Store(tmp_path) as st:
+        rows = [{"case_id": 0, "error": "", "x": float("nan")}, {"case_id": 1, "error": "Boom: x", "x": np.float64(2.0)}]
+        assert st.put_encoded([(0, _row_json(rows[0]))]) == 1
+        assert st.put(rows) == 1  # case 0 already stored
+        assert st.error_count() == 1
+        got = st.rows()
+        assert got[1] == {"case_id": 1, "error": "Boom: x", "x": 2.0} and np.isnan(got[0]["x"])
+        with pytest.raises(ParameterError, match="items"):
+            st.put_encoded([("0", "{}")])
+
+
 def test_fixed_gain_batch_matches_step_by_step_closed_loop(tmp_path):
     """The batched Rust path (one gain, B cases) against closed_loop.run stepping rk4_step one sample at a time."""
     from fjms import closed_loop

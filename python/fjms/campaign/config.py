@@ -13,7 +13,7 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -249,22 +249,64 @@ def plan(config: CampaignConfig, ids: Iterable[int] | None = None) -> list[Case]
     """
     if not isinstance(config, CampaignConfig):
         raise ParameterError(f"config must be a CampaignConfig, got {type(config).__name__}")
-    n, F, X = config.n, config.delta_scale, config.x0_scale
+    n = config.n
     if ids is not None and (isinstance(ids, (str, bytes)) or not isinstance(ids, Iterable)):
         raise ParameterError(f"ids must be an iterable of integer case ids, got {ids!r}")
     id_list = list(range(n)) if ids is None else [_integer("case id", i) for i in ids]
     for i in id_list:
         if not 0 <= i < n:
             raise ParameterError(f"case id must be in [0, {n}), got {i}")
-    if config.delta == "lhs":
-        lhs_rng = np.random.default_rng(np.random.SeedSequence([config.seed, _LHS_WORD]))
-        strata = np.stack([lhs_rng.permutation(n), lhs_rng.permutation(n)], axis=1)
-    m = max(1, math.ceil(math.sqrt(n)))
-    grid = np.linspace(-F, F, m) if m > 1 else np.zeros(1)
-    vertices = ((-F, -F), (F, -F), (-F, F), (F, F))
-    base_phase = None
-    cases = []
-    for i in id_list:
+    return _Planner(config).take(id_list)
+
+
+class _Planner(Mapping[int, Case]):
+    """The cases of a plan, drawn on demand and kept: ``take(ids)`` plans the ids not drawn yet.
+
+    What all cases share (the LHS strata, the grid) is computed once, so planning a campaign chunk by
+    chunk — as the runner does, submitting the first task before the last case is drawn — costs the same
+    as planning it at once.  As a mapping it holds the ids ``ids`` (default ``range(config.n)``); ids are
+    not checked here (:func:`plan` checks them).
+    """
+
+    def __init__(self, config: CampaignConfig, ids: Iterable[int] | None = None):
+        n, F = config.n, config.delta_scale
+        self.config = config
+        self._ids = list(range(n)) if ids is None else list(ids)
+        self._cases: dict[int, Case] = {}
+        self._strata = None
+        if config.delta == "lhs":
+            lhs_rng = np.random.default_rng(np.random.SeedSequence([config.seed, _LHS_WORD]))
+            self._strata = np.stack([lhs_rng.permutation(n), lhs_rng.permutation(n)], axis=1)
+        self._m = max(1, math.ceil(math.sqrt(n)))
+        self._grid = np.linspace(-F, F, self._m) if self._m > 1 else np.zeros(1)
+
+    def __getitem__(self, case_id: int) -> Case:
+        return self.take([case_id])[0]
+
+    def __iter__(self) -> Any:
+        return iter(self._ids)
+
+    def __len__(self) -> int:
+        return len(self._ids)
+
+    def chunk(self, ids: Sequence[int]) -> "_Chunk":
+        """The cases ``ids`` as a task carries them: drawn where they are first used (on the worker)."""
+        return _Chunk(self.config, tuple(int(i) for i in ids))
+
+    def take(self, ids: Iterable[int]) -> list[Case]:
+        """The cases with these ids, in this order."""
+        ids = list(ids)
+        for i in ids:
+            if i not in self._cases:
+                self._cases[i] = self._draw(i)
+        return [self._cases[i] for i in ids]
+
+    def _draw(self, i: int) -> Case:
+        config = self.config
+        n, F, X = config.n, config.delta_scale, config.x0_scale
+        m, grid = self._m, self._grid
+        vertices = ((-F, -F), (F, -F), (-F, F), (F, F))
+        base_phase = None
         u = _case_rng(config.seed, i).random(9)
         if config.delta == "uniform":
             d = (F * (2 * u[0] - 1), F * (2 * u[1] - 1))
@@ -273,7 +315,7 @@ def plan(config: CampaignConfig, ids: Iterable[int] | None = None) -> list[Case]
         elif config.delta == "grid":
             d = (float(grid[i % m]), float(grid[i // m]))
         else:  # lhs
-            v = (strata[i] + u[:2]) / n
+            v = (self._strata[i] + u[:2]) / n
             d = (F * (2 * v[0] - 1), F * (2 * v[1] - 1))
         a = config.disturbance_scale * u[2]
         phase = 2 * math.pi * u[3] if config.random_phase else base_phase
@@ -281,8 +323,33 @@ def plan(config: CampaignConfig, ids: Iterable[int] | None = None) -> list[Case]
             2 * u[6] - 1
         ), 0.1 * X * (2 * u[7] - 1)
         x0 = (q1, dq1, q2, dq2, q1, dq1, q2, dq2)
-        cases.append(Case(i, (float(d[0]), float(d[1])), float(a), phase, tuple(float(v) for v in x0)))
-    return cases
+        return Case(i, (float(d[0]), float(d[1])), float(a), phase, tuple(float(v) for v in x0))
+
+
+class _Chunk(Sequence[Case]):
+    """A task's cases, pickled as (config, ids) and drawn on first access — so the workers, not the driver,
+    pay for the SeedSequence draws.  Equal, case by case, to :func:`plan` of the same ids."""
+
+    def __init__(self, config: CampaignConfig, ids: tuple[int, ...]):
+        self.config, self.ids = config, ids
+        self._cases: list[Case] | None = None
+
+    def _all(self) -> list[Case]:
+        if self._cases is None:
+            self._cases = _Planner(self.config).take(self.ids)
+        return self._cases
+
+    def __getitem__(self, k: Any) -> Any:
+        return self._all()[k]
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def __iter__(self) -> Any:
+        return iter(self._all())
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"config": self.config, "ids": self.ids, "_cases": None}
 
 
 def _check_path(name: str, value: Any) -> None:

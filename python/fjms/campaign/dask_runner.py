@@ -9,8 +9,8 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 from ..errors import ParameterError
-from .config import Case
-from .faults import _Recorder, _run_task
+from .config import _Planner
+from .faults import _Recorder, _run_task_encoded
 from .store import Store
 
 
@@ -40,7 +40,7 @@ def _execute_dask(
     store: Store,
     evaluator: Any,
     prepared: Any,
-    cases: Mapping[int, Case],
+    cases: _Planner,
     pending: list[list[int]],
     faults: Mapping[str, frozenset[int]],
     rec: _Recorder,
@@ -55,7 +55,7 @@ def _execute_dask(
         while pending:
             for ids in pending:
                 att = store.begin_attempt(ids)
-                f = client.submit(_run_task, evaluator, prepared, [cases[i] for i in ids], att, faults, pure=False)
+                f = client.submit(_run_task_encoded, evaluator, prepared, cases.chunk(ids), att, faults, pure=False)
                 futs[f] = ids
             pending = []
             for fut in as_completed(list(futs), loop=client.loop):
@@ -66,8 +66,9 @@ def _execute_dask(
                     if type(exc).__name__ in _DASK_LOST:
                         pending.extend([[i] for i in rec.give_up(ids, f"dask worker lost: {exc}")])
                         continue
-                    rows = rec.error_rows(ids, exc)
-                rec.on_rows(rows)
+                    rec.on_rows(rec.error_rows(ids, exc))
+                    continue
+                rec.on_encoded(rows)
     except BaseException:
         for f in futs:
             f.cancel()

@@ -15,9 +15,9 @@ holds comma-separated ``ACTION:CASE_ID`` items:
     the driver raises ``KeyboardInterrupt`` (as Ctrl-C would) right after case ``i`` has been stored.
 
 Attempts are counted in the store, so "first attempt" survives a driver restart.  The worker-side faults are
-applied in :func:`_run_task` (the function every runner ships to its workers), the driver-side ones in
-:class:`_Recorder` (what every runner does with a finished task).  Imports config and evaluators of this package;
-must not import the store (it is handed one) or the runners.
+applied in :func:`_run_task` (what every runner's workers run, through :func:`_run_task_encoded`), the
+driver-side ones in :class:`_Recorder` (what every runner does with a finished task).  Imports config,
+evaluators and the row encoding of the store module of this package; must not import the runners.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from typing import Any, Callable, Mapping, Sequence
 from ..errors import ParameterError, StateError
 from .config import CampaignConfig, Case
 from .evaluators import _package_version
+from .store import _row_json
 
 
 FAULT_ENV = "FJMS_FAULT_INJECT"
@@ -108,11 +109,26 @@ def _run_task(
     return [rows[c.case_id] for c in cases]
 
 
+def _run_task_encoded(
+    evaluator: Any,
+    prepared: Any,
+    cases: Sequence[Case],
+    attempts: Mapping[int, int],
+    faults: Mapping[str, frozenset[int]],
+) -> list[tuple[int, str]]:
+    """:func:`_run_task` with each row already in its store encoding, (case_id, JSON text).
+
+    What the runners ship to their workers: the encoding then runs in parallel on the workers instead of
+    serially on the driver, which only writes the text (``benches/campaign_bench.py``).
+    """
+    return [(int(r["case_id"]), _row_json(r)) for r in _run_task(evaluator, prepared, cases, attempts, faults)]
+
+
 class _Recorder:
     """The driver's side of finished tasks, shared by the local and the Dask runner.
 
-    :meth:`on_rows` stores rows durably (one transaction per task), reports progress and applies the
-    driver-side faults; :meth:`give_up` decides which cases of a lost task get another attempt and stores the
+    :meth:`on_encoded` stores a task's rows durably (one transaction per task; progress is reported only
+    after the commit), reports progress and applies the driver-side faults; :meth:`give_up` decides which cases of a lost task get another attempt and stores the
     others as ``WorkerLost`` errors.  ``n_new`` counts the rows this run stored.
     """
 
@@ -132,13 +148,17 @@ class _Recorder:
         self.n_new = 0
 
     def on_rows(self, rows: list[dict[str, Any]]) -> None:
-        k = self.store.put(rows)
+        """Store rows made on the driver (errors of lost or failed tasks)."""
+        self.on_encoded([(int(r["case_id"]), _row_json(r)) for r in rows])
+
+    def on_encoded(self, items: list[tuple[int, str]]) -> None:
+        """Store a finished task's encoded rows in one durable transaction, then report and apply faults."""
+        k = self.store.put_encoded(items)
         self.n_new += k
         self.done += k
         if self.progress is not None:
             self.progress(self.done, self.total)
-        for r in rows:
-            cid = int(r["case_id"])
+        for cid, _ in items:
             if cid in self.faults["driver-kill"]:
                 os.kill(os.getpid(), signal.SIGKILL)
             if cid in self.faults["driver-int"]:

@@ -15,8 +15,8 @@ import signal
 import time
 from typing import Any, Mapping
 
-from .config import Case
-from .faults import _Recorder, _run_task
+from .config import _Planner
+from .faults import _Recorder, _run_task_encoded
 from .store import Store
 
 
@@ -62,8 +62,22 @@ def _worker_init(driver: int, start: str) -> None:
     threading.Thread(target=_orphan_watchdog, args=(driver, start), daemon=True, name="fjms-orphan-watchdog").start()
 
 
+#: Imported once by the forkserver, so that each worker forked from it starts with them loaded instead of
+#: importing them itself (about 0.25 s per worker; the forkserver outlives the pool, so a second campaign
+#: in the same process starts its workers at once).  Missing modules are skipped by multiprocessing.
+_PRELOAD = ("fjms.campaign", "fjms.plant", "fjms.model", "fjms.scenario", "fjms.params")
+
+
 def _new_pool(workers: int) -> cf.ProcessPoolExecutor:
-    ctx = multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn")
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        from multiprocessing import forkserver
+
+        # keep what the program asked for (default ["__main__"]); effective only before the server starts
+        current = list(getattr(getattr(forkserver, "_forkserver", None), "_preload_modules", None) or ["__main__"])
+        ctx.set_forkserver_preload(current + [m for m in _PRELOAD if m not in current])
+    else:
+        ctx = multiprocessing.get_context("spawn")
     ident = _proc_identity(os.getpid())
     return cf.ProcessPoolExecutor(
         max_workers=workers, mp_context=ctx, initializer=_worker_init,
@@ -75,7 +89,7 @@ def _execute(
     store: Store,
     evaluator: Any,
     prepared: Any,
-    cases: Mapping[int, Case],
+    cases: _Planner,
     pending: list[list[int]],
     workers: int,
     faults: Mapping[str, frozenset[int]],
@@ -103,7 +117,7 @@ def _execute(
             ids = source.popleft()
             att = store.begin_attempt(ids)
             try:
-                inflight[pool.submit(_run_task, evaluator, prepared, [cases[i] for i in ids], att, faults)] = ids
+                inflight[pool.submit(_run_task_encoded, evaluator, prepared, cases.chunk(ids), att, faults)] = ids
             except cf.process.BrokenProcessPool:  # broke before its failed futures were reported
                 store.refund_attempt(ids)  # never handed to a worker
                 source.appendleft(ids)
@@ -122,8 +136,9 @@ def _execute(
                         broken.append(ids)
                         continue
                     except Exception as exc:  # pickling or other transport failure: store the error per case
-                        rows = rec.error_rows(ids, exc)
-                    rec.on_rows(rows)
+                        rec.on_rows(rec.error_rows(ids, exc))
+                        continue
+                    rec.on_encoded(rows)
                 while not (broken or dead) and source and len(inflight) < window:
                     submit_next()
         except BaseException:

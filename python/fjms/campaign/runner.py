@@ -26,8 +26,8 @@ from .config import (
     _check_progress,
     _finite,
     _integer,
+    _Planner,
     _scenario_dict,
-    plan,
 )
 from .dask_runner import _connect_dask, _execute_dask
 from .evaluators import _base_scenario, _check_backend, _package_version, default_evaluator
@@ -245,7 +245,7 @@ def run(
             n_run = 0
             if todo:
                 prepared = evaluator.prepare(out_path)
-                cases = {c.case_id: c for c in plan(config, todo)}
+                cases = _Planner(config, todo)  # drawn chunk by chunk as tasks are submitted
                 bs = batch_size or max(1, min(int(evaluator.batch_size), math.ceil(len(todo) / (4 * workers))))
                 pending = [todo[k : k + bs] for k in range(0, len(todo), bs)]
                 rec = _Recorder(store, cases, config, faults, max_attempts, progress, len(done_before), config.n)
@@ -259,7 +259,7 @@ def run(
                     raise
                 n_run = rec.n_new
             store.compact()
-            n_err = sum(1 for r in store.rows() if r.get("error"))
+            n_err = store.error_count()
     finally:
         if client is not None:
             client.close()

@@ -24,6 +24,22 @@ _STORE_NAME = "store.sqlite"
 _RUNS_NAME = "runs.parquet"
 
 
+_PLAIN = {str, int, float, bool, type(None)}
+
+
+def _row_json(row: Mapping[str, Any]) -> str:
+    """The JSON text of a row as :func:`fjms._io.jsonable` would give it (NaN kept).
+
+    The rows the evaluators return hold only str keys and plain Python numbers and strings, which
+    ``json.dumps`` encodes directly; anything else (numpy scalars, arrays, non-str keys) goes through
+    ``jsonable`` first, as before.
+    """
+    d = dict(row)
+    if set(map(type, d)) <= {str} and set(map(type, d.values())) <= _PLAIN:
+        return json.dumps(d, allow_nan=True)
+    return json.dumps(jsonable(d), allow_nan=True)
+
+
 def _prepare_dir(out: Path) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -76,9 +92,9 @@ class Store:
     def __exit__(self, *exc: Any) -> None:
         self.close()
 
-    def _select(self, sql: str) -> list[tuple[Any, ...]]:
+    def _select(self, sql: str, args: Sequence[Any] = ()) -> list[tuple[Any, ...]]:
         try:
-            return self._db.execute(sql).fetchall()
+            return self._db.execute(sql, tuple(args)).fetchall()
         except sqlite3.Error as exc:
             raise StateError(f"campaign store {str(self.path)!r} cannot be read ({exc})") from None
 
@@ -86,10 +102,12 @@ class Store:
         return {r[0] for r in self._select("SELECT case_id FROM cases")}
 
     def attempts(self, ids: Iterable[int]) -> dict[int, int]:
-        ids = list(ids)
-        out = {i: 0 for i in ids}
-        for cid, n in self._select("SELECT case_id, n FROM attempts"):
-            if cid in out:
+        out = {int(i): 0 for i in ids}
+        keys = list(out)
+        for k in range(0, len(keys), 500):  # below SQLite's limit on bound parameters
+            part = keys[k : k + 500]
+            sql = f"SELECT case_id, n FROM attempts WHERE case_id IN ({','.join('?' * len(part))})"
+            for cid, n in self._select(sql, part):
                 out[cid] = n
         return out
 
@@ -116,16 +134,29 @@ class Store:
             if not isinstance(r, Mapping) or "case_id" not in r:
                 raise ParameterError(f"rows[{j}] must be a mapping with a 'case_id' key, got {r!r:.80}")
             cid = _integer(f"rows[{j}]['case_id']", r["case_id"])
-            items.append((cid, json.dumps(jsonable(dict(r)), allow_nan=True)))
-        new = 0
+            items.append((cid, _row_json(r)))
+        return self.put_encoded(items)
+
+    def put_encoded(self, items: Sequence[tuple[int, str]]) -> int:
+        """:meth:`put` of rows already encoded by :func:`_row_json` as (case_id, JSON text) pairs."""
+        for j, it in enumerate(items):
+            if not (isinstance(it, tuple) and len(it) == 2 and type(it[0]) is int and isinstance(it[1], str)):
+                raise ParameterError(f"items[{j}] must be a (case_id, JSON text) pair, got {it!r:.80}")
         with self._transaction():
-            for cid, text in items:
-                cur = self._db.execute("INSERT OR IGNORE INTO cases(case_id, row) VALUES (?, ?)", (cid, text))
-                new += cur.rowcount
-        return new
+            cur = self._db.executemany("INSERT OR IGNORE INTO cases(case_id, row) VALUES (?, ?)", items)
+        return max(0, cur.rowcount)  # rows inserted; ids already stored are ignored
 
     def rows(self) -> list[dict[str, Any]]:
         return [json.loads(t) for (t,) in self._select("SELECT row FROM cases ORDER BY case_id")]
+
+    def error_count(self) -> int:
+        """Number of stored rows whose ``error`` text is not empty (without decoding every row in Python)."""
+        try:
+            return int(self._db.execute(
+                "SELECT COUNT(*) FROM cases WHERE COALESCE(json_extract(row, '$.error'), '') NOT IN ('', 0)"
+            ).fetchone()[0])
+        except sqlite3.OperationalError:  # an SQLite built without the JSON functions
+            return sum(1 for r in self.rows() if r.get("error"))
 
     def _transaction(self) -> Any:
         db = self._db
