@@ -25,6 +25,7 @@ _RUNS_NAME = "runs.parquet"
 
 
 _PLAIN = {str, int, float, bool, type(None)}
+_FLAT_ENCODER = json.JSONEncoder(allow_nan=True, check_circular=False)
 
 
 def _row_json(row: Mapping[str, Any]) -> str:
@@ -36,7 +37,7 @@ def _row_json(row: Mapping[str, Any]) -> str:
     """
     d = dict(row)
     if set(map(type, d)) <= {str} and set(map(type, d.values())) <= _PLAIN:
-        return json.dumps(d, allow_nan=True)
+        return _FLAT_ENCODER.encode(d)  # a flat row cannot be circular: the same text as json.dumps
     return json.dumps(jsonable(d), allow_nan=True)
 
 
@@ -192,12 +193,10 @@ class Store:
         import pandas as pd
 
         rows = self.rows()
-        cols: list[str] = []
-        for r in rows:
-            for k in r:
-                if k not in cols:
-                    cols.append(k)
-        df = pd.DataFrame(rows, columns=cols)
+        cols = list(dict.fromkeys(k for r in rows for k in r))
+        # column by column (a missing key is NaN, as pandas fills it from a list of dicts): about half the time
+        nan = float("nan")
+        df = pd.DataFrame({c: [r.get(c, nan) for r in rows] for c in cols}, columns=cols)
         if "error" in df:
             df["error"] = df["error"].fillna("").astype(str)
         return df
