@@ -3,6 +3,8 @@
 Each figure shows every controller of the run on one axis against the sample index k (t = k·Ts), with the
 constraint bounds ±1 drawn on the normalised outputs and the samples that violate them marked; the
 disturbance windows of eq. (64) are shaded and the stiffness switches of eq. (63) drawn as dash-dotted lines.
+Face layer, beside :mod:`fjms.report`: imports ``fjms.closed_loop`` (the results it draws) and matplotlib; it
+must not import :mod:`fjms.campaign` or :mod:`fjms.cli`.
 
 =========  =====================================================  ================
 file       content (paper caption)                                unit

@@ -5,6 +5,9 @@ of each constraint |z∞,i| ≤ 1 of eq. 16, divergence, solver failure, fallbac
 normalised peaks max_k |u_i|/u_max,i and max_k |q_i|/q_max, and wall time.  :func:`write_summary` writes
 ``DIR/summary.json``; :func:`figures` draws histograms of the peaks and the δ-plane scatter coloured by the
 worst normalised peak, several campaign directories side by side.  Nothing here prints.
+
+Face layer, beside :mod:`fjms.plots`: reads the campaign's files, so it imports only ``fjms._io`` and
+``fjms.errors`` (pandas and matplotlib lazily); it must not import :mod:`fjms.campaign` or :mod:`fjms.cli`.
 """
 
 from __future__ import annotations
