@@ -434,3 +434,47 @@ def test_fast_verify_equals_straightforward_loop(dm, rchc):
     assert n_checked >= 150 and n_failed >= 60  # both outcomes, many reasons
     for K in (rchc.K, rchc.K * 3.0, np.full((2, 8), 1e307)):
         assert lmi.schur_checks(dm, K) == pytest.approx(schur_checks_loop(dm, K), rel=1e-12)
+
+
+def test_package_import_rules():
+    """Each module of fjms.lmi imports only what its first lines allow (one-way data flow inside the
+    package): parsed from the source, imports inside functions included."""
+    import ast
+    import pathlib
+
+    root = pathlib.Path(lmi.__file__).parent
+    allowed = {
+        "checks": set(),
+        "coordinates": {"checks"},
+        "formulation": {"checks"},
+        "conic_form": {"formulation"},
+        "backends.base": {"formulation"},
+        "backends.cvxpy": {"formulation", "backends.base"},
+        "backends.clarabel_direct": {"checks", "conic_form", "formulation", "backends.base", "backends.cvxpy"},
+        "certificate": set(),
+        "backends.ipm": {"certificate", "checks", "conic_form", "formulation", "backends.base", "backends.cvxpy"},
+        "backends.registry": {"backends.base", "backends.cvxpy", "backends.clarabel_direct", "backends.ipm"},
+        "backends": {"backends.base", "backends.registry"},
+        "verification": {"checks", "coordinates", "formulation"},
+        "_verify_loop": {"checks", "coordinates", "formulation", "verification"},
+        "solve": {"checks", "coordinates", "formulation", "backends.base", "backends.registry", "verification"},
+    }
+    for name, ok in allowed.items():
+        path = root / (name.replace(".", "/") + ("/__init__.py" if name == "backends" else ".py"))
+        pkg = name.split(".")[:-1] if name != "backends" else ["backends"]
+        got = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level:
+                base = pkg[: len(pkg) - (node.level - 1)] if node.level > 1 else pkg
+                if node.level > len(pkg) + 1:
+                    continue  # fjms.errors, fjms._validate: below the package
+                mod = base + (node.module.split(".") if node.module else [])
+                targets = [".".join(mod)] if node.module else [".".join(base + [a.name]) for a in node.names]
+                got |= {t for t in targets if t}
+            elif isinstance(node, ast.Import):
+                assert not any(a.name.startswith("fjms") and not a.name.startswith(("fjms.errors", "fjms._validate"))
+                               for a in node.names), (name, [a.name for a in node.names])
+        assert got <= ok, f"fjms.lmi.{name} imports {sorted(got - ok)}"
+        assert not {"cvxpy", "clarabel"} & {n.split(".")[0] for n in got}
+    src = (root / "verification.py").read_text()
+    assert "import cvxpy" not in src and "clarabel" not in src.replace("Clarabel", "")

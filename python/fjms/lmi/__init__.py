@@ -1,7 +1,7 @@
 """LMI formulations of RCHC (eq. 51) and RCMHHC (eq. 59), their solution and verification.
 
 A package with one topic per module, data flowing one way (each module imports only those above
-it in this list):
+it in this list; tests/test_lmi.py::test_package_import_rules checks it):
 
 ========================== ===================================================================
 ``lmi.checks``             argument checks of the package, the model-matrix dictionary
@@ -9,9 +9,11 @@ it in this list):
 ``lmi.formulation``        the single source of the LMIs (:func:`lmi_blocks`) and the DPP
                            problem (:class:`HinfSDP`, :func:`get_sdp`)
 ``lmi.conic_form``         the parameter → conic-data map (:class:`CompiledSDP`, :func:`conic_data`)
-``lmi.backends``           one module per solve backend, :data:`BACKENDS` filled in
-                           ``lmi.backends.registry``
+``lmi.certificate``        the independent numpy check of an infeasibility certificate
+``lmi.backends``           one module per solve backend (``cvxpy``, ``clarabel_direct``, ``ipm``),
+                           :data:`BACKENDS` filled in ``lmi.backends.registry``
 ``lmi.verification``       :func:`verify` in numpy (shares no code with any backend)
+``lmi._verify_loop``       the straightforward verify, the reference of tests and benches only
 ``lmi.solve``              the staged solve (:func:`solve_rchc`, :func:`solve_rcmhhc`)
 ========================== ===================================================================
 

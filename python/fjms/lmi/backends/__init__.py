@@ -4,6 +4,7 @@
 * :mod:`.cvxpy` — ``"cvxpy"``, the reference path (``problem.solve``, Clarabel or CVXOPT);
 * :mod:`.clarabel_direct` — ``"clarabel_direct"``, Clarabel on the cached conic data of
   :mod:`fjms.lmi.conic_form`;
+* :mod:`.ipm` — ``"ipm"``, the Rust interior-point solver (:mod:`fjms.conic`) on the same data;
 * :mod:`.registry` — :data:`BACKENDS`, the name → backend map, written out explicitly.
 
 A backend must not import the verification or the staged solve (they sit above it); it may use
