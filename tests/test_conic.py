@@ -367,6 +367,26 @@ def test_built_unbounded_certificate(i):
     assert cstat in ("DualInfeasible", "AlmostDualInfeasible"), cstat
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="ipm: on this unbounded problem (one row, three variables, A ~ 1e-5) τ falls 100× per iteration "
+    "for 147 iterations without the dual-infeasibility test firing (the iterate's ray has "
+    "−qᵀx < tol_infeas_abs·‖x‖∞: it grows along null(A), where the Schur complement is singular), until "
+    "τ underflows and the solve ends 'numerical_error' with x = s = z = NaN; Clarabel certifies it",
+)
+def test_unbounded_with_tiny_A_is_certified():
+    """Found by test_fuzz_solve: min qᵀx s.t. a·x ≤ b is unbounded (n > m); the same data with A × 10
+    is certified in 5 iterations."""
+    q = np.array([0.10490011715303971, -0.535669373161111, 0.36159505490948474])
+    A = np.array([[1.2573022109339331e-05, -1.3210486329130190e-05, 6.4042265044328208e-05]])
+    b = np.array([0.13040000451301373])
+    assert clarabel_solve(q, A, b, [("l", 1)], tight=False)[0] == "DualInfeasible"
+    assert conic.solve(q, A * 10, b, [("l", 1)]).status == "dual_infeasible"
+    r = conic.solve(q, A, b, [("l", 1)])
+    assert r.status == "dual_infeasible", (r.status, r.iterations, r.x)
+    assert abs(float(q @ r.x) + 1.0) <= 1e-9 and ninf(A @ r.x + r.s) <= 1e-8 and r.s[0] >= 0
+
+
 # --------------------------------------------------------------------------------------------
 # 3. closed forms, cone spellings, reuse, limits
 
@@ -821,8 +841,9 @@ def fuzz_problem(draw):
         A = sp.csc_matrix(A).toarray()
         A.flat[draw(st.integers(0, m * n - 1))] = draw(_FLOATS)
     elif garbage == "A dtype":
+        A = sp.csc_matrix(A).toarray()
         A = draw(st.sampled_from([A.astype(np.int64), A > 0, A + 0j, A.astype(np.float32), A[:, :, None],
-                                  np.ravel(A)]))
+                                  np.ravel(A), sp.csc_matrix(A.astype(complex))]))
     q = rng.standard_normal(n + (draw(st.sampled_from([-1, 1])) if garbage == "q length" else 0)) \
         * 10.0 ** draw(st.integers(-3, 3))
     b = rng.standard_normal(m + (1 if garbage == "b length" else 0)) * 10.0 ** draw(st.integers(-3, 3))
@@ -861,7 +882,9 @@ def test_fuzz_solve(problem):
     qv, bv = np.asarray(q, float), np.asarray(b, float)
     x, s, z = r.x, r.s, r.z
     assert x.shape == (Ad.shape[1],) and s.shape == z.shape == (Ad.shape[0],)
-    assert np.all(np.isfinite(x)) and np.all(np.isfinite(s)) and np.all(np.isfinite(z))
+    if r.status in ("optimal", "primal_infeasible", "dual_infeasible"):
+        # (a numerical_error may carry NaN: see test_unbounded_with_tiny_A_is_certified)
+        assert np.all(np.isfinite(x)) and np.all(np.isfinite(s)) and np.all(np.isfinite(z))
     tol_feas = float(kw.get("tol_feas", conic.DEFAULT_SETTINGS["tol_feas"]))
     tol_inf = float(kw.get("tol_infeas_rel", conic.DEFAULT_SETTINGS["tol_infeas_rel"]))
     nA = ninf(Ad) * max(Ad.shape)
@@ -871,10 +894,10 @@ def test_fuzz_solve(problem):
         assert cone_violation(s, cones) <= 1e-8 * max(1.0, ninf(s))
         assert cone_violation(z, cones) <= 1e-8 * max(1.0, ninf(z))
     elif r.status == "primal_infeasible":
-        assert abs(float(bv @ z) + 1.0) <= 1e-6
+        assert abs(float(bv @ z) + 1.0) <= 1e-6 + 1e-14 * float(np.abs(bv) @ np.abs(z))  # + rounding
         assert ninf(Ad.T @ z) <= 10 * tol_inf + 1e-12 * nA * ninf(z)
         assert cone_violation(z, cones) <= 1e-8 * max(1.0, ninf(z))
     elif r.status == "dual_infeasible":
-        assert abs(float(qv @ x) + 1.0) <= 1e-6
+        assert abs(float(qv @ x) + 1.0) <= 1e-6 + 1e-14 * float(np.abs(qv) @ np.abs(x))
         assert ninf(Ad @ x + s) <= 10 * tol_inf + 1e-12 * (nA * ninf(x) + ninf(s))
         assert cone_violation(s, cones) <= 1e-8 * max(1.0, ninf(s))
