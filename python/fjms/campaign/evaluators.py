@@ -187,24 +187,23 @@ class FixedGainEvaluator:
         wall = (time.perf_counter() - t0) / max(1, len(cases))
         u_max, q_max = _limits(params, self.config.W, base)
         metrics = metrics_batch(traj.states, traj.inputs, traj.diverged_at, u_max=u_max, q_max=q_max)
+        same = {  # the columns every case of the task shares (one gain, one batch)
+            "lambda_min": rec["lam"],
+            "lambda_max": rec["lam"],
+            "sigma_steps": 0,
+            "fallback_steps": 0,
+            "solver_failures": 0,
+            "solve_time_median": rec["solve_time"],
+            "solve_time_max": rec["solve_time"],
+            "wall_time": wall,
+            "error": "",
+            "fjms_version": _package_version(),
+        }
         rows = []
         for b, c in enumerate(cases):
             row = c.columns(self.config)
             row.update(metrics[b])
-            row.update(
-                {
-                    "lambda_min": rec["lam"],
-                    "lambda_max": rec["lam"],
-                    "sigma_steps": 0,
-                    "fallback_steps": 0,
-                    "solver_failures": 0,
-                    "solve_time_median": rec["solve_time"],
-                    "solve_time_max": rec["solve_time"],
-                    "wall_time": wall,
-                    "error": "",
-                    "fjms_version": _package_version(),
-                }
-            )
+            row.update(same)
             rows.append(row)
         return rows
 
