@@ -405,6 +405,11 @@ def test_store_put_encoded_and_error_count(tmp_path):
         assert got[1] == {"case_id": 1, "error": "Boom: x", "x": 2.0} and np.isnan(got[0]["x"])
         with pytest.raises(ParameterError, match="items"):
             st.put_encoded([("0", "{}")])
+        # rows the runner already holds decoded are used only where the stored text is exactly theirs
+        stale = {"case_id": 1, "error": "", "x": 3.0}
+        known = {0: (_row_json(rows[0]), rows[0]), 1: (_row_json(stale), stale)}
+        pd.testing.assert_frame_equal(st.frame(known), st.frame())
+        assert st.rows(known)[0] is rows[0] and st.rows(known)[1]["x"] == 2.0
 
 
 def test_fixed_gain_batch_matches_step_by_step_closed_loop(tmp_path):

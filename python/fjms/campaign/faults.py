@@ -29,7 +29,7 @@ from typing import Any, Callable, Mapping, Sequence
 from ..errors import ParameterError, StateError
 from .config import CampaignConfig, Case
 from .evaluators import _package_version
-from .store import _row_json
+from .store import _is_flat, _row_json
 
 
 FAULT_ENV = "FJMS_FAULT_INJECT"
@@ -115,13 +115,22 @@ def _run_task_encoded(
     cases: Sequence[Case],
     attempts: Mapping[int, int],
     faults: Mapping[str, frozenset[int]],
-) -> list[tuple[int, str]]:
-    """:func:`_run_task` with each row already in its store encoding, (case_id, JSON text).
+) -> list[tuple[int, str, dict[str, Any] | None]]:
+    """:func:`_run_task` with each row already in its store encoding: (case_id, JSON text, row or None).
 
     What the runners ship to their workers: the encoding then runs in parallel on the workers instead of
-    serially on the driver, which only writes the text (``benches/campaign_bench.py``).
+    serially on the driver, which only writes the text (``benches/campaign_bench.py``).  The row itself
+    comes along when it is flat (its text decodes to exactly it), so that the compaction at the end of the
+    run need not decode it again.
     """
-    return [(int(r["case_id"]), _row_json(r)) for r in _run_task(evaluator, prepared, cases, attempts, faults)]
+    return [
+        (int(r["case_id"]), _row_json(r), r if _is_flat(r) else None)
+        for r in _run_task(evaluator, prepared, cases, attempts, faults)
+    ]
+
+
+#: Rows of its own a run keeps decoded for the compaction; beyond this the compaction decodes them again.
+_KNOWN_MAX = 200_000
 
 
 class _Recorder:
@@ -146,19 +155,23 @@ class _Recorder:
         self.store, self.cases, self.config, self.faults = store, cases, config, faults
         self.max_attempts, self.progress, self.done, self.total = max_attempts, progress, done0, total
         self.n_new = 0
+        #: case id -> (stored text, decoded row) of this run's flat rows, for Store.compact (bounded memory)
+        self.known: dict[int, tuple[str, dict[str, Any]]] = {}
 
     def on_rows(self, rows: list[dict[str, Any]]) -> None:
         """Store rows made on the driver (errors of lost or failed tasks)."""
-        self.on_encoded([(int(r["case_id"]), _row_json(r)) for r in rows])
+        self.on_encoded([(int(r["case_id"]), _row_json(r), None) for r in rows])
 
-    def on_encoded(self, items: list[tuple[int, str]]) -> None:
+    def on_encoded(self, items: list[tuple[int, str, dict[str, Any] | None]]) -> None:
         """Store a finished task's encoded rows in one durable transaction, then report and apply faults."""
-        k = self.store.put_encoded(items)
+        k = self.store.put_encoded([(cid, text) for cid, text, _ in items])
+        if len(self.known) < _KNOWN_MAX:
+            self.known.update((cid, (text, row)) for cid, text, row in items if row is not None)
         self.n_new += k
         self.done += k
         if self.progress is not None:
             self.progress(self.done, self.total)
-        for cid, _ in items:
+        for cid, _, _ in items:
             if cid in self.faults["driver-kill"]:
                 os.kill(os.getpid(), signal.SIGKILL)
             if cid in self.faults["driver-int"]:

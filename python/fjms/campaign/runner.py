@@ -242,7 +242,7 @@ def run(
             todo = [i for i in range(config.n) if i not in done_before]
             if progress is not None:
                 progress(len(done_before), config.n)
-            n_run = 0
+            n_run, known = 0, None
             if todo:
                 prepared = evaluator.prepare(out_path)
                 cases = _Planner(config, todo)  # drawn chunk by chunk as tasks are submitted
@@ -255,10 +255,10 @@ def run(
                     else:
                         _execute(store, evaluator, prepared, cases, pending, workers, faults, rec)
                 except KeyboardInterrupt:
-                    store.compact()  # every finished case is already durable in the store
+                    store.compact(rec.known)  # every finished case is already durable in the store
                     raise
-                n_run = rec.n_new
-            store.compact()
+                n_run, known = rec.n_new, rec.known
+            store.compact(known)
             n_err = store.error_count()
     finally:
         if client is not None:

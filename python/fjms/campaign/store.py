@@ -36,9 +36,14 @@ def _row_json(row: Mapping[str, Any]) -> str:
     ``jsonable`` first, as before.
     """
     d = dict(row)
-    if set(map(type, d)) <= {str} and set(map(type, d.values())) <= _PLAIN:
+    if _is_flat(d):
         return _FLAT_ENCODER.encode(d)  # a flat row cannot be circular: the same text as json.dumps
     return json.dumps(jsonable(d), allow_nan=True)
+
+
+def _is_flat(d: Mapping[str, Any]) -> bool:
+    """str keys and plain values only: then ``json.loads(_row_json(d)) == d`` exactly (floats round-trip)."""
+    return set(map(type, d)) <= {str} and set(map(type, d.values())) <= _PLAIN
 
 
 def _prepare_dir(out: Path) -> None:
@@ -147,8 +152,20 @@ class Store:
             cur = self._db.executemany("INSERT OR IGNORE INTO cases(case_id, row) VALUES (?, ?)", items)
         return max(0, cur.rowcount)  # rows inserted; ids already stored are ignored
 
-    def rows(self) -> list[dict[str, Any]]:
-        return [json.loads(t) for (t,) in self._select("SELECT row FROM cases ORDER BY case_id")]
+    def rows(self, known: Mapping[int, tuple[str, dict[str, Any]]] | None = None) -> list[dict[str, Any]]:
+        """All stored rows, sorted by case_id.
+
+        ``known`` maps case ids to (JSON text, row) pairs the caller already holds decoded (the runner keeps
+        the flat rows of its own tasks); a stored row whose text is exactly that text is taken from there
+        instead of being decoded again.
+        """
+        if not known:
+            return [json.loads(t) for (t,) in self._select("SELECT row FROM cases ORDER BY case_id")]
+        out = []
+        for cid, t in self._select("SELECT case_id, row FROM cases ORDER BY case_id"):
+            k = known.get(cid)
+            out.append(k[1] if k is not None and k[0] == t else json.loads(t))
+        return out
 
     def error_count(self) -> int:
         """Number of stored rows whose ``error`` text is not empty (without decoding every row in Python)."""
@@ -188,11 +205,14 @@ class Store:
 
         return _Tx()
 
-    def frame(self) -> Any:
-        """All stored rows as a pandas DataFrame sorted by case_id (columns in first-seen order)."""
+    def frame(self, known: Mapping[int, tuple[str, dict[str, Any]]] | None = None) -> Any:
+        """All stored rows as a pandas DataFrame sorted by case_id (columns in first-seen order).
+
+        ``known``: see :meth:`rows`.
+        """
         import pandas as pd
 
-        rows = self.rows()
+        rows = self.rows(known)
         cols = list(dict.fromkeys(k for r in rows for k in r))
         # column by column (a missing key is NaN, as pandas fills it from a list of dicts): about half the time
         nan = float("nan")
@@ -201,12 +221,12 @@ class Store:
             df["error"] = df["error"].fillna("").astype(str)
         return df
 
-    def compact(self) -> Path:
+    def compact(self, known: Mapping[int, tuple[str, dict[str, Any]]] | None = None) -> Path:
         """Write ``DIR/runs.parquet`` atomically (temp file + fsync + os.replace) from the stored rows."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        df = self.frame()
+        df = self.frame(known)
         table = pa.Table.from_pandas(df, preserve_index=False)
         target = self.dir / _RUNS_NAME
         for stale in self.dir.glob(f".{_RUNS_NAME}.*.tmp"):  # left by a driver killed while compacting
