@@ -171,7 +171,8 @@ class FixedGainEvaluator:
             }
             if gain_path is not None:
                 atomic_write_text(gain_path, json.dumps(rec, indent=2))
-        return {"gain": rec, "params": params.as_dict(), "scenario": base}
+        # the version is looked up once here: importlib.metadata takes ~16 ms, in every worker otherwise
+        return {"gain": rec, "params": params.as_dict(), "scenario": base, "fjms_version": _package_version()}
 
     def evaluate(self, cases: Sequence[Case], prepared: Mapping[str, Any]) -> list[dict[str, Any]]:
         from .. import plant
@@ -197,7 +198,7 @@ class FixedGainEvaluator:
             "solve_time_max": rec["solve_time"],
             "wall_time": wall,
             "error": "",
-            "fjms_version": _package_version(),
+            "fjms_version": prepared.get("fjms_version") or _package_version(),
         }
         rows = []
         for b, c in enumerate(cases):
