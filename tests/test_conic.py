@@ -279,13 +279,6 @@ def test_built_optimum_matches_construction_and_clarabel(i):
     check_optimum((SEED, 1, i))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="ipm robustness: ~1.5 % of the built problems (well posed; Clarabel at 1e-10 solves them) end "
-    "'numerical_error' a step short of the 1e-8 tolerances under the default regularisation "
-    "(static 0, dynamic eps 0); dynamic_regularization_eps=1e-13, dynamic_regularization_delta=1e-8 "
-    "solves all of them",
-)
 def test_every_built_optimum_is_solved():
     """Status ``optimal`` on every problem of the default set (the per-problem test above allows the
     honest failures ``numerical_error`` / ``max_iterations``; this one does not)."""
@@ -301,12 +294,11 @@ def test_every_built_optimum_is_solved():
 @pytest.mark.slow
 def test_built_optimum_many():
     """More and larger problems (PSD order up to 8, up to 25 variables): no wrong answer, no false
-    infeasibility; a floor of 90 % solved guards against regressions (measured when written: 1430 of
-    1500, 68 ``numerical_error``, 2 ``max_iterations``; the target is all, see
-    test_every_built_optimum_is_solved)."""
+    infeasibility, and every one solved (1430 of 1500 before the dynamic regularisation defaults
+    eps 1e-13 / delta 1e-8 and the backtracking step; all 1500 after)."""
     statuses = [check_optimum((SEED, 2, i), max_order=8, max_n=25) for i in range(N_OPTIMUM_SLOW)]
-    solved = statuses.count("optimal")
-    assert solved >= 0.90 * len(statuses), f"{solved} of {len(statuses)} optimal"
+    failed = [(i, st) for i, st in enumerate(statuses) if st != "optimal"]
+    assert not failed, f"{len(failed)} of {len(statuses)} not optimal: {failed[:10]}"
 
 
 # --------------------------------------------------------------------------------------------
@@ -367,13 +359,6 @@ def test_built_unbounded_certificate(i):
     assert cstat in ("DualInfeasible", "AlmostDualInfeasible"), cstat
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="ipm: on this unbounded problem (one row, three variables, A ~ 1e-5) τ falls 100× per iteration "
-    "for 147 iterations without the dual-infeasibility test firing (the iterate's ray has "
-    "−qᵀx < tol_infeas_abs·‖x‖∞: it grows along null(A), where the Schur complement is singular), until "
-    "τ underflows and the solve ends 'numerical_error' with x = s = z = NaN; Clarabel certifies it",
-)
 def test_unbounded_with_tiny_A_is_certified():
     """Found by test_fuzz_solve: min qᵀx s.t. a·x ≤ b is unbounded (n > m); the same data with A × 10
     is certified in 5 iterations."""
@@ -734,10 +719,6 @@ def test_bad_input_to_a_built_solver():
     _same_solution(ref, solver.solve(_Q, sp.csr_array(_A), _B))
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="fjms.conic._csc passes A to scipy.sparse.csc_matrix / np.asarray unguarded: an "
-                   "object, string or float16 array, or a ragged list, raises scipy's/numpy's plain "
-                   "ValueError instead of ShapeError naming A")
 @pytest.mark.parametrize("A", [
     _A.astype(object),
     np.array([["a", "b"]] * 3),
@@ -755,9 +736,6 @@ def test_bad_dtype_of_A_names_A(A):
         raise AssertionError("accepted")
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="fjms.conic._settings calls float(val) unguarded: a Python int too large for a "
-                   "float raises OverflowError instead of ParameterError naming the setting")
 @pytest.mark.parametrize("key", ["tol_feas", "max_iter"])
 def test_huge_integer_setting_names_it(key):
     try:
@@ -882,9 +860,8 @@ def test_fuzz_solve(problem):
     qv, bv = np.asarray(q, float), np.asarray(b, float)
     x, s, z = r.x, r.s, r.z
     assert x.shape == (Ad.shape[1],) and s.shape == z.shape == (Ad.shape[0],)
-    if r.status in ("optimal", "primal_infeasible", "dual_infeasible"):
-        # (a numerical_error may carry NaN: see test_unbounded_with_tiny_A_is_certified)
-        assert np.all(np.isfinite(x)) and np.all(np.isfinite(s)) and np.all(np.isfinite(z))
+    # every status returns finite vectors (a vanished τ gives zeros, never NaN)
+    assert np.all(np.isfinite(x)) and np.all(np.isfinite(s)) and np.all(np.isfinite(z))
     tol_feas = float(kw.get("tol_feas", conic.DEFAULT_SETTINGS["tol_feas"]))
     tol_inf = float(kw.get("tol_infeas_rel", conic.DEFAULT_SETTINGS["tol_infeas_rel"]))
     nA = ninf(Ad) * max(Ad.shape)

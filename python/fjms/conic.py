@@ -79,8 +79,10 @@ class ConicSolution:
         Homogeneous variables at the end.
     solve_time : float
         Seconds inside the Rust solver (the GIL is released meanwhile).
-    phase_time : tuple of 4 floats
-        Seconds in Schur build + Cholesky, NT scaling, direction solves, step lengths.
+    phase_time : tuple of 5 floats
+        Seconds in the Schur build, Cholesky, NT scaling, direction solves, step lengths.
+    reason : str
+        Why a ``numerical_error`` was declared (empty otherwise).
     """
 
     status: str
@@ -99,7 +101,8 @@ class ConicSolution:
     tau: float
     kappa: float
     solve_time: float
-    phase_time: tuple[float, float, float, float] = field(default=(0.0, 0.0, 0.0, 0.0))
+    phase_time: tuple[float, ...] = field(default=(0.0,) * 5)
+    reason: str = ""
 
     @property
     def solved(self) -> bool:
@@ -159,7 +162,10 @@ def _settings(settings: Mapping[str, Any]) -> list[tuple[str, float]]:
             continue
         if isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating)):
             raise ParameterError(f"settings: {key} must be a number, got {val!r}")
-        v = float(val)
+        try:
+            v = float(val)
+        except OverflowError:
+            raise ParameterError(f"settings: {key} must be a finite number, got an integer too large for a float") from None
         if isinstance(DEFAULT_SETTINGS[key], int) and not (math.isfinite(v) and v == int(v)):
             raise ParameterError(f"settings: {key} must be an integer, got {val!r}")
         out.append((key, v))
@@ -186,14 +192,19 @@ def _csc(A: Any) -> Any:
     import scipy.sparse as sp
 
     if sp.issparse(A):
+        if A.dtype.kind not in "fiu" or A.dtype in (np.bool_, np.float16):
+            raise ShapeError(f"A must hold real numbers, got dtype {A.dtype}")
         M = sp.csc_matrix(A)
     else:
-        a = np.asarray(A)
+        try:
+            a = np.asarray(A)
+        except (ValueError, TypeError) as exc:  # ragged nesting and the like
+            raise ShapeError(f"A must be a 2-d sparse matrix or array of real numbers: {exc}") from None
         if a.ndim != 2:
             raise ShapeError(f"A must be a 2-d sparse matrix or array, got shape {a.shape}")
+        if a.dtype.kind not in "fiu" or a.dtype in (np.bool_, np.float16):  # scipy.sparse has no float16
+            raise ShapeError(f"A must hold real numbers (float32/64 or integers), got dtype {a.dtype}")
         M = sp.csc_matrix(a)
-    if M.dtype.kind not in "fiu" or M.dtype == np.bool_:
-        raise ShapeError(f"A must hold real numbers, got dtype {M.dtype}")
     M = M.astype(np.float64, copy=True)
     M.sum_duplicates()  # canonical: sorted indices, no duplicates (explicit zeros kept)
     return M
@@ -276,6 +287,7 @@ class ConicSolver:
             kappa=r["kappa"],
             solve_time=r["solve_time"],
             phase_time=tuple(r["phase_time"]),
+            reason=str(r["reason"]),
         )
 
 

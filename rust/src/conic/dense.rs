@@ -7,8 +7,47 @@
 
 use nalgebra::DMatrix;
 
-/// `c = a · b` for `n × n` row-major buffers.
+/// `c = a · b` for `n × n` row-major buffers (matrixmultiply's kernel; panics if a buffer is
+/// shorter than `n²`, which the cones' own work space never is).
 pub fn matmul(n: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
+    let nn = n * n;
+    assert!(a.len() >= nn && b.len() >= nn && c.len() >= nn, "matmul: buffers shorter than n²");
+    let s = n as isize;
+    // SAFETY: the three buffers hold at least n² entries (checked above), the strides describe
+    // row-major n × n matrices inside them, and `c` does not alias `a` or `b` (distinct borrows).
+    unsafe {
+        matrixmultiply::dgemm(n, n, n, 1.0, a.as_ptr(), s, 1, b.as_ptr(), s, 1, 0.0, c.as_mut_ptr(), s, 1);
+    }
+}
+
+/// `c = a · b` with `a` (`m × k`), `b` (`k × n`), `c` (`m × n`), all row-major and contiguous.
+pub fn matmul_rect(m: usize, k: usize, n: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
+    assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n, "matmul_rect: buffers too short");
+    // SAFETY: as in `matmul`: the buffers hold the stated sizes (checked), row-major strides,
+    // `c` distinct from `a` and `b`.
+    unsafe {
+        matrixmultiply::dgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.as_ptr(),
+            k as isize,
+            1,
+            b.as_ptr(),
+            n as isize,
+            1,
+            0.0,
+            c.as_mut_ptr(),
+            n as isize,
+            1,
+        );
+    }
+}
+
+/// Reference `c = a · b` (plain loops), for the tests.
+#[cfg(test)]
+pub fn matmul_plain(n: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
     c[..n * n].fill(0.0);
     for i in 0..n {
         let ci = &mut c[i * n..(i + 1) * n];
@@ -131,22 +170,147 @@ pub fn svd(n: usize, a: &[f64], u: &mut [f64], sigma: &mut [f64], v: &mut [f64])
     sigma[..n].iter().all(|s| s.is_finite())
 }
 
-/// Smallest eigenvalue of the symmetric matrix `a` (NaN if not finite).
-pub fn min_eigenvalue(n: usize, a: &[f64]) -> f64 {
+/// Smallest eigenvalue of the symmetric matrix `a` (NaN if not finite); `work` holds `n² + 2n`.
+///
+/// Householder reduction to tridiagonal form in `work` (no eigenvectors), then Sturm-sequence
+/// bisection for the smallest eigenvalue to full precision: allocation-free and exact to
+/// rounding, which the step length to the cone boundary needs.
+pub fn min_eigenvalue(n: usize, a: &[f64], work: &mut [f64]) -> f64 {
     if n == 0 {
         return f64::INFINITY;
-    }
-    if n == 1 {
-        return a[0];
     }
     if a[..n * n].iter().any(|x| !x.is_finite()) {
         return f64::NAN;
     }
-    let m = to_dmatrix(n, a);
-    match nalgebra::linalg::SymmetricEigen::try_new(m, f64::EPSILON, 1000) {
-        Some(e) => e.eigenvalues.iter().copied().fold(f64::INFINITY, f64::min),
-        None => f64::NAN,
+    if n == 1 {
+        return a[0];
     }
+    let (m, rest) = work.split_at_mut(n * n);
+    let (diag, off) = rest.split_at_mut(n);
+    m.copy_from_slice(&a[..n * n]);
+    tridiagonalize(n, m, diag, off);
+    smallest_tridiagonal_eigenvalue(n, diag, off, 0.0)
+}
+
+/// Householder tridiagonalisation of the symmetric row-major `m` (destroyed): diagonal `d`,
+/// sub-diagonal `e[1..n]` (`e[0] = 0`).
+fn tridiagonalize(n: usize, m: &mut [f64], d: &mut [f64], e: &mut [f64]) {
+    // Classic tred2 without accumulating the transformation, lower triangle used.
+    for i in (1..n).rev() {
+        let l = i - 1;
+        let mut h = 0.0;
+        if l > 0 {
+            let scale: f64 = (0..=l).map(|k| m[i * n + k].abs()).sum();
+            if scale == 0.0 {
+                e[i] = m[i * n + l];
+            } else {
+                for k in 0..=l {
+                    m[i * n + k] /= scale;
+                    h += m[i * n + k] * m[i * n + k];
+                }
+                let f = m[i * n + l];
+                let g = if f >= 0.0 { -h.sqrt() } else { h.sqrt() };
+                e[i] = scale * g;
+                h -= f * g;
+                m[i * n + l] = f - g;
+                let mut ff = 0.0;
+                for j in 0..=l {
+                    let mut g = 0.0;
+                    for k in 0..=j {
+                        g += m[j * n + k] * m[i * n + k];
+                    }
+                    for k in (j + 1)..=l {
+                        g += m[k * n + j] * m[i * n + k];
+                    }
+                    e[j] = g / h;
+                    ff += e[j] * m[i * n + j];
+                }
+                let hh = ff / (h + h);
+                for j in 0..=l {
+                    let f = m[i * n + j];
+                    let g = e[j] - hh * f;
+                    e[j] = g;
+                    for k in 0..=j {
+                        m[j * n + k] -= f * e[k] + g * m[i * n + k];
+                    }
+                }
+            }
+        } else {
+            e[i] = m[i * n + l];
+        }
+        d[i] = h;
+    }
+    e[0] = 0.0;
+    for i in 0..n {
+        d[i] = m[i * n + i];
+    }
+}
+
+/// Smallest eigenvalue of the symmetric tridiagonal (`d`, `e[1..n]`) by Sturm bisection, to a
+/// relative width of `rel` (0 = full precision); returns the lower end of the final interval, so
+/// the true value is never below it by more than rounding.
+fn smallest_tridiagonal_eigenvalue(n: usize, d: &[f64], e: &[f64], rel: f64) -> f64 {
+    // Gershgorin bounds
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for i in 0..n {
+        let r = e[i].abs() + if i + 1 < n { e[i + 1].abs() } else { 0.0 };
+        lo = lo.min(d[i] - r);
+        hi = hi.max(d[i] + r);
+    }
+    let scale = lo.abs().max(hi.abs()).max(f64::MIN_POSITIVE);
+    // number of eigenvalues < x (Sturm sequence of the LDLᵀ pivots)
+    let count = |x: f64| -> usize {
+        let mut c = 0;
+        let mut q = 1.0f64;
+        for i in 0..n {
+            let e2 = if i > 0 { e[i] * e[i] } else { 0.0 };
+            let qq = if q != 0.0 { q } else { f64::EPSILON * (e[i].abs() + f64::MIN_POSITIVE) };
+            q = d[i] - x - e2 / qq;
+            if q < 0.0 {
+                c += 1;
+            }
+        }
+        c
+    };
+    for _ in 0..200 {
+        let width = hi - lo;
+        if width <= 2.0 * f64::EPSILON * scale || width <= rel * lo.abs().max(hi.abs()) {
+            break;
+        }
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if count(mid) >= 1 {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    if rel == 0.0 {
+        0.5 * (lo + hi)
+    } else {
+        lo
+    }
+}
+
+/// Lower bound on the smallest eigenvalue of the symmetric `a`, within `rel` (relative) of it;
+/// `+∞`-free: returns the bound, or NaN if `a` is not finite. `work` holds `n² + 2n`.
+pub fn min_eigenvalue_lower_bound(n: usize, a: &[f64], rel: f64, work: &mut [f64]) -> f64 {
+    if n == 0 {
+        return f64::INFINITY;
+    }
+    if a[..n * n].iter().any(|x| !x.is_finite()) {
+        return f64::NAN;
+    }
+    if n == 1 {
+        return a[0];
+    }
+    let (m, rest) = work.split_at_mut(n * n);
+    let (diag, off) = rest.split_at_mut(n);
+    m.copy_from_slice(&a[..n * n]);
+    tridiagonalize(n, m, diag, off);
+    smallest_tridiagonal_eigenvalue(n, diag, off, rel)
 }
 
 #[cfg(test)]
@@ -194,6 +358,20 @@ mod tests {
     }
 
     #[test]
+    fn matmul_matches_plain_loops() {
+        for n in [1, 2, 5, 9, 24] {
+            let a: Vec<f64> = (0..n * n).map(|k| ((k * 13) % 7) as f64 - 3.0).collect();
+            let b: Vec<f64> = (0..n * n).map(|k| ((k * 5) % 11) as f64 * 0.25).collect();
+            let (mut c, mut d) = (vec![1.0; n * n], vec![0.0; n * n]);
+            matmul(n, &a, &b, &mut c);
+            matmul_plain(n, &a, &b, &mut d);
+            for q in 0..n * n {
+                assert!((c[q] - d[q]).abs() <= 1e-12 * (1.0 + d[q].abs()));
+            }
+        }
+    }
+
+    #[test]
     fn svd_reconstructs() {
         let n = 5;
         let a: Vec<f64> = (0..n * n).map(|k| ((k * 13) % 7) as f64 - 3.0).collect();
@@ -205,7 +383,46 @@ mod tests {
                 assert!((r - a[i * n + j]).abs() < 1e-12);
             }
         }
-        let e = min_eigenvalue(n, &spd(n));
+        let mut work = vec![0.0; n * n + 2 * n];
+        let e = min_eigenvalue(n, &spd(n), &mut work);
         assert!(e > 0.0);
+    }
+
+    #[test]
+    fn min_eigenvalue_matches_nalgebra() {
+        for n in [1usize, 2, 3, 7, 9, 24] {
+            for seed in 0..5usize {
+                let mut a: Vec<f64> =
+                    (0..n * n).map(|k| (((k + 31 * seed) * 2654435761usize) % 1000) as f64 / 500.0 - 1.0).collect();
+                symmetrize(n, &mut a);
+                if seed == 4 {
+                    // a clustered spectrum: I + tiny perturbation
+                    for x in a.iter_mut() {
+                        *x *= 1e-9;
+                    }
+                    for i in 0..n {
+                        a[i * n + i] += 1.0;
+                    }
+                }
+                let want = to_dmatrix(n, &a).symmetric_eigenvalues().iter().copied().fold(f64::INFINITY, f64::min);
+                let mut work = vec![0.0; n * n + 2 * n];
+                let got = min_eigenvalue(n, &a, &mut work);
+                assert!((got - want).abs() <= 1e-13 * (1.0 + want.abs()), "n {n} seed {seed}: {got} vs {want}");
+            }
+        }
+        let mut work = vec![0.0; 4 + 4];
+        assert!(min_eigenvalue(2, &[1.0, f64::NAN, f64::NAN, 1.0], &mut work).is_nan());
+    }
+
+    #[test]
+    fn lower_bound_is_below_and_close() {
+        for n in [2usize, 9, 24] {
+            let mut a: Vec<f64> = (0..n * n).map(|k| ((k * 2654435761usize) % 997) as f64 / 500.0 - 1.0).collect();
+            symmetrize(n, &mut a);
+            let mut work = vec![0.0; n * n + 2 * n];
+            let exact = min_eigenvalue(n, &a, &mut work);
+            let lb = min_eigenvalue_lower_bound(n, &a, 1e-7, &mut work);
+            assert!(lb <= exact + 1e-15 && exact - lb <= 2e-7 * exact.abs() + 1e-15, "{lb} vs {exact}");
+        }
     }
 }

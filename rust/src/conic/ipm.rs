@@ -63,8 +63,8 @@ impl Status {
 }
 
 /// Result of one solve. For `Optimal`, `MaxIterations`, `MaxTime` and `NumericalError`, `x`,
-/// `s`, `z` are the last iterate divided by `τ`; for the infeasible statuses they hold the
-/// normalised certificate (the other vectors are zero).
+/// `s`, `z` are the last iterate divided by `τ` (zero if `τ` vanished); for the infeasible
+/// statuses they hold the normalised certificate (the other vectors are zero). Always finite.
 #[derive(Debug, Clone)]
 pub struct Solution {
     pub status: Status,
@@ -91,8 +91,10 @@ pub struct Solution {
     pub kappa: f64,
     /// Wall-clock seconds inside [`Ipm::solve`].
     pub solve_time: f64,
-    /// Seconds per phase: `[schur build + factor, scaling, solves, step lengths]`.
-    pub phase_time: [f64; 4],
+    /// Seconds per phase: `[Schur build, Cholesky, NT scaling, direction solves, step lengths]`.
+    pub phase_time: [f64; 5],
+    /// Why a `NumericalError` was declared (empty otherwise).
+    pub reason: &'static str,
 }
 
 /// State and work space of the method for one pattern, reused across solves.
@@ -126,6 +128,10 @@ pub struct Ipm {
     rhsz: Vec<f64>,
     tmpm: Vec<f64>,
     tmpn: Vec<f64>,
+    // the iterate before a step, for backtracking
+    x0: Vec<f64>,
+    s0: Vec<f64>,
+    z0: Vec<f64>,
 }
 
 struct Metrics {
@@ -172,6 +178,9 @@ impl Ipm {
             rhsz: v(m),
             tmpm: v(m),
             tmpn: v(n),
+            x0: v(n),
+            s0: v(m),
+            z0: v(m),
         }
     }
 
@@ -196,7 +205,7 @@ impl Ipm {
         for c in self.cones.iter_mut() {
             c.identity_scaling();
         }
-        if !self.kkt.factor(d, &mut self.cones, st) {
+        if !self.kkt.factor(d, &mut self.cones, st, &mut [0.0; 5]) {
             return false;
         }
         // primal: [0 Aᵀ; A −I](x, v) = (0, b), s = −v;  dual: (…)(x, z) = (−q, 0)
@@ -291,6 +300,16 @@ impl Ipm {
         a
     }
 
+    /// NT scaling of every block at the current `(s, z)`; false if an iterate is not interior.
+    fn update_scaling(&mut self) -> bool {
+        let mut ok = true;
+        for c in self.cones.iter_mut() {
+            let (o, dim) = (c.offset(), c.dim());
+            ok &= c.update_scaling(&self.s[o..o + dim], &self.z[o..o + dim]);
+        }
+        ok
+    }
+
     /// `u = λ \ v` block by block.
     fn lambda_inv_circ(&mut self, v_is_corr: bool) {
         let v = if v_is_corr { &self.corr } else { &self.lam2 };
@@ -305,40 +324,74 @@ impl Ipm {
         let t0 = Instant::now();
         let pattern = self.pattern.clone();
         let d = Data { pattern: &pattern, a, q, b };
-        let mut phase = [0.0f64; 4];
+        let mut phase = [0.0f64; 5];
         let (mut tau, mut kappa) = (1.0f64, 1.0f64);
         let mut iterations = 0u32;
         let nu = (self.degree + 1) as f64;
-        let finish = |ipm: &mut Ipm, status: Status, tau: f64, kappa: f64, it: u32, met: &Metrics, ph: [f64; 4]| {
-            ipm.result(status, tau, kappa, it, met, t0, ph, &d)
+        let finish = |ipm: &mut Ipm,
+                      status: Status,
+                      tau: f64,
+                      kappa: f64,
+                      it: u32,
+                      met: &Metrics,
+                      ph: [f64; 5],
+                      why: &'static str| {
+            let mut sol = ipm.result(status, tau, kappa, it, met, t0, ph, &d);
+            sol.reason = why;
+            if st.verbose && !why.is_empty() {
+                eprintln!("stopped: {why}");
+            }
+            sol
         };
         if !self.initial_point(&d, st) {
             let met = self.metrics(&d, tau, kappa, st);
-            return finish(self, Status::NumericalError, tau, kappa, 0, &met, phase);
+            return finish(
+                self,
+                Status::NumericalError,
+                tau,
+                kappa,
+                0,
+                &met,
+                phase,
+                "initial point: factorisation failed",
+            );
+        }
+        if !self.update_scaling() {
+            let met = self.metrics(&d, tau, kappa, st);
+            return finish(self, Status::NumericalError, tau, kappa, 0, &met, phase, "initial point not interior");
         }
         loop {
             let met = self.metrics(&d, tau, kappa, st);
             let vals_ok = met.pobj.is_finite() && met.dobj.is_finite() && met.res_primal.is_finite();
             if !vals_ok {
-                return finish(self, Status::NumericalError, tau, kappa, iterations, &met, phase);
+                return finish(
+                    self,
+                    Status::NumericalError,
+                    tau,
+                    kappa,
+                    iterations,
+                    &met,
+                    phase,
+                    "non-finite objective or residual",
+                );
             }
             if (met.gap_abs <= st.tol_gap_abs || met.gap_rel <= st.tol_gap_rel)
                 && met.res_primal <= st.tol_feas
                 && met.res_dual <= st.tol_feas
             {
-                return finish(self, Status::Optimal, tau, kappa, iterations, &met, phase);
+                return finish(self, Status::Optimal, tau, kappa, iterations, &met, phase, "");
             }
             if met.primal_inf {
-                return finish(self, Status::PrimalInfeasible, tau, kappa, iterations, &met, phase);
+                return finish(self, Status::PrimalInfeasible, tau, kappa, iterations, &met, phase, "");
             }
             if met.dual_inf {
-                return finish(self, Status::DualInfeasible, tau, kappa, iterations, &met, phase);
+                return finish(self, Status::DualInfeasible, tau, kappa, iterations, &met, phase, "");
             }
             if iterations >= st.max_iter {
-                return finish(self, Status::MaxIterations, tau, kappa, iterations, &met, phase);
+                return finish(self, Status::MaxIterations, tau, kappa, iterations, &met, phase, "");
             }
             if t0.elapsed().as_secs_f64() >= st.time_limit {
-                return finish(self, Status::MaxTime, tau, kappa, iterations, &met, phase);
+                return finish(self, Status::MaxTime, tau, kappa, iterations, &met, phase, "");
             }
             if st.verbose {
                 eprintln!(
@@ -349,22 +402,19 @@ impl Ipm {
             iterations += 1;
             let rt = kkt::dot(d.q, &self.x) + kkt::dot(d.b, &self.z) + kappa;
 
-            // scaling and factorisation
-            let tp = Instant::now();
-            let mut ok = true;
-            for c in self.cones.iter_mut() {
-                let (o, dim) = (c.offset(), c.dim());
-                ok &= c.update_scaling(&self.s[o..o + dim], &self.z[o..o + dim]);
+            // factorisation at the scaling of the current iterate (computed after the last step)
+            if !self.kkt.factor(&d, &mut self.cones, st, &mut phase) {
+                return finish(
+                    self,
+                    Status::NumericalError,
+                    tau,
+                    kappa,
+                    iterations,
+                    &met,
+                    phase,
+                    "Schur complement factorisation failed",
+                );
             }
-            phase[1] += tp.elapsed().as_secs_f64();
-            if !ok {
-                return finish(self, Status::NumericalError, tau, kappa, iterations, &met, phase);
-            }
-            let tp = Instant::now();
-            if !self.kkt.factor(&d, &mut self.cones, st) {
-                return finish(self, Status::NumericalError, tau, kappa, iterations, &met, phase);
-            }
-            phase[0] += tp.elapsed().as_secs_f64();
             let tp = Instant::now();
             self.kkt.prepare(&d, &mut self.cones);
             let mu = (kkt::dot(&self.s, &self.z) + tau * kappa) / nu;
@@ -381,12 +431,21 @@ impl Ipm {
             self.lambda_inv_circ(false);
             let dkappa_rhs = -tau * kappa;
             let (dtau_a, dkappa_a) = self.direction(&d, st, 1.0, dkappa_rhs, rt, kt, tau, kappa);
-            phase[2] += tp.elapsed().as_secs_f64();
+            phase[3] += tp.elapsed().as_secs_f64();
             let tp = Instant::now();
             let alpha_aff = self.step_length(dtau_a, dkappa_a, tau, kappa);
-            phase[3] += tp.elapsed().as_secs_f64();
+            phase[4] += tp.elapsed().as_secs_f64();
             if alpha_aff.is_nan() {
-                return finish(self, Status::NumericalError, tau, kappa, iterations, &met, phase);
+                return finish(
+                    self,
+                    Status::NumericalError,
+                    tau,
+                    kappa,
+                    iterations,
+                    &met,
+                    phase,
+                    "affine step length not finite",
+                );
             }
             let sigma = (1.0 - alpha_aff.min(1.0)).powi(3);
 
@@ -406,12 +465,21 @@ impl Ipm {
             self.lambda_inv_circ(true);
             let dkappa_rhs = -tau * kappa + sigma * mu - dtau_a * dkappa_a;
             let (dtau, dkappa) = self.direction(&d, st, 1.0 - sigma, dkappa_rhs, rt, kt, tau, kappa);
-            phase[2] += tp.elapsed().as_secs_f64();
+            phase[3] += tp.elapsed().as_secs_f64();
             let tp = Instant::now();
             let amax = self.step_length(dtau, dkappa, tau, kappa);
-            phase[3] += tp.elapsed().as_secs_f64();
+            phase[4] += tp.elapsed().as_secs_f64();
             if amax.is_nan() {
-                return finish(self, Status::NumericalError, tau, kappa, iterations, &met, phase);
+                return finish(
+                    self,
+                    Status::NumericalError,
+                    tau,
+                    kappa,
+                    iterations,
+                    &met,
+                    phase,
+                    "combined step length not finite",
+                );
             }
             let alpha = (st.max_step_fraction * amax).min(1.0);
             if st.verbose {
@@ -421,19 +489,55 @@ impl Ipm {
                 );
             }
             if alpha < st.min_step_length {
-                return finish(self, Status::NumericalError, tau, kappa, iterations, &met, phase);
+                return finish(
+                    self,
+                    Status::NumericalError,
+                    tau,
+                    kappa,
+                    iterations,
+                    &met,
+                    phase,
+                    "step shorter than min_step_length",
+                );
             }
-            for i in 0..self.x.len() {
-                self.x[i] += alpha * self.dx[i];
+            // step, then the scaling of the new iterate; if it does not factor (an ill-conditioned
+            // block just inside the boundary), halve the step, at most 10 times
+            self.x0.copy_from_slice(&self.x);
+            self.s0.copy_from_slice(&self.s);
+            self.z0.copy_from_slice(&self.z);
+            let (tau0, kappa0) = (tau, kappa);
+            let mut alpha = alpha;
+            let mut interior = false;
+            let tp = Instant::now();
+            for _ in 0..10 {
+                for i in 0..self.x.len() {
+                    self.x[i] = self.x0[i] + alpha * self.dx[i];
+                }
+                for i in 0..self.s.len() {
+                    self.s[i] = self.s0[i] + alpha * self.ds[i];
+                    self.z[i] = self.z0[i] + alpha * self.dz[i];
+                }
+                tau = tau0 + alpha * dtau;
+                kappa = kappa0 + alpha * dkappa;
+                // τ below 1e-200: the embedding has lost the scale of (x, s, z); stop before it underflows
+                if tau > 1e-200 && kappa > 0.0 && tau.is_finite() && kappa.is_finite() && self.update_scaling() {
+                    interior = true;
+                    break;
+                }
+                alpha *= 0.5;
             }
-            for i in 0..self.s.len() {
-                self.s[i] += alpha * self.ds[i];
-                self.z[i] += alpha * self.dz[i];
-            }
-            tau += alpha * dtau;
-            kappa += alpha * dkappa;
-            if !(tau > 0.0 && kappa > 0.0) {
-                return finish(self, Status::NumericalError, tau, kappa, iterations, &met, phase);
+            phase[2] += tp.elapsed().as_secs_f64();
+            if !interior {
+                return finish(
+                    self,
+                    Status::NumericalError,
+                    tau,
+                    kappa,
+                    iterations,
+                    &met,
+                    phase,
+                    "iterate left the cone (scaling failed)",
+                );
             }
         }
     }
@@ -490,7 +594,7 @@ impl Ipm {
         iterations: u32,
         met: &Metrics,
         t0: Instant,
-        phase_time: [f64; 4],
+        phase_time: [f64; 5],
         d: &Data<'_>,
     ) -> Solution {
         let (n, m) = (self.x.len(), self.s.len());
@@ -506,7 +610,8 @@ impl Ipm {
                 s.iter_mut().zip(&self.s).for_each(|(o, v)| *o = v * f);
             }
             _ => {
-                let f = 1.0 / tau;
+                // τ can vanish when an infeasibility is not recognised: then no scaled point
+                let f = if tau > 0.0 && (1.0 / tau).is_finite() { 1.0 / tau } else { 0.0 };
                 x.iter_mut().zip(&self.x).for_each(|(o, v)| *o = v * f);
                 s.iter_mut().zip(&self.s).for_each(|(o, v)| *o = v * f);
                 z.iter_mut().zip(&self.z).for_each(|(o, v)| *o = v * f);
@@ -530,6 +635,7 @@ impl Ipm {
             kappa,
             solve_time: t0.elapsed().as_secs_f64(),
             phase_time,
+            reason: "",
         }
     }
 }

@@ -127,12 +127,23 @@ impl Kkt {
     /// Builds `H = Aᵀ (WᵀW)⁻¹ A` at the cones' current scaling and factors `D H D + ε I`
     /// (`D = diag(H)^{-1/2}`, so the regularisation thresholds are relative to a unit diagonal).
     /// Returns false if the factorisation failed (non-finite pivot).
-    pub fn factor(&mut self, d: &Data<'_>, cones: &mut [Cone], st: &Settings) -> bool {
+    /// Adds the seconds spent to `phase[0]` (build) and `phase[1]` (Cholesky).
+    pub fn factor(&mut self, d: &Data<'_>, cones: &mut [Cone], st: &Settings, phase: &mut [f64; 5]) -> bool {
         let n = self.n;
+        let t0 = std::time::Instant::now();
         self.h.fill(0.0);
         for c in cones.iter_mut() {
             c.schur_add(d.a, &mut self.h, n);
         }
+        phase[0] += t0.elapsed().as_secs_f64();
+        let t0 = std::time::Instant::now();
+        let ok = self.scale_and_factor(st);
+        phase[1] += t0.elapsed().as_secs_f64();
+        ok
+    }
+
+    fn scale_and_factor(&mut self, st: &Settings) -> bool {
+        let n = self.n;
         for i in 0..n {
             let hii = self.h[i * n + i];
             if !hii.is_finite() {

@@ -113,6 +113,7 @@ impl PyConicSolver {
             d.set_item(k, v)?;
         }
         d.set_item("phase_time", sol.phase_time.to_vec())?;
+        d.set_item("reason", sol.reason)?;
         Ok(d)
     }
 }

@@ -20,6 +20,17 @@ use super::super::problem::CscPattern;
 
 const SQRT2: f64 = std::f64::consts::SQRT_2;
 
+/// Relative accuracy of the smallest eigenvalue in the step length (a lower bound is used).
+const STEP_EIG_REL: f64 = 1e-7;
+
+/// `y += a x` over equal-length slices (vectorises: no index arithmetic in the loop).
+#[inline]
+fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
+    }
+}
+
 /// svec index of `(i, j)` (any order) in a block of order `k`.
 #[inline]
 pub fn svec_index(i: usize, j: usize) -> usize {
@@ -61,6 +72,9 @@ pub fn svec(k: usize, m: &[f64], v: &mut [f64]) {
 struct Entry {
     a: usize,
     b: usize,
+    /// Positions of `a` and `b` in the column's sorted list of distinct rows.
+    pa: usize,
+    pb: usize,
     data: usize,
     scale: f64,
 }
@@ -84,12 +98,17 @@ pub struct PsdCone {
     m3: Vec<f64>,
     m4: Vec<f64>,
     sig: Vec<f64>,
+    eig_work: Vec<f64>,
     // pattern: columns of A touching the block, their entries and distinct rows
     cols: Vec<usize>,
     col_start: Vec<usize>,
     entries: Vec<Entry>,
     row_start: Vec<usize>,
     rows: Vec<usize>,
+    /// Per entry: the index of `Y[a, b]` in a row-major `k × k` buffer, and its weight in
+    /// `⟨G_i, Y⟩` (`g` on the diagonal, `2g` off it; refreshed from A's values per build).
+    yidx: Vec<usize>,
+    weight: Vec<f64>,
 }
 
 impl PsdCone {
@@ -113,7 +132,7 @@ impl PsdCone {
                 let r = pattern.indices[p];
                 if r >= offset && r < offset + dim {
                     let (a, b) = pos[r - offset];
-                    entries.push(Entry { a, b, data: p, scale: if a == b { 1.0 } else { 1.0 / SQRT2 } });
+                    entries.push(Entry { a, b, pa: 0, pb: 0, data: p, scale: if a == b { 1.0 } else { 1.0 / SQRT2 } });
                 }
             }
             if entries.len() > before {
@@ -131,6 +150,10 @@ impl PsdCone {
                 rows[start..].sort_unstable();
                 for &r in &rows[start..] {
                     mark[r] = false;
+                }
+                for e in entries[before..].iter_mut() {
+                    e.pa = rows[start..].binary_search(&e.a).unwrap_or(0);
+                    e.pb = rows[start..].binary_search(&e.b).unwrap_or(0);
                 }
                 row_start.push(rows.len());
             }
@@ -153,6 +176,9 @@ impl PsdCone {
             m3: vec![0.0; kk],
             m4: vec![0.0; kk],
             sig: vec![0.0; k],
+            eig_work: vec![0.0; kk + 2 * k],
+            yidx: entries.iter().map(|e| e.a * k + e.b).collect(),
+            weight: vec![0.0; entries.len()],
             cols,
             col_start,
             entries,
@@ -272,7 +298,9 @@ impl PsdCone {
                 self.m1[i * k + j] /= (self.lambda[i] * self.lambda[j]).sqrt();
             }
         }
-        let e = dense::min_eigenvalue(k, &self.m1);
+        // a lower bound on λ_min within 1e-7 (relative): the step is then at most 1e-7 short of the
+        // boundary, never past it (the caller takes a fraction 0.99 of it anyway)
+        let e = dense::min_eigenvalue_lower_bound(k, &self.m1, STEP_EIG_REL, &mut self.eig_work);
         if e.is_nan() {
             f64::NAN
         } else if e >= 0.0 {
@@ -286,53 +314,45 @@ impl PsdCone {
     pub fn max_shift(&mut self, v: &[f64]) -> f64 {
         let k = self.order;
         smat(k, v, &mut self.m1);
-        -dense::min_eigenvalue(k, &self.m1)
+        -dense::min_eigenvalue(k, &self.m1, &mut self.eig_work)
     }
 
     /// Adds this block's `Σ ⟨G_i, P G_j P⟩` to the upper triangle of `h` (`n × n` row-major).
     pub fn schur_add(&mut self, data: &[f64], h: &mut [f64], n: usize) {
         let k = self.order;
-        let (t, y, p) = (&mut self.m1, &mut self.m2, &self.p);
+        let (t, y, pr, p) = (&mut self.m1, &mut self.m2, &mut self.m3, &self.p);
+        for (w, e) in self.weight.iter_mut().zip(&self.entries) {
+            *w = data[e.data] * e.scale * if e.a == e.b { 1.0 } else { 2.0 };
+        }
         for jj in 0..self.cols.len() {
             let j = self.cols[jj];
             let ents = &self.entries[self.col_start[jj]..self.col_start[jj + 1]];
             let rows = &self.rows[self.row_start[jj]..self.row_start[jj + 1]];
-            // T = G_j P on the rows of G_j
-            for &r in rows {
-                t[r * k..(r + 1) * k].fill(0.0);
-            }
+            let nr = rows.len();
+            // T = G_j P on the rows of G_j, compact (nr × k)
+            t[..nr * k].fill(0.0);
             for e in ents {
                 let g = data[e.data] * e.scale;
-                let (ta, pb) = (e.a * k, e.b * k);
-                for c in 0..k {
-                    t[ta + c] += g * p[pb + c];
-                }
+                axpy(g, &p[e.b * k..(e.b + 1) * k], &mut t[e.pa * k..(e.pa + 1) * k]);
                 if e.a != e.b {
-                    let (tb, pa) = (e.b * k, e.a * k);
-                    for c in 0..k {
-                        t[tb + c] += g * p[pa + c];
-                    }
+                    axpy(g, &p[e.a * k..(e.a + 1) * k], &mut t[e.pb * k..(e.pb + 1) * k]);
                 }
             }
-            // Y = P T = Σ_r P[:, r] T[r, :]
-            y.fill(0.0);
+            // Y = P[:, rows] · T (k × nr times nr × k), one GEMM
             for i in 0..k {
-                let yi = &mut y[i * k..(i + 1) * k];
-                for &r in rows {
-                    let pir = p[i * k + r];
-                    let tr = &t[r * k..(r + 1) * k];
-                    for (yc, tc) in yi.iter_mut().zip(tr) {
-                        *yc += pir * tc;
-                    }
+                for (c, &r) in rows.iter().enumerate() {
+                    pr[i * nr + c] = p[i * k + r];
                 }
             }
-            // H_ij += ⟨G_i, Y⟩ for the columns i ≤ j of the block
+            dense::matmul_rect(k, nr, k, pr, t, y);
+            // H_ij += ⟨G_i, Y⟩ for the columns i ≤ j of the block (entries have a ≤ b; Y is
+            // symmetric, so an off-diagonal entry counts 2 Y[a, b])
             for ii in 0..=jj {
                 let i = self.cols[ii];
+                let range = self.col_start[ii]..self.col_start[ii + 1];
                 let mut acc = 0.0;
-                for e in &self.entries[self.col_start[ii]..self.col_start[ii + 1]] {
-                    let g = data[e.data] * e.scale;
-                    acc += if e.a == e.b { g * y[e.a * k + e.a] } else { g * (y[e.a * k + e.b] + y[e.b * k + e.a]) };
+                for (w, &q) in self.weight[range.clone()].iter().zip(&self.yidx[range]) {
+                    acc += w * y[q];
                 }
                 h[i * n + j] += acc;
             }
