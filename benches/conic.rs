@@ -66,7 +66,7 @@ const NAMES: [&str; 3] = ["step_k0", "step_sigma", "infeasible_sigma0"];
 
 /// The `ipm` backend's settings (python/fjms/lmi/backends/ipm.py).
 fn settings() -> Settings {
-    Settings { tol_feas: 1e-10, tol_gap_rel: 1e-9, ..Default::default() }
+    Settings { tol_feas: 1e-10, tol_gap_rel: 1e-9, tol_gap_abs: 1e-11, ..Default::default() }
 }
 
 fn benches(c: &mut Criterion) {

@@ -81,7 +81,7 @@ class Flaky:
 def test_rchc_protocol(dm, m):
     c = RCHC(dm)
     res = c.solve()
-    assert res.status == "optimal" and res.solver == "clarabel" and res.verification.passed
+    assert res.status == "optimal" and res.solver == "ipm" and res.verification.passed  # default backend
     assert res.K.shape == (2, 8) and res.N.shape == (8, 8) and res.lam > 0 and res.iterations > 0
     xs, Ks, recs = run(c, m, 8)
     assert np.all(Ks == Ks[0]) and np.array_equal(c.K, res.K)

@@ -24,9 +24,10 @@ def dm():
     return lft_model().discretize(0.01)
 
 
-@pytest.fixture(scope="module")
-def rchc(dm):
-    sol = lmi.solve_rchc(dm, RHO_F)
+@pytest.fixture(scope="module", params=["ipm", "cvxpy"])
+def rchc(dm, request):
+    """RCHC (51) on the default backend (the Rust interior-point solver) and on the reference path."""
+    sol = lmi.solve_rchc(dm, RHO_F, backend=request.param)
     assert sol.accepted, sol.message
     return sol
 
@@ -84,9 +85,9 @@ def dissipation_violation(dm, N, K, lam2, d, exact=False):
 # ------------------------------------------------------------------------------------------------
 
 
-def test_rchc_clarabel_verified(rchc):
+def test_rchc_verified(rchc):
     v = rchc.verification
-    assert rchc.status == "optimal" and rchc.solver == "clarabel" and v.passed
+    assert rchc.status == "optimal" and rchc.solver in ("ipm", "clarabel") and v.passed
     assert v.min_eig >= -lmi.MIN_EIG_REL_TOL
     assert set(v.lmi_min_eig) == {"53", "54_1", "54_2", "54_3", "54_4"}
     assert v.rho_lft < 1 and v.rho_exact < 1

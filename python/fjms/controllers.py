@@ -114,7 +114,8 @@ class StepRecord:
     sigma : float
         σ of (60) used (RCHC: 0).
     solver : str
-        Solver of the applied answer (or of the last attempt for a fallback).
+        Solver of the applied answer (or of the last attempt for a fallback): ``"ipm"``,
+        ``"clarabel"`` or ``"cvxopt"``.
     status : str
         ``"optimal"`` (verified optimum applied), ``"fallback"``, or for RCHC ``"fixed"`` after the
         first step.
@@ -145,6 +146,9 @@ class StepRecord:
         Why solves failed, if they did.
     ck : float
         c_k = x(k)ᵀH_{k-1}x(k) + h0 − h_{k-1}, the bound of (56) (nan at k = 0 and for RCHC).
+    backend : str
+        The solve path of the controller (:data:`fjms.lmi.BACKENDS` key: ``"ipm"``, ``"cvxpy"``,
+        ``"clarabel_direct"``); ``solver`` says which solver answered on it.
     """
 
     lam: float
@@ -165,6 +169,7 @@ class StepRecord:
     infeasible: int = 0
     message: str = ""
     ck: float = float("nan")
+    backend: str = ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -209,7 +214,8 @@ class RCHC:
     solver : {"clarabel", "cvxopt"}
     form : {"reduced", "paper"}
     backend : str
-        Key of :data:`fjms.lmi.BACKENDS` ("cvxpy").
+        Key of :data:`fjms.lmi.BACKENDS` (default :data:`fjms.lmi.DEFAULT_BACKEND` = "ipm", the Rust
+        interior-point solver; "cvxpy" is the reference path).
     retry_solver : {"cvxopt", "clarabel", None}
         Second solver if the first gives no verified optimum.
     solver_opts : mapping, optional
@@ -222,7 +228,7 @@ class RCHC:
         solver: str = "clarabel",
         form: str = "reduced",
         *,
-        backend: str = "cvxpy",
+        backend: str = lmi.DEFAULT_BACKEND,
         retry_solver: str | None = "cvxopt",
         solver_opts: Mapping[str, Any] | None = None,
     ) -> None:
@@ -311,6 +317,7 @@ class RCHC:
         res = self.solve()
         first = self._k == 0
         rec = StepRecord(
+            backend=self.backend,
             lam=res.lam,
             rho=self.rho_f,
             sigma=0.0,
@@ -345,7 +352,8 @@ class RCMHHC:
     form : {"reduced", "paper"}
     solver : {"clarabel", "cvxopt"}
     backend : str
-        Key of :data:`fjms.lmi.BACKENDS` ("cvxpy" = the reference path).
+        Key of :data:`fjms.lmi.BACKENDS` (default :data:`fjms.lmi.DEFAULT_BACKEND` = "ipm", the Rust
+        interior-point solver; "cvxpy" = the reference path).
     retry_solver : {"cvxopt", "clarabel", None}
         Solver of the retry (policy step 2).
     sigma_max : float
@@ -365,7 +373,7 @@ class RCMHHC:
         form: str = "reduced",
         solver: str = "clarabel",
         *,
-        backend: str = "cvxpy",
+        backend: str = lmi.DEFAULT_BACKEND,
         retry_solver: str | None = "cvxopt",
         sigma_max: float = 1e3,
         max_sigma_tries: int = 6,
@@ -513,6 +521,7 @@ class RCMHHC:
         self.prev = {"K": _frozen(K), "N": _frozen(N), "lam": sol.lam, "min_eig": ver.min_eig,
                      "solver": sol.solver}
         rec = StepRecord(
+            backend=self.backend,
             lam=sol.lam,
             rho=sol.rho,
             sigma=float(sigma),
@@ -566,6 +575,7 @@ class RCMHHC:
             certified = bool(np.all(zb <= 1.0 + 1e-9))
         # H_k = H_{k-1}, h_k = h_{k-1}: nothing to update.
         rec = StepRecord(
+            backend=self.backend,
             lam=float(self.prev["lam"]),
             rho=rho,
             sigma=sfb,

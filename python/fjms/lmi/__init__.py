@@ -55,7 +55,7 @@ reports a solver error, never a false "optimal", and CVXOPT certifies infeasibil
 from __future__ import annotations
 
 from .backends.base import Backend, RawSolution, raw_outcome
-from .backends.registry import BACKENDS, _check_backend
+from .backends.registry import BACKENDS, DEFAULT_BACKEND, _check_backend
 from .checks import (CONSTRAINT_MODES, FORMS, SOLVERS, X_ABS_MAX, _MATRIX_NAMES, _MATRIX_SHAPES, _check_choice,
                      _check_x_magnitude, _int_at_least, _nonneg, _real, check_dmodel, check_matrices, check_rho_f,
                      check_solver_opts, check_state, check_weights, model_matrices)
@@ -70,6 +70,7 @@ __all__ = [
     "FORMS",
     "CONSTRAINT_MODES",
     "BACKENDS",
+    "DEFAULT_BACKEND",
     "Backend",
     "raw_outcome",
     "MIN_EIG_REL_TOL",

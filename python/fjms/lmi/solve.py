@@ -17,7 +17,7 @@ import numpy as np
 from .._validate import flag
 from ..errors import FjmsError, ParameterError, SolverError
 from .backends.base import RawSolution
-from .backends.registry import BACKENDS, _check_backend
+from .backends.registry import BACKENDS, DEFAULT_BACKEND, _check_backend
 from .checks import (CONSTRAINT_MODES, FORMS, SOLVERS, _check_choice, _check_x_magnitude, _int_at_least, _nonneg,
                      check_dmodel, check_rho_f, check_solver_opts, check_state, check_weights, model_matrices)
 from .coordinates import Coordinates, _back_transform, seed_coordinates, transform_matrices
@@ -37,6 +37,7 @@ class LMISolution:
     raw_status : str
         The solver's own status word (cvxpy status or "solver_error").
     solver : str
+        The solver that answered the last stage: ``"ipm"``, ``"clarabel"`` or ``"cvxopt"``.
     K : ndarray (2, 8) or None
         ``R N⁻¹``; None unless a point came back.
     N, R : ndarray or None
@@ -239,7 +240,7 @@ def _solve(
     if not it_known:
         total_it = -1
     if vals is None:
-        return LMISolution(status, raw.raw_status, solver, None, None, None, nan, nan, nan, None, None, nan,
+        return LMISolution(status, raw.raw_status, raw.solver, None, None, None, nan, nan, nan, None, None, nan,
                            total_it, total_t, c, stages, None, raw.message)
     lam2 = float(vals["lam2"])
     rho = float(vals["rho"]) if "rho" in vals else nan
@@ -250,7 +251,7 @@ def _solve(
     return LMISolution(
         status=status,
         raw_status=raw.raw_status,
-        solver=solver,
+        solver=raw.solver,
         K=vals["K"],
         N=vals["N"],
         R=vals["R"],
@@ -275,7 +276,7 @@ def solve_rchc(
     *,
     form: str = "reduced",
     solver: str = "clarabel",
-    backend: str = "cvxpy",
+    backend: str = DEFAULT_BACKEND,
     solver_opts: Mapping[str, Any] | None = None,
     coords: Coordinates | None = None,
     max_stages: int = 4,
@@ -327,7 +328,7 @@ def solve_rcmhhc(
     constraint_mode: str = "paper",
     form: str = "reduced",
     solver: str = "clarabel",
-    backend: str = "cvxpy",
+    backend: str = DEFAULT_BACKEND,
     solver_opts: Mapping[str, Any] | None = None,
     coords: Coordinates | None = None,
     max_stages: int = 3,

@@ -16,7 +16,7 @@ from ...errors import ParameterError
 from . import clarabel_direct, cvxpy, ipm
 from .base import Backend
 
-__all__ = ["BACKENDS"]
+__all__ = ["BACKENDS", "DEFAULT_BACKEND"]
 
 #: Solve backends: name -> ``solve(sdp, solver, solver_opts) -> RawSolution``; "cvxpy" is the
 #: reference path (cvxpy's own canonicalisation), "clarabel_direct" Clarabel on the cached conic
@@ -27,6 +27,10 @@ BACKENDS: dict[str, Backend] = {
     clarabel_direct.NAME: clarabel_direct.solve,
     ipm.NAME: ipm.solve,
 }
+
+#: The backend every controller, closed loop, campaign and CLI command uses unless told otherwise:
+#: the Rust interior-point solver (issue 9). Its answers are verified exactly as the reference's.
+DEFAULT_BACKEND = ipm.NAME
 
 
 def _check_backend(backend: Any) -> str:
