@@ -7,41 +7,86 @@
 
 use nalgebra::DMatrix;
 
-/// `c = a · b` for `n × n` row-major buffers (matrixmultiply's kernel; panics if a buffer is
-/// shorter than `n²`, which the cones' own work space never is).
+/// `c = a · b` for `n × n` row-major buffers (panics if a buffer is shorter than `n²`, which
+/// the cones' own work space never is).
 pub fn matmul(n: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
-    let nn = n * n;
-    assert!(a.len() >= nn && b.len() >= nn && c.len() >= nn, "matmul: buffers shorter than n²");
-    let s = n as isize;
-    // SAFETY: the three buffers hold at least n² entries (checked above), the strides describe
-    // row-major n × n matrices inside them, and `c` does not alias `a` or `b` (distinct borrows).
-    unsafe {
-        matrixmultiply::dgemm(n, n, n, 1.0, a.as_ptr(), s, 1, b.as_ptr(), s, 1, 0.0, c.as_mut_ptr(), s, 1);
-    }
+    matmul_rect(n, n, n, a, b, c)
 }
 
 /// `c = a · b` with `a` (`m × k`), `b` (`k × n`), `c` (`m × n`), all row-major and contiguous.
+///
+/// A register-blocked kernel for the small sizes of the PSD blocks (a row of `c` in blocks of 8
+/// columns held in two 256-bit registers across the whole `k` loop): AVX2 + FMA when the CPU has
+/// them (detected at run time), portable loops otherwise. No allocation, no packing.
 pub fn matmul_rect(m: usize, k: usize, n: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
     assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n, "matmul_rect: buffers too short");
-    // SAFETY: as in `matmul`: the buffers hold the stated sizes (checked), row-major strides,
-    // `c` distinct from `a` and `b`.
-    unsafe {
-        matrixmultiply::dgemm(
-            m,
-            k,
-            n,
-            1.0,
-            a.as_ptr(),
-            k as isize,
-            1,
-            b.as_ptr(),
-            n as isize,
-            1,
-            0.0,
-            c.as_mut_ptr(),
-            n as isize,
-            1,
-        );
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports AVX2 and FMA (checked above); the buffer sizes are checked
+            // above and the kernel reads a[..m·k], b[..k·n] and writes c[..m·n] only.
+            unsafe { matmul_avx2(m, k, n, a, b, c) };
+            return;
+        }
+    }
+    matmul_portable(m, k, n, a, b, c);
+}
+
+fn matmul_portable(m: usize, k: usize, n: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
+    for i in 0..m {
+        let ci = &mut c[i * n..(i + 1) * n];
+        ci.fill(0.0);
+        for l in 0..k {
+            let ail = a[i * k + l];
+            if ail == 0.0 {
+                continue;
+            }
+            for (cij, blj) in ci.iter_mut().zip(&b[l * n..(l + 1) * n]) {
+                *cij += ail * blj;
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn matmul_avx2(m: usize, k: usize, n: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
+    use std::arch::x86_64::*;
+    let (ap, bp, cp) = (a.as_ptr(), b.as_ptr(), c.as_mut_ptr());
+    let n8 = n - n % 8;
+    let n4 = n - n % 4;
+    for i in 0..m {
+        let arow = ap.add(i * k);
+        let crow = cp.add(i * n);
+        let mut j = 0;
+        while j < n8 {
+            let (mut c0, mut c1) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+            for l in 0..k {
+                let av = _mm256_set1_pd(*arow.add(l));
+                let brow = bp.add(l * n + j);
+                c0 = _mm256_fmadd_pd(av, _mm256_loadu_pd(brow), c0);
+                c1 = _mm256_fmadd_pd(av, _mm256_loadu_pd(brow.add(4)), c1);
+            }
+            _mm256_storeu_pd(crow.add(j), c0);
+            _mm256_storeu_pd(crow.add(j + 4), c1);
+            j += 8;
+        }
+        if j < n4 {
+            let mut c0 = _mm256_setzero_pd();
+            for l in 0..k {
+                c0 = _mm256_fmadd_pd(_mm256_set1_pd(*arow.add(l)), _mm256_loadu_pd(bp.add(l * n + j)), c0);
+            }
+            _mm256_storeu_pd(crow.add(j), c0);
+            j += 4;
+        }
+        while j < n {
+            let mut acc = 0.0;
+            for l in 0..k {
+                acc = (*arow.add(l)).mul_add(*bp.add(l * n + j), acc);
+            }
+            *crow.add(j) = acc;
+            j += 1;
+        }
     }
 }
 
@@ -355,6 +400,24 @@ mod tests {
         let mut neg = a;
         neg[0] = -1.0;
         assert_eq!(cholesky_regularized(n, &mut neg, 1e-13, 1.0), Some(1));
+    }
+
+    #[test]
+    fn rect_kernels_match_plain_loops() {
+        for (m, k, n) in [(1, 1, 1), (3, 5, 2), (9, 6, 9), (24, 15, 24), (7, 3, 13), (24, 24, 24)] {
+            let a: Vec<f64> = (0..m * k).map(|q| ((q * 13) % 7) as f64 - 3.0).collect();
+            let b: Vec<f64> = (0..k * n).map(|q| ((q * 5) % 11) as f64 * 0.25).collect();
+            let (mut c, mut d) = (vec![7.0; m * n], vec![7.0; m * n]);
+            matmul_rect(m, k, n, &a, &b, &mut c);
+            matmul_portable(m, k, n, &a, &b, &mut d);
+            for i in 0..m {
+                for j in 0..n {
+                    let want: f64 = (0..k).map(|l| a[i * k + l] * b[l * n + j]).sum();
+                    assert!((c[i * n + j] - want).abs() <= 1e-12 * (1.0 + want.abs()), "{m}x{k}x{n}");
+                    assert!((d[i * n + j] - want).abs() <= 1e-12 * (1.0 + want.abs()));
+                }
+            }
+        }
     }
 
     #[test]

@@ -119,7 +119,6 @@ pub struct Ipm {
     dza: Vec<f64>,
     // scaled quantities
     lam2: Vec<f64>,
-    ws: Vec<f64>,
     u: Vec<f64>,
     dzt: Vec<f64>,
     dst: Vec<f64>,
@@ -128,6 +127,8 @@ pub struct Ipm {
     rhsz: Vec<f64>,
     tmpm: Vec<f64>,
     tmpn: Vec<f64>,
+    /// `W⁻ᵀ r_z` at the current scaling (shared by both directions of an iteration).
+    wrz: Vec<f64>,
     // the iterate before a step, for backtracking
     x0: Vec<f64>,
     s0: Vec<f64>,
@@ -169,7 +170,6 @@ impl Ipm {
             dxa: v(n),
             dza: v(m),
             lam2: v(m),
-            ws: v(m),
             u: v(m),
             dzt: v(m),
             dst: v(m),
@@ -178,6 +178,7 @@ impl Ipm {
             rhsz: v(m),
             tmpm: v(m),
             tmpn: v(n),
+            wrz: v(m),
             x0: v(n),
             s0: v(m),
             z0: v(m),
@@ -417,6 +418,7 @@ impl Ipm {
             }
             let tp = Instant::now();
             self.kkt.prepare(&d, &mut self.cones);
+            kkt::scale(&mut self.cones, true, &self.rz, &mut self.wrz);
             let mu = (kkt::dot(&self.s, &self.z) + tau * kappa) / nu;
             let kt = kappa / tau;
 
@@ -565,22 +567,20 @@ impl Ipm {
             self.rhsx[i] = -eta * self.rx[i];
         }
         for i in 0..self.rz.len() {
-            self.tmpm[i] = -eta * self.rz[i];
-        }
-        kkt::scale(&mut self.cones, true, &self.tmpm, &mut self.ws);
-        for i in 0..self.rz.len() {
-            self.rhsz[i] = self.ws[i] - self.u[i];
+            self.rhsz[i] = -eta * self.wrz[i] - self.u[i];
         }
         let rhs_t = -eta * rt - dkappa_rhs / tau;
         let dtau =
             self.kkt.solve(d, &mut self.cones, st, (&self.rhsx, &self.rhsz, rhs_t, kt), &mut self.dx, &mut self.dzt);
         kkt::scale(&mut self.cones, false, &self.dzt, &mut self.dz);
-        // Δs = −η r_z − A Δx + b Δτ
+        // Δs = −η r_z − A Δx + b Δτ (the update); its scaled image W⁻ᵀΔs = u − dz̃ to the refined
+        // residual of the scaled second equation, which is what the step length needs (the
+        // backtracking step catches the rest)
         kkt::a_mul(d.pattern, d.a, &self.dx, &mut self.ds);
         for i in 0..self.ds.len() {
-            self.ds[i] = self.tmpm[i] - self.ds[i] + d.b[i] * dtau;
+            self.ds[i] = -eta * self.rz[i] - self.ds[i] + d.b[i] * dtau;
+            self.dst[i] = self.u[i] - self.dzt[i];
         }
-        kkt::scale(&mut self.cones, true, &self.ds, &mut self.dst);
         let dkappa = (dkappa_rhs - kappa * dtau) / tau;
         (dtau, dkappa)
     }
