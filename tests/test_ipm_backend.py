@@ -29,8 +29,21 @@ def dm():
     return lft_model(disturbance="link_rate").discretize(0.01)
 
 
-def test_default_backend_is_ipm():
+def test_default_backend_is_ipm_everywhere():
+    """One default: the controllers, the staged solves, the campaign configuration and the CLI."""
+    import inspect
+
+    from fjms import campaign, cli
+    from fjms.controllers import RCHC
+
     assert lmi.DEFAULT_BACKEND == "ipm" and "ipm" in lmi.BACKENDS
+    assert campaign.CampaignConfig(n=1, seed=0).backend == lmi.DEFAULT_BACKEND
+    for f in (RCHC.__init__, RCMHHC.__init__, lmi.solve_rchc, lmi.solve_rcmhhc, campaign.run, campaign.worst_case):
+        assert inspect.signature(f).parameters["backend"].default == lmi.DEFAULT_BACKEND, f
+    parser = cli.build_parser()
+    for argv in (["paper", "--out", "x"], ["campaign", "--out", "x", "--n", "1", "--seed", "0"],
+                 ["worst-case", "--out", "x", "--controller", "rcmhhc"]):
+        assert parser.parse_args(argv).backend == lmi.DEFAULT_BACKEND, argv
 
 
 @pytest.mark.parametrize("channel", ["link_rate", "link_acc", "link_torque", "motor_torque"])
@@ -123,11 +136,13 @@ def test_steps_without_retry_and_named_solver(dm):
 def test_paper_scenario_ipm_against_reference():
     """The paper scenario with backend="ipm" named explicitly: every step verified, the ipm's own
     answer accepted at every step that has one (no retry, no fallback), and the normalised peaks
-    within 1e-5 of backend="cvxpy"."""
+    within 1e-5 of backend="cvxpy" run at 1e-10. (At Clarabel's default 1e-8 the reference is
+    itself 1.3e-5 away from its 1e-10 answer in peak |u2|/u_max: 0.4170500 against 0.4170627; the
+    ipm gives 0.4170623.)"""
     scen = Scenario()
     runs = {}
-    for backend in ("ipm", "cvxpy"):
-        ctrl = closed_loop.build_controller("rcmhhc", scen, backend=backend)
+    for backend, opts in (("ipm", None), ("cvxpy", TIGHT)):
+        ctrl = closed_loop.build_controller("rcmhhc", scen, backend=backend, solver_opts=opts)
         runs[backend] = closed_loop.run(ctrl, scen)
     ipm, ref = runs["ipm"], runs["cvxpy"]
     recs = ipm.records

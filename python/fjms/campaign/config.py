@@ -99,8 +99,9 @@ class CampaignConfig:
     evaluator : str
         Name of the evaluator (what a case computes); part of the identity of a campaign.
     backend : str
-        SDP backend of the RCMHHC per-step problem (a key of ``fjms.lmi.BACKENDS``, e.g. "cvxpy",
-        "clarabel_direct" once ``fjms.fastsdp`` is imported); recorded, unused by RCHC.
+        SDP backend of the RCMHHC per-step problem (a key of ``fjms.lmi.BACKENDS``: "ipm", the
+        default and ``fjms.lmi.DEFAULT_BACKEND``, "cvxpy" or "clarabel_direct"); recorded, unused by
+        RCHC.
     """
 
     n: int
@@ -116,7 +117,9 @@ class CampaignConfig:
     x0_scale: float = 0.0
     W: tuple[float, float] = (0.2, 0.2)
     evaluator: str = ""
-    backend: str = "cvxpy"
+    # = fjms.lmi.DEFAULT_BACKEND, spelled out so that this module does not import the LMI layer
+    # (tests/test_ipm_backend.py checks the two agree)
+    backend: str = "ipm"
 
     def __post_init__(self) -> None:
         n = _integer("n", self.n)

@@ -239,7 +239,7 @@ class MovingHorizonEvaluator:
         from .. import closed_loop
 
         params, base = _params(prepared["params"]), prepared["scenario"]
-        _check_backend(self.config.backend)  # registers the fast backends in this worker process
+        _check_backend(self.config.backend)
         u_max, q_max = _limits(params, self.config.W, base)
         rows = []
         for c in cases:
@@ -374,9 +374,5 @@ def default_evaluator(config: CampaignConfig, *, params: Any = None, threads: in
 def _check_backend(backend: str) -> None:
     from .. import lmi
 
-    try:  # the fast backends register themselves on import
-        from .. import fastsdp  # noqa: F401
-    except ImportError:
-        pass
     if not isinstance(backend, str) or backend not in lmi.BACKENDS:
         raise ParameterError(f"backend must be one of {sorted(lmi.BACKENDS)}, got {backend!r}")

@@ -126,7 +126,7 @@ def run(
     random_phase: bool = False,
     x0_scale: float = 0.0,
     W: tuple[float, float] = (0.2, 0.2),
-    backend: str = "cvxpy",
+    backend: str = "ipm",
     params: Any = None,
     workers: int | None = None,
     scheduler: str | None = None,

@@ -76,7 +76,7 @@ def worst_case(
     scenario: Any = None,
     steps: int | None = None,
     W: tuple[float, float] = (0.2, 0.2),
-    backend: str = "cvxpy",
+    backend: str = "ipm",
     params: Any = None,
     out: str | os.PathLike[str] | None = None,
     seed: int = 0,

@@ -107,8 +107,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--random-phase", action="store_true", help="disturbance phase ~ U[0, 2 pi)")
     p.add_argument("--x0-scale", type=_nonneg_float("--x0-scale"), default=0.0, metavar="X",
                    help="initial-state spread X (default 0: the scenario's x0)")
-    p.add_argument("--backend", default="cvxpy", metavar="NAME",
-                   help="RCMHHC per-step SDP backend (cvxpy, clarabel_direct, clarabel_update; default cvxpy)")
+    p.add_argument("--backend", default="ipm", metavar="NAME",
+                   help="RCMHHC per-step SDP backend: ipm (the Rust interior-point solver, default), "
+                        "cvxpy (the reference path: cvxpy + Clarabel) or clarabel_direct")
     p.add_argument("--workers", type=_int_at_least("--workers", 1), default=None, metavar="W",
                    help="local worker processes (default: number of cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -150,7 +151,8 @@ def register(subparsers: Any) -> None:
                    help="upper bound of the amplitude factor a (default 1)")
     w.add_argument("--fixed-phase", action="store_true", help="do not search the disturbance phase")
     w.add_argument("--constraint-mode", choices=("paper", "consistent"), default="paper")
-    w.add_argument("--backend", default="cvxpy", metavar="NAME", help="RCMHHC per-step SDP backend")
+    w.add_argument("--backend", default="ipm", metavar="NAME",
+                   help="RCMHHC per-step SDP backend: ipm (default), cvxpy or clarabel_direct")
     w.add_argument("--scenario", type=Path, metavar="FILE", default=None)
     w.add_argument("--steps", type=_int_at_least("--steps", 1), metavar="K", default=None)
     w.add_argument("--quiet", action="store_true")

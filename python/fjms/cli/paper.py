@@ -68,6 +68,9 @@ def register(subparsers: Any) -> None:
                         "(default: the scenario's, 'paper')")
     p.add_argument("--scenario", metavar="FILE", type=Path, default=None,
                    help="TOML scenario file overriding the paper's defaults (keys listed above)")
+    p.add_argument("--backend", default="ipm", metavar="NAME",
+                   help="per-step SDP backend of both controllers: ipm (the Rust interior-point solver, "
+                        "default), cvxpy (the reference path: cvxpy + Clarabel) or clarabel_direct")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
     p.set_defaults(handler=_cmd_paper)
 
@@ -126,7 +129,12 @@ def _table(summaries: dict[str, dict[str, Any]]) -> str:
 
 def _cmd_paper(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
+    from .. import lmi
     from ..closed_loop import Scenario, build_controller, run
+
+    if args.backend not in lmi.BACKENDS:
+        _err(f"--backend must be one of {', '.join(lmi.BACKENDS)}, got {args.backend!r}")
+        return EXIT_USAGE
 
     try:
         scenario = Scenario.from_toml(args.scenario) if args.scenario is not None else Scenario()
@@ -154,7 +162,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         try:
             # Building validates the scenario against the model (e.g. a Ts whose ZOH overflows): a bad
             # scenario (exit 2), not a failed run. No SDP is solved here.
-            controller = build_controller(name, scenario)
+            controller = build_controller(name, scenario, backend=args.backend)
         except FjmsError as e:
             _err(f"bad scenario for the {name.upper()} controller: {type(e).__name__}: {e}")
             return EXIT_USAGE
@@ -180,6 +188,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         s = res.summary()
         s["controller"] = name
         s["solver"] = str(getattr(res.records[0], "solver", "unknown")) if res.records else None
+        s["backend"] = args.backend
+        s["solvers_used"] = sorted({str(getattr(r, "solver", "unknown")) for r in res.records})
         q2 = res.zinf[136, 3] if res.scenario.steps > 136 else math.nan
         s["q2_norm_at_136"] = float(q2) if math.isfinite(q2) else None
         summaries[name] = s
@@ -203,6 +213,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
                 "controller": args.controller,
                 "constraint_mode": args.constraint_mode,
                 "scenario": None if args.scenario is None else str(args.scenario),
+                "backend": args.backend,
             },
             "versions": _versions(),
             "runtime_s": time.perf_counter() - t0,
