@@ -37,11 +37,13 @@ pub struct Settings {
     /// solved 1,740 random problems with a known optimum (tests/test_conic.py) and every per-step
     /// problem of benches/data, where pivots replaced by 1e-15 stalled 1.5 % of the random ones.
     pub dynamic_regularization_delta: f64,
-    /// Iterative refinement steps per linear solve at most (default 5).
+    /// Iterative refinement steps per linear solve at most (default 10).
     pub iterative_refinement_max_iter: u32,
     /// Refinement stops when the residual is ≤ this times the right-hand side's norm (default 1e-13).
     pub iterative_refinement_reltol: f64,
-    /// Refinement stops when a step shrinks the residual by less than this factor (default 5).
+    /// Refinement stops when a step shrinks the residual by less than this factor (default 2; at 5,
+    /// as Clarabel, it stopped early on a paper-scenario step whose dual residual then stalled at
+    /// 3e-8 while the gap was 6e-15).
     pub iterative_refinement_stop_ratio: f64,
     /// Steps shorter than this end the solve with `NumericalError` (default 1e-8).
     pub min_step_length: f64,
@@ -64,9 +66,9 @@ impl Default for Settings {
             static_regularization_constant: 0.0,
             dynamic_regularization_eps: 1e-13,
             dynamic_regularization_delta: 1e-8,
-            iterative_refinement_max_iter: 5,
+            iterative_refinement_max_iter: 10,
             iterative_refinement_reltol: 1e-13,
-            iterative_refinement_stop_ratio: 5.0,
+            iterative_refinement_stop_ratio: 2.0,
             min_step_length: 1e-8,
             time_limit: f64::INFINITY,
             verbose: false,
