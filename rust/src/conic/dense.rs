@@ -238,54 +238,51 @@ pub fn min_eigenvalue(n: usize, a: &[f64], work: &mut [f64]) -> f64 {
 }
 
 /// Householder tridiagonalisation of the symmetric row-major `m` (destroyed): diagonal `d`,
-/// sub-diagonal `e[1..n]` (`e[0] = 0`).
+/// sub-diagonal `e[1..n]` (`e[i]` couples `d[i-1]` and `d[i]`; `e[0] = 0`).
+///
+/// Top down on the full symmetric matrix (both triangles kept), so that the matrix–vector product
+/// and the rank-2 update of each step run along contiguous rows; `d` is the work vector `p` of
+/// the current step until the end.
 fn tridiagonalize(n: usize, m: &mut [f64], d: &mut [f64], e: &mut [f64]) {
-    // Classic tred2 without accumulating the transformation, lower triangle used.
-    for i in (1..n).rev() {
-        let l = i - 1;
-        let mut h = 0.0;
-        if l > 0 {
-            let scale: f64 = (0..=l).map(|k| m[i * n + k].abs()).sum();
-            if scale == 0.0 {
-                e[i] = m[i * n + l];
-            } else {
-                for k in 0..=l {
-                    m[i * n + k] /= scale;
-                    h += m[i * n + k] * m[i * n + k];
-                }
-                let f = m[i * n + l];
-                let g = if f >= 0.0 { -h.sqrt() } else { h.sqrt() };
-                e[i] = scale * g;
-                h -= f * g;
-                m[i * n + l] = f - g;
-                let mut ff = 0.0;
-                for j in 0..=l {
-                    let mut g = 0.0;
-                    for k in 0..=j {
-                        g += m[j * n + k] * m[i * n + k];
-                    }
-                    for k in (j + 1)..=l {
-                        g += m[k * n + j] * m[i * n + k];
-                    }
-                    e[j] = g / h;
-                    ff += e[j] * m[i * n + j];
-                }
-                let hh = ff / (h + h);
-                for j in 0..=l {
-                    let f = m[i * n + j];
-                    let g = e[j] - hh * f;
-                    e[j] = g;
-                    for k in 0..=j {
-                        m[j * n + k] -= f * e[k] + g * m[i * n + k];
-                    }
-                }
-            }
-        } else {
-            e[i] = m[i * n + l];
-        }
-        d[i] = h;
-    }
     e[0] = 0.0;
+    for i in 0..n.saturating_sub(1) {
+        let s = i + 1; // the trailing block is m[s.., s..]; the Householder vector acts on rows s..
+        let len = n - s;
+        // x = m[i, s..] (= the column below the diagonal)
+        let xnorm = m[i * n + s..(i + 1) * n].iter().map(|x| x * x).sum::<f64>().sqrt();
+        if len == 1 || xnorm == 0.0 {
+            e[s] = m[i * n + s];
+            continue;
+        }
+        let x0 = m[i * n + s];
+        let alpha = if x0 >= 0.0 { -xnorm } else { xnorm };
+        e[s] = alpha;
+        // v = x − α e₁ (kept in row i, which is not needed any more), β = 2 / vᵀv
+        m[i * n + s] = x0 - alpha;
+        let vtv: f64 = m[i * n + s..(i + 1) * n].iter().map(|x| x * x).sum();
+        let beta = 2.0 / vtv;
+        // p = β B v (in d[s..]), then w = p − (β/2)(pᵀv) v
+        let (vrow, rest) = m.split_at_mut((i + 1) * n);
+        let v = &vrow[i * n + s..i * n + n];
+        for r in 0..len {
+            let brow = &rest[(r + s - i - 1) * n + s..(r + s - i - 1) * n + n];
+            d[s + r] = beta * brow.iter().zip(v).map(|(b, vv)| b * vv).sum::<f64>();
+        }
+        let ptv: f64 = d[s..n].iter().zip(v).map(|(p, vv)| p * vv).sum();
+        let k = 0.5 * beta * ptv;
+        for r in 0..len {
+            d[s + r] -= k * v[r];
+        }
+        // B ← B − v wᵀ − w vᵀ, row by row
+        let w = &d[s..n];
+        for r in 0..len {
+            let (vr, wr) = (v[r], w[r]);
+            let brow = &mut rest[(r + s - i - 1) * n + s..(r + s - i - 1) * n + n];
+            for ((b, vv), ww) in brow.iter_mut().zip(v).zip(w) {
+                *b -= vr * ww + wr * vv;
+            }
+        }
+    }
     for i in 0..n {
         d[i] = m[i * n + i];
     }
