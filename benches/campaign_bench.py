@@ -38,7 +38,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--n", type=int, default=None, help="fixed-gain cases (default 2000, --quick 400)")
-    ap.add_argument("--backend", default="cvxpy", help="RCMHHC SDP backend (default cvxpy)")
+    ap.add_argument("--backend", default="ipm", help="RCMHHC SDP backend (default ipm, fjms.lmi.DEFAULT_BACKEND)")
     ap.add_argument("--mh", type=int, default=None, help="moving-horizon cases (default 4, --quick 2; 0 = skip)")
     ap.add_argument("--repeat", type=int, default=3, help="fixed-gain runs per figure, median reported (default 3)")
     args = ap.parse_args()
