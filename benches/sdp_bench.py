@@ -110,9 +110,15 @@ def load_states() -> dict[str, np.ndarray]:
 class IpmProbe:
     """Collects every :class:`fjms.conic.ConicSolution` the ipm backend produces (wraps solve_data)."""
 
-    def __init__(self) -> None:
+    def __init__(self, clarabel_check: bool = False) -> None:
         self.solutions: list[conic.ConicSolution] = []
         self.flops: list[np.ndarray] = []
+        self.clarabel_check = clarabel_check
+        #: per optimal ipm solve: |pobj − Clarabel's objective at 1e-10| / max(1, |Clarabel's|), and
+        #: Clarabel's status on the problems the ipm certified infeasible
+        self.objective_diffs: list[float] = []
+        self.clarabel_on_infeasible: dict[str, int] = {}
+        self._pending: list[tuple] = []
         self._orig = conic.ConicSolver.solve_data
         self._cache: dict[int, np.ndarray] = {}
 
@@ -122,6 +128,8 @@ class IpmProbe:
         def solve_data(solver, q, data, b, **settings):
             sol = probe._orig(solver, q, data, b, **settings)
             probe.solutions.append(sol)
+            if probe.clarabel_check:  # checked after the replay, outside every timed region
+                probe._pending.append((solver, np.array(q, float), np.array(data, float), np.array(b, float), sol))
             key = id(solver)
             if key not in probe._cache:
                 probe._cache[key] = flop_estimate(solver)
@@ -133,6 +141,30 @@ class IpmProbe:
 
     def __exit__(self, *exc) -> None:
         conic.ConicSolver.solve_data = self._orig
+        for args in self._pending:
+            self._check(*args)
+        self._pending.clear()
+
+    def _check(self, solver: conic.ConicSolver, q, data, b, sol: conic.ConicSolution) -> None:
+        """The same conic data solved by Clarabel at 1e-10 (not timed)."""
+        import clarabel
+        import scipy.sparse as sp
+
+        m, n = solver.shape
+        A = sp.csc_matrix((np.asarray(data, float), solver.indices, solver.indptr), shape=(m, n))
+        st = clarabel.DefaultSettings()
+        st.verbose, st.max_threads = False, 1
+        st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = 1e-10
+        cones = [clarabel.NonnegativeConeT(k) if kind == "l" else clarabel.PSDTriangleConeT(k) for kind, k in solver.cones]
+        res = clarabel.DefaultSolver(sp.csc_matrix((n, n)), np.asarray(q, float), A, np.asarray(b, float), cones, st).solve()
+        if sol.status == "optimal":
+            if str(res.status) == "Solved":
+                self.objective_diffs.append(abs(sol.pobj - res.obj_val) / max(1.0, abs(res.obj_val)))
+            else:
+                self.objective_diffs.append(float("nan"))
+        elif sol.status == "primal_infeasible":
+            k = str(res.status)
+            self.clarabel_on_infeasible[k] = self.clarabel_on_infeasible.get(k, 0) + 1
 
 
 def flop_estimate(solver: conic.ConicSolver) -> np.ndarray:
@@ -251,6 +283,12 @@ def report_ipm(probe: IpmProbe) -> None:
           f" {np.median(t[ok] / it[ok]):.3f} ms per iteration")
     print("  per iteration: " + ", ".join(f"{nm} {p:.3f} ms / {f:.2f} Mflop" for nm, p, f in zip(names, per_it, mfl))
           + f"  (total {mfl.sum():.2f} Mflop, {mfl.sum() / max(per_it.sum(), 1e-9):.2f} Gflop/s)")
+    if probe.clarabel_check:
+        d = np.array(probe.objective_diffs)
+        print(f"  against Clarabel at 1e-10 on the same conic data: {np.isfinite(d).sum()} of {d.size} optimal solves"
+              f" compared ({int(np.sum(~np.isfinite(d)))} where Clarabel did not report Solved), max relative objective"
+              f" difference {np.nanmax(d) if np.isfinite(d).any() else float('nan'):.1e} (goal <= 2e-6); Clarabel on the"
+              f" {sum(probe.clarabel_on_infeasible.values())} problems the ipm certified infeasible: {probe.clarabel_on_infeasible}")
 
 
 def main() -> None:
@@ -258,6 +296,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="the first 40 steps of the paper run only")
     ap.add_argument("--backends", default="ipm", help=f"comma-separated backends besides the reference {REFERENCE!r}")
     ap.add_argument("--regenerate", action="store_true", help=f"rebuild {STATES.name} first (~5 min)")
+    ap.add_argument("--no-clarabel-check", action="store_true",
+                    help="skip solving every ipm problem again with Clarabel at 1e-10 (untimed, ~0.1 s each)")
     args = ap.parse_args()
     if args.regenerate or not STATES.exists():
         regenerate()
@@ -267,7 +307,7 @@ def main() -> None:
           f"; timing = whole RCMHHC.step (CPU time of this process)")
     names = [REFERENCE] + [b for b in args.backends.split(",") if b and b != REFERENCE]
     results = {}
-    probe = IpmProbe()
+    probe = IpmProbe(clarabel_check=not args.no_clarabel_check)
     for b in names:
         lmi._check_backend(b)
         if b == "ipm":
