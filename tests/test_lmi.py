@@ -163,7 +163,7 @@ def test_congruence_is_exact(dm, rchc):
 
 
 def test_seed_retry_recovers_from_bad_coordinates(dm, rchc):
-    """Starting from the physical coordinates (where Clarabel is known to fail, FACTS.md) the seeds
+    """Starting from the physical coordinates (where Clarabel is known to fail, docs/paper_errata.md) the seeds
     of lmi.seed_coordinates still lead to the same verified optimum; each start is recorded."""
     seeds = lmi.seed_coordinates(dm)
     assert seeds[-1].source == "identity" and all(np.all(c.s > 0) for c in seeds)
@@ -201,7 +201,7 @@ def test_rchc_all_channels_two_solvers(channel):
 # RCMHHC step (59)
 # ------------------------------------------------------------------------------------------------
 
-X_SMALL = np.array([0.01, 0, 0.01, 0, 0, 0, 0, 0])  # q1 = q2 = 0.01 rad, motors at 0 (FACTS.md)
+X_SMALL = np.array([0.01, 0, 0.01, 0, 0, 0, 0, 0])  # q1 = q2 = 0.01 rad, motors at 0 (docs/paper_errata.md)
 
 
 def test_rcmhhc_infeasible_at_sigma0_certified_by_cvxopt(dm):

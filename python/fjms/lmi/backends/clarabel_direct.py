@@ -44,12 +44,12 @@ costs ≈ 110-170 ms CPU on either path
 ``python3 benches/verify_bench.py``), and no Clarabel setting reaches the 10 ms goal. Keeping the solver object (:data:`UPDATE_SETTINGS`)
 saves only its ≈ 4 ms set-up and, without chordal decomposition, verifies less often.
 
-Design that can reach the goal (issue 6 report): a homogeneous self-dual interior-point method
-with Nesterov-Todd scaling in the Rust core for exactly this data (q, A, b, cones), solving the
-56×56 normal equations ``Σ_c A_cᵀ (W_c⁻¹ ⊗ₛ W_c⁻¹) A_c`` built from the sparse columns of A
-(≈ 1.6k non-zeros) and a dense Cholesky: ≈ 0.5 MFlop per iteration; the dense numpy version of
-that kernel already takes 0.6 ms per iteration, and CVXOPT's conelp (the same algorithm, Python
-loops) needs 22 iterations at 2.6 ms on this data (``sdp_bench.py --cvxopt-schur``).
+That design (issue 6: a homogeneous self-dual interior-point method with Nesterov-Todd scaling in
+the Rust core for exactly this data, normal equations built from the sparse columns of A, dense
+Cholesky) is now the default backend ``"ipm"`` (:mod:`fjms.lmi.backends.ipm`, ``rust/src/conic``):
+7× faster per verified step on the same problems (``python3 benches/sdp_bench.py``). The CVXOPT
+``conelp`` measurement of that issue (22 iterations at 2.6 ms on this data) was made with the
+``--cvxopt-schur`` option of the bench of commit cc3bbd3 (``git show cc3bbd3:benches/sdp_bench.py``).
 """
 
 from __future__ import annotations
