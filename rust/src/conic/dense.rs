@@ -221,20 +221,7 @@ pub fn svd(n: usize, a: &[f64], u: &mut [f64], sigma: &mut [f64], v: &mut [f64])
 /// bisection for the smallest eigenvalue to full precision: allocation-free and exact to
 /// rounding, which the step length to the cone boundary needs.
 pub fn min_eigenvalue(n: usize, a: &[f64], work: &mut [f64]) -> f64 {
-    if n == 0 {
-        return f64::INFINITY;
-    }
-    if a[..n * n].iter().any(|x| !x.is_finite()) {
-        return f64::NAN;
-    }
-    if n == 1 {
-        return a[0];
-    }
-    let (m, rest) = work.split_at_mut(n * n);
-    let (diag, off) = rest.split_at_mut(n);
-    m.copy_from_slice(&a[..n * n]);
-    tridiagonalize(n, m, diag, off);
-    smallest_tridiagonal_eigenvalue(n, diag, off, 0.0)
+    min_eigenvalue_lower_bound(n, a, 0.0, work)
 }
 
 /// Householder tridiagonalisation of the symmetric row-major `m` (destroyed): diagonal `d`,
@@ -336,8 +323,9 @@ fn smallest_tridiagonal_eigenvalue(n: usize, d: &[f64], e: &[f64], rel: f64) -> 
     }
 }
 
-/// Lower bound on the smallest eigenvalue of the symmetric `a`, within `rel` (relative) of it;
-/// `+∞`-free: returns the bound, or NaN if `a` is not finite. `work` holds `n² + 2n`.
+/// Lower bound on the smallest eigenvalue of the symmetric `a`, within `rel` (relative) of it
+/// (`rel = 0`: the eigenvalue itself to rounding); NaN if `a` is not finite, `+∞` for `n = 0`.
+/// `work` holds `n² + 2n`.
 pub fn min_eigenvalue_lower_bound(n: usize, a: &[f64], rel: f64, work: &mut [f64]) -> f64 {
     if n == 0 {
         return f64::INFINITY;

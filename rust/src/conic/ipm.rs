@@ -115,8 +115,6 @@ pub struct Ipm {
     dx: Vec<f64>,
     dz: Vec<f64>,
     ds: Vec<f64>,
-    dxa: Vec<f64>,
-    dza: Vec<f64>,
     // scaled quantities
     lam2: Vec<f64>,
     u: Vec<f64>,
@@ -167,8 +165,6 @@ impl Ipm {
             dx: v(n),
             dz: v(m),
             ds: v(m),
-            dxa: v(n),
-            dza: v(m),
             lam2: v(m),
             u: v(m),
             dzt: v(m),
@@ -344,6 +340,12 @@ impl Ipm {
             }
             sol
         };
+        // a numerical failure inside the loop, with the last iterate's metrics and the reason
+        macro_rules! fail {
+            ($met:expr, $why:expr) => {
+                return finish(self, Status::NumericalError, tau, kappa, iterations, $met, phase, $why)
+            };
+        }
         if !self.initial_point(&d, st) {
             let met = self.metrics(&d, tau, kappa, st);
             return finish(
@@ -365,16 +367,7 @@ impl Ipm {
             let met = self.metrics(&d, tau, kappa, st);
             let vals_ok = met.pobj.is_finite() && met.dobj.is_finite() && met.res_primal.is_finite();
             if !vals_ok {
-                return finish(
-                    self,
-                    Status::NumericalError,
-                    tau,
-                    kappa,
-                    iterations,
-                    &met,
-                    phase,
-                    "non-finite objective or residual",
-                );
+                fail!(&met, "non-finite objective or residual");
             }
             if (met.gap_abs <= st.tol_gap_abs || met.gap_rel <= st.tol_gap_rel)
                 && met.res_primal <= st.tol_feas
@@ -405,16 +398,7 @@ impl Ipm {
 
             // factorisation at the scaling of the current iterate (computed after the last step)
             if !self.kkt.factor(&d, &mut self.cones, st, &mut phase) {
-                return finish(
-                    self,
-                    Status::NumericalError,
-                    tau,
-                    kappa,
-                    iterations,
-                    &met,
-                    phase,
-                    "Schur complement factorisation failed",
-                );
+                fail!(&met, "Schur complement factorisation failed");
             }
             let tp = Instant::now();
             self.kkt.prepare(&d, &mut self.cones);
@@ -438,23 +422,12 @@ impl Ipm {
             let alpha_aff = self.step_length(dtau_a, dkappa_a, tau, kappa);
             phase[4] += tp.elapsed().as_secs_f64();
             if alpha_aff.is_nan() {
-                return finish(
-                    self,
-                    Status::NumericalError,
-                    tau,
-                    kappa,
-                    iterations,
-                    &met,
-                    phase,
-                    "affine step length not finite",
-                );
+                fail!(&met, "affine step length not finite");
             }
             let sigma = (1.0 - alpha_aff.min(1.0)).powi(3);
 
             // combined direction: d_s = −λ∘λ + σμe − ds̃ₐ∘dz̃ₐ, d_κ = −τκ + σμ − Δτₐ Δκₐ
             let tp = Instant::now();
-            self.dxa.copy_from_slice(&self.dx);
-            self.dza.copy_from_slice(&self.dz);
             for ci in 0..self.cones.len() {
                 let (o, dim) = (self.cones[ci].offset(), self.cones[ci].dim());
                 let (ds, dz, out) = (&self.dst[o..o + dim], &self.dzt[o..o + dim], &mut self.corr[o..o + dim]);
@@ -472,16 +445,7 @@ impl Ipm {
             let amax = self.step_length(dtau, dkappa, tau, kappa);
             phase[4] += tp.elapsed().as_secs_f64();
             if amax.is_nan() {
-                return finish(
-                    self,
-                    Status::NumericalError,
-                    tau,
-                    kappa,
-                    iterations,
-                    &met,
-                    phase,
-                    "combined step length not finite",
-                );
+                fail!(&met, "combined step length not finite");
             }
             let alpha = (st.max_step_fraction * amax).min(1.0);
             if st.verbose {
@@ -491,16 +455,7 @@ impl Ipm {
                 );
             }
             if alpha < st.min_step_length {
-                return finish(
-                    self,
-                    Status::NumericalError,
-                    tau,
-                    kappa,
-                    iterations,
-                    &met,
-                    phase,
-                    "step shorter than min_step_length",
-                );
+                fail!(&met, "step shorter than min_step_length");
             }
             // step, then the scaling of the new iterate; if it does not factor (an ill-conditioned
             // block just inside the boundary), halve the step, at most 10 times
@@ -530,16 +485,7 @@ impl Ipm {
             }
             phase[2] += tp.elapsed().as_secs_f64();
             if !interior {
-                return finish(
-                    self,
-                    Status::NumericalError,
-                    tau,
-                    kappa,
-                    iterations,
-                    &met,
-                    phase,
-                    "iterate left the cone (scaling failed)",
-                );
+                fail!(&met, "iterate left the cone (scaling failed)");
             }
         }
     }
