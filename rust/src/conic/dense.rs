@@ -218,8 +218,8 @@ pub fn svd(n: usize, a: &[f64], u: &mut [f64], sigma: &mut [f64], v: &mut [f64])
 /// Smallest eigenvalue of the symmetric matrix `a` (NaN if not finite); `work` holds `n² + 2n`.
 ///
 /// Householder reduction to tridiagonal form in `work` (no eigenvectors), then Sturm-sequence
-/// bisection for the smallest eigenvalue to full precision: allocation-free and exact to
-/// rounding, which the step length to the cone boundary needs.
+/// bisection for the smallest eigenvalue to full precision, allocation-free (the initial point's
+/// shift into the cone; step lengths use [`min_eigenvalue_lower_bound`] at 1e-7).
 pub fn min_eigenvalue(n: usize, a: &[f64], work: &mut [f64]) -> f64 {
     min_eigenvalue_lower_bound(n, a, 0.0, work)
 }
