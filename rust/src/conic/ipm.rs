@@ -236,8 +236,7 @@ impl Ipm {
         true
     }
 
-    fn metrics(&mut self, d: &Data<'_>, tau: f64, kappa: f64, st: &Settings) -> Metrics {
-        let _ = kappa;
+    fn metrics(&mut self, d: &Data<'_>, tau: f64, st: &Settings) -> Metrics {
         let (n, m) = (self.x.len(), self.s.len());
         // r_x = Aᵀz + qτ, r_z = Ax + s − bτ
         kkt::at_mul(d.pattern, d.a, &self.z, &mut self.rx);
@@ -281,12 +280,21 @@ impl Ipm {
         }
     }
 
+    /// Largest step keeping `(s, z, τ, κ)` in the cone; NaN if any block's is NaN (`f64::min`
+    /// would drop it).
     fn step_length(&mut self, dtau: f64, dkappa: f64, tau: f64, kappa: f64) -> f64 {
         let mut a = f64::INFINITY;
         for c in self.cones.iter_mut() {
             let (o, d) = (c.offset(), c.dim());
-            a = a.min(c.step_length(&self.dst[o..o + d]));
-            a = a.min(c.step_length(&self.dzt[o..o + d]));
+            for ab in [c.step_length(&self.dst[o..o + d]), c.step_length(&self.dzt[o..o + d])] {
+                if ab.is_nan() {
+                    return f64::NAN;
+                }
+                a = a.min(ab);
+            }
+        }
+        if dtau.is_nan() || dkappa.is_nan() {
+            return f64::NAN;
         }
         if dtau < 0.0 {
             a = a.min(-tau / dtau);
@@ -347,7 +355,7 @@ impl Ipm {
             };
         }
         if !self.initial_point(&d, st) {
-            let met = self.metrics(&d, tau, kappa, st);
+            let met = self.metrics(&d, tau, st);
             return finish(
                 self,
                 Status::NumericalError,
@@ -360,12 +368,13 @@ impl Ipm {
             );
         }
         if !self.update_scaling() {
-            let met = self.metrics(&d, tau, kappa, st);
+            let met = self.metrics(&d, tau, st);
             return finish(self, Status::NumericalError, tau, kappa, 0, &met, phase, "initial point not interior");
         }
         loop {
-            let met = self.metrics(&d, tau, kappa, st);
-            let vals_ok = met.pobj.is_finite() && met.dobj.is_finite() && met.res_primal.is_finite();
+            let met = self.metrics(&d, tau, st);
+            let vals_ok =
+                met.pobj.is_finite() && met.dobj.is_finite() && met.res_primal.is_finite() && met.res_dual.is_finite();
             if !vals_ok {
                 fail!(&met, "non-finite objective or residual");
             }

@@ -429,7 +429,6 @@ mod tests {
         assert!((l - r).abs() < 1e-10);
         // λ \ (λ∘v) = v
         let v: Vec<f64> = (0..15).map(|q| q as f64 * 0.1 - 0.7).collect();
-        let _ = (&sm, &zm);
         let mut lv = vec![0.0; 15];
         let mut l = vec![0.0; 15];
         c.circ(&lam, &v, &mut lv);
