@@ -878,3 +878,28 @@ def test_fuzz_solve(problem):
         assert abs(float(qv @ x) + 1.0) <= 1e-6 + 1e-14 * float(np.abs(qv) @ np.abs(x))
         assert ninf(Ad @ x + s) <= 10 * tol_inf + 1e-12 * (nA * ninf(x) + ninf(s))
         assert cone_violation(s, cones) <= 1e-8 * max(1.0, ninf(s))
+
+
+def test_one_solver_shared_by_threads_serialises():
+    """Two threads solving on one ConicSolver: both get the sequential answer (one waits)."""
+    import threading
+
+    q, A, b, cones, *_ = built_optimum((SEED, 9, 0))
+    solver = conic.ConicSolver(sp.csc_matrix(A), cones)
+    want = solver.solve(q, sp.csc_matrix(A), b)
+    out, errors = [], []
+
+    def work():
+        try:
+            for _ in range(5):
+                out.append(solver.solve(q, sp.csc_matrix(A), b))
+        except Exception as exc:  # noqa: BLE001 - the test reports any
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work) for _ in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors
+    assert len(out) == 15 and all(np.array_equal(r.x, want.x) for r in out)

@@ -8,7 +8,7 @@ LMI controllers and the experiments are Python.
 
 from __future__ import annotations
 
-from . import discretize, errors, plant
+from . import conic, discretize, errors, plant
 from ._core import __version__
 from .errors import FjmsError, ParameterError, ScenarioError, ShapeError, SolverError, StateError
 from .params import Params
@@ -28,6 +28,7 @@ __all__ = [
     "SolverError",
     "ScenarioError",
     "StateError",
+    "conic",
     "discretize",
     "errors",
     "plant",

@@ -25,6 +25,7 @@ solver's word: callers verify (:func:`fjms.lmi.verify`).
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping
 
@@ -220,6 +221,11 @@ class ConicSolver:
         values in that pattern's order, :meth:`solve` any matrix with the same pattern.
     cones : list
         ``("l", n)`` / ``("s", k)`` tuples or Clarabel cone objects, in row order.
+
+    Notes
+    -----
+    Solves on one instance are serialised (a lock): threads that want to solve in parallel use
+    one instance each (the Rust solve releases the GIL).
     """
 
     def __init__(self, A: Any, cones: Iterable[Any]) -> None:
@@ -237,6 +243,9 @@ class ConicSolver:
         self.indptr = M.indptr.astype(np.int64)
         self.indices = M.indices.astype(np.int64)
         self._inner = _core.ConicSolver(m, n, self.indptr, self.indices, self.cones)
+        # the work space is mutated by a solve (run without the GIL): one solve at a time, so a
+        # second thread waits instead of meeting PyO3's "Already borrowed"
+        self._lock = threading.Lock()
 
     @property
     def nnz(self) -> int:
@@ -268,7 +277,8 @@ class ConicSolver:
         m, n = self.shape
         st = _settings(settings)
         qv, dv, bv = _vector("q", q, n), _vector("A.data", data, self.nnz), _vector("b", b, m)
-        r = self._inner.solve(qv, dv, bv, st)
+        with self._lock:
+            r = self._inner.solve(qv, dv, bv, st)
         return ConicSolution(
             status=r["status"],
             x=r["x"],
