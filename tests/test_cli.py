@@ -95,6 +95,26 @@ def test_paper_short_scenario_writes_every_file(tmp_path, capsys):
     rchc = df[df["controller"] == "rchc"]
     assert (rchc[[c for c in df.columns if c.startswith("K")]].nunique() == 1).all()  # one fixed gain
     assert summary["rchc"]["solver_failures"] == [] and summary["rcmhhc"]["diverged_at"] == -1
+    # the default backend is the Rust interior-point solver, and summary.json says so
+    assert summary["arguments"]["backend"] == "ipm"
+    for name in ("rchc", "rcmhhc"):
+        assert summary[name]["backend"] == "ipm" and summary[name]["solvers_used"] == ["ipm"]
+
+
+def test_paper_backend_option(tmp_path, capsys):
+    """--backend cvxpy runs the reference path (recorded); an unknown backend exits 2 before any work."""
+    f = tmp_path / "short.toml"
+    f.write_text(SHORT)
+    out = tmp_path / "ref"
+    assert main(["paper", "--out", str(out), "--scenario", str(f), "--controller", "rchc", "--backend", "cvxpy",
+                 "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["arguments"]["backend"] == "cvxpy" and summary["rchc"]["solvers_used"] == ["clarabel"]
+    bad = tmp_path / "bad"
+    assert main(["paper", "--out", str(bad), "--backend", "bogus", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "--backend" in err and "bogus" in err and "ipm" in err
+    assert not bad.exists()
 
 
 # ------------------------------------------------------------------------ cheap controllers (no SDP solves)
