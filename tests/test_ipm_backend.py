@@ -118,6 +118,14 @@ def test_ipm_rejects_clarabel_only_settings(dm):
         lmi.solve_rchc(dm, RHO_F, backend="ipm", solver_opts={"max_threads": 1})
 
 
+@pytest.mark.parametrize("opts, name", [({"tol_feas": -1.0}, "tol_feas"), ({"max_iter": 0}, "max_iter"),
+                                        ({"max_step_fraction": 1.5}, "max_step_fraction")])
+def test_ipm_settings_out_of_range_are_the_callers_error(dm, opts, name):
+    """A setting out of range is a ParameterError naming it, not an "unknown" solve."""
+    with pytest.raises(ParameterError, match=name):
+        lmi.solve_rchc(dm, RHO_F, backend="ipm", solver_opts=opts)
+
+
 def test_steps_without_retry_and_named_solver(dm):
     """RCMHHC on ipm: a sigma > 0 step reached through an ipm certificate needs no CVXOPT retry;
     StepRecord names backend and solver."""

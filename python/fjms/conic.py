@@ -39,6 +39,7 @@ __all__ = [
     "STATUSES",
     "ConicSolution",
     "ConicSolver",
+    "check_settings",
     "normalize_cones",
     "solve",
 ]
@@ -151,7 +152,10 @@ def _cone_rows(cones: list[tuple[str, int]]) -> int:
     return sum(n if k == "l" else n * (n + 1) // 2 for k, n in cones)
 
 
-def _settings(settings: Mapping[str, Any]) -> list[tuple[str, float]]:
+def check_settings(settings: Mapping[str, Any]) -> list[tuple[str, float]]:
+    """Checked ``[(name, value)]`` for the Rust solver: unknown names, wrong types and values out of
+    range (checked by the Rust core's own rules, without a solve) raise :class:`ParameterError`
+    naming the setting and its bound."""
     out = []
     for key, val in settings.items():
         if key not in DEFAULT_SETTINGS:
@@ -170,6 +174,7 @@ def _settings(settings: Mapping[str, Any]) -> list[tuple[str, float]]:
         if isinstance(DEFAULT_SETTINGS[key], int) and not (math.isfinite(v) and v == int(v)):
             raise ParameterError(f"settings: {key} must be an integer, got {val!r}")
         out.append((key, v))
+    _core.conic_check_settings(out)
     return out
 
 
@@ -275,7 +280,7 @@ class ConicSolver:
             Any of :data:`DEFAULT_SETTINGS`; unknown keys raise :class:`ParameterError`.
         """
         m, n = self.shape
-        st = _settings(settings)
+        st = check_settings(settings)
         qv, dv, bv = _vector("q", q, n), _vector("A.data", data, self.nnz), _vector("b", b, m)
         with self._lock:
             r = self._inner.solve(qv, dv, bv, st)

@@ -118,6 +118,16 @@ impl PyConicSolver {
     }
 }
 
+/// Applies `settings` to the defaults and returns nothing: the same checks as a solve, without one.
+#[pyfunction]
+pub fn conic_check_settings(settings: Vec<(String, f64)>) -> PyResult<()> {
+    let mut st = Settings::default();
+    for (k, v) in &settings {
+        st.set(k, *v)?;
+    }
+    Ok(())
+}
+
 /// Settings names and their defaults, as `[(name, default)]` (booleans as 0/1).
 #[pyfunction]
 pub fn conic_default_settings() -> Vec<(&'static str, f64)> {

@@ -299,6 +299,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyParams>()?;
     m.add_class::<conic::PyConicSolver>()?;
     m.add_function(wrap_pyfunction!(conic::conic_default_settings, m)?)?;
+    m.add_function(wrap_pyfunction!(conic::conic_check_settings, m)?)?;
     m.add_function(wrap_pyfunction!(dynamics, m)?)?;
     m.add_function(wrap_pyfunction!(rk4_step, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;

@@ -63,7 +63,7 @@ def _settings(solver_opts: Mapping[str, Any] | None) -> dict[str, Any]:
                 f"solver_opts: unknown setting {key!r} of backend 'ipm' (known: {', '.join(conic.DEFAULT_SETTINGS)})"
             )
         opts[key] = val
-    conic._settings(opts)  # type/range checks now: bad settings are the caller's error, not "unknown"
+    conic.check_settings(opts)  # types now: bad settings are the caller's error, not "unknown"
     return opts
 
 
