@@ -221,3 +221,32 @@ def test_conic_data_equals_cvxpy_rchc_and_paper_form(dmodel, problems):
         np.testing.assert_array_equal(fast.b, ref.b)
         np.testing.assert_array_equal(fast.q, ref.q)
         assert fast.d == ref.d
+
+
+@pytest.mark.parametrize("kind, with_56", [("rcmhhc", True), ("rcmhhc", False), ("rchc", False)])
+def test_set_data_stores_what_the_cvxpy_setter_would(kind, with_56):
+    """HinfSDP.set_data skips cvxpy's re-validation (it checks the values itself): the stored values,
+    their types and the conic data equal those of the ``Parameter.value`` setter, bit for bit."""
+    dm = model.lft_model().discretize(0.01)
+    M = lmi.model_matrices(dm)
+    Mt = lmi.transform_matrices(M, lmi.initial_coordinates(dm))
+    sdp = lmi.get_sdp(kind, "reduced", with_56)
+    rng = np.random.default_rng(3)
+    kw = dict(inv_rho54=0.1)
+    if kind == "rcmhhc":
+        kw.update(x=rng.uniform(-0.01, 0.01, 8), rho_bound=12.5, chi1=0.1, chi2=1.0)
+        if with_56:
+            kw["ck"] = 7.25
+    sdp.set_data(Mt, **kw)
+    fast = {p.name(): p.value for p in sdp.problem.parameters()}
+    cd_fast = lmi.conic_data(sdp)
+    # the setter path: the same values through Parameter.value
+    for p in sdp.problem.parameters():
+        p.value = fast[p.name()]
+    setter = {p.name(): p.value for p in sdp.problem.parameters()}
+    cd_setter = lmi.conic_data(sdp)
+    for name, v in setter.items():
+        assert type(fast[name]) is type(v), name
+        assert np.array_equal(fast[name], v), name
+    assert np.array_equal(cd_fast.A.toarray(), cd_setter.A.toarray())
+    assert np.array_equal(cd_fast.b, cd_setter.b) and np.array_equal(cd_fast.q, cd_setter.q)

@@ -13,7 +13,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..errors import ParameterError, SolverError
+from ..errors import ParameterError, ShapeError, SolverError
 from .checks import (FORMS, KINDS, _MATRIX_NAMES, _check_choice, _nonneg, check_matrices, check_problem, check_state,
                      check_weights)
 
@@ -271,15 +271,30 @@ class HinfSDP:
                     raise ParameterError("ck must be given for a problem with (56)")
                 ck = _nonneg("ck", ck)
         for k, p in self.params.items():
-            p.value = Mt[k]
-        self.inv_rho54.value = inv_rho54
+            _store(p, Mt[k])
+        _store(self.inv_rho54, inv_rho54)
         if self.kind == "rcmhhc":
-            self.x.value = x
-            self.rho_bound.value = rho_bound
-            self.chi1.value = chi1
-            self.chi2.value = chi2
+            _store(self.x, x)
+            _store(self.rho_bound, rho_bound)
+            _store(self.chi1, chi1)
+            _store(self.chi2, chi2)
             if self.with_56:
-                self.ck.value = ck
+                _store(self.ck, ck)
+
+
+def _store(p: Any, value: Any) -> None:
+    """Set a parameter's value as cvxpy's ``value`` setter would store it (a float for a scalar, a
+    float64 copy of the array otherwise), without its re-validation: the values were checked above
+    (shapes, finiteness, ranges) and these parameters carry no attributes, and the re-validation
+    cost 0.5 ms of the 1.25 ms of a per-step ``set_data`` (tests/test_fastsdp.py compares both
+    paths bit for bit)."""
+    if p.shape == ():
+        p.save_value(float(value))
+        return
+    a = np.array(value, dtype=np.float64)
+    if a.shape != p.shape:  # cannot happen after the checks above; never store a wrong shape
+        raise ShapeError(f"{p.name()} must have shape {p.shape}, got {a.shape}")
+    p.save_value(a)
 
 
 _SDP_CACHE: dict[tuple[str, str, bool], HinfSDP] = {}
