@@ -250,3 +250,24 @@ def test_set_data_stores_what_the_cvxpy_setter_would(kind, with_56):
         assert np.array_equal(fast[name], v), name
     assert np.array_equal(cd_fast.A.toarray(), cd_setter.A.toarray())
     assert np.array_equal(cd_fast.b, cd_setter.b) and np.array_equal(cd_fast.q, cd_setter.q)
+
+
+@pytest.mark.parametrize("kind, with_56", [("rcmhhc", True), ("rcmhhc", False), ("rchc", False)])
+def test_unpack_primal_equals_cvxpys_unpack(kind, with_56):
+    """CompiledSDP.unpack_primal (the ipm backend's map x -> variables) gives the values of cvxpy's
+    own inversion chain bit for bit, on random x."""
+    from types import SimpleNamespace
+
+    import cvxpy as cp
+
+    sdp = lmi.get_sdp(kind, "reduced", with_56)
+    comp = lmi.compiled(sdp)
+    for seed in range(3):
+        x = np.random.default_rng(seed).standard_normal(comp.n) * 10.0 ** seed
+        assert comp.unpack_primal(x)
+        fast = {k: np.array(v.value) for k, v in sdp.vars.items() if isinstance(v, cp.Variable)}
+        comp.unpack(SimpleNamespace(status="Solved", x=x, z=np.zeros(comp.m), s=np.zeros(comp.m), obj_val=0.0,
+                                    solve_time=0.0, iterations=0))
+        for k, v in sdp.vars.items():
+            if isinstance(v, cp.Variable):
+                assert np.array_equal(fast[k], np.array(v.value)), k

@@ -96,6 +96,7 @@ class CompiledSDP:
         self._pattern: tuple[np.ndarray, np.ndarray] | None = None
         self._map: tuple | bool | None = None
         self.workspace: dict[str, Any] = {}
+        self._primal: list | bool | None = None
         self.rebuilds = 0
         self.updates = 0
 
@@ -218,6 +219,55 @@ class CompiledSDP:
             warnings.simplefilter("ignore")
             sdp.problem.unpack_results(result, self.chain, self.inverse_data)
         return str(sdp.problem.status)
+
+    def unpack_primal(self, x: np.ndarray) -> bool:
+        """Set the HinfSDP's variables to the values cvxpy's :meth:`unpack` would give for the primal
+        solution ``x`` of an optimal Clarabel-format result, by one tensor product per variable;
+        returns False (and sets nothing) where that map could not be built exactly.
+
+        cvxpy's inversion maps ``x`` to the variables linearly, by copying entries (slices, reshapes,
+        the triangle of a symmetric variable); the map is read off once from unit vectors and kept
+        only if it reproduces :meth:`unpack` on a random ``x`` bit for bit. It skips the dual
+        recovery and the re-validation of every value that cost ≈ 1.7 ms of a per-step solve.
+        """
+        if self._primal is None:
+            self._primal = self._primal_map()
+        if self._primal is False:
+            return False
+        for var, T in self._primal:
+            var.save_value(T @ x)
+        return True
+
+    def _primal_map(self) -> list | bool:
+        import cvxpy as cp
+        from types import SimpleNamespace
+
+        sdp = self.sdp
+        variables = [v for v in sdp.vars.values() if isinstance(v, cp.Variable)]
+
+        def values(x: np.ndarray) -> list[np.ndarray] | None:
+            res = SimpleNamespace(status="Solved", x=x, z=np.zeros(self.m), s=np.zeros(self.m), obj_val=0.0,
+                                  solve_time=0.0, iterations=0)
+            self.unpack(res)
+            out = [None if v.value is None else np.array(v.value, dtype=float) for v in variables]
+            return None if any(o is None for o in out) else out
+
+        try:
+            cols = [values(np.eye(self.n)[j]) for j in range(self.n)]
+            zero = values(np.zeros(self.n))
+            if zero is None or any(c is None for c in cols) or any(np.any(z != 0.0) for z in zero):
+                return False
+            maps = [(v, np.stack([c[i] for c in cols], axis=-1)) for i, v in enumerate(variables)]
+            # an exact copy map: every output entry takes one x_j with weight 1
+            if any(not np.all(np.isin(T, (0.0, 1.0))) or np.any(T.sum(axis=-1) > 1.0) for _, T in maps):
+                return False
+            xr = np.random.default_rng(0).standard_normal(self.n)
+            want = values(xr)
+            if want is None or any(not np.array_equal(T @ xr, w) for (_, T), w in zip(maps, want)):
+                return False
+            return maps
+        except (ValueError, TypeError, ArithmeticError):  # a cvxpy version whose inversion differs
+            return False
 
 
 _COMPILED: "weakref.WeakKeyDictionary[HinfSDP, CompiledSDP]" = weakref.WeakKeyDictionary()

@@ -91,9 +91,12 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any]) -> RawSolution:
     iters = sol.iterations
     detail = f"gap_rel={sol.gap_rel:.1e} res=({sol.res_primal:.1e}, {sol.res_dual:.1e})"
     if sol.status == "optimal":
-        res = SimpleNamespace(status="Solved", x=sol.x, z=sol.z, s=sol.s, obj_val=sol.pobj,
-                              solve_time=sol.solve_time, iterations=iters)
-        raw = comp.unpack(res)
+        if comp.unpack_primal(sol.x):  # cvxpy's own map, read off once and checked bit for bit
+            raw = "optimal"
+        else:
+            res = SimpleNamespace(status="Solved", x=sol.x, z=sol.z, s=sol.s, obj_val=sol.pobj,
+                                  solve_time=sol.solve_time, iterations=iters)
+            raw = comp.unpack(res)
         status, values, message = raw_outcome(sdp, raw, detail)
         return RawSolution(status, sol.status, NAME, values, iters, time.perf_counter() - t0, message)
     if sol.status == "primal_infeasible":
