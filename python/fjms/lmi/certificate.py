@@ -14,6 +14,7 @@ For ``min qᵀx s.t. A x + s = b, s ∈ K`` (Clarabel's form, K self-dual), a ``
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -43,16 +44,21 @@ class CertificateCheck:
                 f"|z|={self.z_norm:.2e} min_eig={self.min_eig:.2e} {self.reason}").strip()
 
 
+@functools.lru_cache(maxsize=64)
+def _triangle(k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For Clarabel's triangle of order k (upper triangle column by column = numpy's lower triangle
+    row by row, transposed): the (row, col) of each entry in the upper triangle and its scale."""
+    rows, cols = np.tril_indices(k)
+    scale = np.where(rows == cols, 1.0, 1.0 / np.sqrt(2.0))
+    return cols, rows, scale
+
+
 def _smat(v: np.ndarray, k: int) -> np.ndarray:
     """Clarabel's triangle (upper triangle column by column, off-diagonals × √2) → symmetric k×k."""
+    i, j, scale = _triangle(k)
     M = np.zeros((k, k))
-    iu = np.triu_indices(k)
-    # upper triangle column by column = numpy's lower triangle row by row, transposed
-    rows, cols = np.tril_indices(k)
-    M[cols, rows] = v
-    off = rows != cols
-    M[cols[off], rows[off]] /= np.sqrt(2.0)
-    M[iu[1], iu[0]] = M[iu]
+    M[i, j] = v * scale
+    M[j, i] = v * scale
     return M
 
 
@@ -96,6 +102,7 @@ def check_infeasibility_certificate(A: Any, b: np.ndarray, z: np.ndarray, cones:
     zn = float(np.max(np.abs(zc)))
     min_eig = np.inf
     off = 0
+    blocks: dict[int, list[np.ndarray]] = {}  # PSD blocks by order, one stacked eigvalsh each
     for kind, size in _cone_sizes(cones):
         if kind == "l":
             seg = zc[off:off + size]
@@ -104,11 +111,12 @@ def check_infeasibility_certificate(A: Any, b: np.ndarray, z: np.ndarray, cones:
                 min_eig = min(min_eig, float(seg.min()))
         elif kind == "s":
             d = size * (size + 1) // 2
-            seg = zc[off:off + d]
+            blocks.setdefault(size, []).append(_smat(zc[off:off + d], size))
             off += d
-            min_eig = min(min_eig, float(np.linalg.eigvalsh(_smat(seg, size))[0]))
         else:
             return CertificateCheck(False, -1.0, atz, zn, nan, f"unsupported cone {kind!r}")
+    for mats in blocks.values():
+        min_eig = min(min_eig, float(np.linalg.eigvalsh(np.stack(mats))[:, 0].min()))
     if off != zc.size:
         return CertificateCheck(False, -1.0, atz, zn, float(min_eig), "cones do not cover z")
     ok_atz = atz <= ATZ_TOL * max(1.0, zn)
