@@ -528,14 +528,14 @@ impl Ipm {
         let dtau =
             self.kkt.solve(d, &mut self.cones, st, (&self.rhsx, &self.rhsz, rhs_t, kt), &mut self.dx, &mut self.dzt);
         kkt::scale(&mut self.cones, false, &self.dzt, &mut self.dz);
-        // Δs = −η r_z − A Δx + b Δτ (the update); its scaled image W⁻ᵀΔs = u − dz̃ to the refined
-        // residual of the scaled second equation, which is what the step length needs (the
-        // backtracking step catches the rest)
+        // Δs = −η r_z − A Δx + b Δτ (the update) and its scaled image ds̃ = W⁻ᵀΔs for the step
+        // length. (u − dz̃ equals ds̃ only to the refined residual of the scaled equation; near
+        // convergence that difference alone cut steps to 1e-8 on a random problem of test_conic.)
         kkt::a_mul(d.pattern, d.a, &self.dx, &mut self.ds);
         for i in 0..self.ds.len() {
             self.ds[i] = -eta * self.rz[i] - self.ds[i] + d.b[i] * dtau;
-            self.dst[i] = self.u[i] - self.dzt[i];
         }
+        kkt::scale(&mut self.cones, true, &self.ds, &mut self.dst);
         let dkappa = (dkappa_rhs - kappa * dtau) / tau;
         (dtau, dkappa)
     }
