@@ -1,4 +1,5 @@
-"""Argument conversion shared by the facades over the Rust core (internal)."""
+"""Argument checks shared by the package (internal): the facades over the Rust core, the model, the LMI layer
+and the closed loop. Lowest layer beside errors and _io: imports only numpy and fjms.errors."""
 
 from __future__ import annotations
 
