@@ -60,7 +60,6 @@ from typing import Any, Mapping
 import numpy as np
 
 from ...errors import ParameterError
-from ..checks import SOLVERS
 from ..conic_form import CompiledSDP, ConicData, compiled
 from ..formulation import HinfSDP
 from . import cvxpy as _reference
@@ -168,10 +167,9 @@ def solve(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) -> R
     fjms.lmi.RawSolution
         In the solve coordinates; the caller back-transforms and verifies.
     """
-    if solver == "cvxopt":
-        return _reference.solve(sdp, solver, solver_opts)
-    if solver != "clarabel":
-        raise ParameterError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    routed = _reference.route(sdp, solver, solver_opts)
+    if routed is not None:
+        return routed
     opts = dict(FAST_SETTINGS)
     opts.update(solver_opts or {})
     return _solve_compiled(compiled(sdp), opts)

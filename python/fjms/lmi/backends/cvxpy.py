@@ -12,6 +12,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ...errors import ParameterError
+from ..checks import SOLVERS
 from ..formulation import HinfSDP
 from .base import RawSolution, raw_outcome
 
@@ -78,3 +80,15 @@ def solve(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) -> R
         iters = int(captured["iterations"])
     status, values, message = raw_outcome(sdp, raw, message)
     return RawSolution(status, raw, solver, values, iters, dt, message)
+
+
+def route(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) -> RawSolution | None:
+    """For the fast backends: a ``"cvxopt"`` request is solved here (the reference path, recorded
+    as CVXOPT: the solver is never switched), ``"clarabel"`` returns None (the backend's own
+    solver), anything else is the caller's ParameterError."""
+    if solver == "cvxopt":
+        return solve(sdp, solver, solver_opts)
+    if solver != "clarabel":
+        raise ParameterError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    return None
+

@@ -33,7 +33,6 @@ import numpy as np
 from ... import conic
 from ...errors import ParameterError
 from ..certificate import check_infeasibility_certificate
-from ..checks import SOLVERS
 from ..conic_form import CompiledSDP, compiled
 from ..formulation import HinfSDP
 from . import cvxpy as _reference
@@ -123,10 +122,9 @@ def solve(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) -> R
     fjms.lmi.RawSolution
         In the solve coordinates; the caller back-transforms and verifies.
     """
-    if solver == "cvxopt":
-        return _reference.solve(sdp, solver, solver_opts)
-    if solver != "clarabel":
-        raise ParameterError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    routed = _reference.route(sdp, solver, solver_opts)
+    if routed is not None:
+        return routed
     opts = _settings(solver_opts)
     comp = compiled(sdp)
     try:
