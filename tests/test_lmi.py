@@ -450,7 +450,7 @@ def test_package_import_rules():
         "formulation": {"checks"},
         "conic_form": {"formulation"},
         "backends.base": {"formulation"},
-        "backends.cvxpy": {"formulation", "backends.base"},
+        "backends.cvxpy": {"checks", "formulation", "backends.base"},
         "backends.clarabel_direct": {"checks", "conic_form", "formulation", "backends.base", "backends.cvxpy"},
         "certificate": set(),
         "backends.ipm": {"certificate", "checks", "conic_form", "formulation", "backends.base", "backends.cvxpy"},

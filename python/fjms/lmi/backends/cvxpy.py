@@ -1,7 +1,9 @@
 """Backend ``"cvxpy"``: the reference path, ``problem.solve`` with Clarabel or CVXOPT.
 
-Owns the reference solve (cvxpy canonicalises the DPP problem at every call) and the recovery of
-CVXOPT's iteration count. Must not import the registry, the verification or the staged solve.
+Owns the reference solve (cvxpy canonicalises the DPP problem at every call), the recovery of
+CVXOPT's iteration count, and :func:`route`, which the fast backends use to send a CVXOPT request
+here. Imports checks, formulation and the backend contract only; must not import the registry,
+the verification or the staged solve.
 """
 
 from __future__ import annotations
