@@ -152,27 +152,30 @@ def _cone_rows(cones: list[tuple[str, int]]) -> int:
     return sum(n if k == "l" else n * (n + 1) // 2 for k, n in cones)
 
 
-def check_settings(settings: Mapping[str, Any]) -> list[tuple[str, float]]:
+def check_settings(settings: Mapping[str, Any], name: str = "settings") -> list[tuple[str, float]]:
     """Checked ``[(name, value)]`` for the Rust solver: unknown names, wrong types and values out of
     range (checked by the Rust core's own rules, without a solve) raise :class:`ParameterError`
-    naming the setting and its bound."""
+    naming the setting and its bound; ``name`` is the caller's argument in the messages (the
+    ``"ipm"`` backend passes ``"solver_opts"``)."""
     out = []
     for key, val in settings.items():
         if key not in DEFAULT_SETTINGS:
-            raise ParameterError(f"settings: unknown setting {key!r} (known: {', '.join(DEFAULT_SETTINGS)})")
+            raise ParameterError(f"{name}: unknown setting {key!r} (known: {', '.join(DEFAULT_SETTINGS)})")
         if key == "verbose":
             if not isinstance(val, (bool, np.bool_)):
-                raise ParameterError(f"settings: verbose must be a bool, got {val!r}")
+                raise ParameterError(f"{name}: verbose must be a bool, got {val!r}")
             out.append((key, 1.0 if val else 0.0))
             continue
         if isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating)):
-            raise ParameterError(f"settings: {key} must be a number, got {val!r}")
+            raise ParameterError(f"{name}: {key} must be a number, got {val!r}")
         try:
             v = float(val)
         except OverflowError:
-            raise ParameterError(f"settings: {key} must be a finite number, got an integer too large for a float") from None
+            raise ParameterError(
+                f"{name}: {key} must be a finite number, got an integer too large for a float"
+            ) from None
         if isinstance(DEFAULT_SETTINGS[key], int) and not (math.isfinite(v) and v == int(v)):
-            raise ParameterError(f"settings: {key} must be an integer, got {val!r}")
+            raise ParameterError(f"{name}: {key} must be an integer, got {val!r}")
         out.append((key, v))
     _core.conic_check_settings(out)
     return out

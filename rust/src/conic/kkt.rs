@@ -185,11 +185,6 @@ impl Kkt {
         (self.mq, self.bhat, self.x1, self.v1) = (mq, bhat, x1, v1);
     }
 
-    /// `b̂` of the current scaling.
-    pub fn bhat(&self) -> &[f64] {
-        &self.bhat
-    }
-
     /// `[0 Âᵀ; Â −I] (dx, v) = (p, r̂)` through `H`: `dx = H⁻¹(p + Âᵀr̂)`, `v = Â dx − r̂`.
     fn solve_reduced(&mut self, d: &Data<'_>, cones: &mut [Cone], p: &[f64], r: &[f64], dx: &mut [f64], v: &mut [f64]) {
         scale(cones, false, r, &mut self.tm);

@@ -55,14 +55,10 @@ IPM_SETTINGS: dict[str, Any] = {"tol_feas": 1e-10, "tol_gap_rel": 1e-9, "tol_gap
 
 
 def _settings(solver_opts: Mapping[str, Any] | None) -> dict[str, Any]:
-    opts = dict(IPM_SETTINGS)
-    for key, val in (solver_opts or {}).items():
-        if key not in conic.DEFAULT_SETTINGS:
-            raise ParameterError(
-                f"solver_opts: unknown setting {key!r} of backend 'ipm' (known: {', '.join(conic.DEFAULT_SETTINGS)})"
-            )
-        opts[key] = val
-    conic.check_settings(opts)  # types now: bad settings are the caller's error, not "unknown"
+    """:data:`IPM_SETTINGS` overridden by ``solver_opts``, checked now (names, types, ranges): bad
+    settings, Clarabel-only keys among them, are the caller's ParameterError, not "unknown"."""
+    opts = {**IPM_SETTINGS, **(solver_opts or {})}
+    conic.check_settings(opts, name="solver_opts")
     return opts
 
 
