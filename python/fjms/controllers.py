@@ -24,15 +24,17 @@ RCMHHC failure policy (per sample k)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
 
 from . import lmi
-from .errors import SolverError, StateError
+from ._validate import flag
+from .errors import ParameterError, SolverError, StateError
 
-__all__ = ["StepRecord", "RCHCResult", "RCHC", "RCMHHC", "check_state"]
+__all__ = ["StepRecord", "RCHCResult", "RCHC", "RCMHHC", "check_deadline", "check_state"]
 
 
 def check_state(x: Any, name: str = "x") -> np.ndarray:
@@ -46,6 +48,24 @@ def check_state(x: Any, name: str = "x") -> np.ndarray:
         Not 8 entries.
     """
     return lmi.check_state(x, name)
+
+
+def check_deadline(deadline: Any, name: str = "deadline") -> float | None:
+    """None, or a per-step wall-time budget in seconds: a real number, finite and > 0 (not a bool).
+
+    Raises
+    ------
+    ParameterError
+        A bool, a non-number, NaN, ±inf or a value <= 0.
+    """
+    if deadline is None:
+        return None
+    if isinstance(deadline, (bool, np.bool_)) or not isinstance(deadline, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"{name} must be None or a number of seconds > 0, got {deadline!r}")
+    v = float(deadline)
+    if not (math.isfinite(v) and v > 0.0):
+        raise ParameterError(f"{name} must be None or finite and > 0 [s], got {deadline!r}")
+    return v
 
 
 def _check_weight(name: str, v: Any) -> float:
@@ -149,6 +169,14 @@ class StepRecord:
     backend : str
         The solve path of the controller (:data:`fjms.lmi.BACKENDS` key: ``"ipm"``, ``"cvxpy"``,
         ``"clarabel_direct"``); ``solver`` says which solver answered on it.
+    gap : float
+        Relative duality gap (pobj − dobj)/max(1, |pobj|) of the applied answer as the solver reported
+        it (NaN where unknown: fallback, RCHC's fixed steps, a backend that does not report one).
+    truncated : bool
+        The applied answer is the last iterate at the deadline (verified, not run to tolerance).
+    warm : bool
+        The applied answer came from a warm-started solve (False: cold, or a warm start that fell
+        back to cold).
     """
 
     lam: float
@@ -170,6 +198,9 @@ class StepRecord:
     message: str = ""
     ck: float = float("nan")
     backend: str = ""
+    gap: float = float("nan")
+    truncated: bool = False
+    warm: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -361,6 +392,13 @@ class RCMHHC:
     max_sigma_tries : int
         At most this many σ values per sample, >= 1.
     solver_opts : mapping, optional
+    warm_start : bool
+        Start each step's solve from the previous step's point (backend ``"ipm"``; a backend without
+        warm start runs cold and records ``warm=False``). False gives the cold solve of every step.
+    deadline : float or None
+        Seconds of wall time per step (> 0, finite). None: every solve runs to the solver's
+        tolerances. With a deadline a step that reaches it applies the last iterate if it passes
+        :func:`fjms.lmi.verify` (``truncated=True``), else the fallback (policy step 4).
     """
 
     def __init__(
@@ -378,9 +416,13 @@ class RCMHHC:
         sigma_max: float = 1e3,
         max_sigma_tries: int = 6,
         solver_opts: Mapping[str, Any] | None = None,
+        warm_start: bool = True,
+        deadline: float | None = None,
     ) -> None:
         self.dmodel = _check_dmodel(dmodel)
         self.rho_f = lmi.check_rho_f(rho_f)
+        self.warm_start = flag("warm_start", warm_start)
+        self.deadline = check_deadline(deadline)
         self.chi1, self.chi2 = lmi.check_weights(chi1, chi2)
         self.constraint_mode = lmi._check_choice("constraint_mode", constraint_mode, lmi.CONSTRAINT_MODES)
         self.form = lmi._check_choice("form", form, lmi.FORMS)
