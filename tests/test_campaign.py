@@ -721,7 +721,11 @@ def test_moving_horizon_columns_count_only_samples_that_were_run():
     from types import SimpleNamespace
 
     nan = float("nan")
+    recs = [SimpleNamespace(iterations=24, gap=2e-9, warm=False, truncated=False),
+            SimpleNamespace(iterations=7, gap=3e-5, warm=True, truncated=True),
+            SimpleNamespace(iterations=-1, gap=nan, warm=False, truncated=False)]  # the fallback sample
     res = SimpleNamespace(
+        records=recs,
         steps_run=3,
         lam=np.array([2.0, 3.0, 2.5, nan, nan]),
         sigma=np.array([0.0, 0.1, 0.0, nan, nan]),
@@ -735,3 +739,9 @@ def test_moving_horizon_columns_count_only_samples_that_were_run():
     assert (c["fallback_steps"], c["sigma_steps"]) == (1, 1)
     assert c["solve_time_median"] == pytest.approx(0.2) and c["solve_time_max"] == pytest.approx(0.3)
     assert (c["lambda_min"], c["lambda_max"]) == (2.0, 3.0)
+    assert (c["warm_steps"], c["truncated_steps"], c["iterations_total"]) == (1, 1, 31)
+    assert c["gap_max"] == 3e-5 and c["solve_time_total"] == pytest.approx(0.6)
+    none_reported = SimpleNamespace(**{**vars(res), "records": [SimpleNamespace(iterations=-1, gap=nan,
+                                                                                 warm=False, truncated=False)] * 3})
+    c = campaign._moving_horizon_columns(none_reported)
+    assert c["iterations_total"] == -1 and math.isnan(c["gap_max"])

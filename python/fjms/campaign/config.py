@@ -29,7 +29,7 @@ DELTA_DESIGNS = ("uniform", "vertices", "grid", "lhs")
 
 #: Columns that legitimately differ between runs of the same case (timing and execution bookkeeping);
 #: every other column of a row is a function of (arguments, seed, case id) only.
-EXECUTION_COLUMNS = ("wall_time", "solve_time_median", "solve_time_max", "attempts")
+EXECUTION_COLUMNS = ("wall_time", "solve_time_median", "solve_time_max", "solve_time_total", "attempts")
 
 # Case ids are spawn keys; the LHS permutation uses a separate entropy word so it never collides with them.
 _LHS_WORD = 0x4C485331
@@ -42,6 +42,22 @@ def _finite(name: str, value: Any) -> float:
         raise ParameterError(f"{name} must be a real number, got {value!r}") from None
     if isinstance(value, bool) or not math.isfinite(v):
         raise ParameterError(f"{name} must be a finite real number, got {value!r}")
+    return v
+
+
+def _deadline(value: Any) -> float | None:
+    """None, or a per-step budget in seconds: a real number (not a bool), finite and > 0.
+
+    The same rule as ``fjms.controllers.check_deadline`` (not imported: this module stays below the
+    controllers); ``tests/test_campaign_mh.py`` checks that both refuse the same values.
+    """
+    if value is None:
+        return None
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"deadline must be None or a number of seconds > 0, got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and v > 0.0):
+        raise ParameterError(f"deadline must be None or finite and > 0 [s], got {value!r}")
     return v
 
 
@@ -102,6 +118,16 @@ class CampaignConfig:
         SDP backend of the RCMHHC per-step problem (a key of ``fjms.lmi.BACKENDS``: "ipm", the
         default and ``fjms.lmi.DEFAULT_BACKEND``, "cvxpy" or "clarabel_direct"); recorded, unused by
         RCHC.
+    warm_start : bool
+        RCMHHC starts each step's solve from the previous step's point (``RCMHHC(warm_start=...)``;
+        a backend without warm start runs cold and the rows say so in ``warm_steps``).  Default True;
+        False = every step solved cold.  Recorded, unused by RCHC.
+    deadline : float or None
+        RCMHHC per-step wall-time budget [s] (``RCMHHC(deadline=...)``), finite and > 0; None (the
+        default) runs every step to the solver's tolerances.  **With a deadline the rows depend on the
+        machine's speed and load** (which steps are truncated, and so the trajectory), so they are no
+        longer a function of (arguments, seed, case id) only; with None they are.  Recorded, unused by
+        RCHC.
     """
 
     n: int
@@ -120,6 +146,8 @@ class CampaignConfig:
     # = fjms.lmi.DEFAULT_BACKEND, spelled out so that this module does not import the LMI layer
     # (tests/test_ipm_backend.py checks the two agree)
     backend: str = "ipm"
+    warm_start: bool = True
+    deadline: float | None = None
 
     def __post_init__(self) -> None:
         n = _integer("n", self.n)
@@ -166,6 +194,9 @@ class CampaignConfig:
             raise ParameterError(f"backend must be a non-empty string, got {self.backend!r}")
         if not isinstance(self.random_phase, (bool, np.bool_)):
             raise ParameterError(f"random_phase must be a bool, got {self.random_phase!r}")
+        if not isinstance(self.warm_start, (bool, np.bool_)):
+            raise ParameterError(f"warm_start must be a bool, got {self.warm_start!r}")
+        deadline = _deadline(self.deadline)
         if self.scenario is not None and not isinstance(self.scenario, Mapping):
             raise ParameterError(f"scenario must be a dict (Scenario.to_dict()) or None, got {self.scenario!r}")
         object.__setattr__(self, "n", n)
@@ -175,6 +206,8 @@ class CampaignConfig:
         object.__setattr__(self, "x0_scale", X)
         object.__setattr__(self, "W", W)
         object.__setattr__(self, "random_phase", bool(self.random_phase))
+        object.__setattr__(self, "warm_start", bool(self.warm_start))
+        object.__setattr__(self, "deadline", deadline)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-normalised arguments (tuples become lists), as written to ``campaign.json``."""

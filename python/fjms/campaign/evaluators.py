@@ -5,6 +5,29 @@ An evaluator is a picklable dataclass with ``config``, ``name``, ``batch_size``,
 ``DIR/gain.json`` and the rows' non-metric columns.  Imports config and metrics of this package and, lazily,
 ``fjms.closed_loop``, ``fjms.plant``, ``fjms.model``, ``fjms.lmi``; must not import the store, the runners or
 the worst-case search (they use evaluators, not the other way round).
+
+Columns of a row (every evaluator returns all of them; ``fjms.report`` and ``runs.parquet`` read them):
+
+* identifying (:meth:`Case.columns`): ``case_id``, ``seed``, ``delta1``, ``delta2``, ``delta_scale``,
+  ``disturbance_scale``, ``amplitude_scale``, ``phase`` [rad, NaN = the scenario's], ``x0_scale``,
+  ``x0_q1``, ``x0_dq1``, ``x0_q2``, ``x0_dq2``, ``controller``, ``constraint_mode``;
+* constraint metrics (:func:`fjms.campaign.metrics.metrics_from_trajectory`): ``peak_u_norm_1/2``,
+  ``peak_q_norm_1/2``, ``viol_steps_u1/u2/q1/q2``, ``violation_steps``, ``worst_peak_norm``,
+  ``max_violation``, ``diverged``, ``diverged_at``;
+* controller, over the samples that were run: ``lambda_min``, ``lambda_max`` (λ_k), ``sigma_steps``
+  (σ_k > 0), ``fallback_steps`` (previous gain re-used), ``solver_failures`` (status other than
+  ``optimal`` or an unverified answer; a truncated answer is verified and ``optimal``, so it is not one),
+  ``warm_steps`` (applied answer from a warm-started solve), ``truncated_steps`` (applied answer cut at
+  the deadline), ``iterations_total`` (interior-point iterations of every solve, -1 if none reported),
+  ``gap_max`` (largest relative duality gap of an applied answer, NaN where unknown); for RCHC rows the
+  gain's solve (``iterations_total``) and zero counts;
+* execution (:data:`fjms.campaign.config.EXECUTION_COLUMNS`, may differ between runs of the same case):
+  ``solve_time_median``, ``solve_time_max``, ``solve_time_total`` [s] (solver time per sample, RCHC: the
+  gain's), ``wall_time`` [s per case], ``attempts``; and ``error`` (empty, or the exception text of a case
+  that raised), ``fjms_version``.
+
+With ``CampaignConfig.deadline`` None every column but the execution ones is a function of (arguments,
+seed, case id); with a deadline, which steps are truncated depends on the machine's speed and load.
 """
 
 from __future__ import annotations
@@ -13,6 +36,7 @@ import functools
 import json
 import math
 import os
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -194,8 +218,13 @@ class FixedGainEvaluator:
             "sigma_steps": 0,
             "fallback_steps": 0,
             "solver_failures": 0,
+            "warm_steps": 0,
+            "truncated_steps": 0,
+            "iterations_total": int(rec["iterations"]) if rec.get("iterations") is not None else -1,
+            "gap_max": float("nan"),
             "solve_time_median": rec["solve_time"],
             "solve_time_max": rec["solve_time"],
+            "solve_time_total": rec["solve_time"],
             "wall_time": wall,
             "error": "",
             "fjms_version": prepared.get("fjms_version") or _package_version(),
@@ -209,15 +238,43 @@ class FixedGainEvaluator:
         return rows
 
 
+#: One RCMHHC per worker thread, re-used by consecutive cases of the same campaign: (key, controller).
+_CONTROLLER_CACHE = threading.local()
+
+
+def _moving_horizon_controller(config: CampaignConfig, base: Any, params: Any) -> Any:
+    """The RCMHHC of a campaign for this thread, built once and ``reset`` by ``closed_loop.run`` per case.
+
+    What a case changes (real stiffness, disturbance amplitude and phase, x0) is the plant's and the
+    scenario's, not the controller's: model, Ts, ρ_f, χ1, χ2, constraint mode, backend, warm start and
+    deadline are the campaign's.  Re-using the controller spares each case the model build and the RCHC
+    gain of (51) (RCMHHC's k = 0 fallback), solved once per thread; ``reset(x0)`` clears every per-run
+    state, warm start included, so a case's row does not depend on the cases the thread ran before it
+    (``tests/test_campaign_mh.py`` checks it).  Thread-local: a Dask worker may run tasks in threads.
+    """
+    from .. import closed_loop
+
+    key = json.dumps([config.to_dict(), params.as_dict()], sort_keys=True)
+    held = getattr(_CONTROLLER_CACHE, "held", None)
+    if held is not None and held[0] == key:
+        return held[1]
+    ctrl = closed_loop.build_controller(
+        "rcmhhc", base, params=params, W=config.W, backend=config.backend, warm_start=config.warm_start,
+        deadline=config.deadline,
+    )
+    _CONTROLLER_CACHE.held = (key, ctrl)
+    return ctrl
+
+
 @dataclass
 class MovingHorizonEvaluator:
     """RCMHHC cases, one per task: ``fjms.closed_loop.run(controller, scenario)`` on the nonlinear plant.
 
-    Per case: the case's Scenario (see :class:`Case`), a fresh controller from
-    ``closed_loop.build_controller("rcmhhc", ...)``, and the closed loop of eq. (58)-(60).  The row records
-    the constraint metrics plus min/max λ_k, the number of steps with σ > 0, with a fallback gain, and with a
-    solver status other than ``optimal`` or an unverified answer (``solver_failures``), and the median and
-    maximum solve time [s].
+    Per case: the case's Scenario (see :class:`Case`), the campaign's controller
+    (``closed_loop.build_controller("rcmhhc", ...)`` with the config's backend, ``warm_start`` and
+    ``deadline``; built once per worker thread, reset for each case, see :func:`_moving_horizon_controller`),
+    and the closed loop of eq. (58)-(60).  The row records the constraint metrics plus the controller's
+    per-case counts and times (module docstring, "Columns of a row").
     """
 
     config: CampaignConfig
@@ -245,9 +302,7 @@ class MovingHorizonEvaluator:
         for c in cases:
             t0 = time.perf_counter()
             sc = _case_scenario(base, c, self.config.W)
-            ctrl = closed_loop.build_controller(
-                "rcmhhc", sc, params=params, W=self.config.W, backend=self.config.backend
-            )
+            ctrl = _moving_horizon_controller(self.config, base, params)
             res = closed_loop.run(ctrl, sc, params=params, W=self.config.W)
             row = c.columns(self.config)
             row.update(metrics_from_trajectory(res.x, res.u, int(res.diverged_at), u_max=u_max, q_max=q_max))
@@ -260,6 +315,7 @@ class MovingHorizonEvaluator:
 
 
 def _moving_horizon_columns(res: Any) -> dict[str, Any]:
+    """The controller columns of a moving-horizon row from a ``ClosedLoopResult`` (and its step records)."""
     # only the samples that were run: after a divergence the rest hold status "not_run" and NaN, which is
     # neither a solver failure nor a solve time (as in ClosedLoopResult.summary)
     n = int(getattr(res, "steps_run", len(res.status)))
@@ -270,14 +326,23 @@ def _moving_horizon_columns(res: Any) -> dict[str, Any]:
     verified = np.asarray(res.verified, dtype=bool)[:n]
     status_bad = np.array([str(s) != "optimal" for s in list(res.status)[:n]], dtype=bool)
     fin = lam[np.isfinite(lam)]
+    records = list(res.records)[:n]
+    iters = [int(r.iterations) for r in records if int(r.iterations) >= 0]
+    gaps = np.array([float(getattr(r, "gap", math.nan)) for r in records], dtype=float)
+    gaps = gaps[np.isfinite(gaps)]
     return {
         "lambda_min": float(fin.min()) if fin.size else float("nan"),
         "lambda_max": float(fin.max()) if fin.size else float("nan"),
         "sigma_steps": int(np.count_nonzero(sigma > 0)),
         "fallback_steps": int(np.count_nonzero(np.asarray(res.fallback, dtype=bool)[:n])),
         "solver_failures": int(np.count_nonzero(status_bad | ~verified)),
+        "warm_steps": sum(1 for r in records if bool(getattr(r, "warm", False))),
+        "truncated_steps": sum(1 for r in records if bool(getattr(r, "truncated", False))),
+        "iterations_total": sum(iters) if iters or not records else -1,
+        "gap_max": float(gaps.max()) if gaps.size else float("nan"),
         "solve_time_median": float(np.median(st)) if st.size else float("nan"),
         "solve_time_max": float(st.max()) if st.size else float("nan"),
+        "solve_time_total": float(st.sum()),
     }
 
 
@@ -353,8 +418,13 @@ class LinearTestEvaluator:
                     "sigma_steps": 0,
                     "fallback_steps": 0,
                     "solver_failures": 0,
+                    "warm_steps": 0,
+                    "truncated_steps": 0,
+                    "iterations_total": 0,
+                    "gap_max": float("nan"),
                     "solve_time_median": 0.0,
                     "solve_time_max": 0.0,
+                    "solve_time_total": 0.0,
                     "wall_time": time.perf_counter() - t0,
                     "error": "",
                     "fjms_version": _package_version(),

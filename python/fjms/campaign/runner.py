@@ -82,6 +82,21 @@ def _versions() -> dict[str, str]:
     return out
 
 
+#: Arguments that ``campaign.json`` files written before they existed do not hold, and the value those
+#: campaigns ran with: RCMHHC solved every step cold and ran to tolerance (issue 10 added both).  RCHC
+#: rows do not depend on them, so an older RCHC campaign takes the current defaults.
+_ABSENT_ARGUMENTS = {"rcmhhc": {"warm_start": False, "deadline": None},
+                     "rchc": {"warm_start": True, "deadline": None}}
+
+
+def _stored_arguments(meta: Any) -> dict[str, Any]:
+    """The arguments of a stored ``campaign.json``, with the values implied for arguments it predates."""
+    old = meta.get("arguments", {}) if isinstance(meta, dict) else {}
+    if not isinstance(old, dict) or not old:
+        return {}
+    return {**_ABSENT_ARGUMENTS.get(old.get("controller"), {}), **old}
+
+
 def _check_meta(out: Path, config: CampaignConfig) -> None:
     meta_path = out / _META_NAME
     args = config.to_dict()
@@ -90,7 +105,7 @@ def _check_meta(out: Path, config: CampaignConfig) -> None:
             meta = json.loads(meta_path.read_text())
         except (OSError, ValueError) as exc:
             raise ParameterError(f"{meta_path} exists but cannot be read ({exc}); refusing to resume") from None
-        old = meta.get("arguments", {})
+        old = _stored_arguments(meta)
         if old != args:
             diff = sorted(k for k in set(old) | set(args) if old.get(k) != args.get(k))
             detail = ", ".join(f"{k}: stored {old.get(k)!r} vs given {args.get(k)!r}" for k in diff)
@@ -104,6 +119,10 @@ def _check_meta(out: Path, config: CampaignConfig) -> None:
         "arguments": args,
         "seed": config.seed,
         "plan_size": config.n,
+        # how RCMHHC solved its steps (also in "arguments"; unused by RCHC): with a deadline the rows depend
+        # on the machine's speed, see CampaignConfig
+        "controller_options": {"backend": config.backend, "warm_start": config.warm_start,
+                               "deadline": config.deadline, "reproducible": config.deadline is None},
         "versions": _versions(),
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "fault_env": FAULT_ENV,
@@ -127,6 +146,8 @@ def run(
     x0_scale: float = 0.0,
     W: tuple[float, float] = (0.2, 0.2),
     backend: str = "ipm",
+    warm_start: bool = True,
+    deadline: float | None = None,
     params: Any = None,
     workers: int | None = None,
     scheduler: str | None = None,
@@ -144,6 +165,9 @@ def run(
         Campaign directory (created); holds ``campaign.json``, ``store.sqlite``, ``runs.parquet``.
     n, seed, controller, constraint_mode, steps, delta, delta_scale, disturbance_scale, random_phase, x0_scale, W
         See :class:`CampaignConfig`.
+    backend, warm_start, deadline
+        How RCMHHC solves its per-step SDP (see :class:`CampaignConfig`): backend key, warm start (default
+        True), per-step deadline [s] (default None: rows reproducible); recorded in ``campaign.json``.
     scenario : closed_loop.Scenario, dict, path to a TOML file, or None
         Base scenario (None = the paper's section 6).
     params : fjms.Params, optional
@@ -205,6 +229,8 @@ def run(
         W=W,
         evaluator=name or ("fixed_gain" if controller == "rchc" else "moving_horizon"),
         backend=backend,
+        warm_start=warm_start,
+        deadline=deadline,
     )
     if config.controller == "rcmhhc" and evaluator is None:
         _check_backend(config.backend)

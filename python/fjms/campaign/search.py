@@ -223,7 +223,8 @@ def _guarantee(
     case = Case(0, (float(theta[0]), float(theta[1])), float(theta[2]), phase, (0.0,) * 8)
     sc = _case_scenario(base, case, config.W)
     ctrl = closed_loop.build_controller(controller, sc, params=params, W=config.W,
-                                        **({"backend": config.backend} if controller == "rcmhhc" else {}))
+                                        **({"backend": config.backend, "warm_start": config.warm_start,
+                                            "deadline": config.deadline} if controller == "rcmhhc" else {}))
     res = closed_loop.run(ctrl, sc, params=params, W=config.W)
     w = sc.disturbance_sequence()
     z2 = np.asarray(res.z2, dtype=float)

@@ -31,10 +31,13 @@ F*W >= 1 is refused), disturbance amplitude (pi/6)*a with a ~ U[0, A], phase ~ U
 --random-phase, and link angles ~ U[-0.01 X, 0.01 X] rad, link rates ~ U[-0.1 X, 0.1 X] rad/s (motor
 states equal to the link ones). Case i depends only on (--seed, i).
 
-Outputs in DIR: campaign.json (arguments, seed, versions, plan size), store.sqlite (durable per-case rows;
-rerunning the same command resumes and skips finished cases; other arguments are refused), runs.parquet
-(one row per case, written atomically), gain.json (RCHC: the fixed gain of (51) and its solve record),
-summary.json (as written by `fjms report DIR`).
+RCMHHC cases are solved warm (--no-warm-start / --cold: cold) and, without --deadline, to tolerance, so
+that a case's row is the same on any worker, in any order and after a resume.
+
+Outputs in DIR: campaign.json (arguments, seed, versions, plan size, backend / warm start / deadline),
+store.sqlite (durable per-case rows; rerunning the same command resumes and skips finished cases; other
+arguments are refused), runs.parquet (one row per case, written atomically), gain.json (RCHC: the fixed
+gain of (51) and its solve record), summary.json (as written by `fjms report DIR`).
 
 Fault injection for tests: FJMS_FAULT_INJECT="kill:3,raise:5,driver-kill:7,driver-int:7" (see
 fjms.campaign.faults).
@@ -110,6 +113,15 @@ def register(subparsers: Any) -> None:
     p.add_argument("--backend", default="ipm", metavar="NAME",
                    help="RCMHHC per-step SDP backend: ipm (the Rust interior-point solver, default), "
                         "cvxpy (the reference path: cvxpy + Clarabel) or clarabel_direct")
+    p.add_argument("--warm-start", action=argparse.BooleanOptionalAction, default=True,
+                   help="RCMHHC: start each step's solve from the previous step's point (default); "
+                        "--no-warm-start (or --cold) solves every step cold")
+    p.add_argument("--cold", dest="warm_start", action="store_false",
+                   help="the same as --no-warm-start")
+    p.add_argument("--deadline", type=_pos_float("--deadline"), default=None, metavar="S",
+                   help="RCMHHC per-step wall-time budget in seconds (> 0): a step that reaches it applies its "
+                        "best verified point (truncated) or the fallback; rows then depend on the machine's "
+                        "speed. Default: none, every step runs to tolerance and rows are reproducible")
     p.add_argument("--workers", type=_int_at_least("--workers", 1), default=None, metavar="W",
                    help="local worker processes (default: number of cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -204,7 +216,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             controller=args.controller, constraint_mode=args.constraint_mode, scenario=args.scenario,
             steps=args.steps, delta=args.delta, delta_scale=args.delta_scale,
             disturbance_scale=args.disturbance_scale, random_phase=args.random_phase, x0_scale=args.x0_scale,
-            backend=args.backend, workers=args.workers, scheduler=args.scheduler, connect_timeout=args.connect_timeout, progress=bar,
+            backend=args.backend, warm_start=args.warm_start, deadline=args.deadline, workers=args.workers,
+            scheduler=args.scheduler, connect_timeout=args.connect_timeout, progress=bar,
         )
     except KeyboardInterrupt:
         bar.close()
