@@ -1,4 +1,4 @@
-"""Campaign throughput (issue 5): fixed-gain (RCHC) cases per second, moving-horizon (RCMHHC) cases per hour.
+"""Campaign throughput (issues 5 and 10): fixed-gain (RCHC) cases per second, moving-horizon (RCMHHC) cases per hour.
 
 Measured in one process, against a baseline run in the same process:
 
@@ -9,20 +9,28 @@ Measured in one process, against a baseline run in the same process:
   δ ~ U[−3, 3]², random phase, x0 scale 1), each in a fresh directory: everything included (process start-up,
   planning, durable SQLite commits, compaction to runs.parquet), the RCHC gain pre-solved once (``gain.json``
   copied in) so that the SDP solve is not counted per campaign;
-* RCMHHC: ``campaign.run(controller="rcmhhc")`` with 2 workers over a few full 150-sample cases.
+* RCMHHC: ``campaign.run(controller="rcmhhc")`` over ``--mh`` cases (default 200) of the paper's scenario length
+  (150 samples; same δ, phase and x0 design), warm-started (the default) and without a deadline (reproducible
+  rows), on 1 and 2 workers (``--mh-workers``), each in a fresh directory, everything included; then a cold
+  run (``warm_start=False``) of the first ``--mh-cold`` cases (default 10) on 1 worker in this process.  Case i
+  depends only on (seed, i), so the cold cases are the first cases of the warm runs: the speed-up is the ratio
+  of the per-case wall times (and of the solver times) of the same cases, both on 1 worker, same process.
 
 Each fixed-gain figure is the median of ``--repeat`` runs (default 3; the baseline is run before each
-campaign run), so that one burst of load on a shared machine does not decide the ratio.
+campaign run), so that one burst of load on a shared machine does not decide the ratio.  The load average
+(``os.getloadavg``: 1, 5, 15 min) is printed with every figure.
 
 Usage::
 
-    python3 benches/campaign_bench.py            # N = 2000 fixed-gain cases, 4 moving-horizon cases
-    python3 benches/campaign_bench.py --quick    # N = 400, 2 moving-horizon cases
+    python3 benches/campaign_bench.py                  # N = 2000 fixed-gain cases, 200 moving-horizon cases
+    python3 benches/campaign_bench.py --quick          # N = 400, 10 moving-horizon cases, 4 cold
+    python3 benches/campaign_bench.py --n 0 --mh 40    # moving horizon only, 40 cases
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import tempfile
 import time
@@ -34,83 +42,165 @@ from fjms import campaign, plant
 from fjms.campaign.evaluators import _case_arrays
 
 
+def _load() -> str:
+    try:
+        return "load %.2f %.2f %.2f" % os.getloadavg()
+    except OSError:  # not available on this platform
+        return "load unknown"
+
+
+def _positive_workers(text: str) -> list[int]:
+    try:
+        out = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--mh-workers must be integers like 1,2, got {text!r}") from None
+    if not out or min(out) < 1:
+        raise argparse.ArgumentTypeError(f"--mh-workers must be integers >= 1 like 1,2, got {text!r}")
+    return out
+
+
+def _nonneg(name: str):
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if v < 0:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {v}")
+        return v
+
+    return conv
+
+
+def fixed_gain(root: Path, n: int, repeat: int) -> None:
+    kw = dict(controller="rchc", delta_scale=3.0, random_phase=True, x0_scale=1.0)
+    # the gain of (51), solved once and shared by every fixed-gain campaign below
+    t0 = time.perf_counter()
+    seed_dir = root / "seed"
+    campaign.run(seed_dir, 1, 0, workers=1, **kw)
+    t_gain = time.perf_counter() - t0
+    gain_file = seed_dir / "gain.json"
+
+    # baseline: one direct batched call over the same cases
+    cfg = campaign.CampaignConfig(n=n, seed=1, evaluator="fixed_gain", **kw)
+    ev = campaign.FixedGainEvaluator(cfg)
+    prepared = ev.prepare(seed_dir)
+    cases = campaign.plan(cfg)
+    base = prepared["scenario"]
+    params = campaign._params(prepared["params"])
+
+    def baseline() -> float:
+        t0 = time.perf_counter()
+        x0, w, k = _case_arrays(base, cases, cfg.W, params)
+        traj = plant.simulate_fixed_gain(np.asarray(prepared["gain"]["K"]), x0, w, k, params=params,
+                                         Bw=base.Bw(params), Ts=base.Ts, substeps=base.substeps)
+        t_raw = time.perf_counter() - t0
+        if traj.states.shape != (n, base.steps + 1, 8):  # not assert: must hold under python -O too
+            raise RuntimeError(f"baseline trajectory has shape {traj.states.shape}, expected {(n, base.steps + 1, 8)}")
+        return n / t_raw
+
+    raw_rates, rates = [], {1: [], 2: []}
+    for rep in range(max(1, repeat)):
+        for workers in (1, 2):
+            raw_rates.append(baseline())
+            d = root / f"w{workers}-{rep}"
+            d.mkdir()
+            shutil.copy(gain_file, d / "gain.json")
+            t0 = time.perf_counter()
+            res = campaign.run(d, n, 1, workers=workers, **kw)
+            dt = time.perf_counter() - t0
+            if res.n_run != n or res.n_errors:  # a rate over failed or skipped cases would be meaningless
+                raise RuntimeError(f"campaign with {workers} workers ran {res.n_run}/{n} cases, {res.n_errors} errors")
+            rates[workers].append(n / dt)
+    rate_raw = float(np.median(raw_rates))
+    rates = {w: float(np.median(r)) for w, r in rates.items()}
+
+    print(f"fixed gain (RCHC), N = {n} cases, {base.steps} samples, {base.substeps} substeps "
+          f"(gain of (51) solved once in {t_gain:.2f} s, not counted below; medians of {max(1, repeat)} runs)")
+    print(f"  baseline: direct simulate_fixed_gain, 1 call : {rate_raw:9.1f} cases/s")
+    print(f"  campaign.run, 1 worker                      : {rates[1]:9.1f} cases/s  "
+          f"(ratio to baseline {rates[1] / rate_raw:.3f})")
+    print(f"  campaign.run, 2 workers                     : {rates[2]:9.1f} cases/s  "
+          f"(ratio to baseline {rates[2] / rate_raw:.3f}, to 1 worker {rates[2] / rates[1]:.3f})  [{_load()}]")
+
+
+def moving_horizon(root: Path, n_mh: int, n_cold: int, worker_counts: list[int], backend: str,
+                   steps: int | None) -> None:
+    import pandas as pd
+
+    kw = dict(controller="rcmhhc", delta_scale=3.0, random_phase=True, x0_scale=1.0, backend=backend, steps=steps)
+
+    def one(tag: str, n: int, workers: int, warm: bool) -> tuple[float, "pd.DataFrame"]:
+        d = root / tag
+        t0 = time.perf_counter()
+        res = campaign.run(d, n, 1, workers=workers, warm_start=warm, **kw)
+        dt = time.perf_counter() - t0
+        if res.n_run != n or res.n_errors:
+            raise RuntimeError(f"moving-horizon campaign {tag} ran {res.n_run}/{n} cases, {res.n_errors} errors")
+        df = pd.read_parquet(d / "runs.parquet").set_index("case_id").sort_index()
+        return n / dt * 3600.0, df
+
+    def describe(df: "pd.DataFrame") -> str:
+        S = campaign._base_scenario(campaign.CampaignConfig(n=1, seed=1, **kw)).steps
+        steps_run = np.where(df.diverged_at.to_numpy() >= 0, df.diverged_at.to_numpy(), S)
+        total = int(steps_run.sum())
+        return (f"per case {np.median(df.wall_time):.2f} s median; step solve median {np.nanmedian(df.solve_time_median) * 1e3:.2f} ms, "
+                f"max {np.nanmax(df.solve_time_max) * 1e3:.1f} ms; warm {int(df.warm_steps.sum())}/{total} steps, "
+                f"truncated {int(df.truncated_steps.sum())}, fallback {int(df.fallback_steps.sum())}, "
+                f"solver failures {int(df.solver_failures.sum())}; {df.iterations_total.sum() / max(total, 1):.1f} "
+                f"iterations per step")
+
+    S = campaign._base_scenario(campaign.CampaignConfig(n=1, seed=1, **kw)).steps
+    print(f"moving horizon (RCMHHC, backend {backend}), cases of {S} samples, delta ~ U[-3, 3]^2, random phase, "
+          f"x0 scale 1; warm start, no deadline (everything included: start-up, store, compaction)")
+    warm: dict[int, tuple[float, "pd.DataFrame"]] = {}
+    if n_mh > 0:
+        for w in worker_counts:
+            rate, df = one(f"mh-warm-w{w}", n_mh, w, True)
+            warm[w] = (rate, df)
+            print(f"  warm, {n_mh} cases, {w} worker{'s' if w > 1 else ' '}: {rate:9.0f} cases/hour  [{_load()}]")
+            print(f"      {describe(df)}")
+    if n_cold > 0:
+        rate_c, cold = one("mh-cold-w1", n_cold, 1, False)
+        print(f"  cold (warm_start=False), {n_cold} cases, 1 worker: {rate_c:9.0f} cases/hour  [{_load()}]")
+        print(f"      {describe(cold)}")
+        ref = warm.get(1)
+        if ref is None and n_cold <= n_mh:
+            # no 1-worker warm run above: the same cold cases warm now, same process
+            ref = one("mh-warm-w1-ratio", n_cold, 1, True)
+        if ref is not None:
+            same = ref[1].loc[cold.index]  # the first n_cold cases: identical inputs (case i = (seed, i))
+            wall = cold.wall_time.sum() / same.wall_time.sum()
+            solve = cold.solve_time_total.sum() / same.solve_time_total.sum()
+            peaks = ["peak_u_norm_1", "peak_u_norm_2", "peak_q_norm_1", "peak_q_norm_2"]
+            dpeak = float(np.nanmax(np.abs(cold[peaks].to_numpy(float) - same[peaks].to_numpy(float))))
+            print(f"  cold / warm on the same {len(cold)} cases, 1 worker, this process (> 1: warm is faster): "
+                  f"case wall time {wall:.2f}, solver time {solve:.2f}; peaks differ by at most {dpeak:.1e}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--n", type=int, default=None, help="fixed-gain cases (default 2000, --quick 400)")
+    ap.add_argument("--quick", action="store_true", help="N = 400 fixed-gain, 10 moving-horizon, 4 cold cases")
+    ap.add_argument("--n", type=_nonneg("--n"), default=None, help="fixed-gain cases (default 2000, --quick 400; 0 = skip)")
     ap.add_argument("--backend", default="ipm", help="RCMHHC SDP backend (default ipm, fjms.lmi.DEFAULT_BACKEND)")
-    ap.add_argument("--mh", type=int, default=None, help="moving-horizon cases (default 4, --quick 2; 0 = skip)")
+    ap.add_argument("--mh", type=_nonneg("--mh"), default=None,
+                    help="moving-horizon cases per warm run (default 200, --quick 10; 0 = skip)")
+    ap.add_argument("--mh-cold", type=_nonneg("--mh-cold"), default=None,
+                    help="moving-horizon cases of the cold run (default 10, --quick 4; 0 = skip)")
+    ap.add_argument("--mh-workers", type=_positive_workers, default=[1, 2], help="worker counts, default 1,2")
+    ap.add_argument("--steps", type=int, default=None, help="samples per moving-horizon case (default 150)")
     ap.add_argument("--repeat", type=int, default=3, help="fixed-gain runs per figure, median reported (default 3)")
     args = ap.parse_args()
-    n = args.n or (400 if args.quick else 2000)
-    n_mh = args.mh if args.mh is not None else (2 if args.quick else 4)
-    kw = dict(controller="rchc", delta_scale=3.0, random_phase=True, x0_scale=1.0)
+    n = args.n if args.n is not None else (400 if args.quick else 2000)
+    n_mh = args.mh if args.mh is not None else (10 if args.quick else 200)
+    n_cold = args.mh_cold if args.mh_cold is not None else (4 if args.quick else 10)
     root = Path(tempfile.mkdtemp(prefix="fjms_campaign_bench_"))
     try:
-        # the gain of (51), solved once and shared by every fixed-gain campaign below
-        t0 = time.perf_counter()
-        seed_dir = root / "seed"
-        campaign.run(seed_dir, 1, 0, workers=1, **kw)
-        t_gain = time.perf_counter() - t0
-        gain_file = seed_dir / "gain.json"
-
-        # baseline: one direct batched call over the same cases
-        cfg = campaign.CampaignConfig(n=n, seed=1, evaluator="fixed_gain", **kw)
-        ev = campaign.FixedGainEvaluator(cfg)
-        prepared = ev.prepare(seed_dir)
-        cases = campaign.plan(cfg)
-        base = prepared["scenario"]
-        params = campaign._params(prepared["params"])
-
-        def baseline() -> float:
-            t0 = time.perf_counter()
-            x0, w, k = _case_arrays(base, cases, cfg.W, params)
-            traj = plant.simulate_fixed_gain(np.asarray(prepared["gain"]["K"]), x0, w, k, params=params,
-                                             Bw=base.Bw(params), Ts=base.Ts, substeps=base.substeps)
-            t_raw = time.perf_counter() - t0
-            if traj.states.shape != (n, base.steps + 1, 8):  # not assert: must hold under python -O too
-                raise RuntimeError(f"baseline trajectory has shape {traj.states.shape}, expected {(n, base.steps + 1, 8)}")
-            return n / t_raw
-
-        raw_rates, rates = [], {1: [], 2: []}
-        for rep in range(max(1, args.repeat)):
-            for workers in (1, 2):
-                raw_rates.append(baseline())
-                d = root / f"w{workers}-{rep}"
-                d.mkdir()
-                shutil.copy(gain_file, d / "gain.json")
-                t0 = time.perf_counter()
-                res = campaign.run(d, n, 1, workers=workers, **kw)
-                dt = time.perf_counter() - t0
-                if res.n_run != n or res.n_errors:  # a rate over failed or skipped cases would be meaningless
-                    raise RuntimeError(f"campaign with {workers} workers ran {res.n_run}/{n} cases, {res.n_errors} errors")
-                rates[workers].append(n / dt)
-        rate_raw = float(np.median(raw_rates))
-        rates = {w: float(np.median(r)) for w, r in rates.items()}
-
-        print(f"fixed gain (RCHC), N = {n} cases, {base.steps} samples, {base.substeps} substeps "
-              f"(gain of (51) solved once in {t_gain:.2f} s, not counted below; medians of {max(1, args.repeat)} runs)")
-        print(f"  baseline: direct simulate_fixed_gain, 1 call : {rate_raw:9.1f} cases/s")
-        print(f"  campaign.run, 1 worker                      : {rates[1]:9.1f} cases/s  "
-              f"(ratio to baseline {rates[1] / rate_raw:.3f})")
-        print(f"  campaign.run, 2 workers                     : {rates[2]:9.1f} cases/s  "
-              f"(ratio to baseline {rates[2] / rate_raw:.3f}, to 1 worker {rates[2] / rates[1]:.3f})")
-
-        if n_mh == 0:
-            return
-        d = root / "mh"
-        t0 = time.perf_counter()
-        res = campaign.run(d, n_mh, 1, controller="rcmhhc", workers=2, delta_scale=3.0, random_phase=True,
-                           x0_scale=1.0, backend=args.backend)
-        dt = time.perf_counter() - t0
-        import pandas as pd
-
-        df = pd.read_parquet(d / "runs.parquet")
-        per_case = df.wall_time.to_numpy(dtype=float)
-        print(f"moving horizon (RCMHHC, backend {args.backend}), {n_mh} cases x {base.steps} samples, 2 workers: {n_mh / dt * 3600:9.1f} "
-              f"cases/hour (per case {np.median(per_case):.1f} s median, {res.n_errors} errors, "
-              f"median solve {np.nanmedian(df.solve_time_median) * 1e3:.1f} ms; ratio to RCHC campaign with "
-              f"2 workers {n_mh / dt / rates[2]:.2e})")
+        print(f"[{_load()}, {os.cpu_count()} cores]")
+        if n > 0:
+            fixed_gain(root, n, args.repeat)
+        if n_mh > 0 or n_cold > 0:
+            moving_horizon(root, n_mh, n_cold, args.mh_workers, args.backend, args.steps)
     finally:
         shutil.rmtree(root, ignore_errors=True)
 
