@@ -25,7 +25,8 @@ Three parts, each ignorant of the others' internals:
 
 Evaluators provided here: :class:`FixedGainEvaluator` (RCHC: the gain of (51) is solved once per campaign,
 cases run in batches through the Rust batched closed loop ``fjms.plant.simulate_fixed_gain``),
-:class:`MovingHorizonEvaluator` (RCMHHC, one case per task through ``fjms.closed_loop.run``) and
+:class:`MovingHorizonEvaluator` (RCMHHC, one case per task through ``fjms.closed_loop.run``; warm-started
+steps and no deadline by default, so rows are reproducible; ``CampaignConfig.warm_start``, ``.deadline``) and
 :class:`LinearTestEvaluator` (a cheap deterministic linear closed loop for testing and benchmarking the
 machinery itself).  Fault injection for tests (``FJMS_FAULT_INJECT``): see :mod:`fjms.campaign.faults`.
 
