@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from . import conic, discretize, errors, plant
 from ._core import __version__
+from .closed_loop import run_realtime
 from .errors import FjmsError, ParameterError, ScenarioError, ShapeError, SolverError, StateError
 from .params import Params
 from .plant import Trajectories, dynamics, rk4_step, simulate, simulate_fixed_gain
@@ -22,6 +23,7 @@ __all__ = [
     "rk4_step",
     "simulate",
     "simulate_fixed_gain",
+    "run_realtime",
     "FjmsError",
     "ParameterError",
     "ShapeError",

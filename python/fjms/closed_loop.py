@@ -1,16 +1,19 @@
-"""The closed loop on the nonlinear plant: :func:`run`, its :class:`ClosedLoopResult`, and :func:`build_controller`.
+"""The closed loop on the nonlinear plant: :func:`run`, :func:`run_realtime`, :class:`ClosedLoopResult`, and
+:func:`build_controller`.
 
 :func:`run` closes the loop of any controller with the ``reset(x0)`` / ``step(x) -> (K, record)`` protocol on the
 *nonlinear* two-link flexible-joint plant of eq. (3)-(4) (Rust core, :mod:`fjms.plant`) over a
 :class:`fjms.scenario.Scenario` and returns a :class:`ClosedLoopResult` with per-sample arrays. It reads as
 set-up (:func:`_set_up`, :class:`_Samples`), the step loop (:func:`_loop_per_step`, or :func:`_loop_batched` for a
-fixed gain) and the assembly of the result (:func:`_assemble`).
+fixed gain) and the assembly of the result (:func:`_assemble`).  :func:`run_realtime` is the same set-up,
+per-step loop and assembly, paced at ``scenario.Ts`` of wall-clock time by a :class:`_Clock`, with a per-step
+deadline given to the controller and the previous gain applied when a step overruns Ts.
 
 This module owns the loop and its result, not the scenario: :class:`Scenario` and its validation live in
 :mod:`fjms.scenario` and are re-exported here (``fjms.closed_loop.Scenario`` keeps working). It imports only
 :mod:`fjms.scenario`, the model/plant layer and (inside :func:`build_controller`) :mod:`fjms.controllers`; never
-campaign, report, plots or cli. (About 650 lines, a little over the ~600 guide: the result's summaries and
-long-format frame are kept beside the loop that fills its arrays.)
+campaign, report, plots or cli. (About 870 lines, over the ~600 guide: the result's summaries and long-format
+frame and the paced loop are kept beside the loop that fills their arrays.)
 
 Conventions
 -----------
@@ -24,20 +27,42 @@ Conventions
 * No NaN or infinity is ever passed to the plant: if K(k) or u(k) is non-finite the run stops *before* the
   plant call and ``diverged_at = k``; if the plant returns a non-finite x(k+1) the run stops with
   ``diverged_at = k + 1``.  Samples that were not run hold NaN (status ``"not_run"``).
+* ``compute_time[k]`` is the wall time of the ``controller.step(x(k))`` call [s] (time.perf_counter), measured by
+  both loops; ``solve_time[k]`` is what the controller reports for its solver(s) alone.
+
+Real time (:func:`run_realtime`)
+--------------------------------
+* Sample k is due at t0 + k·Ts, t0 being the wall-clock instant of sample 0 (taken after ``reset``, so a solve
+  done in ``reset`` is not timed).  The loop sleeps until the due instant; if it is already past (the previous
+  sample overran Ts), sample k is taken at once.  **The schedule is not shifted**: after an overrun the loop
+  catches up (samples back to back) until it is on the grid t0 + k·Ts again; ``sample_lag[k]`` = start of the
+  step call − due instant [s] records how late each sample was taken.
+* A step is a **deadline miss** when ``compute_time[k] > Ts``: its answer came after the next sample instant
+  was due, so the gain *applied* at sample k (``K[k]``, ``u[k] = K[k] x(k)``) is the one applied at k − 1, and
+  ``deadline_met[k] = False``.  The step record (λ_k, σ_k, status, …) still describes the controller's late
+  answer, which the controller has adopted as its own state.  At k = 0 there is no previous gain: the late
+  gain is applied and the miss is counted.  A non-finite returned gain stops the run (``diverged_at = k``)
+  whether or not it was late.
+* A controller with a ``deadline`` attribute that is None gets ``deadline = deadline_fraction · Ts`` (default
+  0.8·Ts) for the run and None again afterwards, also when the run raises; a controller with a deadline keeps
+  it; a controller without the attribute just runs.
+* :func:`run` is not paced: ``deadline_met`` is all True, ``deadline_misses`` 0, ``realtime`` False,
+  ``sample_lag`` NaN; ``compute_time`` is still measured.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from . import model, plant
-from ._validate import real_array
+from ._validate import real_array, real_scalar
 from .errors import ParameterError, ShapeError, StateError
 from .params import Params, params_or_default
 from .scenario import CONSTRAINT_MODES, MAX_STEPS, Scenario, _check_scenario  # noqa: F401 (re-exported)
@@ -46,6 +71,7 @@ __all__ = [
     "Scenario",
     "ClosedLoopResult",
     "run",
+    "run_realtime",
     "build_controller",
     "CONSTRAINT_MODES",
     "CONTROLLER_NAMES",
@@ -53,6 +79,9 @@ __all__ = [
 
 #: Names understood by :func:`build_controller`.
 CONTROLLER_NAMES = ("rchc", "rcmhhc")
+
+#: run_realtime: a controller without a deadline gets this fraction of Ts as its per-step budget.
+DEFAULT_DEADLINE_FRACTION = 0.8
 
 #: Step-record statuses meaning "the applied gain is a verified optimum of this (or, RCHC, the one) solve".
 _SOLVED_STATUSES = ("optimal", "fixed")
@@ -105,8 +134,25 @@ class ClosedLoopResult:
     diverged_at : int
         −1 if the run completed; otherwise the first sample j whose state x(j) is non-finite or whose gain or
         input is non-finite (no plant call was made with it).  Arrays hold NaN from there on.
+    compute_time : ndarray (S,)
+        Wall time of each ``controller.step`` call [s] (NaN where no step was called); compare ``solve_time``,
+        the solver's share as the controller reports it.
+    deadline_met : ndarray (S,) bool
+        False where :func:`run_realtime` counted a miss (``compute_time[k] > Ts``; the previous gain was
+        applied, see the module notes).  Always True for :func:`run` and for samples that were not run.
+    truncated : ndarray (S,) bool
+        The step record's ``truncated`` (the controller applied a verified answer cut at its deadline).
+    sample_lag : ndarray (S,)
+        :func:`run_realtime`: start of the step call minus its due instant t0 + k·Ts [s] (>= 0 up to the
+        clock's resolution; large after an overrun, while the loop catches up).  NaN for :func:`run`.
+    u_max, q_max : ndarray (2,)
+        Limits of z∞ [N·m], [rad].
     wall_time : float
         Wall-clock time of the run [s].
+    realtime : bool
+        The run was paced (:func:`run_realtime`).
+    deadline : float or None
+        The controller's per-step deadline during the run [s] (None: it has none, or :func:`run`).
     """
 
     scenario: Scenario
@@ -133,14 +179,25 @@ class ClosedLoopResult:
     dissipation_bound: float
     energy_gain: np.ndarray
     diverged_at: int
+    compute_time: np.ndarray
+    deadline_met: np.ndarray
+    truncated: np.ndarray
+    sample_lag: np.ndarray
     u_max: np.ndarray = field(default_factory=lambda: np.array([100.0, 50.0]))
     q_max: np.ndarray = field(default_factory=lambda: np.array([0.15, 0.15]))
     wall_time: float = 0.0
+    realtime: bool = False
+    deadline: float | None = None
 
     @property
     def steps_run(self) -> int:
         """Number of samples whose input was applied (S unless the run diverged)."""
         return self.scenario.steps if self.diverged_at < 0 else self.diverged_at
+
+    @property
+    def deadline_misses(self) -> int:
+        """Number of samples with ``deadline_met`` False (0 for :func:`run`)."""
+        return int(np.count_nonzero(~self.deadline_met))
 
     def violations(self) -> dict[str, list[int]]:
         """Samples k at which |z∞,i(k)| > 1, per constraint (keys u1, u2, q1, q2)."""
@@ -160,8 +217,19 @@ class ClosedLoopResult:
             Samples with |z∞,i(k)| > 1 (strict, no tolerance).
         lambda : {min, max, final}
             λ_k over the run.
-        sigma_steps, fallback_steps : list of k
-            σ_k > 0; the previous (certified) gain was re-used.
+        sigma_steps, fallback_steps, truncated_steps : list of k
+            σ_k > 0; the previous (certified) gain was re-used; the applied answer was cut at the controller's
+            deadline (verified, not run to tolerance).
+        n_fallback, n_truncated : int
+            Their counts.
+        realtime, deadline_s, deadline_misses, deadline_missed_steps
+            Whether the run was paced (:func:`run_realtime`), the controller's deadline [s] (None: none), the
+            number of misses (compute time > Ts: the previous gain was applied) and their k (0 and [] for
+            :func:`run`, which is not paced).
+        compute_time_ms : {median, p95, max}
+            Wall time of the ``step`` calls [ms] (all samples that were run; max = the worst step).
+        max_sample_lag_ms : float or None
+            Largest delay of a sample behind its due instant t0 + k·Ts [ms] (None for :func:`run`).
         solver_failures : list of k
             No verified solve produced the applied gain: status not "optimal"/"fixed" (e.g. "fallback") or
             verified False.
@@ -188,6 +256,10 @@ class ClosedLoopResult:
         st = self.solve_time[:n] * 1e3
         solved = np.isfinite(st) & (st > 0)
         st = st[solved] if solved.any() else st  # RCHC solves once: statistics over the samples that solved
+        ct = self.compute_time[np.isfinite(self.compute_time)] * 1e3  # every step called (a diverging one too)
+        lag = self.sample_lag[np.isfinite(self.sample_lag)] * 1e3
+        truncated = [int(k) for k in np.flatnonzero(self.truncated[:n])]
+        fallback = [int(k) for k in np.flatnonzero(self.fallback[:n])]
         last = self.x[n]
         return {
             "peak_u_norm": [peak(0), peak(1)],
@@ -199,7 +271,10 @@ class ClosedLoopResult:
                 "final": fin(self.lam[n - 1]) if n else None,
             },
             "sigma_steps": [int(k) for k in np.flatnonzero(self.sigma[:n] > 0)],
-            "fallback_steps": [int(k) for k in np.flatnonzero(self.fallback[:n])],
+            "fallback_steps": fallback,
+            "truncated_steps": truncated,
+            "n_fallback": len(fallback),
+            "n_truncated": len(truncated),
             "solver_failures": [
                 k for k in range(n) if self.status[k] not in _SOLVED_STATUSES or not self.verified[k]
             ],
@@ -209,6 +284,16 @@ class ClosedLoopResult:
                 "max": fin(np.max(st)) if st.size else None,
                 "samples_with_solves": int(solved.sum()),
             },
+            "compute_time_ms": {
+                "median": fin(np.median(ct)) if ct.size else None,
+                "p95": fin(np.percentile(ct, 95)) if ct.size else None,
+                "max": fin(np.max(ct)) if ct.size else None,
+            },
+            "realtime": bool(self.realtime),
+            "deadline_s": None if self.deadline is None else fin(self.deadline),
+            "deadline_misses": self.deadline_misses,
+            "deadline_missed_steps": [int(k) for k in np.flatnonzero(~self.deadline_met)],
+            "max_sample_lag_ms": fin(np.max(lag)) if lag.size else None,
             "final_state_norm": fin(np.linalg.norm(last)) if np.all(np.isfinite(last)) else None,
             "final_state": [fin(v) for v in last],
             "diverged_at": int(self.diverged_at),
@@ -229,7 +314,8 @@ class ClosedLoopResult:
 
         Columns: controller, k, t, x1…x8 (= x(k)), u1, u2, K11…K18, K21…K28, z2_1, z2_2, zinf_1…zinf_4,
         w1, w2, k1, k2 (real stiffness), lambda, rho, sigma, ellipsoid, solve_time [s], status, verified,
-        fallback, certified.  The final state x(S) is not a row (it has no input); it is ``self.x[-1]``.
+        fallback, certified, truncated, compute_time [s], deadline_met.  The final state x(S) is not a row (it
+        has no input); it is ``self.x[-1]``.
         """
         import pandas as pd
 
@@ -259,6 +345,9 @@ class ClosedLoopResult:
         cols["verified"] = self.verified
         cols["fallback"] = self.fallback
         cols["certified"] = self.certified
+        cols["truncated"] = self.truncated
+        cols["compute_time"] = self.compute_time
+        cols["deadline_met"] = self.deadline_met
         return pd.DataFrame(cols)
 
 
@@ -399,6 +488,9 @@ def run(
     Returns
     -------
     ClosedLoopResult
+        ``compute_time`` holds the wall time of every ``step`` call; the run is not paced, so nothing can miss
+        a deadline: ``deadline_met`` is all True, ``deadline_misses`` 0, ``realtime`` False (see
+        :func:`run_realtime` for the paced loop).
 
     Raises
     ------
@@ -415,19 +507,70 @@ def run(
         naming the sample k.
     """
     scenario, params = _check_run_arguments(controller, scenario, params, progress, batched)
-    t_start = time.perf_counter()
-    setup = _set_up(scenario, params, W)
-    samples = _Samples(scenario.steps, setup.x0)
-    try:
-        controller.reset(setup.x0.copy())
-    except Exception as e:
-        e.add_note("fjms.closed_loop.run: controller.reset(x0) failed")
-        raise
+    t_start, setup, samples = _start(controller, scenario, params, W, "run")
     if batched is None:
         batched = _is_fixed_gain(controller)
     loop = _loop_batched if batched else _loop_per_step
     diverged_at = loop(controller, scenario, params, setup, samples, progress)
     return _assemble(scenario, params, setup, samples, diverged_at, t_start)
+
+
+def run_realtime(
+    controller: Any,
+    scenario: Scenario | None = None,
+    *,
+    params: Params | None = None,
+    W: tuple[float, float] = (0.2, 0.2),
+    progress: Callable[[int, int], None] | None = None,
+    deadline_fraction: float = DEFAULT_DEADLINE_FRACTION,
+) -> ClosedLoopResult:
+    """:func:`run` paced at ``scenario.Ts`` of wall-clock time, with a per-step deadline and deadline misses.
+
+    The plant, the disturbance, the stiffness schedule and the result are those of :func:`run` (always the
+    per-step loop, never the batched one).  Sample k is taken at t0 + k·Ts (sleeping until then), the
+    ``controller.step(x(k))`` call is timed (``compute_time[k]``), and a step that took longer than Ts is a
+    miss: the previous sample's gain is applied at k (k = 0: the late gain, the miss still counted) and
+    ``deadline_met[k] = False``.  The schedule is not shifted after an overrun (see the module notes, "Real
+    time").  The plant integration itself takes microseconds per sample.
+
+    Parameters
+    ----------
+    controller
+        As for :func:`run`.  If it has a ``deadline`` attribute that is None, it is set to
+        ``deadline_fraction · scenario.Ts`` [s] for the run and restored to None afterwards (also when the run
+        raises); a deadline already set is kept; without the attribute the controller just runs.
+    scenario, params, W, progress
+        As for :func:`run` (``progress`` is called inside the paced loop: keep it cheap).
+    deadline_fraction : float
+        Share of Ts given to a controller without a deadline, 0 < deadline_fraction <= 1 (default 0.8).
+
+    Returns
+    -------
+    ClosedLoopResult
+        With ``realtime=True``, ``deadline`` the controller's deadline during the run (None without the
+        attribute), ``compute_time``, ``deadline_met``, ``deadline_misses`` and ``sample_lag``.
+
+    Raises
+    ------
+    fjms.errors.ParameterError
+        As :func:`run`; ``deadline_fraction`` not a real number in (0, 1]; a controller ``deadline`` that is
+        neither None nor a number, or that cannot be set.
+    fjms.errors.ScenarioError
+        ``scenario`` is not a :class:`Scenario`.
+    fjms.errors.StateError
+        Whatever the controller raises propagates, with a note naming the sample k.
+    """
+    scenario, params = _check_run_arguments(controller, scenario, params, progress, None)
+    fraction = real_scalar("deadline_fraction", deadline_fraction, " in (0, 1]")
+    if not 0.0 < fraction <= 1.0:  # NaN fails too
+        raise ParameterError(f"deadline_fraction must be in (0, 1] (a share of Ts), got {deadline_fraction!r}")
+    with _deadline_for_run(controller, fraction * scenario.Ts) as deadline:
+        t_start, setup, samples = _start(controller, scenario, params, W, "run_realtime")
+        diverged_at = _loop_per_step(controller, scenario, params, setup, samples, progress,
+                                     clock=_Clock(scenario.Ts))
+    res = _assemble(scenario, params, setup, samples, diverged_at, t_start)
+    res.realtime, res.deadline = True, deadline
+    return res
 
 
 # ------------------------------------------------------------------------------------------ run: set-up
@@ -470,6 +613,63 @@ def _set_up(scenario: Scenario, params: Params, W: Any) -> _SetUp:
     )
 
 
+def _start(controller: Any, scenario: Scenario, params: Params, W: Any, who: str) -> tuple[float, _SetUp, _Samples]:
+    """The start of a run: its clock, the set-up, the empty per-sample arrays and ``controller.reset(x0)``."""
+    t_start = time.perf_counter()
+    setup = _set_up(scenario, params, W)
+    samples = _Samples(scenario.steps, setup.x0)
+    try:
+        controller.reset(setup.x0.copy())
+    except Exception as e:
+        e.add_note(f"fjms.closed_loop.{who}: controller.reset(x0) failed")
+        raise
+    return t_start, setup, samples
+
+
+@contextlib.contextmanager
+def _deadline_for_run(controller: Any, default: float) -> Iterator[float | None]:
+    """Give a controller whose ``deadline`` is None the deadline ``default`` [s] while the block runs (restored
+    to None afterwards, whatever happens); yields the deadline in force (None: the controller has none)."""
+    if not hasattr(controller, "deadline"):
+        yield None
+        return
+    old = controller.deadline
+    if old is not None:
+        v = real_scalar("controller.deadline", old, " (seconds) or None")
+        yield v
+        return
+    try:
+        controller.deadline = default
+    except (AttributeError, TypeError) as e:
+        raise ParameterError(f"controller.deadline is None and cannot be set to {default:g} s: {e}") from None
+    try:
+        yield default
+    finally:
+        controller.deadline = None
+
+
+class _Clock:
+    """The wall-clock schedule of :func:`run_realtime`: sample k is due at t0 + k·Ts (``time.perf_counter``).
+
+    ``wait(k)`` sleeps until the due instant (at once if it is past: the schedule is never shifted) and returns
+    how late the sample is taken [s]; the first call fixes t0.
+    """
+
+    def __init__(self, Ts: float) -> None:
+        self.Ts = Ts
+        self.t0: float | None = None
+
+    def wait(self, k: int) -> float:
+        now = time.perf_counter()
+        if self.t0 is None:
+            self.t0 = now - k * self.Ts
+        due = self.t0 + k * self.Ts
+        while now < due:  # sleep() may wake a little early
+            time.sleep(due - now)
+            now = time.perf_counter()
+        return now - due
+
+
 class _Samples:
     """The per-sample arrays a run fills (NaN / False / ``"not_run"`` where no sample was taken)."""
 
@@ -488,9 +688,15 @@ class _Samples:
         self.certified = np.zeros(S, dtype=bool)
         self.status = ["not_run"] * S
         self.records: list[Any] = []
+        self.truncated = np.zeros(S, dtype=bool)
+        self.compute_time = np.full(S, np.nan)
+        self.deadline_met = np.ones(S, dtype=bool)
+        self.sample_lag = np.full(S, np.nan)
 
-    def take(self, k: int, K: Any, record: Any) -> np.ndarray:
-        """Check the controller's answer at sample k, store it, and return K as a (2, 8) float array."""
+    def take(self, k: int, answer: tuple[Any, Any, float]) -> np.ndarray:
+        """Check the controller's answer (K, record, compute time) at sample k, store it, and return K as a
+        (2, 8) float array."""
+        K, record, self.compute_time[k] = answer
         K = real_array("the gain K returned by controller.step", K, f" at k={k}")
         if K.shape != (2, 8):
             raise ShapeError(f"controller returned a gain K of shape {K.shape} at k={k}, expected (2, 8)")
@@ -503,22 +709,27 @@ class _Samples:
         self.verified[k] = _rec_bool(record, "verified", k)
         self.fallback[k] = _rec_bool(record, "fallback", k)
         self.certified[k] = _rec_bool(record, "certified", k)
+        self.truncated[k] = _rec_bool(record, "truncated", k)
         self.status[k] = str(_rec(record, "status", "unknown"))
         self.records.append(record)
         return K
 
 
-def _call_step(controller: Any, k: int, x: np.ndarray, Ts: float):
-    """``controller.step(x)`` at sample k; a failure gets a note naming k, a bad return a ParameterError."""
+def _call_step(controller: Any, k: int, x: np.ndarray, Ts: float) -> tuple[Any, Any, float]:
+    """``controller.step(x)`` at sample k and its wall time [s]: (K, record, seconds); a failure gets a note
+    naming k, a bad return a ParameterError."""
+    xc = x.copy()
+    t = time.perf_counter()
     try:
-        out = controller.step(x.copy())
+        out = controller.step(xc)
     except Exception as e:
-        e.add_note(f"fjms.closed_loop.run: controller.step failed at sample k={k} (t={k * Ts:.4g} s)")
+        e.add_note(f"fjms.closed_loop: controller.step failed at sample k={k} (t={k * Ts:.4g} s)")
         raise
+    dt = time.perf_counter() - t
     if not isinstance(out, (tuple, list)) or len(out) != 2:
         raise ParameterError(f"controller.step(x) must return a tuple (K, record), got {type(out).__name__} "
                              f"at k={k}")
-    return out
+    return out[0], out[1], dt
 
 
 # ------------------------------------------------------------------------------------------ run: the loop
@@ -526,8 +737,7 @@ def _loop_batched(controller: Any, scenario: Scenario, params: Params, setup: _S
                   progress: Callable[[int, int], None] | None) -> int:
     """The gain of step(x(0)) over the whole run in one Rust call; returns diverged_at (−1: none)."""
     S, Ts = scenario.steps, scenario.Ts
-    K, record = _call_step(controller, 0, s.X[0], Ts)
-    K = s.take(0, K, record)
+    K = s.take(0, _call_step(controller, 0, s.X[0], Ts))
     if not np.all(np.isfinite(K)):
         return 0
     traj = plant.simulate_fixed_gain(
@@ -548,8 +758,7 @@ def _loop_batched(controller: Any, scenario: Scenario, params: Params, setup: _S
         s.X[d] = np.nan  # the plant's non-finite state, normalised to NaN
     for k in range(1, n_applied):
         # Real per-sample records (e.g. the ellipsoid value at x(k)); the gain must not change.
-        Kk, rec_k = _call_step(controller, k, s.X[k], Ts)
-        Kk = s.take(k, Kk, rec_k)
+        Kk = s.take(k, _call_step(controller, k, s.X[k], Ts))
         if not np.array_equal(Kk, K):
             raise StateError(
                 f"closed_loop.run(batched=True): the controller's gain changed at k={k}; "
@@ -563,16 +772,29 @@ def _loop_batched(controller: Any, scenario: Scenario, params: Params, setup: _S
 
 
 def _loop_per_step(controller: Any, scenario: Scenario, params: Params, setup: _SetUp, s: _Samples,
-                   progress: Callable[[int, int], None] | None) -> int:
-    """step(x(k)) and one plant sample per k; returns diverged_at (−1: none)."""
+                   progress: Callable[[int, int], None] | None, clock: _Clock | None = None) -> int:
+    """step(x(k)) and one plant sample per k; returns diverged_at (−1: none).
+
+    With a ``clock`` (:func:`run_realtime`) sample k waits for its due instant, and a step slower than Ts is a
+    miss: the gain applied at k − 1 is applied again (module notes, "Real time").
+    """
     S, Ts = scenario.steps, scenario.Ts
+    applied: np.ndarray | None = None  # the gain applied at the previous sample
     for k in range(S):
+        if clock is not None:
+            s.sample_lag[k] = clock.wait(k)
         x = s.X[k]
-        K, record = _call_step(controller, k, x, Ts)
-        K = s.take(k, K, record)
+        K = s.take(k, _call_step(controller, k, x, Ts))
+        if not np.all(np.isfinite(K)):
+            return k
+        if clock is not None and s.compute_time[k] > Ts:
+            s.deadline_met[k] = False
+            if applied is not None:  # k = 0: nothing older to apply, the late gain is used
+                K = s.Ks[k] = applied
+        applied = K
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below
             u = K @ x
-        if not (np.all(np.isfinite(K)) and np.all(np.isfinite(u))):
+        if not np.all(np.isfinite(u)):
             return k
         s.U[k] = u
         x_next = np.asarray(
@@ -642,6 +864,10 @@ def _assemble(scenario: Scenario, params: Params, setup: _SetUp, s: _Samples, di
         dissipation_bound=dissipation_bound,
         energy_gain=energy_gain,
         diverged_at=diverged_at,
+        compute_time=s.compute_time,
+        deadline_met=s.deadline_met,
+        truncated=s.truncated,
+        sample_lag=s.sample_lag,
         u_max=setup.u_max,
         q_max=setup.q_max,
         wall_time=time.perf_counter() - t_start,
