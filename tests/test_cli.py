@@ -7,6 +7,7 @@ import math
 import struct
 import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,7 +45,8 @@ def recomputed_violations(df: pd.DataFrame) -> dict[str, list[int]]:
     return {name: [int(k) for k in df.loc[np.abs(df[col]) / m > 1.0, "k"]] for name, (col, m) in lim.items()}
 
 
-def check_outputs(out: Path, controllers: tuple[str, ...], steps: int) -> tuple[dict, pd.DataFrame]:
+def check_outputs(out: Path, controllers: tuple[str, ...], steps: int,
+                  realtime: bool = False) -> tuple[dict, pd.DataFrame]:
     for f in ["summary.json", "trajectories.parquet", *FIGS]:
         assert (out / f).is_file() and (out / f).stat().st_size > 0, f
     for f in FIGS:
@@ -80,6 +82,17 @@ def check_outputs(out: Path, controllers: tuple[str, ...], steps: int) -> tuple[
         for key in ("median", "p95", "max"):
             assert s["solve_time_ms"][key] is not None and s["solve_time_ms"][key] >= 0
         assert isinstance(s["final_state_norm"], float) and s["diverged_at"] == -1
+        # step wall times and deadline misses (a run that is not paced misses nothing)
+        ct = d["compute_time"].to_numpy()
+        assert np.all(np.isfinite(ct)) and np.all(ct > 0)
+        assert s["compute_time_ms"]["max"] == pytest.approx(1e3 * ct.max())
+        assert s["realtime"] is realtime and summary["arguments"]["realtime"] is realtime
+        assert s["deadline_missed_steps"] == [int(k) for k in d.loc[~d["deadline_met"], "k"]]
+        assert s["deadline_misses"] == len(s["deadline_missed_steps"])
+        if not realtime:
+            assert s["deadline_misses"] == 0 and s["deadline_s"] is None
+        assert s["truncated_steps"] == [int(k) for k in d.loc[d["truncated"], "k"]]
+        assert s["n_truncated"] == len(s["truncated_steps"]) and s["n_fallback"] == len(s["fallback_steps"])
     return summary, df
 
 
@@ -146,8 +159,9 @@ def _lqr(r: float) -> np.ndarray:
 
 
 class Fixed:
-    def __init__(self, K, fail_at=None, nan_at=None):
+    def __init__(self, K, fail_at=None, nan_at=None, sleep_at=()):
         self.K, self.fail_at, self.nan_at, self.k = K, fail_at, nan_at, 0
+        self.sleep_at = set(sleep_at)
 
     def reset(self, x0):
         self.k = 0
@@ -156,6 +170,8 @@ class Fixed:
         k, self.k = self.k, self.k + 1
         if k == self.fail_at:
             raise SolverError("no verified solution and no certified fallback")
+        if k in self.sleep_at:
+            time.sleep(0.1)  # ten periods of Ts = 0.01 s
         K = self.K.copy()
         if k == self.nan_at:
             K[0, 0] = math.nan
@@ -189,6 +205,44 @@ def test_paper_table_progress_and_parquet_with_cheap_controllers(tmp_path, capsy
     assert summary["scenario"] == closed_loop.Scenario().to_dict()
     assert summary["arguments"]["controller"] == "both"
     json.dumps(summary, allow_nan=False)
+
+
+def test_paper_realtime_reports_misses_with_cheap_controllers(tmp_path, capsys, cheap):
+    """--realtime paces the loops: a step that sleeps ten periods is a miss, in summary.json, the parquet and
+    the table; the controllers without a deadline attribute run as they are."""
+    cheap["rcmhhc"]["sleep_at"] = {3, 11}
+    f = tmp_path / "short.toml"
+    f.write_text(SHORT)
+    out = tmp_path / "o"
+    assert main(["paper", "--out", str(out), "--scenario", str(f), "--realtime"]) == 0
+    table = capsys.readouterr().out
+    summary, df = check_outputs(out, ("rchc", "rcmhhc"), 20, realtime=True)
+    s = summary["rcmhhc"]
+    assert {3, 11} <= set(s["deadline_missed_steps"])  # an instant step may miss too on a starved machine
+    assert s["compute_time_ms"]["max"] >= 100.0 and s["deadline_s"] is None  # Fixed has no deadline attribute
+    assert summary["rchc"]["realtime"] is True
+    assert "deadline [ms] / misses" in table and f"- / {s['deadline_misses']}" in table
+    assert "step ms median/p95/max" in table and "truncated / fallback" in table
+
+
+def test_paper_without_realtime_says_not_paced(tmp_path, capsys, cheap):
+    f = tmp_path / "short.toml"
+    f.write_text(SHORT)
+    assert main(["paper", "--out", str(tmp_path / "o"), "--scenario", str(f), "--controller", "rchc"]) == 0
+    assert "- (not paced)" in capsys.readouterr().out
+    check_outputs(tmp_path / "o", ("rchc",), 20)
+
+
+def test_paper_realtime_short_scenario_with_the_real_controllers(tmp_path):
+    """The RCMHHC through run_realtime: its deadline is 0.8·Ts for the run, every new field is written."""
+    f = tmp_path / "short.toml"
+    f.write_text(SHORT)
+    out = tmp_path / "rt"
+    assert main(["paper", "--out", str(out), "--scenario", str(f), "--controller", "rcmhhc", "--realtime",
+                 "--quiet"]) == 0
+    summary, df = check_outputs(out, ("rcmhhc",), 20, realtime=True)
+    s = summary["rcmhhc"]
+    assert s["deadline_s"] == pytest.approx(0.008) and s["max_sample_lag_ms"] >= 0
 
 
 def test_single_controller_and_constraint_mode(tmp_path, cheap):
@@ -267,7 +321,7 @@ def test_help_documents_the_paper_command(capsys):
     text = capsys.readouterr().out
     for word in ("--out", "--controller", "--constraint-mode", "--scenario", "--quiet", "summary.json",
                  "trajectories.parquet", "fig06.png", "w_windows", "stiffness", "x0", "Exit codes", "0 done",
-                 "2 bad arguments", "3 the run failed"):
+                 "2 bad arguments", "3 the run failed", "--realtime", "deadline miss"):
         assert word in text, word
 
 

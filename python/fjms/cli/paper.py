@@ -28,15 +28,24 @@ and the real-stiffness schedule of eq. (63).
 Outputs written to DIR:
   summary.json          per controller ("rchc", "rcmhhc"): peak_u_norm [2], peak_q_norm [2],
                         violations {u1, u2, q1, q2: lists of k with |z_inf| > 1}, lambda {min, max, final},
-                        sigma_steps, fallback_steps, solver_failures (lists of k), solve_time_ms {median, p95,
-                        max}, final_state_norm, dissipation (Theorem 1, property 3), diverged_at; plus the
-                        scenario, the command line and package versions.
+                        sigma_steps, fallback_steps, truncated_steps, solver_failures (lists of k), n_fallback,
+                        n_truncated, solve_time_ms and compute_time_ms {median, p95, max} (solver time; wall
+                        time of each step call), realtime, deadline_s, deadline_misses, deadline_missed_steps,
+                        max_sample_lag_ms, final_state_norm, dissipation (Theorem 1, property 3), diverged_at;
+                        plus the scenario, the command line and package versions.
   trajectories.parquet  long format, one row per controller and sample k: controller, k, t, x1..x8, u1, u2,
                         K11..K28, z2_1, z2_2, zinf_1..zinf_4, w1, w2, k1, k2, lambda, rho, sigma, ellipsoid,
-                        solve_time, status, verified, fallback, certified.
+                        solve_time, status, verified, fallback, certified, truncated, compute_time,
+                        deadline_met.
   fig06.png..fig12.png  Figures 6-12 of the paper: q1'', q2'' [rad/s^2], q1/q1max, q2/q2max, u1/u1max,
                         u2/u2max, lambda_k; both controllers on each axis, constraint bounds +-1 drawn.
 A summary table is printed on stdout and a progress bar over the RCMHHC samples on stderr (not with --quiet).
+
+--realtime paces both closed loops at Ts of wall-clock time (fjms.closed_loop.run_realtime): sample k is taken at
+t0 + k*Ts, a controller without a deadline (RCMHHC's default) gets 0.8*Ts per step, and a step that takes longer
+than Ts is a deadline miss (the previous gain is applied at that sample). The table and summary.json then report
+the misses, the truncated and fallback steps and the worst compute time. Without --realtime the loops run as
+fast as they can (deadline_misses 0, realtime false).
 
 The scenario defaults are the paper's (150 samples, Ts = 0.01 s, x(0) = 0, disturbance channel "link_rate",
 rho_f = 10, chi1 = 0.1, chi2 = 1). The paper gives neither the disturbance input matrix B_omega nor x(0); see
@@ -71,6 +80,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--backend", default="ipm", metavar="NAME",
                    help="per-step SDP backend of both controllers: ipm (the Rust interior-point solver, "
                         "default), cvxpy (the reference path: cvxpy + Clarabel) or clarabel_direct")
+    p.add_argument("--realtime", action="store_true",
+                   help="pace the closed loops at Ts of wall-clock time, RCMHHC with a 0.8*Ts deadline per step; "
+                        "count the steps that overran Ts (see above)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
     p.set_defaults(handler=_cmd_paper)
 
@@ -99,6 +111,14 @@ def _fmt(v: Any, spec: str = ".4f") -> str:
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
 
 
+def _deadline_cell(s: dict[str, Any]) -> str:
+    """'8.0 / 0' (the controller's deadline [ms] / the misses) for a paced run, '- (not paced)' otherwise."""
+    if not s["realtime"]:
+        return "- (not paced)"
+    d = s["deadline_s"]
+    return f"{'-' if d is None else format(d * 1e3, '.1f')} / {s['deadline_misses']}"
+
+
 def _table(summaries: dict[str, dict[str, Any]]) -> str:
     rows = [
         ("peak |u1|/u1max", lambda s: _fmt(s["peak_u_norm"][0])),
@@ -115,6 +135,10 @@ def _table(summaries: dict[str, dict[str, Any]]) -> str:
         ("fallback at k", lambda s: _ranges(s["fallback_steps"])),
         ("solver failures at k", lambda s: _ranges(s["solver_failures"])),
         ("solve ms median/p95", lambda s: "/".join(_fmt(s["solve_time_ms"][k], ".1f") for k in ("median", "p95"))),
+        ("step ms median/p95/max", lambda s: "/".join(_fmt(s["compute_time_ms"][k], ".1f")
+                                                     for k in ("median", "p95", "max"))),
+        ("truncated / fallback", lambda s: f"{s['n_truncated']} / {s['n_fallback']}"),
+        ("deadline [ms] / misses", _deadline_cell),
         ("||x(S)||", lambda s: _fmt(s["final_state_norm"], ".3e")),
         ("diverged at k", lambda s: "never" if s["diverged_at"] < 0 else str(s["diverged_at"])),
         ("wall time [s]", lambda s: _fmt(s["wall_time_s"], ".2f")),
@@ -130,7 +154,7 @@ def _table(summaries: dict[str, dict[str, Any]]) -> str:
 def _cmd_paper(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     from .. import lmi
-    from ..closed_loop import Scenario, build_controller, run
+    from ..closed_loop import Scenario, build_controller, run, run_realtime
 
     if args.backend not in lmi.BACKENDS:
         _err(f"--backend must be one of {', '.join(lmi.BACKENDS)}, got {args.backend!r}")
@@ -157,6 +181,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         return EXIT_USAGE
 
     names = ("rchc", "rcmhhc") if args.controller == "both" else (args.controller,)
+    loop = run_realtime if args.realtime else run
     results = {}
     for name in names:
         try:
@@ -172,9 +197,9 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
                 with tqdm(total=scenario.steps, desc="RCMHHC", unit="step", file=sys.stderr,
                           leave=False, dynamic_ncols=True) as bar:
-                    results[name] = run(controller, scenario, progress=lambda done, total: bar.update(1))
+                    results[name] = loop(controller, scenario, progress=lambda done, total: bar.update(1))
             else:
-                results[name] = run(controller, scenario)
+                results[name] = loop(controller, scenario)
         except KeyboardInterrupt:
             _err(f"interrupted during the {name.upper()} run; nothing was written")
             return EXIT_INTERRUPTED
@@ -214,6 +239,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
                 "constraint_mode": args.constraint_mode,
                 "scenario": None if args.scenario is None else str(args.scenario),
                 "backend": args.backend,
+                "realtime": bool(args.realtime),
             },
             "versions": _versions(),
             "runtime_s": time.perf_counter() - t0,
