@@ -453,12 +453,15 @@ def test_package_import_rules():
         "backends.cvxpy": {"checks", "formulation", "backends.base"},
         "backends.clarabel_direct": {"checks", "conic_form", "formulation", "backends.base", "backends.cvxpy"},
         "certificate": set(),
-        "backends.ipm": {"certificate", "checks", "conic_form", "formulation", "backends.base", "backends.cvxpy"},
+        "warm": {"coordinates"},
+        "backends.ipm": {"certificate", "checks", "conic_form", "formulation", "warm", "backends.base",
+                         "backends.cvxpy"},
         "backends.registry": {"backends.base", "backends.cvxpy", "backends.clarabel_direct", "backends.ipm"},
         "backends": {"backends.base", "backends.registry"},
         "verification": {"checks", "coordinates", "formulation"},
         "_verify_loop": {"checks", "coordinates", "formulation", "verification"},
-        "solve": {"checks", "coordinates", "formulation", "backends.base", "backends.registry", "verification"},
+        "solve": {"checks", "coordinates", "formulation", "backends.base", "backends.registry", "verification",
+                  "warm"},
     }
     for name, ok in allowed.items():
         path = root / (name.replace(".", "/") + ("/__init__.py" if name == "backends" else ".py"))

@@ -39,6 +39,7 @@ __all__ = [
     "STATUSES",
     "ConicSolution",
     "ConicSolver",
+    "WarmPoint",
     "check_settings",
     "normalize_cones",
     "solve",
@@ -53,6 +54,34 @@ DEFAULT_SETTINGS: dict[str, Any] = {
 
 #: Every status a solve can end with.
 STATUSES = ("optimal", "primal_infeasible", "dual_infeasible", "max_iterations", "max_time", "numerical_error")
+
+
+@dataclass(frozen=True, eq=False)
+class WarmPoint:
+    """A point of the homogeneous embedding to start a solve from (a warm start).
+
+    Attributes
+    ----------
+    x : ndarray (n,)
+    s, z : ndarray (m,)
+        ``s`` and ``z`` in the (closed) cones.
+    tau, kappa : float
+        Homogeneous variables, > 0.
+
+    Notes
+    -----
+    :attr:`ConicSolution.snapshot` of an optimal solve is one (its final iterate divided by τ,
+    so ``tau = 1``). The solve
+    starts from ``λ·point + (1 − λ)·(0, e, e, 1, 1)``, ``λ`` = the ``warm_blend`` setting (0.99),
+    which is interior whenever ``s`` and ``z`` are in the closed cones; otherwise the cold start
+    is used (``ConicSolution.warm = False``).
+    """
+
+    x: np.ndarray
+    s: np.ndarray
+    z: np.ndarray
+    tau: float
+    kappa: float
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,6 +114,11 @@ class ConicSolution:
         Seconds in the Schur build, Cholesky, NT scaling, direction solves, step lengths.
     reason : str
         Why a ``numerical_error`` was declared (empty otherwise).
+    warm : bool
+        The solve started from the given :class:`WarmPoint` (False: cold start, also when the
+        given point was not interior).
+    snapshot : WarmPoint or None
+        For ``optimal``: the warm start for the next, nearby problem (see :class:`WarmPoint`).
     """
 
     status: str
@@ -105,6 +139,8 @@ class ConicSolution:
     solve_time: float
     phase_time: tuple[float, ...] = field(default=(0.0,) * 5)
     reason: str = ""
+    warm: bool = False
+    snapshot: WarmPoint | None = None
 
     @property
     def solved(self) -> bool:
@@ -197,6 +233,15 @@ def _vector(name: str, v: Any, length: int) -> np.ndarray:
     return a
 
 
+def _finite_float(name: str, v: Any) -> float:
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"{name} must be a finite number, got {v!r}")
+    f = float(v)
+    if not math.isfinite(f):
+        raise ParameterError(f"{name} must be finite, got {v!r}")
+    return f
+
+
 def _csc(A: Any) -> Any:
     import scipy.sparse as sp
 
@@ -271,7 +316,8 @@ class ConicSolver:
         """Solves with the matrix ``A`` (same pattern as at construction)."""
         return self.solve_data(q, self._data_of(A), b, **settings)
 
-    def solve_data(self, q: Any, data: Any, b: Any, **settings: Any) -> ConicSolution:
+    def solve_data(self, q: Any, data: Any, b: Any, warm_start: WarmPoint | None = None,
+                   **settings: Any) -> ConicSolution:
         """Solves with ``A``'s values ``data`` in the pattern's (CSC) order.
 
         Parameters
@@ -279,14 +325,26 @@ class ConicSolver:
         q : array (n,)
         data : array (nnz,)
         b : array (m,)
+        warm_start : WarmPoint, optional
+            Start from this point (typically the previous problem's :attr:`ConicSolution.snapshot`)
+            instead of the cold start; wrong lengths or non-finite entries raise, a point that is
+            not interior gives the cold start (``warm=False`` in the result).
         **settings
             Any of :data:`DEFAULT_SETTINGS`; unknown keys raise :class:`ParameterError`.
         """
         m, n = self.shape
         st = check_settings(settings)
         qv, dv, bv = _vector("q", q, n), _vector("A.data", data, self.nnz), _vector("b", b, m)
+        start = None
+        if warm_start is not None:
+            if not isinstance(warm_start, WarmPoint):
+                raise ParameterError(f"warm_start must be None or a fjms.conic.WarmPoint, got {type(warm_start).__name__}")
+            start = (_vector("warm_start.x", warm_start.x, n), _vector("warm_start.s", warm_start.s, m),
+                     _vector("warm_start.z", warm_start.z, m), _finite_float("warm_start.tau", warm_start.tau),
+                     _finite_float("warm_start.kappa", warm_start.kappa))
         with self._lock:
-            r = self._inner.solve(qv, dv, bv, st)
+            r = self._inner.solve(qv, dv, bv, st, start)
+        snap = r["snapshot"]
         return ConicSolution(
             status=r["status"],
             x=r["x"],
@@ -306,6 +364,8 @@ class ConicSolver:
             solve_time=r["solve_time"],
             phase_time=tuple(r["phase_time"]),
             reason=str(r["reason"]),
+            warm=bool(r["warm"]),
+            snapshot=None if snap is None else WarmPoint(*snap),
         )
 
 

@@ -25,6 +25,7 @@ RCMHHC failure policy (per sample k)
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -48,6 +49,13 @@ def check_state(x: Any, name: str = "x") -> np.ndarray:
         Not 8 entries.
     """
     return lmi.check_state(x, name)
+
+
+#: Seconds of a deadline kept back from the solver for what follows a solve: reading the point,
+#: the back-transform and :func:`fjms.lmi.verify` (about 1 ms, ``benches/verify_bench.py``) and
+#: the controller's bookkeeping. The solver's time limit is the deadline minus the time already
+#: spent in the step minus this.
+DEADLINE_RESERVE = 0.0015
 
 
 def check_deadline(deadline: Any, name: str = "deadline") -> float | None:
@@ -436,6 +444,7 @@ class RCMHHC:
         self.max_sigma_tries = lmi._int_at_least("max_sigma_tries", max_sigma_tries, 1, 100)
         self.solver_opts = lmi.check_solver_opts(solver_opts)
         self._rchc: RCHC | None = None
+        self._warm = lmi.WarmState()
         self._reset_state()
         self._started = False
 
@@ -448,11 +457,27 @@ class RCMHHC:
         self.prev: dict[str, Any] | None = None  # last applied solution (K, N, lam, min_eig, solver)
         self.coords: lmi.Coordinates | None = None
         self.history: list[lmi.LMISolution] = []
+        self._warm.clear()
+
+    def _rchc_gain(self) -> RCHC:
+        if self._rchc is None:
+            self._rchc = RCHC(self.dmodel, self.rho_f, solver=self.solver, form=self.form, backend=self.backend,
+                              retry_solver=self.retry_solver, solver_opts=self.solver_opts)
+        return self._rchc
 
     def reset(self, x0: Any) -> None:
-        """Start a new run at k = 0 (x0 (8,) is validated; (56) is absent at k = 0, h0 set there)."""
+        """Start a new run at k = 0 (x0 (8,) is validated; (56) is absent at k = 0, h0 set there).
+
+        Clears the warm-start memory and solves the RCHC gain (51), the k = 0 fallback, here rather
+        than inside a timed step (once per controller; if (51) has no verified solution the
+        SolverError is raised only when that fallback is needed, as before).
+        """
         check_state(x0, "x0")
         self._reset_state()
+        try:
+            self._rchc_gain().solve()
+        except SolverError:
+            pass  # raised again by _fallback at k = 0 if (59) fails there too
         self._started = True
 
     def sigma_schedule(self, x: np.ndarray) -> list[float]:
@@ -482,14 +507,28 @@ class RCMHHC:
 
     # -- one sample ----------------------------------------------------------------------------
     def _attempt(self, x: np.ndarray, sigma: float, ck: float | None, solver: str,
-                 coords: lmi.Coordinates | None, retry_seeds: bool) -> lmi.LMISolution:
+                 coords: lmi.Coordinates | None, retry_seeds: bool,
+                 warm: lmi.WarmState | None = None) -> lmi.LMISolution:
         # A crashing backend/solver is "unknown" inside lmi (narrow guard around the solver call).
         return lmi.solve_rcmhhc(
             self.dmodel, x, rho_f=self.rho_f, sigma=sigma, ck=ck, chi1=self.chi1, chi2=self.chi2,
             constraint_mode=self.constraint_mode, form=self.form, solver=solver, backend=self.backend,
             solver_opts=self.solver_opts if solver == self.solver else None, coords=coords,
-            max_stages=2, retry_seeds=retry_seeds,
+            max_stages=2, retry_seeds=retry_seeds, warm=warm,
         )
+
+    def _budget(self, t_start: float) -> lmi.WarmState | None | bool:
+        """The WarmState of the next attempt: the run's memory (warm start) or a fresh one carrying
+        only the time budget (cold with a deadline), None (cold, no deadline); False when the
+        deadline leaves no time for another solve."""
+        if self.deadline is None:
+            return self._warm if self.warm_start else None
+        left = self.deadline - (time.perf_counter() - t_start) - DEADLINE_RESERVE
+        if left <= 0.0:
+            return False
+        w = self._warm if self.warm_start else lmi.WarmState()
+        w.set_time_limit(left)
+        return w
 
     def step(self, x: Any) -> tuple[np.ndarray, StepRecord]:
         """Solve (59) at x(k) with the failure policy; returns (K (2, 8) finite, StepRecord).
@@ -506,6 +545,7 @@ class RCMHHC:
         x = lmi._check_x_magnitude(check_state(x))
         if not self._started:
             raise StateError("RCMHHC.step(x) called before reset(x0): call reset(x0) to start a run")
+        t_start = time.perf_counter()
         ck = None
         if self.H_prev is not None:
             ck = max(float(x @ self.H_prev @ x) + self.h0 - self.h_prev, 0.0)
@@ -515,12 +555,20 @@ class RCMHHC:
         chosen: lmi.LMISolution | None = None
         sigma_used = 0.0
         last_solver = self.solver
+        # warm: the coordinates the kept points are in, held fixed while warm starts succeed
+        coords = self._warm.coords if (self.warm_start and self._warm.coords is not None) else self.coords
         for sigma in self.sigma_schedule(x):
-            sol = self._attempt(x, sigma, ck, self.solver, self.coords, retry_seeds=False)
+            warm = self._budget(t_start)
+            if warm is False:
+                msgs.append(f"deadline {self.deadline:g} s reached before sigma={sigma:g}")
+                break
+            sol = self._attempt(x, sigma, ck, self.solver, coords, False, warm)
             tries = [sol]
             if not sol.accepted and sol.status != "infeasible":
                 retries += 1
-                if self.retry_solver is not None:
+                if self.deadline is not None and self._budget(t_start) is False:
+                    msgs.append(f"deadline {self.deadline:g} s reached: no retry at sigma={sigma:g}")
+                elif self.retry_solver is not None:
                     tries.append(self._attempt(x, sigma, ck, self.retry_solver, sol.coordinates, False))
                 else:
                     tries.append(self._attempt(x, sigma, ck, self.solver, None, True))
@@ -539,6 +587,10 @@ class RCMHHC:
                 chosen = ok[0]
                 sigma_used = sigma
                 break
+        if self.warm_start and any(s.message.startswith("warm start abandoned") for s in attempts):
+            # a warm start stalled: the kept coordinates have gone stale; the next step starts cold
+            # in fresh coordinates (from this step's N), which anchor the warm starts after it
+            self._warm.clear()
         iters = _known_iterations(attempts)
         if chosen is not None:
             return self._apply(x, chosen, sigma_used, ck, iters, t, solves, retries, infeasible, msgs)
@@ -582,6 +634,9 @@ class RCMHHC:
             infeasible=infeasible,
             message="; ".join(msgs),
             ck=float("nan") if ck is None else float(ck),
+            gap=float(sol.gap),
+            truncated=sol.truncated,
+            warm=sol.warm,
         )
         self.k += 1
         return K.copy(), rec
@@ -590,14 +645,9 @@ class RCMHHC:
                   msgs: list[str], last_solver: str) -> tuple[np.ndarray, StepRecord]:
         """Policy step 4: re-use the previous gain (k = 0: the RCHC gain) with H_k = H_{k-1}, h_k = h_{k-1}."""
         if self.prev is None:
-            # k = 0: the previous gain of an empty history is the RCHC gain (51) (same ρ_f, form).
-            if self._rchc is None:
-                self._rchc = RCHC(self.dmodel, self.rho_f, solver=self.solver, form=self.form, backend=self.backend,
-                                  retry_solver=self.retry_solver, solver_opts=self.solver_opts)
-            res = self._rchc.solve()  # raises SolverError if there is none
-            iters = max(iters, 0) + max(res.iterations, 0)
-            t += res.solve_time
-            solves += res.solution.stages
+            # k = 0: the previous gain of an empty history is the RCHC gain (51) (same ρ_f, form),
+            # solved in reset (its iterations and time are not this step's)
+            res = self._rchc_gain().solve()  # raises SolverError if there is none
             self.prev = {"K": res.K.copy(), "N": res.N.copy(), "lam": res.lam,
                          "min_eig": res.verification.min_eig, "solver": res.solver}
             H_prev = _inv_spd(res.N)

@@ -63,6 +63,7 @@ from .conic_form import CompiledSDP, ConicData, compiled, conic_data, reference_
 from .coordinates import Coordinates, initial_coordinates, seed_coordinates, transform_matrices
 from .formulation import HinfSDP, get_sdp, lmi_blocks
 from .solve import EXCEPTION_STATUS, LMISolution, solve_rchc, solve_rcmhhc
+from .warm import WARM_MAX_ITER, WarmState
 from .verification import MIN_EIG_REL_TOL, SCHUR_TOL, Verification, ellipsoid_bounds, schur_checks, verify
 
 __all__ = [
@@ -95,4 +96,6 @@ __all__ = [
     "verify",
     "schur_checks",
     "ellipsoid_bounds",
+    "WarmState",
+    "WARM_MAX_ITER",
 ]

@@ -8,6 +8,8 @@ every other module of :mod:`fjms.lmi` may be imported here, and none of them imp
 
 from __future__ import annotations
 
+import functools
+import inspect
 import time
 from dataclasses import dataclass
 from typing import Any, Mapping
@@ -23,6 +25,7 @@ from .checks import (CONSTRAINT_MODES, FORMS, SOLVERS, _check_choice, _check_x_m
 from .coordinates import Coordinates, _back_transform, seed_coordinates, transform_matrices
 from .formulation import HinfSDP, get_sdp
 from .verification import Verification, verify
+from .warm import WarmState
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,8 +35,9 @@ class LMISolution:
     Attributes
     ----------
     status : str
-        ``"optimal"`` (solver optimal AND verification passed), ``"infeasible"`` (certificate),
-        ``"unverified"`` (solver optimal, verification failed) or ``"unknown"``.
+        ``"optimal"`` (solver optimal AND verification passed), ``"truncated"`` (the last iterate at
+        a :class:`WarmState` time limit, verification passed), ``"infeasible"`` (certificate),
+        ``"unverified"`` (a point came back, verification failed) or ``"unknown"``.
     raw_status : str
         The solver's own status word (cvxpy status or "solver_error").
     solver : str
@@ -58,6 +62,11 @@ class LMISolution:
         Number of solves performed.
     verification : Verification or None
     message : str
+    warm : bool
+        The final stage's answer came from a warm-started solve.
+    gap : float
+        Relative duality gap (pobj − dobj)/max(1, |pobj|) the solver reported for the final stage
+        (NaN where unknown).
     """
 
     status: str
@@ -78,18 +87,37 @@ class LMISolution:
     stages: int
     verification: Verification | None
     message: str = ""
+    warm: bool = False
+    gap: float = float("nan")
 
     @property
     def accepted(self) -> bool:
-        """True iff the solver said optimal and every verification check passed."""
-        return self.status == "optimal" and self.verification is not None and self.verification.passed
+        """True iff the solver said optimal (or stopped at the time limit, ``"truncated"``) and every
+        verification check passed: a point that may be applied."""
+        return (self.status in ("optimal", "truncated") and self.verification is not None
+                and self.verification.passed)
+
+    @property
+    def truncated(self) -> bool:
+        """An accepted answer that is the last iterate at the time limit, not an optimum."""
+        return self.status == "truncated"
 
 
 #: raw_status of a backend call that raised (recorded as "unknown", see :func:`_call_backend`).
 EXCEPTION_STATUS = "exception"
 
 
-def _call_backend(backend: str, sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) -> RawSolution:
+@functools.lru_cache(maxsize=32)
+def _takes_warm(fn: Any) -> bool:
+    """A backend warm-starts iff its ``solve`` takes a ``warm`` keyword (contract of :mod:`.backends.base`)."""
+    try:
+        return "warm" in inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def _call_backend(backend: str, sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None,
+                  warm: WarmState | None = None) -> RawSolution:
     """Run one backend solve; a crash of the backend or the solver is "unknown", never a solution.
 
     This is the only broad ``except`` around solver code: it covers just the backend call (cvxpy,
@@ -99,8 +127,10 @@ def _call_backend(backend: str, sdp: HinfSDP, solver: str, solver_opts: Mapping[
     and SystemExit propagate.
     """
     t0 = time.perf_counter()
+    fn = BACKENDS[backend]
     try:
-        raw = BACKENDS[backend](sdp, solver, solver_opts)
+        raw = fn(sdp, solver, solver_opts, warm=warm) if warm is not None and _takes_warm(fn) else \
+            fn(sdp, solver, solver_opts)
     except FjmsError:
         raise
     except Exception as exc:
@@ -129,6 +159,7 @@ def _one_stage(
     backend: str,
     solver_opts: Mapping[str, Any] | None,
     rho_f: float | None,
+    warm: WarmState | None = None,
 ) -> tuple[RawSolution, dict[str, Any] | None, Verification | None]:
     sdp = get_sdp(kind, form, with_56)
     Mt = transform_matrices(M, coords)
@@ -148,13 +179,16 @@ def _one_stage(
         chi1=d.get("chi1", 0.1),
         chi2=d.get("chi2", 1.0),
     )
-    raw = _call_backend(backend, sdp, solver, solver_opts)
+    if warm is not None:
+        warm.stage_coords = coords
+    raw = _call_backend(backend, sdp, solver, solver_opts, warm)
     if raw.values is None:
         return raw, None, None
     if not all(np.all(np.isfinite(np.asarray(val, dtype=float))) for val in raw.values.values()):
         # a point with NaN/inf is no point: never verified, never used to build coordinates
         raw = RawSolution("unknown", raw.raw_status, raw.solver, None, raw.iterations, raw.solve_time,
-                          (raw.message + "; " if raw.message else "") + "solver returned non-finite values")
+                          (raw.message + "; " if raw.message else "") + "solver returned non-finite values",
+                          warm=raw.warm)
         return raw, None, None
     vals = _back_transform(raw.values, coords)
     try:
@@ -180,12 +214,14 @@ def _solve(
     rho_f: float | None,
     retry_seeds: bool = False,
     max_total: int = 8,
+    warm: WarmState | None = None,
 ) -> LMISolution:
     """Solve with re-conditioning: each stage's N (if any) seeds the next stage's coordinates.
 
     Starting points: the given ``coords`` and (if none, or ``retry_seeds``) the
     :func:`seed_coordinates`; from each start up to ``max_stages`` stages. Stops at the first
-    verified optimal answer, at an infeasibility certificate, or after ``max_total`` solves.
+    verified optimal answer, at an infeasibility certificate, at the time limit of ``warm``
+    (``"truncated"``: no time for another stage), or after ``max_total`` solves.
     """
     _check_choice("solver", solver, SOLVERS)
     _check_backend(backend)
@@ -208,7 +244,7 @@ def _solve(
             stages += 1
             raw, vals, ver = _one_stage(
                 dmodel, M, c, kind=kind, form=form, with_56=with_56, data=data, solver=solver,
-                backend=backend, solver_opts=solver_opts, rho_f=rho_f,
+                backend=backend, solver_opts=solver_opts, rho_f=rho_f, warm=warm,
             )
             if raw.iterations >= 0:
                 total_it += raw.iterations
@@ -216,7 +252,7 @@ def _solve(
             total_t += raw.solve_time
             if raw.raw_status == EXCEPTION_STATUS:
                 break  # a crash is not a conditioning problem: other coordinates would not help
-            if raw.status == "infeasible" or vals is None:
+            if raw.status in ("infeasible", "truncated") or vals is None:
                 break
             if raw.status == "optimal" and ver is not None and ver.passed:
                 break
@@ -224,7 +260,7 @@ def _solve(
                 c = Coordinates.from_N(vals["N"], M, source=f"{c0.source}+stage{stage + 1}")
             except (SolverError, np.linalg.LinAlgError):
                 break
-        if raw.status == "infeasible" or (raw.status == "optimal" and ver is not None and ver.passed):
+        if raw.status in ("infeasible", "truncated") or (raw.status == "optimal" and ver is not None and ver.passed):
             break
         if raw.raw_status == EXCEPTION_STATUS or stages >= max_total:
             break
@@ -232,8 +268,8 @@ def _solve(
         raise SolverError("internal: no solve was attempted")
     if raw.status == "infeasible":
         status = "infeasible"
-    elif raw.status == "optimal" and ver is not None:
-        status = "optimal" if ver.passed else "unverified"
+    elif raw.status in ("optimal", "truncated") and ver is not None:
+        status = raw.status if ver.passed else "unverified"
     else:
         status = "unknown"
     nan = float("nan")
@@ -241,7 +277,7 @@ def _solve(
         total_it = -1
     if vals is None:
         return LMISolution(status, raw.raw_status, raw.solver, None, None, None, nan, nan, nan, None, None, nan,
-                           total_it, total_t, c, stages, None, raw.message)
+                           total_it, total_t, c, stages, None, raw.message, warm=raw.warm)
     lam2 = float(vals["lam2"])
     rho = float(vals["rho"]) if "rho" in vals else nan
     if kind == "rcmhhc":
@@ -267,7 +303,15 @@ def _solve(
         stages=stages,
         verification=ver,
         message=raw.message if ver is None or ver.passed else "; ".join(ver.reasons),
+        warm=raw.warm,
+        gap=raw.gap,
     )
+
+
+def _check_warm(warm: Any) -> WarmState | None:
+    if warm is not None and not isinstance(warm, WarmState):
+        raise ParameterError(f"warm must be None or a fjms.lmi.WarmState, got {type(warm).__name__}")
+    return warm
 
 
 def solve_rchc(
@@ -333,6 +377,7 @@ def solve_rcmhhc(
     coords: Coordinates | None = None,
     max_stages: int = 3,
     retry_seeds: bool = False,
+    warm: WarmState | None = None,
 ) -> LMISolution:
     """Solve one RCMHHC step, eq. (59): min χ1 ρ + χ2 λ² s.t. (53)-(56), (60).
 
@@ -348,6 +393,9 @@ def solve_rcmhhc(
         Objective weights.
     constraint_mode : {"paper", "consistent"}
         (54) with 1/ρ_f, or with 1/(ρ_f(1+σ)).
+    warm : WarmState, optional
+        The run's warm-start memory and time budget (issue 10), handed to a backend whose
+        ``solve`` takes ``warm`` (``"ipm"``); other backends solve cold (``LMISolution.warm`` False).
     Other parameters as in :func:`solve_rchc`.
     """
     rho_f = check_rho_f(rho_f)
@@ -374,4 +422,4 @@ def solve_rcmhhc(
         data["ck"] = float(ck)
     return _solve(dmodel, kind="rcmhhc", form=form, with_56=with_56, data=data, solver=solver, backend=backend,
                   solver_opts=solver_opts, coords=coords, max_stages=max_stages, rho_f=rho_f,
-                  retry_seeds=retry_seeds)
+                  retry_seeds=retry_seeds, warm=_check_warm(warm))

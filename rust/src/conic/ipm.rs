@@ -62,6 +62,20 @@ impl Status {
     }
 }
 
+/// A point of the embedding `(x, s, z, τ, κ)` to start a solve from (a warm start), as kept in
+/// [`Solution::snapshot`]. The solve starts from `λ·(x, s, z, τ, κ) + (1 − λ)·(0, e, e, 1, 1)`
+/// with `λ = Settings::warm_blend` (Skajaa, Andersen & Ye's warm start of the homogeneous method),
+/// which is interior for any `s, z` in the closed cone; the point need not be feasible for the new
+/// data (the embedding absorbs the residuals).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Start {
+    pub x: Vec<f64>,
+    pub s: Vec<f64>,
+    pub z: Vec<f64>,
+    pub tau: f64,
+    pub kappa: f64,
+}
+
 /// Result of one solve. For `Optimal`, `MaxIterations`, `MaxTime` and `NumericalError`, `x`,
 /// `s`, `z` are the last iterate divided by `τ` (zero if `τ` vanished); for the infeasible
 /// statuses they hold the normalised certificate (the other vectors are zero). Always finite.
@@ -95,6 +109,12 @@ pub struct Solution {
     pub phase_time: [f64; 5],
     /// Why a `NumericalError` was declared (empty otherwise).
     pub reason: &'static str,
+    /// The solve started from the given [`Start`] (false: cold start, also when the given point
+    /// was not interior).
+    pub warm: bool,
+    /// For `Optimal`: the final iterate divided by `τ` (so `τ = 1`), to warm-start the next,
+    /// nearby problem (see `Settings::warm_blend`). None otherwise.
+    pub snapshot: Option<Start>,
 }
 
 /// State and work space of the method for one pattern, reused across solves.
@@ -324,8 +344,14 @@ impl Ipm {
         }
     }
 
-    /// Solves with the given problem values.
+    /// Solves with the given problem values from the cold start.
     pub fn solve(&mut self, q: &[f64], a: &[f64], b: &[f64], st: &Settings) -> Solution {
+        self.solve_from(q, a, b, st, None)
+    }
+
+    /// Solves with the given problem values, from `start` if given and interior (its lengths are
+    /// checked by the caller), else from the cold start.
+    pub fn solve_from(&mut self, q: &[f64], a: &[f64], b: &[f64], st: &Settings, start: Option<&Start>) -> Solution {
         let t0 = Instant::now();
         let pattern = self.pattern.clone();
         let d = Data { pattern: &pattern, a, q, b };
@@ -333,6 +359,29 @@ impl Ipm {
         let (mut tau, mut kappa) = (1.0f64, 1.0f64);
         let mut iterations = 0u32;
         let nu = (self.degree + 1) as f64;
+        // a given start, blended with the unit point, is used if it is interior (the scaling
+        // factors), else the cold start
+        let mut warm = false;
+        if let Some(p) = start {
+            if p.tau > 0.0 && p.kappa > 0.0 && p.tau.is_finite() && p.kappa.is_finite() {
+                let (l, e) = (st.warm_blend, 1.0 - st.warm_blend);
+                for (o, v) in self.x.iter_mut().zip(&p.x) {
+                    *o = l * v;
+                }
+                for i in 0..self.s.len() {
+                    self.s[i] = l * p.s[i];
+                    self.z[i] = l * p.z[i];
+                }
+                Self::add_e(&self.cones, &mut self.s, e);
+                Self::add_e(&self.cones, &mut self.z, e);
+                (tau, kappa) = (l * p.tau + e, l * p.kappa + e);
+                warm = self.update_scaling();
+            }
+            if !warm {
+                (tau, kappa) = (1.0, 1.0);
+            }
+        }
+        let warm = warm;
         let finish = |ipm: &mut Ipm,
                       status: Status,
                       tau: f64,
@@ -343,6 +392,14 @@ impl Ipm {
                       why: &'static str| {
             let mut sol = ipm.result(status, tau, kappa, it, met, t0, ph, &d);
             sol.reason = why;
+            sol.warm = warm;
+            if status == Status::Optimal {
+                // scaled to τ = 1: unscaled, τ drifts down a chain of warm starts (0.02 → 0.001 over
+                // the paper scenario) and the blend's weights drift with it
+                let f = 1.0 / tau;
+                let sc = |v: &[f64]| v.iter().map(|e| e * f).collect::<Vec<f64>>();
+                sol.snapshot = Some(Start { x: sc(&ipm.x), s: sc(&ipm.s), z: sc(&ipm.z), tau: 1.0, kappa: kappa * f });
+            }
             if st.verbose && !why.is_empty() {
                 eprintln!("stopped: {why}");
             }
@@ -354,7 +411,7 @@ impl Ipm {
                 return finish(self, Status::NumericalError, tau, kappa, iterations, $met, phase, $why)
             };
         }
-        if !self.initial_point(&d, st) {
+        if !warm && !self.initial_point(&d, st) {
             let met = self.metrics(&d, tau, st);
             return finish(
                 self,
@@ -367,7 +424,7 @@ impl Ipm {
                 "initial point: factorisation failed",
             );
         }
-        if !self.update_scaling() {
+        if !warm && !self.update_scaling() {
             let met = self.metrics(&d, tau, st);
             return finish(self, Status::NumericalError, tau, kappa, 0, &met, phase, "initial point not interior");
         }
@@ -591,6 +648,8 @@ impl Ipm {
             solve_time: t0.elapsed().as_secs_f64(),
             phase_time,
             reason: "",
+            warm: false,
+            snapshot: None,
         }
     }
 }

@@ -25,7 +25,7 @@ pub mod kkt;
 pub mod problem;
 pub mod settings;
 
-pub use ipm::{Solution, Status};
+pub use ipm::{Solution, Start, Status};
 pub use problem::{ConeSpec, CscPattern};
 pub use settings::{Settings, SETTING_NAMES};
 
@@ -83,14 +83,43 @@ impl ConicSolver {
     /// cannot finish returns `MaxIterations`, `MaxTime` or `NumericalError`, never a panic.
     pub fn solve(&mut self, q: &[f64], a_data: &[f64], b: &[f64], settings: &Settings) -> Result<Solution> {
         let (n, m) = (self.n(), self.m());
-        for (name, v, len) in [("q", q, n), ("A.data", a_data, self.nnz), ("b", b, m)] {
-            if v.len() != len {
-                return Err(FjmsError::shape(name, format!("({len},)"), format!("({},)", v.len())));
-            }
-            check_finite(name, v)?;
-        }
+        check_vectors(&[("q", q, n), ("A.data", a_data, self.nnz), ("b", b, m)])?;
         Ok(self.ipm.solve(q, a_data, b, settings))
     }
+
+    /// As [`ConicSolver::solve`], from `start` (a warm start; typically the
+    /// [`Solution::snapshot`] of the previous, nearby problem). Wrong lengths or non-finite
+    /// values of `start` are errors naming them; a start that is not interior (`s` or `z` outside
+    /// the cone, `τ` or `κ` not positive) gives the cold start, with `Solution::warm = false`.
+    pub fn solve_from(
+        &mut self,
+        q: &[f64],
+        a_data: &[f64],
+        b: &[f64],
+        settings: &Settings,
+        start: &Start,
+    ) -> Result<Solution> {
+        let (n, m) = (self.n(), self.m());
+        check_vectors(&[("q", q, n), ("A.data", a_data, self.nnz), ("b", b, m)])?;
+        check_vectors(&[("start.x", &start.x, n), ("start.s", &start.s, m), ("start.z", &start.z, m)])?;
+        for (name, v) in [("start.tau", start.tau), ("start.kappa", start.kappa)] {
+            if !v.is_finite() {
+                return Err(FjmsError::param(name, "finite", v));
+            }
+        }
+        Ok(self.ipm.solve_from(q, a_data, b, settings, Some(start)))
+    }
+}
+
+/// Each `(name, values, length)`: the length, then finiteness; errors name the argument.
+fn check_vectors(list: &[(&str, &[f64], usize)]) -> Result<()> {
+    for &(name, v, len) in list {
+        if v.len() != len {
+            return Err(FjmsError::shape(name, format!("({len},)"), format!("({},)", v.len())));
+        }
+        check_finite(name, v)?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

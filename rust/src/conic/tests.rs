@@ -210,3 +210,82 @@ fn schur_complement_matches_definition() {
         }
     }
 }
+
+/// `min t  s.t.  t I − M ⪰ 0` for a symmetric `M` (k × k, row-major): the data `(a, b)` in svec.
+fn max_eig_data(k: usize, mm: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let mut eye = vec![0.0; k * k];
+    for i in 0..k {
+        eye[i * k + i] = 1.0;
+    }
+    let (mut bm, mut ai) = (vec![0.0; svec_len(k)], vec![0.0; svec_len(k)]);
+    svec(k, mm, &mut bm);
+    svec(k, &eye, &mut ai);
+    (ai.iter().map(|v| -v).collect(), bm.iter().map(|v| -v).collect())
+}
+
+#[test]
+fn warm_start_reaches_the_cold_optimum_in_fewer_iterations() {
+    let k = 4;
+    let m0 = [2.0, -1.0, 0.3, 0.0, -1.0, 2.0, -1.0, 0.1, 0.3, -1.0, 2.0, -1.0, 0.0, 0.1, -1.0, 1.5];
+    let (a, b0) = max_eig_data(k, &m0);
+    let (p, data) = csc(svec_len(k), 1, &a);
+    let mut s = ConicSolver::new(p, &[ConeSpec::Psd(k)]).unwrap();
+    let st = Settings::default();
+    let first = s.solve(&[1.0], &data, &b0, &st).unwrap();
+    assert_eq!(first.status, Status::Optimal);
+    let snap = first.snapshot.clone().expect("an optimal solve keeps a snapshot");
+    assert_eq!(snap.tau, 1.0);
+    // a nearby problem: M perturbed by 1 %
+    let m1: Vec<f64> =
+        m0.iter().enumerate().map(|(i, v)| v * (1.0 + 0.01 * ((i * 7 % 5) as f64 - 2.0) / 2.0)).collect();
+    let m1: Vec<f64> = (0..k * k).map(|i| 0.5 * (m1[i] + m1[(i % k) * k + i / k])).collect();
+    let (_, b1) = max_eig_data(k, &m1);
+    let cold = s.solve(&[1.0], &data, &b1, &st).unwrap();
+    let warm = s.solve_from(&[1.0], &data, &b1, &st, &snap).unwrap();
+    assert_eq!((cold.status, warm.status), (Status::Optimal, Status::Optimal));
+    assert!(warm.warm && !cold.warm);
+    assert!((warm.x[0] - cold.x[0]).abs() < 1e-7, "{} vs {}", warm.x[0], cold.x[0]);
+    assert!(warm.iterations < cold.iterations, "warm {} cold {}", warm.iterations, cold.iterations);
+}
+
+#[test]
+fn warm_start_checks_its_point_and_falls_back_to_cold() {
+    let k = 3;
+    let mm = [2.0, -1.0, 0.0, -1.0, 2.0, -1.0, 0.0, -1.0, 2.0];
+    let (a, b) = max_eig_data(k, &mm);
+    let (p, data) = csc(6, 1, &a);
+    let mut s = ConicSolver::new(p, &[ConeSpec::Psd(k)]).unwrap();
+    let st = Settings::default();
+    let good = s.solve(&[1.0], &data, &b, &st).unwrap().snapshot.unwrap();
+    // wrong lengths and non-finite values are errors naming the argument
+    let mut short = good.clone();
+    short.s.pop();
+    assert!(s.solve_from(&[1.0], &data, &b, &st, &short).unwrap_err().to_string().contains("start.s"));
+    let mut nan = good.clone();
+    nan.z[2] = f64::NAN;
+    assert!(s.solve_from(&[1.0], &data, &b, &st, &nan).unwrap_err().to_string().contains("start.z"));
+    let mut inf_tau = good.clone();
+    inf_tau.tau = f64::INFINITY;
+    assert!(s.solve_from(&[1.0], &data, &b, &st, &inf_tau).unwrap_err().to_string().contains("start.tau"));
+    // a point far outside the cone (and τ ≤ 0) is not used: the cold start, said so
+    let mut outside = good.clone();
+    outside.s.iter_mut().for_each(|v| *v = -100.0);
+    let mut neg_tau = good;
+    neg_tau.tau = -1.0;
+    for bad in [outside, neg_tau] {
+        let sol = s.solve_from(&[1.0], &data, &b, &st, &bad).unwrap();
+        assert_eq!(sol.status, Status::Optimal);
+        assert!(!sol.warm);
+        assert!((sol.x[0] - (2.0 + std::f64::consts::SQRT_2)).abs() < 1e-7);
+    }
+}
+
+#[test]
+fn snapshot_only_for_an_optimum() {
+    // infeasible: x ≥ 1 and x ≤ 0
+    let (p, data) = csc(2, 1, &[-1.0, 1.0]);
+    let mut s = ConicSolver::new(p, &[ConeSpec::Nonneg(2)]).unwrap();
+    let sol = s.solve(&[1.0], &data, &[-1.0, 0.0], &Settings::default()).unwrap();
+    assert_eq!(sol.status, Status::PrimalInfeasible);
+    assert!(sol.snapshot.is_none());
+}

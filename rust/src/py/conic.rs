@@ -4,7 +4,7 @@ use numpy::{IntoPyArray, PyReadonlyArray1, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::conic::{ConeSpec, ConicSolver, CscPattern, Settings, SETTING_NAMES};
+use crate::conic::{ConeSpec, ConicSolver, CscPattern, Settings, Start, SETTING_NAMES};
 use crate::error::FjmsError;
 
 fn index_vec(name: &str, a: &PyReadonlyArray1<'_, i64>) -> Result<Vec<usize>, FjmsError> {
@@ -18,6 +18,9 @@ fn index_vec(name: &str, a: &PyReadonlyArray1<'_, i64>) -> Result<Vec<usize>, Fj
 fn f64_slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> Result<&'a [f64], FjmsError> {
     a.as_slice().map_err(|_| FjmsError::shape(name, "a contiguous 1-d float64 array", format!("{:?}", a.shape())))
 }
+
+/// A warm start `(x, s, z, tau, kappa)` as Python passes it.
+type StartArg<'py> = (PyReadonlyArray1<'py, f64>, PyReadonlyArray1<'py, f64>, PyReadonlyArray1<'py, f64>, f64, f64);
 
 /// Work space of the interior-point solver for one sparsity pattern and cone list.
 #[pyclass(name = "ConicSolver", module = "fjms._core")]
@@ -74,8 +77,9 @@ impl PyConicSolver {
         self.inner.nnz()
     }
 
-    /// Solves for the values `(q, A.data, b)`; returns a dict (status, x, s, z, iterations, …).
-    #[pyo3(signature = (q, data, b, settings=Vec::new()))]
+    /// Solves for the values `(q, A.data, b)`, from `start = (x, s, z, tau, kappa)` if given (a
+    /// warm start); returns a dict (status, x, s, z, iterations, …, warm, snapshot).
+    #[pyo3(signature = (q, data, b, settings=Vec::new(), start=None))]
     fn solve<'py>(
         &mut self,
         py: Python<'py>,
@@ -83,14 +87,28 @@ impl PyConicSolver {
         data: PyReadonlyArray1<'py, f64>,
         b: PyReadonlyArray1<'py, f64>,
         settings: Vec<(String, f64)>,
+        start: Option<StartArg<'py>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let mut st = Settings::default();
         for (k, v) in &settings {
             st.set(k, *v)?;
         }
         let (q, data, b) = (f64_slice("q", &q)?, f64_slice("A.data", &data)?, f64_slice("b", &b)?);
+        let start = match &start {
+            None => None,
+            Some((x, s, z, tau, kappa)) => Some(Start {
+                x: f64_slice("start.x", x)?.to_vec(),
+                s: f64_slice("start.s", s)?.to_vec(),
+                z: f64_slice("start.z", z)?.to_vec(),
+                tau: *tau,
+                kappa: *kappa,
+            }),
+        };
         let inner = &mut self.inner;
-        let sol = py.detach(|| inner.solve(q, data, b, &st))?;
+        let sol = py.detach(|| match &start {
+            None => inner.solve(q, data, b, &st),
+            Some(p) => inner.solve_from(q, data, b, &st, p),
+        })?;
         let d = PyDict::new(py);
         d.set_item("status", sol.status.as_str())?;
         d.set_item("x", sol.x.into_pyarray(py))?;
@@ -114,6 +132,14 @@ impl PyConicSolver {
         }
         d.set_item("phase_time", sol.phase_time.to_vec())?;
         d.set_item("reason", sol.reason)?;
+        d.set_item("warm", sol.warm)?;
+        match sol.snapshot {
+            None => d.set_item("snapshot", py.None())?,
+            Some(p) => d.set_item(
+                "snapshot",
+                (p.x.into_pyarray(py), p.s.into_pyarray(py), p.z.into_pyarray(py), p.tau, p.kappa),
+            )?,
+        }
         Ok(d)
     }
 }

@@ -24,8 +24,12 @@ __all__ = ["RawSolution", "raw_outcome", "Backend"]
 class RawSolution:
     """What a solver returned, in the solve coordinates.
 
-    status is ``"optimal"``, ``"infeasible"`` (a certificate) or ``"unknown"`` (error, inaccurate,
-    anything else); raw_status is the solver's own word; values is None unless a point came back.
+    status is ``"optimal"``, ``"infeasible"`` (a certificate), ``"truncated"`` (the last iterate
+    when the time limit of a :class:`fjms.lmi.WarmState` ran out, values set, still to be
+    verified) or ``"unknown"`` (error, inaccurate, anything else); raw_status is the solver's own
+    word; values is None unless a point came back. warm says the answer came from a warm-started
+    solve; gap is the relative duality gap (pobj − dobj)/max(1, |pobj|) where the solver gives one
+    (NaN elsewhere).
     """
 
     status: str
@@ -35,6 +39,8 @@ class RawSolution:
     iterations: int
     solve_time: float
     message: str = ""
+    warm: bool = False
+    gap: float = float("nan")
 
 
 def raw_outcome(sdp: HinfSDP, raw: str, message: str) -> tuple[str, dict[str, np.ndarray] | None, str]:

@@ -35,6 +35,7 @@ from ...errors import ParameterError
 from ..certificate import check_infeasibility_certificate
 from ..conic_form import CompiledSDP, compiled
 from ..formulation import HinfSDP
+from ..warm import WarmState
 from . import cvxpy as _reference
 from .base import RawSolution, raw_outcome
 
@@ -74,7 +75,34 @@ def _workspace(comp: CompiledSDP, A: Any, cones: list) -> conic.ConicSolver:
     return ws
 
 
-def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any]) -> RawSolution:
+def _repaired(A: Any, z: np.ndarray) -> np.ndarray:
+    """``z`` projected onto the null space of ``Aᵀ`` (least squares, dense: A is a few hundred
+    rows by ~60 columns). A certificate of the previous step's data then has ``Aᵀz = 0`` on the
+    new data to rounding; whether it still certifies anything (``bᵀz < 0``, ``z ∈ K``) is for
+    :func:`check_infeasibility_certificate` to say."""
+    Ad = A.toarray()
+    y, *_ = np.linalg.lstsq(Ad, z, rcond=None)
+    return z - Ad @ y
+
+
+def _gap(sol: conic.ConicSolution) -> float:
+    """(pobj − dobj)/max(1, |pobj|) of the last iterate (NaN if not finite)."""
+    g = (sol.pobj - sol.dobj) / max(1.0, abs(sol.pobj))
+    return g if np.isfinite(g) else float("nan")
+
+
+def _values(comp: CompiledSDP, sdp: HinfSDP, sol: conic.ConicSolution, iters: int, detail: str) -> tuple:
+    """(status, values, message) of a point ``sol.x`` read through cvxpy's primal map."""
+    if comp.unpack_primal(sol.x):  # cvxpy's own map, read off once and checked bit for bit
+        raw = "optimal"
+    else:
+        res = SimpleNamespace(status="Solved", x=sol.x, z=sol.z, s=sol.s, obj_val=sol.pobj,
+                              solve_time=sol.solve_time, iterations=iters)
+        raw = comp.unpack(res)
+    return raw_outcome(sdp, raw, detail)
+
+
+def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState | None) -> RawSolution:
     sdp = comp.sdp
     t0 = time.perf_counter()
     cd = comp.conic_data()
@@ -82,26 +110,58 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any]) -> RawSolution:
         cones = conic.normalize_cones(cd.cones)
     except ParameterError as exc:  # a cone the interior-point solver does not handle
         return RawSolution("unknown", "unsupported_cone", NAME, None, -1, time.perf_counter() - t0, str(exc))
-    sol = _workspace(comp, cd.A, cones).solve_data(cd.q, cd.A.data, cd.b, **opts)
-    iters = sol.iterations
-    detail = f"gap_rel={sol.gap_rel:.1e} res=({sol.res_primal:.1e}, {sol.res_dual:.1e})"
+    if warm is not None:
+        z_prev = warm.certificate(sdp)
+        if z_prev is not None and z_prev.shape == cd.b.shape:
+            chk = check_infeasibility_certificate(cd.A, cd.b, _repaired(cd.A, z_prev), cones)
+            if chk.passed:
+                return RawSolution("infeasible", "primal_infeasible", NAME, None, 0, time.perf_counter() - t0,
+                                   "previous certificate, projected: " + chk.describe(), warm=True)
+        if warm.time_limit is not None:
+            opts = {**opts, "time_limit": min(float(opts.get("time_limit", np.inf)), warm.time_limit)}
+    ws = _workspace(comp, cd.A, cones)
+    start = None if warm is None else warm.point(sdp, warm.stage_coords)
+    iters, was_warm, notes = 0, False, []
+    sol = None
+    if start is not None:
+        wopts = {**opts, "max_iter": min(int(opts.get("max_iter", conic.DEFAULT_SETTINGS["max_iter"])), warm.max_iter)}
+        sol = ws.solve_data(cd.q, cd.A.data, cd.b, warm_start=start, **wopts)
+        iters += sol.iterations
+        was_warm = sol.warm
+        if sol.status not in ("optimal", "primal_infeasible", "max_time"):
+            # stalled (or the start was not interior): the cold start, in the time that is left
+            notes.append(f"warm start abandoned after {sol.iterations} iterations ({sol.status})")
+            was_warm = False
+            sol = None
+            if warm.time_limit is not None:
+                left = warm.time_limit - (time.perf_counter() - t0)
+                opts = {**opts, "time_limit": max(left, 1e-6)}
+    if sol is None:
+        sol = ws.solve_data(cd.q, cd.A.data, cd.b, **opts)
+        iters += sol.iterations
+    detail = "; ".join(notes + [f"gap_rel={sol.gap_rel:.1e} res=({sol.res_primal:.1e}, {sol.res_dual:.1e})"])
+    dt = time.perf_counter() - t0
     if sol.status == "optimal":
-        if comp.unpack_primal(sol.x):  # cvxpy's own map, read off once and checked bit for bit
-            raw = "optimal"
-        else:
-            res = SimpleNamespace(status="Solved", x=sol.x, z=sol.z, s=sol.s, obj_val=sol.pobj,
-                                  solve_time=sol.solve_time, iterations=iters)
-            raw = comp.unpack(res)
-        status, values, message = raw_outcome(sdp, raw, detail)
-        return RawSolution(status, sol.status, NAME, values, iters, time.perf_counter() - t0, message)
+        if warm is not None and sol.snapshot is not None and warm.stage_coords is not None:
+            warm.keep_point(sdp, warm.stage_coords, sol.snapshot)
+        status, values, message = _values(comp, sdp, sol, iters, detail)
+        return RawSolution(status, sol.status, NAME, values, iters, dt, message, warm=was_warm, gap=_gap(sol))
     if sol.status == "primal_infeasible":
         chk = check_infeasibility_certificate(cd.A, cd.b, sol.z, cones)
+        if chk.passed and warm is not None:
+            warm.keep_certificate(sdp, sol.z)
         status = "infeasible" if chk.passed else "unknown"
-        return RawSolution(status, sol.status, NAME, None, iters, time.perf_counter() - t0, chk.describe())
-    return RawSolution("unknown", sol.status, NAME, None, iters, time.perf_counter() - t0, detail)
+        return RawSolution(status, sol.status, NAME, None, iters, dt, chk.describe(), warm=was_warm)
+    if sol.status == "max_time" and warm is not None and warm.time_limit is not None:
+        # the deadline: the last iterate, for the caller to verify (it is not an optimum)
+        _, values, message = _values(comp, sdp, sol, iters, detail)
+        status = "truncated" if values is not None else "unknown"
+        return RawSolution(status, sol.status, NAME, values, iters, dt, message, warm=was_warm, gap=_gap(sol))
+    return RawSolution("unknown", sol.status, NAME, None, iters, dt, detail, warm=was_warm)
 
 
-def solve(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) -> RawSolution:
+def solve(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None,
+          warm: WarmState | None = None) -> RawSolution:
     """Backend ``"ipm"`` of :data:`fjms.lmi.BACKENDS`.
 
     Parameters
@@ -112,6 +172,13 @@ def solve(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) -> R
         ``"clarabel"`` runs the interior-point solver; ``"cvxopt"`` the reference backend.
     solver_opts : mapping, optional
         :mod:`fjms.conic` settings overriding :data:`IPM_SETTINGS` (for ``"cvxopt"``: CVXOPT's).
+    warm : fjms.lmi.WarmState, optional
+        The run's warm-start memory: the previous certificate of this problem is tried first
+        (projected onto ``Aᵀz = 0`` and checked by :func:`check_infeasibility_certificate`), then
+        a solve from the kept point if it is in the coordinates of this solve (at most
+        ``warm.max_iter`` iterations, else the cold start), within ``warm.time_limit`` if set
+        (reached: status ``"truncated"`` with the last iterate's values). An optimal answer's
+        snapshot and a checked certificate are kept in ``warm`` for the next step.
 
     Returns
     -------
@@ -124,7 +191,7 @@ def solve(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None) -> R
     opts = _settings(solver_opts)
     comp = compiled(sdp)
     try:
-        return _solve_compiled(comp, opts)
+        return _solve_compiled(comp, opts, warm)
     except (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError) as exc:
         # a crash of the solver or of the inversion chain is "unknown", never a solution
         return RawSolution("unknown", "solver_error", NAME, None, -1, 0.0, f"{type(exc).__name__}: {exc}")

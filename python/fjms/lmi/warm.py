@@ -1,0 +1,104 @@
+"""Warm-start memory and per-solve time budget of one controller run (issue 10).
+
+Owns :class:`WarmState`: what a warm-starting backend keeps between the per-step solves of one
+controller (the previous optimal solve's point, the previous infeasibility certificate, the
+congruence coordinates both are expressed in) and the time budget of the solve at hand. The
+controller owns one, clears it in ``reset``, and passes it down through
+:func:`fjms.lmi.solve_rcmhhc`; nothing here is global, so two controllers in one process (or the
+cases of a campaign on any worker) never share a start point.
+
+Imports nothing of :mod:`fjms.lmi` but :mod:`.coordinates` (for the type); the backends read and
+write a WarmState, the staged solve only hands it on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import ParameterError
+from .coordinates import Coordinates
+
+__all__ = ["WarmState", "WARM_MAX_ITER"]
+
+#: Iterations a warm-started solve may take before it is abandoned for the cold start (its
+#: iterations still count). On the paper scenario's per-step problems warm solves took a median
+#: of 8 and at most 20 (cold: 24, at most 49; ``benches/sdp_bench.py``); one still running at 40
+#: has stalled.
+WARM_MAX_ITER = 40
+
+
+@dataclass(eq=False)
+class WarmState:
+    """What a warm-starting backend keeps across the per-step solves of one run.
+
+    Attributes
+    ----------
+    coords : Coordinates or None
+        The congruence coordinates the kept points are in. A point is used only for a solve in
+        these very coordinates (the caller holds them fixed while warm starts succeed).
+    points : dict
+        ``id(sdp) -> (sdp, point)``: the backend's start point for the next solve of that
+        compiled problem (for backend ``"ipm"`` a :class:`fjms.conic.WarmPoint`).
+    certificates : dict
+        ``id(sdp) -> (sdp, z)``: the last infeasibility certificate met on that problem (the
+        σ = 0 problems are often infeasible several samples in a row); tried on the new data
+        before a solve.
+    stage_coords : Coordinates or None
+        The coordinates of the solve at hand (set by the staged solve before each backend call).
+    time_limit : float or None
+        Seconds the solve at hand may take (set by the controller from its deadline; None: run
+        to the tolerances).
+    max_iter : int
+        :data:`WARM_MAX_ITER` by default.
+    """
+
+    coords: Coordinates | None = None
+    points: dict[int, tuple[Any, Any]] = field(default_factory=dict)
+    certificates: dict[int, tuple[Any, np.ndarray]] = field(default_factory=dict)
+    stage_coords: Coordinates | None = None
+    time_limit: float | None = None
+    max_iter: int = WARM_MAX_ITER
+
+    def clear(self) -> None:
+        """Forget every point, certificate and the coordinates (a new run, or a cold restart)."""
+        self.coords = None
+        self.stage_coords = None
+        self.points.clear()
+        self.certificates.clear()
+        self.time_limit = None
+
+    def point(self, sdp: Any, coords: Coordinates) -> Any | None:
+        """The kept start point of ``sdp`` if it is in ``coords``, else None."""
+        if coords is not self.coords:
+            return None
+        kept = self.points.get(id(sdp))
+        return kept[1] if kept is not None and kept[0] is sdp else None
+
+    def keep_point(self, sdp: Any, coords: Coordinates, point: Any) -> None:
+        """Keep ``point`` for the next solve of ``sdp``; points in other coordinates are dropped."""
+        if coords is not self.coords:
+            self.points.clear()
+            self.coords = coords
+        self.points[id(sdp)] = (sdp, point)
+
+    def certificate(self, sdp: Any) -> np.ndarray | None:
+        """The last certificate met on ``sdp`` (any coordinates: it is re-checked on the new data)."""
+        kept = self.certificates.get(id(sdp))
+        return kept[1] if kept is not None and kept[0] is sdp else None
+
+    def keep_certificate(self, sdp: Any, z: np.ndarray) -> None:
+        self.certificates[id(sdp)] = (sdp, np.array(z, dtype=float))
+
+    def set_time_limit(self, seconds: float | None) -> None:
+        """The budget of the next solve: None, or seconds (> 0; a spent budget is a tiny positive one)."""
+        if seconds is None:
+            self.time_limit = None
+            return
+        v = float(seconds)
+        if math.isnan(v):
+            raise ParameterError("time_limit must be None or a number of seconds, got nan")
+        self.time_limit = max(v, 1e-6)
