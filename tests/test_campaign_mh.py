@@ -226,12 +226,14 @@ def test_a_generous_deadline_is_recorded_and_changes_nothing(tmp_path, warm_rows
                                rtol=0, atol=1e-5)
 
 
-def test_rows_identical_on_a_two_process_dask_cluster(tmp_path, warm_rows):
-    """dask.distributed LocalCluster, 2 worker processes with 1 thread each: the same rows as the local run."""
+def test_rows_identical_on_a_two_process_dask_cluster(tmp_path):
+    """dask.distributed LocalCluster, 2 worker processes with 1 thread each: the same rows as a local run with 2
+    worker processes (done just before, so that both use the same build of the package)."""
     distributed = pytest.importorskip("distributed")
-    _, ref = warm_rows
+    local = campaign.run(tmp_path / "local", 3, 5, workers=2, **MH)
+    assert (local.n_run, local.n_errors) == (3, 0)
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None,
                                   host="127.0.0.1") as cl:
         res = campaign.run(tmp_path / "dask", 3, 5, scheduler=cl.scheduler_address, connect_timeout=10.0, **MH)
     assert (res.n_run, res.n_errors) == (3, 0)
-    pd.testing.assert_frame_equal(_rows(tmp_path / "dask"), ref)
+    pd.testing.assert_frame_equal(_rows(tmp_path / "dask"), _rows(tmp_path / "local"))
