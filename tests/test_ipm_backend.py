@@ -150,7 +150,8 @@ def test_paper_scenario_ipm_against_reference():
     scen = Scenario()
     runs = {}
     for backend, opts in (("ipm", None), ("cvxpy", TIGHT)):
-        ctrl = closed_loop.build_controller("rcmhhc", scen, backend=backend, solver_opts=opts)
+        # part 1's comparison: cold solves (issue 10 keeps it so the tolerances above still apply)
+        ctrl = closed_loop.build_controller("rcmhhc", scen, backend=backend, solver_opts=opts, warm_start=False)
         runs[backend] = closed_loop.run(ctrl, scen)
     ipm, ref = runs["ipm"], runs["cvxpy"]
     recs = ipm.records

@@ -118,7 +118,8 @@ class ConicSolution:
         The solve started from the given :class:`WarmPoint` (False: cold start, also when the
         given point was not interior).
     snapshot : WarmPoint or None
-        For ``optimal``: the warm start for the next, nearby problem (see :class:`WarmPoint`).
+        For ``optimal`` and ``max_time``: the warm start for the next, nearby problem (see
+        :class:`WarmPoint`).
     """
 
     status: str

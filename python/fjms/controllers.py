@@ -11,11 +11,15 @@ RCMHHC failure policy (per sample k)
 2. *Retry*: an answer that is not a verified optimum and not an infeasibility certificate
    ("unknown": solver error, inaccurate, failed verification) is re-solved once at the same σ,
    with ``retry_solver`` (CVXOPT, ``kktsolver="robust"``, by default) or, if that is None, with the
-   same solver from the LQR seed coordinates.
+   same solver from the LQR seed coordinates. Not with a ``deadline``: a CVXOPT solve takes
+   10–100 times a real-time budget, and a solve cut short by the deadline is no solver failure.
 3. *Raise σ* on infeasibility or a failed retry, by the schedule
    ``0 → σ_fb → 2σ+1 → ...`` (σ_fb = x(k)ᵀH_{k-1}x(k)/ρ_f − 1, the smallest σ for which the previous
    solution is feasible in the paper's mode; omitted when <= 0 or at k = 0 where the growth starts
    from 0), values above ``sigma_max`` are not tried.
+   With a ``deadline``, σ = 0 may use half the time left when σ_fb > 0 follows (the previous
+   answer is feasible there), and an answer cut short by the deadline is applied if it passes
+   :func:`fjms.lmi.verify` (``truncated``); no time left → step 4.
 4. *Fallback*: the previous gain, with ``H_k = H_{k-1}``, ``h_k = h_{k-1}`` and σ = σ_fb (not capped).
    In ``constraint_mode="paper"`` it satisfies (53)-(56), (60) exactly (docs/paper_errata.md, section 2), so it is
    ``certified``; in ``"consistent"`` mode it is certified only if the tightened (54) still holds,
@@ -449,7 +453,7 @@ class RCMHHC:
         self._started = False
 
     # -- state ---------------------------------------------------------------------------------
-    def _reset_state(self) -> None:
+    def _reset_state(self, keep_warm: bool = False) -> None:
         self.k = 0
         self.H_prev: np.ndarray | None = None  # H_{k-1}
         self.h0: float = 0.0
@@ -457,7 +461,8 @@ class RCMHHC:
         self.prev: dict[str, Any] | None = None  # last applied solution (K, N, lam, min_eig, solver)
         self.coords: lmi.Coordinates | None = None
         self.history: list[lmi.LMISolution] = []
-        self._warm.clear()
+        if not keep_warm:
+            self._warm.clear()
 
     def _rchc_gain(self) -> RCHC:
         if self._rchc is None:
@@ -470,15 +475,33 @@ class RCMHHC:
 
         Clears the warm-start memory and solves the RCHC gain (51), the k = 0 fallback, here rather
         than inside a timed step (once per controller; if (51) has no verified solution the
-        SolverError is raised only when that fallback is needed, as before).
+        SolverError is raised only when that fallback is needed, as before). With ``warm_start``
+        or a ``deadline`` it also runs steps 0 and 1 at x0 untimed and discards them but for their
+        warm points (:meth:`_seed`), so no timed step compiles a problem or starts cold.
         """
-        check_state(x0, "x0")
+        x0 = check_state(x0, "x0")
         self._reset_state()
         try:
             self._rchc_gain().solve()
         except SolverError:
             pass  # raised again by _fallback at k = 0 if (59) fails there too
         self._started = True
+        if self.warm_start or self.deadline is not None:
+            self._seed(x0)
+
+    def _seed(self, x0: np.ndarray) -> None:
+        """Steps 0 and 1 at x0 without a deadline, then the state of a fresh run again, the warm
+        points kept: the first timed steps find both per-step problems (without and with (56))
+        compiled and a start point for each. Nothing of these two steps is applied or recorded."""
+        deadline, self.deadline = self.deadline, None
+        try:
+            for _ in range(2):
+                self.step(x0)
+        except SolverError:
+            self._warm.clear()  # no verified answer at x0 (raised at k = 0 again, in the run)
+        finally:
+            self.deadline = deadline
+            self._reset_state(keep_warm=True)
 
     def sigma_schedule(self, x: np.ndarray) -> list[float]:
         """σ values tried at this sample (policy step 3), ascending, all <= sigma_max."""
@@ -517,17 +540,17 @@ class RCMHHC:
             max_stages=2, retry_seeds=retry_seeds, warm=warm,
         )
 
-    def _budget(self, t_start: float) -> lmi.WarmState | None | bool:
+    def _budget(self, t_start: float, share: float = 1.0) -> lmi.WarmState | None | bool:
         """The WarmState of the next attempt: the run's memory (warm start) or a fresh one carrying
         only the time budget (cold with a deadline), None (cold, no deadline); False when the
-        deadline leaves no time for another solve."""
+        deadline leaves no time for another solve. The attempt may use ``share`` of the time left."""
         if self.deadline is None:
             return self._warm if self.warm_start else None
         left = self.deadline - (time.perf_counter() - t_start) - DEADLINE_RESERVE
         if left <= 0.0:
             return False
         w = self._warm if self.warm_start else lmi.WarmState()
-        w.set_time_limit(left)
+        w.set_time_limit(share * left)
         return w
 
     def step(self, x: Any) -> tuple[np.ndarray, StepRecord]:
@@ -557,18 +580,21 @@ class RCMHHC:
         last_solver = self.solver
         # warm: the coordinates the kept points are in, held fixed while warm starts succeed
         coords = self._warm.coords if (self.warm_start and self._warm.coords is not None) else self.coords
-        for sigma in self.sigma_schedule(x):
-            warm = self._budget(t_start)
+        schedule = self.sigma_schedule(x)
+        for i, sigma in enumerate(schedule):
+            # with a deadline, σ = 0 gets half the time when σ_fb > 0 follows: there the previous
+            # answer is feasible (policy step 4), so that attempt is the one that must not starve
+            share = 0.5 if (i == 0 and len(schedule) > 1 and self.H_prev is not None
+                            and schedule[1] == self.fallback_sigma(x)) else 1.0
+            warm = self._budget(t_start, share)
             if warm is False:
                 msgs.append(f"deadline {self.deadline:g} s reached before sigma={sigma:g}")
                 break
             sol = self._attempt(x, sigma, ck, self.solver, coords, False, warm)
             tries = [sol]
-            if not sol.accepted and sol.status != "infeasible":
+            if not sol.accepted and sol.status != "infeasible" and self.deadline is None:
                 retries += 1
-                if self.deadline is not None and self._budget(t_start) is False:
-                    msgs.append(f"deadline {self.deadline:g} s reached: no retry at sigma={sigma:g}")
-                elif self.retry_solver is not None:
+                if self.retry_solver is not None:
                     tries.append(self._attempt(x, sigma, ck, self.retry_solver, sol.coordinates, False))
                 else:
                     tries.append(self._attempt(x, sigma, ck, self.solver, None, True))

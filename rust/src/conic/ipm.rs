@@ -112,8 +112,9 @@ pub struct Solution {
     /// The solve started from the given [`Start`] (false: cold start, also when the given point
     /// was not interior).
     pub warm: bool,
-    /// For `Optimal`: the final iterate divided by `τ` (so `τ = 1`), to warm-start the next,
-    /// nearby problem (see `Settings::warm_blend`). None otherwise.
+    /// For `Optimal` and `MaxTime`: the final iterate divided by `τ` (so `τ = 1`), to warm-start
+    /// the next, nearby problem (see `Settings::warm_blend`); at `MaxTime` a solve cut short by a
+    /// deadline goes on from there at the next step. None otherwise.
     pub snapshot: Option<Start>,
 }
 
@@ -393,7 +394,8 @@ impl Ipm {
             let mut sol = ipm.result(status, tau, kappa, it, met, t0, ph, &d);
             sol.reason = why;
             sol.warm = warm;
-            if status == Status::Optimal {
+            let f = 1.0 / tau;
+            if matches!(status, Status::Optimal | Status::MaxTime) && tau > 0.0 && f.is_finite() {
                 // scaled to τ = 1: unscaled, τ drifts down a chain of warm starts (0.02 → 0.001 over
                 // the paper scenario) and the blend's weights drift with it
                 let f = 1.0 / tau;

@@ -281,11 +281,23 @@ fn warm_start_checks_its_point_and_falls_back_to_cold() {
 }
 
 #[test]
-fn snapshot_only_for_an_optimum() {
-    // infeasible: x ≥ 1 and x ≤ 0
+fn snapshot_for_an_optimum_or_a_time_out_only() {
+    // infeasible: x ≥ 1 and x ≤ 0 → no snapshot
     let (p, data) = csc(2, 1, &[-1.0, 1.0]);
     let mut s = ConicSolver::new(p, &[ConeSpec::Nonneg(2)]).unwrap();
     let sol = s.solve(&[1.0], &data, &[-1.0, 0.0], &Settings::default()).unwrap();
     assert_eq!(sol.status, Status::PrimalInfeasible);
     assert!(sol.snapshot.is_none());
+    // a time limit reached: the last iterate, scaled to τ = 1, to go on from
+    let (a, b) = max_eig_data(3, &[2.0, -1.0, 0.0, -1.0, 2.0, -1.0, 0.0, -1.0, 2.0]);
+    let (p, data) = csc(6, 1, &a);
+    let mut s = ConicSolver::new(p, &[ConeSpec::Psd(3)]).unwrap();
+    let st = Settings { time_limit: 1e-12, ..Settings::default() };
+    let cut = s.solve(&[1.0], &data, &b, &st).unwrap();
+    assert_eq!(cut.status, Status::MaxTime);
+    let snap = cut.snapshot.expect("a time-out keeps its last iterate");
+    assert_eq!(snap.tau, 1.0);
+    let on = s.solve_from(&[1.0], &data, &b, &Settings::default(), &snap).unwrap();
+    assert_eq!(on.status, Status::Optimal);
+    assert!(on.warm && (on.x[0] - (2.0 + std::f64::consts::SQRT_2)).abs() < 1e-7);
 }

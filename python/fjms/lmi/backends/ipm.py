@@ -153,7 +153,10 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
         status = "infeasible" if chk.passed else "unknown"
         return RawSolution(status, sol.status, NAME, None, iters, dt, chk.describe(), warm=was_warm)
     if sol.status == "max_time" and warm is not None and warm.time_limit is not None:
-        # the deadline: the last iterate, for the caller to verify (it is not an optimum)
+        # the deadline: the last iterate, for the caller to verify (it is not an optimum); the next
+        # step's solve goes on from it
+        if sol.snapshot is not None and warm.stage_coords is not None:
+            warm.keep_point(sdp, warm.stage_coords, sol.snapshot)
         _, values, message = _values(comp, sdp, sol, iters, detail)
         status = "truncated" if values is not None else "unknown"
         return RawSolution(status, sol.status, NAME, values, iters, dt, message, warm=was_warm, gap=_gap(sol))

@@ -1,0 +1,168 @@
+"""Warm-started per-step SDP (issue 10): closed loops of RCMHHC cold, warm, and warm with a deadline, one process.
+
+The five runs of ``benches/sdp_bench.py`` (the paper scenario, 150 samples, and four seeded runs of 50
+from random x0) are run in closed loop (:func:`fjms.closed_loop.run`) three times each with backend
+``"ipm"``:
+
+* ``cold``: ``warm_start=False`` (part 1's solve: every step from the cold start);
+* ``warm``: ``warm_start=True`` (the default), no deadline: every solve to the tolerances;
+* ``deadline``: ``warm_start=True, deadline=0.008`` (0.8·Ts).
+
+Each ``RCMHHC.step`` is timed (CPU time of this process, one core, and wall time); ``reset`` is not (it
+compiles the problems, solves RCHC's gain and, warm, seeds the start points at x0). Reported per
+variant: step median / p95 / max, the solver's own time and iterations (from the step records), steps
+verified / truncated / fallback, the relative duality gap of truncated steps, and the largest
+difference of the normalised peaks (|u|/u_max, |q|/q_max) from the cold run.
+
+``--blend`` replays the conic data of the paper scenario's per-step problems (collected from the warm
+run, consecutive duplicates dropped) with the solver alone, each problem warm-started from the
+previous one's answer, for several values of the ``warm_blend`` setting (the documented default's
+measurement, ``rust/src/conic/settings.rs``).
+
+Usage::
+
+    python3 benches/warm_bench.py               # the three variants on all five runs
+    python3 benches/warm_bench.py --quick       # the paper run only
+    python3 benches/warm_bench.py --blend 0.9,0.98,0.99,0.999
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from sdp_bench import controller, scenarios  # noqa: E402
+
+from fjms import closed_loop, conic  # noqa: E402
+
+VARIANTS = {"cold": {"warm_start": False}, "warm": {"warm_start": True},
+            "deadline": {"warm_start": True, "deadline": 0.008}}
+
+
+class _Timed:
+    """Wraps a controller: CPU and wall time of each step; everything else passes through."""
+
+    def __init__(self, ctrl) -> None:
+        self.ctrl, self.cpu, self.wall = ctrl, [], []
+
+    def reset(self, x0) -> None:
+        self.ctrl.reset(x0)
+
+    def step(self, x):
+        c0, t0 = time.process_time(), time.perf_counter()
+        out = self.ctrl.step(x)
+        self.cpu.append(time.process_time() - c0)
+        self.wall.append(time.perf_counter() - t0)
+        return out
+
+    def __getattr__(self, name):
+        return getattr(self.ctrl, name)
+
+
+def run_variant(opts: dict, names: list[str]) -> dict:
+    scen = scenarios()
+    out = {"cpu": [], "wall": [], "rec": [], "peaks": {}}
+    for name in names:
+        t = _Timed(controller(scen[name], "ipm", **opts))
+        res = closed_loop.run(t, scen[name])
+        out["cpu"] += t.cpu
+        out["wall"] += t.wall
+        out["rec"] += res.records
+        out["peaks"][name] = np.nanmax(np.abs(res.zinf), axis=0)
+    return out
+
+
+def report(name: str, r: dict, cold: dict) -> None:
+    cpu, wall = np.array(r["cpu"]) * 1e3, np.array(r["wall"]) * 1e3
+    recs = r["rec"]
+    st = np.array([x.solve_time for x in recs]) * 1e3
+    its = np.array([max(x.iterations, 0) for x in recs])
+    trunc = [x for x in recs if x.truncated]
+    gaps = np.array([abs(x.gap) for x in trunc])
+    dpk = max(float(np.max(np.abs(r["peaks"][k] - cold["peaks"][k]))) for k in r["peaks"])
+    print(f"\n[{name}] {len(recs)} steps: step cpu median {np.median(cpu):.2f} ms, p95 {np.percentile(cpu, 95):.2f},"
+          f" max {cpu.max():.2f} (wall median {np.median(wall):.2f}, max {wall.max():.2f})")
+    print(f"  solver time (records) median {np.median(st):.2f} ms, total {st.sum():.0f} ms; iterations median"
+          f" {np.median(its):.0f}, total {its.sum()}; warm steps {sum(x.warm for x in recs)}")
+    print(f"  verified {sum(x.verified for x in recs)}, truncated {len(trunc)}, fallback {sum(x.fallback for x in recs)};"
+          + (f" truncated gap median {np.median(gaps):.1e}, max {gaps.max():.1e};" if trunc else "")
+          + f" max |normalised peak - cold's| {dpk:.1e}")
+    if r is not cold:
+        ccpu, cst = np.array(cold["cpu"]), np.array([x.solve_time for x in cold["rec"]])
+        print(f"  against cold, same process: step median {np.median(ccpu) / np.median(np.array(r['cpu'])):.1f}x,"
+              f" solver time total {cst.sum() / max(st.sum() / 1e3, 1e-12):.1f}x,"
+              f" iterations total {sum(max(x.iterations, 0) for x in cold['rec']) / max(its.sum(), 1):.1f}x")
+
+
+def blend_sweep(values: list[float]) -> None:
+    """The paper scenario's per-step conic data, each solved warm from the previous answer."""
+    log: list[tuple] = []
+    orig = conic.ConicSolver.solve_data
+
+    def logged(solver, q, data, b, warm_start=None, **st):
+        log.append((solver, np.array(q, float), np.array(data, float), np.array(b, float)))
+        return orig(solver, q, data, b, warm_start=warm_start, **st)
+
+    conic.ConicSolver.solve_data = logged
+    try:
+        run_variant(VARIANTS["warm"], ["paper"])
+    finally:
+        conic.ConicSolver.solve_data = orig
+    main = max({id(e[0]): e[0] for e in log}.values(), key=lambda s: sum(e[0] is s for e in log))
+    seq = []
+    for e in log:
+        if e[0] is main and not (seq and np.array_equal(seq[-1][2], e[2]) and np.array_equal(seq[-1][3], e[3])):
+            seq.append(e)
+    opts = {"tol_feas": 1e-10, "tol_gap_rel": 1e-9, "tol_gap_abs": 1e-11}
+    cold = [orig(main, e[1], e[2], e[3], **opts) for e in seq]
+    print(f"\n[warm_blend] {len(seq)} per-step problems of the paper run (the with-(56) problem); cold: median"
+          f" {np.median([c.iterations for c in cold if c.status == 'optimal']):.0f} iterations on"
+          f" {sum(c.status == 'optimal' for c in cold)} optimal")
+    for lam in values:
+        prev, its, fails = None, [], 0
+        for e, c in zip(seq, cold):
+            if prev is None:
+                prev = c.snapshot
+                continue
+            w = orig(main, e[1], e[2], e[3], warm_start=prev, max_iter=60, warm_blend=lam, **opts)
+            if c.status == "optimal":
+                if w.status == "optimal":
+                    its.append(w.iterations)
+                else:
+                    fails += 1
+            if w.status == "optimal":
+                prev = w.snapshot
+        print(f"  warm_blend {lam}: {len(its)} optimal warm, {fails} not; iterations median {np.median(its):.0f},"
+              f" p95 {np.percentile(its, 95):.0f}, max {max(its)}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="the paper run only")
+    ap.add_argument("--blend", default="", help="comma-separated warm_blend values to replay (solver only)")
+    args = ap.parse_args()
+    names = ["paper"] if args.quick else list(scenarios())
+    print(f"load {os.getloadavg()[0]:.2f} (2 cores); runs {names}; timing = whole RCMHHC.step (CPU of this process)")
+    if args.blend:
+        blend_sweep([float(v) for v in args.blend.split(",")])
+        return
+    results = {k: run_variant(v, names) for k, v in VARIANTS.items()}
+    for k in VARIANTS:
+        report(k, results[k], results["cold"])
+    print("\ntargets (issue 10): warm step median <= 2 ms, p95 <= 5 ms, max <= 10 ms; solver time >= 4x below cold;"
+          " every applied answer verified; peaks within 1e-5 of cold; deadline: truncated gap median <= 1e-4")
+    print(f"load at the end {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,242 @@
+"""Warm-started steps and the deadline (issue 10 items 1 and 2): :class:`fjms.lmi.WarmState`, the
+``"ipm"`` backend's warm path, ``RCMHHC(warm_start=..., deadline=...)``.
+
+References are cold solves of the same problems (part 1's path, itself checked against Clarabel and
+the cvxpy reference in tests/test_ipm_backend.py) and the independent verification of every answer.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fjms import closed_loop, conic, lmi
+from fjms.closed_loop import Scenario
+from fjms.controllers import RCMHHC
+from fjms.errors import ParameterError
+from fjms.lmi.backends import ipm as ipm_backend
+from fjms.lmi.backends.base import RawSolution
+from fjms.model import lft_model
+
+RHO_F = 10.0
+X1 = np.array([0.004, 0.03, -0.002, 0.01, 0.004, 0.03, -0.002, 0.01])
+
+
+@pytest.fixture(scope="module")
+def dm():
+    return lft_model(disturbance="link_rate").discretize(0.01)
+
+
+def _step_problem(dm, x, warm, coords, sigma=5.0):
+    return lmi.solve_rcmhhc(dm, x, rho_f=RHO_F, sigma=sigma, coords=coords, max_stages=1, warm=warm)
+
+
+@pytest.fixture(scope="module")
+def anchor(dm):
+    """A cold, verified solve at X1 whose point is kept in a WarmState, and its coordinates."""
+    warm = lmi.WarmState()
+    first = lmi.solve_rcmhhc(dm, X1, rho_f=RHO_F, sigma=5.0, warm=warm)
+    assert first.accepted and not first.warm
+    return first.coordinates, warm
+
+
+def _copy(warm: lmi.WarmState) -> lmi.WarmState:
+    w = lmi.WarmState(coords=warm.coords)
+    w.points.update(warm.points)
+    return w
+
+
+def test_warm_start_from_a_nearby_problem_reaches_the_cold_optimum(dm, anchor):
+    coords, warm0 = anchor
+    x2 = X1 * 1.03 + 1e-4
+    cold = _step_problem(dm, x2, None, coords)
+    warm = _step_problem(dm, x2, _copy(warm0), coords)
+    assert cold.accepted and warm.accepted
+    assert warm.warm and not cold.warm
+    assert warm.iterations < cold.iterations, (warm.iterations, cold.iterations)
+    assert warm.objective == pytest.approx(cold.objective, rel=2e-7)
+    assert np.allclose(warm.K, cold.K, rtol=1e-4, atol=1e-6 * np.abs(cold.K).max())
+    assert np.isfinite(warm.gap) and abs(warm.gap) < 1e-8
+
+
+def test_a_point_in_other_coordinates_is_not_used(dm, anchor):
+    coords, warm0 = anchor
+    other = lmi.Coordinates(coords.L * 2.0, coords.s, "scaled")
+    sol = _step_problem(dm, X1, _copy(warm0), other)
+    assert sol.accepted and not sol.warm
+
+
+def test_a_stalling_warm_start_falls_back_to_cold_and_says_so(dm, anchor):
+    coords, warm0 = anchor
+    w = _copy(warm0)
+    w.max_iter = 1  # no warm solve converges in one iteration: abandoned, then the cold start
+    x2 = X1 * 8.0  # a big jump in x
+    sol = _step_problem(dm, x2, w, coords, sigma=1e3)
+    cold = _step_problem(dm, x2, None, coords, sigma=1e3)
+    assert sol.accepted and not sol.warm
+    assert "warm start abandoned after 1 iterations (max_iterations)" in sol.message
+    assert sol.iterations == cold.iterations + 1
+    assert sol.objective == pytest.approx(cold.objective, rel=1e-9)
+
+
+def test_a_start_outside_the_cone_gives_the_cold_start(dm, anchor):
+    coords, warm0 = anchor
+    w = _copy(warm0)
+    (sdp, p), = w.points.values()
+    bad = conic.WarmPoint(p.x, -100.0 * np.abs(p.s) - 1.0, p.z, 1.0, 1.0)
+    w.points[id(sdp)] = (sdp, bad)
+    sol = _step_problem(dm, X1, w, coords)
+    assert sol.accepted and not sol.warm
+
+
+def test_the_previous_certificate_is_rechecked_on_the_new_data(dm, anchor):
+    """σ = 0 at a state where (60) cannot hold: a certificate from the solver, then the kept one
+    re-used (0 iterations) on nearby data only because the independent check passes on it."""
+    coords, _ = anchor
+    w = lmi.WarmState()
+    xa = X1 * 6.0
+    first = lmi.solve_rcmhhc(dm, xa, rho_f=RHO_F, sigma=0.0, coords=coords, max_stages=1, warm=w)
+    assert first.status == "infeasible" and first.iterations > 0
+    assert len(w.certificates) == 1
+    again = lmi.solve_rcmhhc(dm, xa * 1.0001, rho_f=RHO_F, sigma=0.0, coords=coords, max_stages=1, warm=w)
+    assert again.status == "infeasible" and again.iterations == 0 and again.warm
+    assert "previous certificate" in again.message and "passed" in again.message
+    # a certificate that proves nothing about the new data is not used: at σ large the problem is feasible
+    feasible = lmi.solve_rcmhhc(dm, xa, rho_f=RHO_F, sigma=1e3, coords=coords, max_stages=1, warm=w)
+    assert feasible.accepted
+
+
+def test_backend_without_warm_start_runs_cold(dm):
+    ctrl = RCMHHC(dm, rho_f=RHO_F, backend="clarabel_direct", warm_start=True)
+    ctrl.reset(np.zeros(8))
+    for x in (np.zeros(8), X1):
+        _, rec = ctrl.step(x)
+        assert rec.verified and not rec.warm and rec.backend == "clarabel_direct"
+
+
+def test_controller_steps_warm_and_reset_clears_the_state(dm):
+    """After reset the run is the same as a fresh controller's, bit for bit; warm steps are recorded."""
+    xs = [np.zeros(8), X1, X1 * 0.9, X1 * 0.8]
+
+    def run(ctrl):
+        ctrl.reset(xs[0])
+        return [ctrl.step(x) for x in xs]
+
+    a = RCMHHC(dm, rho_f=RHO_F)
+    first = run(a)
+    assert a.warm_start and all(rec.warm for _, rec in first[1:]), [rec.warm for _, rec in first]
+    again = run(a)
+    fresh = run(RCMHHC(dm, rho_f=RHO_F))
+    for (K1, r1), (K2, r2), (K3, _) in zip(first, again, fresh):
+        assert np.array_equal(K1, K2) and np.array_equal(K1, K3)
+        assert r1.iterations == r2.iterations
+    assert all(np.isfinite(rec.gap) and not rec.truncated for _, rec in first)
+
+
+def test_warm_and_cold_controllers_agree(dm):
+    xs = [np.zeros(8), X1, X1 * 0.9, -X1 * 0.5]
+    out = {}
+    for ws in (False, True):
+        ctrl = RCMHHC(dm, rho_f=RHO_F, warm_start=ws)
+        ctrl.reset(xs[0])
+        out[ws] = [ctrl.step(x) for x in xs]
+    for (Kc, rc), (Kw, rw) in zip(out[False], out[True]):
+        assert not rc.warm
+        assert rw.lam == pytest.approx(rc.lam, rel=1e-5) and rw.rho == pytest.approx(rc.rho, rel=1e-5, abs=1e-6 * RHO_F)
+        assert np.allclose(Kw, Kc, rtol=1e-3, atol=1e-4 * np.abs(Kc).max())
+
+
+def test_deadline_too_short_gives_the_recorded_fallback(dm):
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1e-7)
+    ctrl.reset(np.zeros(8))
+    for x in (np.zeros(8), X1):
+        K, rec = ctrl.step(x)
+        assert rec.fallback and rec.certified and rec.verified and not rec.truncated
+        assert "deadline" in rec.message and np.all(np.isfinite(K))
+        assert np.isnan(rec.gap)
+
+
+def test_generous_deadline_gives_the_exact_answer(dm):
+    xs = [np.zeros(8), X1, X1 * 0.9]
+    out = {}
+    for dl in (None, 30.0):
+        ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=dl)
+        ctrl.reset(xs[0])
+        out[dl] = [ctrl.step(x) for x in xs]
+    for (Ka, ra), (Kb, rb) in zip(out[None], out[30.0]):
+        assert np.array_equal(Ka, Kb) and not rb.truncated and not rb.fallback
+        assert ra.iterations == rb.iterations
+
+
+def test_a_truncated_answer_is_verified_applied_and_recorded(dm, monkeypatch):
+    """A backend answering "truncated" with a point: applied (status optimal, truncated=True, its gap)
+    when it verifies; a truncated point that fails verification is not applied."""
+    real = lmi.BACKENDS["ipm"]
+
+    def cut_short(sdp, solver, solver_opts, warm=None):
+        raw = real(sdp, solver, solver_opts)
+        if raw.status != "optimal":
+            return raw
+        return RawSolution("truncated", "max_time", raw.solver, raw.values, raw.iterations, raw.solve_time,
+                           "cut short", warm=False, gap=3e-5)
+
+    monkeypatch.setitem(lmi.BACKENDS, "ipm", cut_short)
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=5.0)
+    ctrl.reset(np.zeros(8))
+    _, rec0 = ctrl.step(np.zeros(8))
+    K, rec = ctrl.step(X1)
+    for r in (rec0, rec):
+        assert r.status == "optimal" and r.truncated and r.verified and not r.fallback and r.gap == 3e-5
+
+    def cut_badly(sdp, solver, solver_opts, warm=None):
+        raw = real(sdp, solver, solver_opts)
+        if raw.status != "optimal":
+            return raw
+        vals = dict(raw.values)
+        vals["N"] = -vals["N"]  # not positive definite: verification must refuse it
+        return RawSolution("truncated", "max_time", raw.solver, vals, raw.iterations, raw.solve_time, "cut")
+
+    monkeypatch.setitem(lmi.BACKENDS, "ipm", cut_badly)
+    K2, rec2 = ctrl.step(X1 * 0.9)
+    assert rec2.fallback and not rec2.truncated and np.array_equal(K2, K)
+
+
+@pytest.mark.parametrize("bad", [0, 0.0, -1e-3, float("nan"), float("inf"), True, np.bool_(False), "0.01", [0.01]])
+def test_bad_deadline(dm, bad):
+    with pytest.raises(ParameterError, match="deadline"):
+        RCMHHC(dm, deadline=bad)
+    with pytest.raises(ParameterError, match="deadline"):
+        closed_loop.build_controller("rcmhhc", Scenario(), deadline=bad)
+
+
+@pytest.mark.parametrize("bad", [1, 0, None, "yes", 1.0])
+def test_bad_warm_start(dm, bad):
+    with pytest.raises(ParameterError, match="warm_start"):
+        RCMHHC(dm, warm_start=bad)
+
+
+def test_bad_warm_state_and_warm_point(dm):
+    with pytest.raises(ParameterError, match="warm"):
+        lmi.solve_rcmhhc(dm, X1, warm={"points": {}})
+    with pytest.raises(ParameterError, match="time_limit"):
+        lmi.WarmState().set_time_limit(float("nan"))
+    A = np.array([[-1.0], [1.0]])
+    s = conic.ConicSolver(A, [("l", 2)])
+    good = s.solve(np.array([1.0]), A, np.array([0.0, 1.0])).snapshot
+    assert good is not None and good.tau == 1.0
+    for bad, name in ((conic.WarmPoint(good.x, good.s[:1], good.z, 1.0, 1.0), "warm_start.s"),
+                      (conic.WarmPoint(good.x, good.s, good.z * np.nan, 1.0, 1.0), "warm_start.z"),
+                      (conic.WarmPoint(good.x, good.s, good.z, float("inf"), 1.0), "warm_start.tau"),
+                      ((good.x, good.s, good.z, 1.0, 1.0), "warm_start")):
+        with pytest.raises((ParameterError, ValueError), match=name):
+            s.solve(np.array([1.0]), A, np.array([0.0, 1.0]), warm_start=bad)
+
+
+def test_repaired_certificate_is_in_the_null_space():
+    rng = np.random.default_rng(0)
+    import scipy.sparse as sp
+
+    A = sp.csc_matrix(rng.normal(size=(12, 4)))
+    z = rng.normal(size=12)
+    zr = ipm_backend._repaired(A, z)
+    assert np.max(np.abs(A.T @ zr)) < 1e-12 * np.max(np.abs(z))
