@@ -590,6 +590,8 @@ class RCMHHC:
             if warm is False:
                 msgs.append(f"deadline {self.deadline:g} s reached before sigma={sigma:g}")
                 break
+            if warm is not None:
+                warm.tag = sigma  # a kept certificate is tried on a problem of the same σ only
             sol = self._attempt(x, sigma, ck, self.solver, coords, False, warm)
             tries = [sol]
             if not sol.accepted and sol.status != "infeasible" and self.deadline is None:

@@ -44,9 +44,12 @@ class WarmState:
         ``id(sdp) -> (sdp, point)``: the backend's start point for the next solve of that
         compiled problem (for backend ``"ipm"`` a :class:`fjms.conic.WarmPoint`).
     certificates : dict
-        ``id(sdp) -> (sdp, z)``: the last infeasibility certificate met on that problem (the
-        σ = 0 problems are often infeasible several samples in a row); tried on the new data
-        before a solve.
+        ``(id(sdp), tag) -> (sdp, z)``: the last infeasibility certificate met on that problem
+        under that tag (the σ = 0 problems are often infeasible several samples in a row); tried
+        on the new data before a solve under the same tag.
+    tag : hashable
+        Set by the caller before a solve: which family of problems it belongs to (RCMHHC: its σ,
+        so a σ = 0 certificate is tried on the next σ = 0 problem only).
     stage_coords : Coordinates or None
         The coordinates of the solve at hand (set by the staged solve before each backend call).
     time_limit : float or None
@@ -58,7 +61,8 @@ class WarmState:
 
     coords: Coordinates | None = None
     points: dict[int, tuple[Any, Any]] = field(default_factory=dict)
-    certificates: dict[int, tuple[Any, np.ndarray]] = field(default_factory=dict)
+    certificates: dict[tuple[int, Any], tuple[Any, np.ndarray]] = field(default_factory=dict)
+    tag: Any = None
     stage_coords: Coordinates | None = None
     time_limit: float | None = None
     max_iter: int = WARM_MAX_ITER
@@ -69,6 +73,7 @@ class WarmState:
         self.stage_coords = None
         self.points.clear()
         self.certificates.clear()
+        self.tag = None
         self.time_limit = None
 
     def point(self, sdp: Any, coords: Coordinates) -> Any | None:
@@ -86,12 +91,13 @@ class WarmState:
         self.points[id(sdp)] = (sdp, point)
 
     def certificate(self, sdp: Any) -> np.ndarray | None:
-        """The last certificate met on ``sdp`` (any coordinates: it is re-checked on the new data)."""
-        kept = self.certificates.get(id(sdp))
+        """The last certificate met on ``sdp`` under the current tag (any coordinates: it is
+        re-checked on the new data)."""
+        kept = self.certificates.get((id(sdp), self.tag))
         return kept[1] if kept is not None and kept[0] is sdp else None
 
     def keep_certificate(self, sdp: Any, z: np.ndarray) -> None:
-        self.certificates[id(sdp)] = (sdp, np.array(z, dtype=float))
+        self.certificates[(id(sdp), self.tag)] = (sdp, np.array(z, dtype=float))
 
     def set_time_limit(self, seconds: float | None) -> None:
         """The budget of the next solve: None, or seconds (> 0; a spent budget is a tiny positive one)."""
