@@ -14,16 +14,15 @@ variant: step median / p95 / max, the solver's own time and iterations (from the
 verified / truncated / fallback, the relative duality gap of truncated steps, and the largest
 difference of the normalised peaks (|u|/u_max, |q|/q_max) from the cold run.
 
-``--blend`` replays the conic data of the paper scenario's per-step problems (collected from the warm
-run, consecutive duplicates dropped) with the solver alone, each problem warm-started from the
-previous one's answer, for several values of the ``warm_blend`` setting (the documented default's
-measurement, ``rust/src/conic/settings.rs``).
+``--blend`` runs the warm closed loops again for several values of the solver's ``warm_blend``
+setting and reports the solver iterations in all (the measurement behind its default,
+``rust/src/conic/settings.rs``).
 
 Usage::
 
     python3 benches/warm_bench.py               # the three variants on all five runs
     python3 benches/warm_bench.py --quick       # the paper run only
-    python3 benches/warm_bench.py --blend 0.9,0.98,0.99,0.999
+    python3 benches/warm_bench.py --blend 0.5,0.7,0.8,0.9,0.99
 """
 
 from __future__ import annotations
@@ -43,7 +42,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from sdp_bench import controller, scenarios  # noqa: E402
 
-from fjms import closed_loop, conic  # noqa: E402
+from fjms import closed_loop  # noqa: E402
 
 VARIANTS = {"cold": {"warm_start": False}, "warm": {"warm_start": True},
             "deadline": {"warm_start": True, "deadline": 0.008}}
@@ -104,46 +103,19 @@ def report(name: str, r: dict, cold: dict) -> None:
               f" iterations total {sum(max(x.iterations, 0) for x in cold['rec']) / max(its.sum(), 1):.1f}x")
 
 
-def blend_sweep(values: list[float]) -> None:
-    """The paper scenario's per-step conic data, each solved warm from the previous answer."""
-    log: list[tuple] = []
-    orig = conic.ConicSolver.solve_data
-
-    def logged(solver, q, data, b, warm_start=None, **st):
-        log.append((solver, np.array(q, float), np.array(data, float), np.array(b, float)))
-        return orig(solver, q, data, b, warm_start=warm_start, **st)
-
-    conic.ConicSolver.solve_data = logged
-    try:
-        run_variant(VARIANTS["warm"], ["paper"])
-    finally:
-        conic.ConicSolver.solve_data = orig
-    main = max({id(e[0]): e[0] for e in log}.values(), key=lambda s: sum(e[0] is s for e in log))
-    seq = []
-    for e in log:
-        if e[0] is main and not (seq and np.array_equal(seq[-1][2], e[2]) and np.array_equal(seq[-1][3], e[3])):
-            seq.append(e)
-    opts = {"tol_feas": 1e-10, "tol_gap_rel": 1e-9, "tol_gap_abs": 1e-11}
-    cold = [orig(main, e[1], e[2], e[3], **opts) for e in seq]
-    print(f"\n[warm_blend] {len(seq)} per-step problems of the paper run (the with-(56) problem); cold: median"
-          f" {np.median([c.iterations for c in cold if c.status == 'optimal']):.0f} iterations on"
-          f" {sum(c.status == 'optimal' for c in cold)} optimal")
+def blend_sweep(values: list[float], names: list[str]) -> None:
+    """The warm closed loops again for each ``warm_blend`` value: solver iterations in all."""
+    scen = scenarios()
     for lam in values:
-        prev, its, fails = None, [], 0
-        for e, c in zip(seq, cold):
-            if prev is None:
-                prev = c.snapshot
-                continue
-            w = orig(main, e[1], e[2], e[3], warm_start=prev, max_iter=60, warm_blend=lam, **opts)
-            if c.status == "optimal":
-                if w.status == "optimal":
-                    its.append(w.iterations)
-                else:
-                    fails += 1
-            if w.status == "optimal":
-                prev = w.snapshot
-        print(f"  warm_blend {lam}: {len(its)} optimal warm, {fails} not; iterations median {np.median(its):.0f},"
-              f" p95 {np.percentile(its, 95):.0f}, max {max(its)}")
+        its, abandoned, fallback = [], 0, 0
+        for name in names:
+            ctrl = controller(scen[name], "ipm", solver_opts={"warm_blend": lam})
+            res = closed_loop.run(ctrl, scen[name])
+            its += [max(h.iterations, 0) for h in ctrl.history]
+            abandoned += sum("warm start abandoned" in h.message for h in ctrl.history)
+            fallback += sum(r.fallback for r in res.records)
+        print(f"  warm_blend {lam}: {len(its)} solves, iterations total {sum(its)}, median {np.median(its):.0f},"
+              f" max {max(its)}; warm starts abandoned {abandoned}; fallback steps {fallback}", flush=True)
 
 
 def main() -> None:
@@ -154,7 +126,7 @@ def main() -> None:
     names = ["paper"] if args.quick else list(scenarios())
     print(f"load {os.getloadavg()[0]:.2f} (2 cores); runs {names}; timing = whole RCMHHC.step (CPU of this process)")
     if args.blend:
-        blend_sweep([float(v) for v in args.blend.split(",")])
+        blend_sweep([float(v) for v in args.blend.split(",")], names)
         return
     results = {k: run_variant(v, names) for k, v in VARIANTS.items()}
     for k in VARIANTS:

@@ -55,7 +55,9 @@ def test_warm_start_from_a_nearby_problem_reaches_the_cold_optimum(dm, anchor):
     assert warm.warm and not cold.warm
     assert warm.iterations < cold.iterations, (warm.iterations, cold.iterations)
     assert warm.objective == pytest.approx(cold.objective, rel=2e-7)
-    assert np.allclose(warm.K, cold.K, rtol=1e-4, atol=1e-6 * np.abs(cold.K).max())
+    # the optimum's K is not unique (the objective sees ρ and λ² only): compare those
+    assert warm.lam2 == pytest.approx(cold.lam2, rel=1e-6) and warm.rho == pytest.approx(cold.rho, rel=1e-5)
+    assert warm.verification.passed
     assert np.isfinite(warm.gap) and abs(warm.gap) < 1e-8
 
 
@@ -143,7 +145,8 @@ def test_warm_and_cold_controllers_agree(dm):
     for (Kc, rc), (Kw, rw) in zip(out[False], out[True]):
         assert not rc.warm
         assert rw.lam == pytest.approx(rc.lam, rel=1e-5) and rw.rho == pytest.approx(rc.rho, rel=1e-5, abs=1e-6 * RHO_F)
-        assert np.allclose(Kw, Kc, rtol=1e-3, atol=1e-4 * np.abs(Kc).max())
+        # K is not unique at the optimum; u = K x is what the plant sees
+        assert np.allclose(Kw @ X1, Kc @ X1, rtol=1e-3, atol=1e-4 * np.abs(Kc @ X1).max())
 
 
 def test_deadline_too_short_gives_the_recorded_fallback(dm):

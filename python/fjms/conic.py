@@ -72,7 +72,7 @@ class WarmPoint:
     -----
     :attr:`ConicSolution.snapshot` of an optimal solve is one (its final iterate divided by τ,
     so ``tau = 1``). The solve
-    starts from ``λ·point + (1 − λ)·(0, e, e, 1, 1)``, ``λ`` = the ``warm_blend`` setting (0.99),
+    starts from ``λ·point + (1 − λ)·(0, e, e, 1, 1)``, ``λ`` = the ``warm_blend`` setting (0.8),
     which is interior whenever ``s`` and ``z`` are in the closed cones; otherwise the cold start
     is used (``ConicSolution.warm = False``).
     """

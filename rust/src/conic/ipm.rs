@@ -16,7 +16,10 @@
 //!   ≤ tol_gap_rel`) and `‖A x̄ + s̄ − b‖∞ / max(1, ‖b‖∞ + ‖x̄‖∞ + ‖s̄‖∞) ≤ tol_feas` and
 //!   `‖Aᵀz̄ + q‖∞ / max(1, ‖q‖∞ + ‖x̄‖∞ + ‖z̄‖∞) ≤ tol_feas`;
 //! - **primal infeasible**: `−bᵀz ≥ tol_infeas_abs ‖z‖∞` and `‖Aᵀz‖∞ ≤ tol_infeas_rel (−bᵀz)`;
-//!   the certificate is `z / (−bᵀz)` (so `bᵀz = −1`, `z ∈ K`, `‖Aᵀz‖∞ ≤ tol_infeas_rel`);
+//!   the certificate is `z / (−bᵀz)` (so `bᵀz = −1`, `z ∈ K`, `‖Aᵀz‖∞ ≤ tol_infeas_rel`); or,
+//!   earlier, once `τ < κ` and `bᵀz < 0`, `z` projected onto `Aᵀy = 0` ([`super::projection`])
+//!   with `‖Aᵀy‖∞ ≤ 0.01 tol_infeas_rel max(1, ‖y‖∞)` and `λ_min ≥ −0.01 tol_infeas_rel ‖y‖∞`
+//!   in every block (`y` normalised to `bᵀy = −1`);
 //! - **dual infeasible**: `−qᵀx ≥ tol_infeas_abs ‖x‖∞` and `‖A x + s‖∞ ≤ tol_infeas_rel (−qᵀx)`;
 //!   the certificate is `(x, s) / (−qᵀx)`.
 //!
@@ -29,6 +32,7 @@ use std::time::Instant;
 use super::cones::Cone;
 use super::kkt::{self, Data, Kkt};
 use super::problem::CscPattern;
+use super::projection::Projector;
 use super::settings::Settings;
 
 /// How a solve ended.
@@ -152,6 +156,8 @@ pub struct Ipm {
     x0: Vec<f64>,
     s0: Vec<f64>,
     z0: Vec<f64>,
+    /// Early certificates of primal infeasibility (`z` projected onto `Aᵀy = 0`).
+    proj: Projector,
 }
 
 struct Metrics {
@@ -199,6 +205,7 @@ impl Ipm {
             x0: v(n),
             s0: v(m),
             z0: v(m),
+            proj: Projector::new(n, m),
         }
     }
 
@@ -354,6 +361,7 @@ impl Ipm {
     /// checked by the caller), else from the cold start.
     pub fn solve_from(&mut self, q: &[f64], a: &[f64], b: &[f64], st: &Settings, start: Option<&Start>) -> Solution {
         let t0 = Instant::now();
+        self.proj.reset();
         let pattern = self.pattern.clone();
         let d = Data { pattern: &pattern, a, q, b };
         let mut phase = [0.0f64; 5];
@@ -445,6 +453,16 @@ impl Ipm {
             }
             if met.primal_inf {
                 return finish(self, Status::PrimalInfeasible, tau, kappa, iterations, &met, phase, "");
+            }
+            // heading for infeasibility (τ < κ, bᵀz < 0): z projected onto Aᵀy = 0 may already
+            // certify it, with 100 times the margin the termination test asks of ‖Aᵀz‖
+            if tau < kappa && kkt::dot(d.b, &self.z) < 0.0 {
+                let tol = 0.01 * st.tol_infeas_rel;
+                if self.proj.certificate(&d, &mut self.cones, &self.z, tol, tol) {
+                    self.z.copy_from_slice(&self.proj.y);
+                    let met = self.metrics(&d, tau, st);
+                    return finish(self, Status::PrimalInfeasible, tau, kappa, iterations, &met, phase, "");
+                }
             }
             if met.dual_inf {
                 return finish(self, Status::DualInfeasible, tau, kappa, iterations, &met, phase, "");

@@ -23,6 +23,7 @@ pub mod dense;
 pub mod ipm;
 pub mod kkt;
 pub mod problem;
+pub mod projection;
 pub mod settings;
 
 pub use ipm::{Solution, Start, Status};

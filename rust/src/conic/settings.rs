@@ -50,11 +50,11 @@ pub struct Settings {
     /// Wall-clock limit in seconds (default infinity); reached → `MaxTime`.
     pub time_limit: f64,
     /// Weight `λ` of the given point in a warm start, `λ·start + (1 − λ)·(0, e, e, 1, 1)` (default
-    /// 0.99, in [0, 1); 0 is the unit point). Measured on 148 consecutive per-step problems of the
-    /// paper scenario started from the previous optimum: λ = 0.99 converged on all, median 8
-    /// iterations (cold: 24), max 20; λ = 1 (the bare previous optimum, on the cone's boundary
-    /// to rounding) failed on 97 of 191; the iterate 8 iterations before the last, unblended,
-    /// converged on all but took a median of 10 (`benches/sdp_bench.py` replays the scenario).
+    /// 0.8, in [0, 1); 0 is the unit point). Measured on the warm closed loops of
+    /// `benches/warm_bench.py --blend` (five runs, 350 steps, about 500 solves): solver iterations
+    /// in all 6056 / 5425 / 5417 / 5472 / 6071 for λ = 0.5 / 0.7 / 0.8 / 0.9 / 0.99 (cold: 11054);
+    /// the bare previous optimum (λ = 1, on the cone's boundary to rounding) failed on half the
+    /// steps.
     pub warm_blend: f64,
     /// One line per iteration on standard error (default false).
     pub verbose: bool,
@@ -78,7 +78,7 @@ impl Default for Settings {
             iterative_refinement_stop_ratio: 2.0,
             min_step_length: 1e-8,
             time_limit: f64::INFINITY,
-            warm_blend: 0.99,
+            warm_blend: 0.8,
             verbose: false,
         }
     }

@@ -301,3 +301,26 @@ fn snapshot_for_an_optimum_or_a_time_out_only() {
     assert_eq!(on.status, Status::Optimal);
     assert!(on.warm && (on.x[0] - (2.0 + std::f64::consts::SQRT_2)).abs() < 1e-7);
 }
+
+#[test]
+fn projected_certificate_recovers_a_perturbed_farkas_vector() {
+    use super::cones::{Cone, NonnegCone};
+    use super::kkt::Data;
+    use super::projection::Projector;
+    // x ≥ 1, x ≤ 0, and a free row 0·x ≤ 5: y = (1, 1, 0) certifies (Aᵀy = 0, bᵀy = −1)
+    let (p, a) = csc(3, 1, &[-1.0, 1.0, 0.5]);
+    let b = [-1.0, 0.0, 5.0];
+    let d = Data { pattern: &p, a: &a, q: &[1.0], b: &b };
+    let mut cones = vec![Cone::Nonneg(NonnegCone::new(0, 3, &p))];
+    let mut pr = Projector::new(1, 3);
+    // the certificate plus a multiple of A's column (what the projection removes): recovered
+    let z = [1.0 - 0.3, 1.0 + 0.3, 0.15];
+    assert!(pr.certificate(&d, &mut cones, &z, 1e-12, 1e-12));
+    let ay: f64 = -pr.y[0] + pr.y[1] + 0.5 * pr.y[2];
+    assert!(ay.abs() < 1e-14 && (pr.y.iter().zip(&b).map(|(y, b)| y * b).sum::<f64>() + 1.0).abs() < 1e-14);
+    assert!(pr.y.iter().all(|&v| v >= -1e-14));
+    // a point whose projection leaves the cone, or has bᵀy ≥ 0: no certificate
+    assert!(!pr.certificate(&d, &mut cones, &[1.0, 1.0, -3.0], 1e-12, 1e-12));
+    assert!(!pr.certificate(&d, &mut cones, &[0.0, 0.0, 1.0], 1e-12, 1e-12));
+    assert!(!pr.certificate(&d, &mut cones, &[f64::NAN, 1.0, 0.0], 1e-12, 1e-12));
+}
