@@ -99,6 +99,10 @@ class WarmState:
     def keep_certificate(self, sdp: Any, z: np.ndarray) -> None:
         self.certificates[(id(sdp), self.tag)] = (sdp, np.array(z, dtype=float))
 
+    def drop_certificate(self, sdp: Any) -> None:
+        """Forget the certificate of ``sdp`` under the current tag (it no longer proves anything)."""
+        self.certificates.pop((id(sdp), self.tag), None)
+
     def set_time_limit(self, seconds: float | None) -> None:
         """The budget of the next solve: None, or seconds (> 0; a spent budget is a tiny positive one)."""
         if seconds is None:

@@ -127,6 +127,7 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
             if chk.passed:
                 return RawSolution("infeasible", "primal_infeasible", NAME, None, 0, time.perf_counter() - t0,
                                    "previous certificate, projected: " + chk.describe(), warm=True)
+            warm.drop_certificate(sdp)  # tried once: a solve now, and a new one is kept if found
         if warm.time_limit is not None:
             opts = {**opts, "time_limit": min(float(opts.get("time_limit", np.inf)), warm.time_limit)}
     ws = _workspace(comp, cd.A, cones)
