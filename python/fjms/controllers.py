@@ -55,11 +55,16 @@ def check_state(x: Any, name: str = "x") -> np.ndarray:
     return lmi.check_state(x, name)
 
 
-#: Seconds of a deadline kept back from the solver for what follows a solve: reading the point,
-#: the back-transform and :func:`fjms.lmi.verify` (about 1 ms, ``benches/verify_bench.py``) and
-#: the controller's bookkeeping. The solver's time limit is the deadline minus the time already
-#: spent in the step minus this.
+#: Least seconds of a deadline kept back from the solver for what is not the solver: setting the
+#: data, reading the point, the back-transform, :func:`fjms.lmi.verify` (about 1 ms,
+#: ``benches/verify_bench.py``) and the controller's bookkeeping. The reserve actually kept is the
+#: larger of this and 1.25 × the largest such overhead of the last :data:`OVERHEAD_WINDOW` steps
+#: (measured: 2–3 ms per step on the shared 2-core machine); the solver's time limit is the
+#: deadline minus the time already spent in the step minus the reserve.
 DEADLINE_RESERVE = 0.0015
+
+#: Steps over which the non-solver time of a step is remembered for the deadline's reserve.
+OVERHEAD_WINDOW = 16
 
 
 def check_deadline(deadline: Any, name: str = "deadline") -> float | None:
@@ -449,6 +454,8 @@ class RCMHHC:
         self.solver_opts = lmi.check_solver_opts(solver_opts)
         self._rchc: RCHC | None = None
         self._warm = lmi.WarmState()
+        self._budgets: list[lmi.WarmState] = []
+        self._overheads: list[float] = []  # non-solver seconds of recent steps (deadline reserve)
         self._reset_state()
         self._started = False
 
@@ -546,12 +553,19 @@ class RCMHHC:
         deadline leaves no time for another solve. The attempt may use ``share`` of the time left."""
         if self.deadline is None:
             return self._warm if self.warm_start else None
-        left = self.deadline - (time.perf_counter() - t_start) - DEADLINE_RESERVE
+        left = self.deadline - (time.perf_counter() - t_start) - self.deadline_reserve
         if left <= 0.0:
             return False
         w = self._warm if self.warm_start else lmi.WarmState()
+        if w not in self._budgets:
+            self._budgets.append(w)
         w.set_time_limit(share * left)
         return w
+
+    @property
+    def deadline_reserve(self) -> float:
+        """Seconds of the deadline kept from the solver now (see :data:`DEADLINE_RESERVE`)."""
+        return max(DEADLINE_RESERVE, 1.25 * max(self._overheads, default=0.0))
 
     def step(self, x: Any) -> tuple[np.ndarray, StepRecord]:
         """Solve (59) at x(k) with the failure policy; returns (K (2, 8) finite, StepRecord).
@@ -569,6 +583,16 @@ class RCMHHC:
         if not self._started:
             raise StateError("RCMHHC.step(x) called before reset(x0): call reset(x0) to start a run")
         t_start = time.perf_counter()
+        self._budgets: list[lmi.WarmState] = []
+        self._warm.solver_seconds = 0.0
+        try:
+            return self._step(x, t_start)
+        finally:
+            if self.deadline is not None:
+                spent = time.perf_counter() - t_start - sum(w.solver_seconds for w in self._budgets)
+                self._overheads = (self._overheads + [max(spent, 0.0)])[-OVERHEAD_WINDOW:]
+
+    def _step(self, x: np.ndarray, t_start: float) -> tuple[np.ndarray, StepRecord]:
         ck = None
         if self.H_prev is not None:
             ck = max(float(x @ self.H_prev @ x) + self.h0 - self.h_prev, 0.0)

@@ -57,6 +57,9 @@ class WarmState:
         to the tolerances).
     max_iter : int
         :data:`WARM_MAX_ITER` by default.
+    solver_seconds : float
+        Seconds spent inside the solver since the caller last set it to 0 (the backend adds each
+        solve's own time): what the controller subtracts from a step's time to learn its overhead.
     """
 
     coords: Coordinates | None = None
@@ -66,6 +69,7 @@ class WarmState:
     stage_coords: Coordinates | None = None
     time_limit: float | None = None
     max_iter: int = WARM_MAX_ITER
+    solver_seconds: float = 0.0
 
     def clear(self) -> None:
         """Forget every point, certificate and the coordinates (a new run, or a cold restart)."""

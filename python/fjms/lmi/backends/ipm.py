@@ -137,6 +137,7 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
     if start is not None:
         wopts = {**opts, "max_iter": min(int(opts.get("max_iter", conic.DEFAULT_SETTINGS["max_iter"])), warm.max_iter)}
         sol = ws.solve_data(cd.q, cd.A.data, cd.b, warm_start=start, **wopts)
+        warm.solver_seconds += sol.solve_time
         iters += sol.iterations
         was_warm = sol.warm
         if sol.status not in ("optimal", "primal_infeasible", "max_time"):
@@ -149,6 +150,8 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
                 opts = {**opts, "time_limit": max(left, 1e-6)}
     if sol is None:
         sol = ws.solve_data(cd.q, cd.A.data, cd.b, **opts)
+        if warm is not None:
+            warm.solver_seconds += sol.solve_time
         iters += sol.iterations
     detail = "; ".join(notes + [f"gap_rel={sol.gap_rel:.1e} res=({sol.res_primal:.1e}, {sol.res_dual:.1e})"])
     dt = time.perf_counter() - t0
