@@ -47,12 +47,14 @@ NAME = "ipm"
 #: Settings of this path (user ``solver_opts`` override them key by key; unknown keys, including
 #: Clarabel-only ones, raise ParameterError). Tighter than the solver's defaults (1e-8): on the
 #: per-step problems the objective moves by up to 7e-6 (relative) within normalised residuals of
-#: 1e-8; at ``tol_feas = 1e-10, tol_gap_rel = 1e-9`` it is within 2.1e-7 of Clarabel at 1e-10 on
+#: 1e-8; at ``tol_feas = 1e-10, tol_gap_rel = 1e-9`` it was within 2.1e-7 of Clarabel at 1e-10 on
 #: all 100 solvable problems of the first 100 paper-scenario steps, at one more iteration (median
-#: 23). ``tol_gap_abs = 1e-11`` matters only for small objectives: RCHC's λ² = 0.0105 on the
+#: 23). Warm and cold closed loops (issue 10) differed by up to 1.8e-5 in a normalised peak at
+#: those settings, 4.8e-6 at ``tol_feas = 1e-11, tol_gap_rel = 1e-10`` (+10 % iterations), hence
+#: these. ``tol_gap_abs = 1e-11`` matters only for small objectives: RCHC's λ² = 0.0105 on the
 #: motor-torque channel was 2.9e-6 above Clarabel's at 1e-8, 3e-8 at 1e-11 (two more iterations).
-#: Reproduce: tests/test_ipm_backend.py, benches/sdp_bench.py.
-IPM_SETTINGS: dict[str, Any] = {"tol_feas": 1e-10, "tol_gap_rel": 1e-9, "tol_gap_abs": 1e-11}
+#: Reproduce: tests/test_ipm_backend.py, benches/sdp_bench.py, benches/warm_bench.py.
+IPM_SETTINGS: dict[str, Any] = {"tol_feas": 1e-11, "tol_gap_rel": 1e-10, "tol_gap_abs": 1e-11}
 
 
 def _settings(solver_opts: Mapping[str, Any] | None) -> dict[str, Any]:
