@@ -68,7 +68,7 @@ def test_committed_problems_against_clarabel(name):
     d = _committed(name)
     A = sp.csc_matrix((d["data"], d["indices"], d["indptr"]), shape=(d["m"], d["n"]))
     cones = [tuple(c) for c in d["cones"]]
-    r = conic.solve(d["q"], A, d["b"], cones, **lmi.backends.ipm.IPM_SETTINGS)
+    r = conic.solve(d["q"], A, d["b"], cones, **lmi.backends.ipm.IPM_STEP_SETTINGS)
     assert r.status == d["expected"]
     st = clarabel.DefaultSettings()
     st.verbose, st.max_threads = False, 1

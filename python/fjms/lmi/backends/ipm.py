@@ -39,7 +39,7 @@ from ..warm import WarmState
 from . import cvxpy as _reference
 from .base import RawSolution, raw_outcome
 
-__all__ = ["NAME", "IPM_SETTINGS", "solve"]
+__all__ = ["NAME", "IPM_SETTINGS", "IPM_STEP_SETTINGS", "solve"]
 
 #: Key of this backend in :data:`fjms.lmi.BACKENDS`.
 NAME = "ipm"
@@ -49,18 +49,24 @@ NAME = "ipm"
 #: per-step problems the objective moves by up to 7e-6 (relative) within normalised residuals of
 #: 1e-8; at ``tol_feas = 1e-10, tol_gap_rel = 1e-9`` it was within 2.1e-7 of Clarabel at 1e-10 on
 #: all 100 solvable problems of the first 100 paper-scenario steps, at one more iteration (median
-#: 23). Warm and cold closed loops (issue 10) differed by up to 1.8e-5 in a normalised peak at
-#: those settings, 4.8e-6 at ``tol_feas = 1e-11, tol_gap_rel = 1e-10`` (+10 % iterations), hence
-#: these. ``tol_gap_abs = 1e-11`` matters only for small objectives: RCHC's λ² = 0.0105 on the
+#: 23). ``tol_gap_abs = 1e-11`` matters only for small objectives: RCHC's λ² = 0.0105 on the
 #: motor-torque channel was 2.9e-6 above Clarabel's at 1e-8, 3e-8 at 1e-11 (two more iterations).
+#: The per-step problems (59) use ``tol_gap_rel = 1e-10`` (:data:`IPM_STEP_SETTINGS`).
 #: Reproduce: tests/test_ipm_backend.py, benches/sdp_bench.py, benches/warm_bench.py.
-IPM_SETTINGS: dict[str, Any] = {"tol_feas": 1e-11, "tol_gap_rel": 1e-10, "tol_gap_abs": 1e-11}
+IPM_SETTINGS: dict[str, Any] = {"tol_feas": 1e-10, "tol_gap_rel": 1e-9, "tol_gap_abs": 1e-11}
+
+#: :data:`IPM_SETTINGS` for the per-step problems (59) of RCMHHC: warm and cold closed loops
+#: (issue 10) differed by up to 1.8e-5 in a normalised peak at ``tol_gap_rel = 1e-9``, 9.8e-6 at
+#: 1e-10 (+5 % iterations), over the five runs of ``benches/warm_bench.py``. RCHC's (51) keeps
+#: 1e-9: in the paper form on the link-torque channel the solver stalled short of 1e-10.
+IPM_STEP_SETTINGS: dict[str, Any] = {**IPM_SETTINGS, "tol_gap_rel": 1e-10}
 
 
-def _settings(solver_opts: Mapping[str, Any] | None) -> dict[str, Any]:
-    """:data:`IPM_SETTINGS` overridden by ``solver_opts``, checked now (names, types, ranges): bad
-    settings, Clarabel-only keys among them, are the caller's ParameterError, not "unknown"."""
-    opts = {**IPM_SETTINGS, **(solver_opts or {})}
+def _settings(solver_opts: Mapping[str, Any] | None, kind: str = "rchc") -> dict[str, Any]:
+    """:data:`IPM_SETTINGS` (:data:`IPM_STEP_SETTINGS` for ``kind="rcmhhc"``) overridden by
+    ``solver_opts``, checked now (names, types, ranges): bad settings, Clarabel-only keys among
+    them, are the caller's ParameterError, not "unknown"."""
+    opts = {**(IPM_STEP_SETTINGS if kind == "rcmhhc" else IPM_SETTINGS), **(solver_opts or {})}
     conic.check_settings(opts, name="solver_opts")
     return opts
 
@@ -207,7 +213,7 @@ def solve(sdp: HinfSDP, solver: str, solver_opts: Mapping[str, Any] | None,
     routed = _reference.route(sdp, solver, solver_opts)
     if routed is not None:
         return routed
-    opts = _settings(solver_opts)
+    opts = _settings(solver_opts, sdp.kind)
     comp = compiled(sdp)
     try:
         return _solve_compiled(comp, opts, warm)
