@@ -206,12 +206,11 @@ def test_warm_and_cold_rows_agree_on_the_peaks(tmp_path, warm_rows):
     campaign.run(out, 3, 5, workers=1, warm_start=False, **MH)
     cold = _rows(out)
     assert (cold.warm_steps == 0).all() and (cold.truncated_steps == 0).all() and (cold.error == "").all()
-    # The optimal K of (59) is not unique (the objective chi1 rho + chi2 lambda^2 is flat along some directions
-    # of K): warm and cold runs stop at different points of the optimal face, which already at k = 0 (same x0)
-    # gives inputs differing by about 2e-3 N m, 2e-5 of u1,max, on case 0 here.  So the peaks are compared at
-    # 5e-5 of the bounds (issue 10's benchmark target for the paper's scenario is 1e-5), lambda below at 1e-4.
+    # The optimal K of (59) is not unique, so warm and cold runs stop at different points of the optimal face:
+    # how close their inputs are depends on the per-step tolerance (at tol_gap_rel 1e-10 these peaks agree to
+    # about 4e-6 of the bounds; at the earlier 1e-8 case 0's u1 peak differed by 1.2e-5).  Issue 10's bound:
     np.testing.assert_allclose(warm[PEAKS].to_numpy(dtype=float), cold[PEAKS].to_numpy(dtype=float),
-                               rtol=0, atol=5e-5)
+                               rtol=0, atol=1e-5)
     assert list(warm.violation_steps) == list(cold.violation_steps)
     assert list(warm.diverged) == list(cold.diverged) == [False] * 3
     np.testing.assert_allclose(warm.lambda_max, cold.lambda_max, rtol=1e-4)
