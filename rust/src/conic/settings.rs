@@ -51,9 +51,10 @@ pub struct Settings {
     pub time_limit: f64,
     /// Weight `λ` of the given point in a warm start, `λ·start + (1 − λ)·(0, e, e, 1, 1)` (default
     /// 0.8, in [0, 1); 0 is the unit point). Measured on the warm closed loops of
-    /// `benches/warm_bench.py --blend` (five runs, 350 steps, about 500 solves): solver iterations
-    /// in all 6056 / 5425 / 5417 / 5472 / 6071 for λ = 0.5 / 0.7 / 0.8 / 0.9 / 0.99 (cold: 11054);
-    /// the bare previous optimum (λ = 1, on the cone's boundary to rounding) failed on half the
+    /// `benches/warm_bench.py --blend` (five runs, 350 steps, 512 solves): solver iterations in all
+    /// 6277 / 5865 / 5679 / 5624 / 6253 for λ = 0.5 / 0.7 / 0.8 / 0.9 / 0.99 (cold: 11488); 0.8 and
+    /// 0.9 are within 1 % of each other (0.9 the fewer here, 0.8 at `tol_gap_rel` 1e-9).
+    /// The bare previous optimum (λ = 1, on the cone's boundary to rounding) failed on half the
     /// steps.
     pub warm_blend: f64,
     /// One line per iteration on standard error (default false).
