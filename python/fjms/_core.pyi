@@ -77,8 +77,17 @@ class ConicSolver:
     @property
     def nnz(self) -> int: ...
     def solve(
-        self, q: _F64, data: _F64, b: _F64, settings: list[tuple[str, float]] = ...
-    ) -> dict[str, object]: ...
+        self,
+        q: _F64,
+        data: _F64,
+        b: _F64,
+        settings: list[tuple[str, float]] = ...,
+        start: tuple[_F64, _F64, _F64, float, float] | None = None,
+    ) -> dict[str, object]:
+        """Keys: status, x, s, z, iterations, pobj, dobj, gap_abs, gap_rel, res_primal, res_dual,
+        res_primal_inf, res_dual_inf, tau, kappa, solve_time, phase_time, reason, warm, snapshot
+        (None or (x, s, z, tau, kappa))."""
+        ...
 
 def conic_default_settings() -> list[tuple[str, float]]: ...
 def conic_check_settings(settings: list[tuple[str, float]]) -> None: ...

@@ -414,8 +414,12 @@ class RCMHHC:
         warm start runs cold and records ``warm=False``). False gives the cold solve of every step.
     deadline : float or None
         Seconds of wall time per step (> 0, finite). None: every solve runs to the solver's
-        tolerances. With a deadline a step that reaches it applies the last iterate if it passes
-        :func:`fjms.lmi.verify` (``truncated=True``), else the fallback (policy step 4).
+        tolerances. With a deadline the solver's time limit is what is left of it after the step's
+        time so far and a measured reserve (:data:`DEADLINE_RESERVE`); a solve that reaches it
+        returns its last iterate, which is verified once (:func:`fjms.lmi.verify`) and applied if
+        it passes (``truncated=True``, status kept, ``gap`` recorded), else the fallback (policy
+        step 4). The last iterate is the "best" point: the embedding's residuals and gap fall
+        monotonically, and one check (about 1 ms) is all the budget allows.
     """
 
     def __init__(
