@@ -55,15 +55,15 @@ def check_state(x: Any, name: str = "x") -> np.ndarray:
     return lmi.check_state(x, name)
 
 
-#: Least seconds of a deadline kept back from the solver for what is not the solver: setting the
-#: data, reading the point, the back-transform, :func:`fjms.lmi.verify` (about 1 ms,
-#: ``benches/verify_bench.py``) and the controller's bookkeeping. The reserve actually kept is the
-#: larger of this and 1.25 × the largest such overhead of the last :data:`OVERHEAD_WINDOW` steps
-#: (measured: 2–3 ms per step on the shared 2-core machine); the solver's time limit is the
-#: deadline minus the time already spent in the step minus the reserve.
+#: Least seconds of a deadline kept back from the solver for the work around the last solve of a
+#: step: setting its data before it, reading the point, the back-transform, :func:`fjms.lmi.verify`
+#: (about 1 ms, ``benches/verify_bench.py``) and the bookkeeping after it. The reserve kept is
+#: the larger of this and 1.2 × the second largest such time of the last :data:`OVERHEAD_WINDOW`
+#: steps (one outlier, a page fault or a preemption, does not starve the next 16 solves); the
+#: solver's time limit is the deadline minus the time spent in the step so far minus the reserve.
 DEADLINE_RESERVE = 0.0015
 
-#: Steps over which the non-solver time of a step is remembered for the deadline's reserve.
+#: Steps over which the time around the last solve is remembered for the deadline's reserve.
 OVERHEAD_WINDOW = 16
 
 
@@ -569,7 +569,8 @@ class RCMHHC:
     @property
     def deadline_reserve(self) -> float:
         """Seconds of the deadline kept from the solver now (see :data:`DEADLINE_RESERVE`)."""
-        return max(DEADLINE_RESERVE, 1.25 * max(self._overheads, default=0.0))
+        second = sorted(self._overheads)[-2] if len(self._overheads) >= 2 else 0.0
+        return max(DEADLINE_RESERVE, 1.2 * second)
 
     def step(self, x: Any) -> tuple[np.ndarray, StepRecord]:
         """Solve (59) at x(k) with the failure policy; returns (K (2, 8) finite, StepRecord).
@@ -588,13 +589,15 @@ class RCMHHC:
             raise StateError("RCMHHC.step(x) called before reset(x0): call reset(x0) to start a run")
         t_start = time.perf_counter()
         self._budgets: list[lmi.WarmState] = []
-        self._warm.solver_seconds = 0.0
         try:
             return self._step(x, t_start)
         finally:
-            if self.deadline is not None:
-                spent = time.perf_counter() - t_start - sum(w.solver_seconds for w in self._budgets)
-                self._overheads = (self._overheads + [max(spent, 0.0)])[-OVERHEAD_WINDOW:]
+            solved = [w for w in self._budgets if math.isfinite(w.solve_ended)]
+            if self.deadline is not None and solved:
+                # the time around the last solve: its data set before, its answer checked after
+                w = max(solved, key=lambda w: w.solve_ended)
+                around = (w.solve_started - w.budget_set_at) + (time.perf_counter() - w.solve_ended)
+                self._overheads = (self._overheads + [max(around, 0.0)])[-OVERHEAD_WINDOW:]
 
     def _step(self, x: np.ndarray, t_start: float) -> tuple[np.ndarray, StepRecord]:
         ck = None

@@ -14,6 +14,7 @@ write a WarmState, the staged solve only hands it on.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -57,9 +58,10 @@ class WarmState:
         to the tolerances).
     max_iter : int
         :data:`WARM_MAX_ITER` by default.
-    solver_seconds : float
-        Seconds spent inside the solver since the caller last set it to 0 (the backend adds each
-        solve's own time): what the controller subtracts from a step's time to learn its overhead.
+    budget_set_at, solve_started, solve_ended : float
+        ``time.perf_counter()`` when the time limit was last set, and when the backend's last solve
+        under it began and returned (NaN before any): what the controller needs to learn how much
+        of a deadline goes to work outside the solver (setting the data before, verifying after).
     """
 
     coords: Coordinates | None = None
@@ -69,7 +71,9 @@ class WarmState:
     stage_coords: Coordinates | None = None
     time_limit: float | None = None
     max_iter: int = WARM_MAX_ITER
-    solver_seconds: float = 0.0
+    budget_set_at: float = math.nan
+    solve_started: float = math.nan
+    solve_ended: float = math.nan
 
     def clear(self) -> None:
         """Forget every point, certificate and the coordinates (a new run, or a cold restart)."""
@@ -109,6 +113,7 @@ class WarmState:
 
     def set_time_limit(self, seconds: float | None) -> None:
         """The budget of the next solve: None, or seconds (> 0; a spent budget is a tiny positive one)."""
+        self.budget_set_at, self.solve_started, self.solve_ended = time.perf_counter(), math.nan, math.nan
         if seconds is None:
             self.time_limit = None
             return

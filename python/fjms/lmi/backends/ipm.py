@@ -24,6 +24,7 @@ solver, recorded as ``"ipm"``; ``solver="cvxopt"`` goes to the reference backend
 
 from __future__ import annotations
 
+import math
 import time
 from types import SimpleNamespace
 from typing import Any, Mapping
@@ -139,13 +140,14 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
         if warm.time_limit is not None:
             opts = {**opts, "time_limit": min(float(opts.get("time_limit", np.inf)), warm.time_limit)}
     ws = _workspace(comp, cd.A, cones)
+    if warm is not None and math.isnan(warm.solve_started):
+        warm.solve_started = time.perf_counter()
     start = None if warm is None else warm.point(sdp, warm.stage_coords)
     iters, was_warm, notes = 0, False, []
     sol = None
     if start is not None:
         wopts = {**opts, "max_iter": min(int(opts.get("max_iter", conic.DEFAULT_SETTINGS["max_iter"])), warm.max_iter)}
         sol = ws.solve_data(cd.q, cd.A.data, cd.b, warm_start=start, **wopts)
-        warm.solver_seconds += sol.solve_time
         iters += sol.iterations
         was_warm = sol.warm
         if sol.status not in ("optimal", "primal_infeasible", "max_time"):
@@ -158,9 +160,9 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
                 opts = {**opts, "time_limit": max(left, 1e-6)}
     if sol is None:
         sol = ws.solve_data(cd.q, cd.A.data, cd.b, **opts)
-        if warm is not None:
-            warm.solver_seconds += sol.solve_time
         iters += sol.iterations
+    if warm is not None:
+        warm.solve_ended = time.perf_counter()
     detail = "; ".join(notes + [f"gap_rel={sol.gap_rel:.1e} res=({sol.res_primal:.1e}, {sol.res_dual:.1e})"])
     dt = time.perf_counter() - t0
     if sol.status == "optimal":
