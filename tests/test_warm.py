@@ -20,6 +20,7 @@ from fjms.model import lft_model
 
 RHO_F = 10.0
 X1 = np.array([0.004, 0.03, -0.002, 0.01, 0.004, 0.03, -0.002, 0.01])
+X_SIGMA = np.array([0.01, 0, 0.01, 0, 0, 0, 0, 0])  # σ = 0 infeasible from here (tests/test_ipm_backend.py)
 
 
 @pytest.fixture(scope="module")
@@ -160,15 +161,29 @@ def test_deadline_too_short_gives_the_recorded_fallback(dm):
 
 
 def test_generous_deadline_gives_the_exact_answer(dm):
-    xs = [np.zeros(8), X1, X1 * 0.9]
-    out = {}
+    """Also after a step at σ > 0, where a deadline tries σ_fb before σ = 0 (the same answers)."""
+    xs = [np.zeros(8), X1, X1 * 0.9, X_SIGMA, X_SIGMA * 0.98, X_SIGMA * 0.96]
+    out, order = {}, {}
     for dl in (None, 30.0):
         ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=dl)
         ctrl.reset(xs[0])
-        out[dl] = [ctrl.step(x) for x in xs]
+        tried, attempt = [], ctrl._attempt
+
+        def logged(x, sigma, *args, **kw):
+            tried.append(sigma)
+            return attempt(x, sigma, *args, **kw)
+
+        ctrl._attempt = logged
+        out[dl] = []
+        for x in xs:
+            tried.clear()
+            out[dl].append(ctrl.step(x))
+            order.setdefault(dl, []).append(list(tried))
+    assert sum(rec.sigma > 0 for _, rec in out[None][3:]) == 3
+    assert order[None][4][0] == 0.0 and order[30.0][4][0] > 0.0 and order[30.0][4][1] == 0.0
     for (Ka, ra), (Kb, rb) in zip(out[None], out[30.0]):
         assert np.array_equal(Ka, Kb) and not rb.truncated and not rb.fallback
-        assert ra.iterations == rb.iterations
+        assert ra.sigma == rb.sigma and ra.lam == rb.lam  # (σ = 0 may start from another point: iterations differ)
 
 
 def test_a_truncated_answer_is_verified_applied_and_recorded(dm, monkeypatch):

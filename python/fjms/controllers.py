@@ -17,9 +17,10 @@ RCMHHC failure policy (per sample k)
    ``0 → σ_fb → 2σ+1 → ...`` (σ_fb = x(k)ᵀH_{k-1}x(k)/ρ_f − 1, the smallest σ for which the previous
    solution is feasible in the paper's mode; omitted when <= 0 or at k = 0 where the growth starts
    from 0), values above ``sigma_max`` are not tried.
-   With a ``deadline``, σ = 0 may use half the time left when σ_fb > 0 follows (the previous
-   answer is feasible there), and an answer cut short by the deadline is applied if it passes
-   :func:`fjms.lmi.verify` (``truncated``); no time left → step 4.
+   With a ``deadline``: after a step at σ > 0, σ_fb is tried first (the previous answer is
+   feasible there) and then σ = 0 in the time left, whose verified answer replaces σ_fb's;
+   otherwise σ = 0 may use half the time left when σ_fb > 0 follows. An answer cut short by the
+   deadline is applied if it passes :func:`fjms.lmi.verify` (``truncated``); no time left → step 4.
 4. *Fallback*: the previous gain, with ``H_k = H_{k-1}``, ``h_k = h_{k-1}`` and σ = σ_fb (not capped).
    In ``constraint_mode="paper"`` it satisfies (53)-(56), (60) exactly (docs/paper_errata.md, section 2), so it is
    ``certified``; in ``"consistent"`` mode it is certified only if the tightened (54) still holds,
@@ -472,6 +473,7 @@ class RCMHHC:
         self.prev: dict[str, Any] | None = None  # last applied solution (K, N, lam, min_eig, solver)
         self.coords: lmi.Coordinates | None = None
         self.history: list[lmi.LMISolution] = []
+        self._prev_sigma = 0.0  # σ of the last step (applied or fallback)
         if not keep_warm:
             self._warm.clear()
 
@@ -612,11 +614,16 @@ class RCMHHC:
         # warm: the coordinates the kept points are in, held fixed while warm starts succeed
         coords = self._warm.coords if (self.warm_start and self._warm.coords is not None) else self.coords
         schedule = self.sigma_schedule(x)
+        fb_next = len(schedule) > 1 and self.H_prev is not None and schedule[1] == self.fallback_sigma(x)
+        # with a deadline, after a step at σ > 0: σ_fb first (the previous answer is feasible
+        # there, so a warm start converges), then σ = 0 in the time left, whose verified answer
+        # replaces σ_fb's; σ = 0 first would spend the budget on a certificate most of the time
+        anytime = self.deadline is not None and fb_next and self._prev_sigma > 0.0
+        if anytime:
+            schedule = [schedule[1], schedule[0]] + schedule[2:]
         for i, sigma in enumerate(schedule):
-            # with a deadline, σ = 0 gets half the time when σ_fb > 0 follows: there the previous
-            # answer is feasible (policy step 4), so that attempt is the one that must not starve
-            share = 0.5 if (i == 0 and len(schedule) > 1 and self.H_prev is not None
-                            and schedule[1] == self.fallback_sigma(x)) else 1.0
+            # with a deadline, σ = 0 first gets half the time when σ_fb > 0 follows
+            share = 0.5 if (i == 0 and fb_next and not anytime) else 1.0
             warm = self._budget(t_start, share)
             if warm is False:
                 msgs.append(f"deadline {self.deadline:g} s reached before sigma={sigma:g}")
@@ -645,7 +652,11 @@ class RCMHHC:
             if ok:
                 chosen = ok[0]
                 sigma_used = sigma
+                if anytime and i == 0:
+                    continue  # σ = 0 next, if the deadline leaves time for it
                 break
+            if anytime and chosen is not None:
+                break  # σ = 0 gave no verified answer: σ_fb's stands
         if self.warm_start and any(s.message.startswith("warm start abandoned") for s in attempts):
             # a warm start stalled: the kept coordinates have gone stale; the next step starts cold
             # in fresh coordinates (from this step's N), which anchor the warm starts after it
@@ -661,6 +672,7 @@ class RCMHHC:
         K, N, ver = _accepted_parts(sol)
         Hk = _inv_spd(N)
         xHx = float(x @ Hk @ x)
+        self._prev_sigma = float(sigma)
         if self.H_prev is None:
             self.h0 = xHx
             self.h_prev = xHx
@@ -717,6 +729,7 @@ class RCMHHC:
         else:
             H_prev = self.H_prev
         sfb = _fallback_sigma(H_prev, x, self.rho_f)
+        self._prev_sigma = sfb
         rho = float(x @ H_prev @ x)
         ck = rho + self.h0 - self.h_prev if self.k > 0 else float("nan")
         if self.constraint_mode == "paper":
