@@ -28,6 +28,7 @@ Usage::
     python3 benches/sdp_bench.py --quick            # the first 40 steps of the paper run
     python3 benches/sdp_bench.py --backends ipm,clarabel_direct,cvxpy
     python3 benches/sdp_bench.py --regenerate       # rebuild benches/data/sdp_states.csv (~5 min)
+    python3 benches/sdp_bench.py --cold             # every step from the cold start (issue 9's figures)
 """
 
 from __future__ import annotations
@@ -216,12 +217,12 @@ def flop_estimate(solver: conic.ConicSolver) -> np.ndarray:
     return np.array([schur, n ** 3 / 3, scal, solves, steps])
 
 
-def replay(backend: str, states: dict[str, np.ndarray], steps: int | None) -> dict:
+def replay(backend: str, states: dict[str, np.ndarray], steps: int | None, warm_start: bool = True) -> dict:
     """Replays every run with ``backend``; returns per-step records and timings."""
     scen = scenarios()
     out = {"cpu": [], "wall": [], "rec": [], "Kx": [], "run": [], "k": []}
     for name, xs in states.items():
-        ctrl = controller(scen[name], backend)
+        ctrl = controller(scen[name], backend, warm_start=warm_start)
         ctrl.reset(xs[0])
         n = len(xs) if steps is None else min(steps, len(xs))
         for k in range(n):
@@ -296,6 +297,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="the first 40 steps of the paper run only")
     ap.add_argument("--backends", default="ipm", help=f"comma-separated backends besides the reference {REFERENCE!r}")
     ap.add_argument("--regenerate", action="store_true", help=f"rebuild {STATES.name} first (~5 min)")
+    ap.add_argument("--cold", action="store_true",
+                    help="controllers with warm_start=False (issue 9's cold solves; benches/warm_bench.py compares)")
     ap.add_argument("--no-clarabel-check", action="store_true",
                     help="skip solving every ipm problem again with Clarabel at 1e-10 (untimed, ~0.1 s each)")
     args = ap.parse_args()
@@ -312,9 +315,9 @@ def main() -> None:
         lmi._check_backend(b)
         if b == "ipm":
             with probe:
-                results[b] = replay(b, states, steps)
+                results[b] = replay(b, states, steps, not args.cold)
         else:
-            results[b] = replay(b, states, steps)
+            results[b] = replay(b, states, steps, not args.cold)
     for b in names:
         report(b, results[b], results[REFERENCE])
     report_ipm(probe)
