@@ -258,3 +258,14 @@ def test_repaired_certificate_is_in_the_null_space():
     z = rng.normal(size=12)
     zr = ipm_backend._repaired(A, z)
     assert np.max(np.abs(A.T @ zr)) < 1e-12 * np.max(np.abs(z))
+
+
+def test_a_deadline_removed_between_steps_leaves_no_time_limit(dm):
+    """run_realtime sets a deadline for a run and restores None: the next steps run to tolerance."""
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=5.0)
+    ctrl.reset(np.zeros(8))
+    ctrl.step(np.zeros(8))
+    assert ctrl._warm.time_limit is not None and ctrl._warm.time_limit < 5.0
+    ctrl.deadline = None
+    _, rec = ctrl.step(X1 * 0.1)
+    assert not rec.fallback and not rec.truncated and ctrl._warm.time_limit is None

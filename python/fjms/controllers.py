@@ -558,6 +558,8 @@ class RCMHHC:
         only the time budget (cold with a deadline), None (cold, no deadline); False when the
         deadline leaves no time for another solve. The attempt may use ``share`` of the time left."""
         if self.deadline is None:
+            if self.warm_start:
+                self._warm.time_limit = None  # a deadline set for an earlier run (run_realtime) is over
             return self._warm if self.warm_start else None
         left = self.deadline - (time.perf_counter() - t_start) - self.deadline_reserve
         if left <= 0.0:
