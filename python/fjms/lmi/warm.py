@@ -26,8 +26,8 @@ from .coordinates import Coordinates
 __all__ = ["WarmState", "WARM_MAX_ITER"]
 
 #: Iterations a warm-started solve may take before it is abandoned for the cold start (its
-#: iterations still count). On the paper scenario's per-step problems warm solves took a median
-#: of 8 and at most 20 (cold: 24, at most 49; ``benches/sdp_bench.py``); one still running at 40
+#: iterations still count). On the five closed loops of ``benches/warm_bench.py`` a warm solve
+#: takes a median of 12 iterations (a cold one 24–28, at most about 50); one still running at 40
 #: has stalled.
 WARM_MAX_ITER = 40
 
