@@ -143,6 +143,19 @@ def flag(name: str, value: Any) -> bool:
     return bool(value)
 
 
+def optional_seconds(name: str, value: Any) -> float | None:
+    """None, or a time budget in seconds: a real number (not a bool), finite and > 0, else
+    :class:`ParameterError` naming ``name`` (the per-step ``deadline`` of RCMHHC and of campaigns)."""
+    if value is None:
+        return None
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"{name} must be None or a number of seconds > 0, got {value!r}")
+    v = float(value)
+    if not (np.isfinite(v) and v > 0.0):
+        raise ParameterError(f"{name} must be None or finite and > 0 [s], got {value!r}")
+    return v
+
+
 def shaped_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
     """A real float array of exactly ``shape`` (no copy if already one); NaN/inf allowed — for values
     that are checked, not refused (a solver's answer). Strings, complex and non-numeric input raise

@@ -37,7 +37,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from . import lmi
-from ._validate import flag
+from ._validate import flag, optional_seconds
 from .errors import ParameterError, SolverError, StateError
 
 __all__ = ["StepRecord", "RCHCResult", "RCHC", "RCMHHC", "check_deadline", "check_state"]
@@ -76,14 +76,7 @@ def check_deadline(deadline: Any, name: str = "deadline") -> float | None:
     ParameterError
         A bool, a non-number, NaN, ±inf or a value <= 0.
     """
-    if deadline is None:
-        return None
-    if isinstance(deadline, (bool, np.bool_)) or not isinstance(deadline, (int, float, np.integer, np.floating)):
-        raise ParameterError(f"{name} must be None or a number of seconds > 0, got {deadline!r}")
-    v = float(deadline)
-    if not (math.isfinite(v) and v > 0.0):
-        raise ParameterError(f"{name} must be None or finite and > 0 [s], got {deadline!r}")
-    return v
+    return optional_seconds(name, deadline)
 
 
 def _check_weight(name: str, v: Any) -> float:

@@ -18,6 +18,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from .._io import jsonable
+from .._validate import optional_seconds
 from ..errors import ParameterError, ScenarioError, ShapeError
 
 
@@ -42,22 +43,6 @@ def _finite(name: str, value: Any) -> float:
         raise ParameterError(f"{name} must be a real number, got {value!r}") from None
     if isinstance(value, bool) or not math.isfinite(v):
         raise ParameterError(f"{name} must be a finite real number, got {value!r}")
-    return v
-
-
-def _deadline(value: Any) -> float | None:
-    """None, or a per-step budget in seconds: a real number (not a bool), finite and > 0.
-
-    The same rule as ``fjms.controllers.check_deadline`` (not imported: this module stays below the
-    controllers); ``tests/test_campaign_mh.py`` checks that both refuse the same values.
-    """
-    if value is None:
-        return None
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ParameterError(f"deadline must be None or a number of seconds > 0, got {value!r}")
-    v = float(value)
-    if not (math.isfinite(v) and v > 0.0):
-        raise ParameterError(f"deadline must be None or finite and > 0 [s], got {value!r}")
     return v
 
 
@@ -196,7 +181,7 @@ class CampaignConfig:
             raise ParameterError(f"random_phase must be a bool, got {self.random_phase!r}")
         if not isinstance(self.warm_start, (bool, np.bool_)):
             raise ParameterError(f"warm_start must be a bool, got {self.warm_start!r}")
-        deadline = _deadline(self.deadline)
+        deadline = optional_seconds("deadline", self.deadline)
         if self.scenario is not None and not isinstance(self.scenario, Mapping):
             raise ParameterError(f"scenario must be a dict (Scenario.to_dict()) or None, got {self.scenario!r}")
         object.__setattr__(self, "n", n)

@@ -77,9 +77,8 @@ impl Projector {
             }
         }
         let by = kkt::dot(d.b, &self.y);
-        // NaN fails every test below as it should: each is written as "passes only if"
-        let passes = |ok: bool| ok;
-        if !passes(by < 0.0 && by.is_finite()) {
+        // every test below refuses NaN explicitly
+        if !by.is_finite() || by >= 0.0 {
             return false;
         }
         for y in self.y.iter_mut() {
@@ -87,13 +86,14 @@ impl Projector {
         }
         let ny = kkt::norm_inf(&self.y);
         kkt::at_mul(d.pattern, d.a, &self.y, &mut self.tx);
-        if !passes(kkt::norm_inf(&self.tx) <= atz_tol * ny.max(1.0)) {
+        let atz = kkt::norm_inf(&self.tx);
+        if atz.is_nan() || atz > atz_tol * ny.max(1.0) {
             return false;
         }
         for c in cones.iter_mut() {
             let (o, dim) = (c.offset(), c.dim());
             let t = c.max_shift(&self.y[o..o + dim]);
-            if !passes(t <= cone_tol * ny) {
+            if t.is_nan() || t > cone_tol * ny {
                 return false;
             }
         }
