@@ -39,8 +39,11 @@ import numpy as np
 from . import lmi
 from ._validate import flag, optional_seconds
 from .errors import ParameterError, SolverError, StateError
+from .lmi.warm import SolvePhases
 
-__all__ = ["StepRecord", "RCHCResult", "RCHC", "RCMHHC", "check_deadline", "check_state"]
+__all__ = ["StepRecord", "RCHCResult", "RCHC", "RCMHHC", "check_deadline", "check_state", "ACCEPTED_STATUSES",
+           "RESERVE_CAP_FRACTION", "RESERVE_FLOOR_FRACTION", "RESERVE_MARGIN", "RESERVE_WINDOW", "RESERVE_DECAY",
+           "MIN_SOLVE_FRACTION", "SEED_STEPS"]
 
 
 def check_state(x: Any, name: str = "x") -> np.ndarray:
@@ -56,16 +59,90 @@ def check_state(x: Any, name: str = "x") -> np.ndarray:
     return lmi.check_state(x, name)
 
 
-#: Least seconds of a deadline kept back from the solver for the work around the last solve of a
-#: step: setting its data before it, reading the point, the back-transform, :func:`fjms.lmi.verify`
-#: (about 1 ms, ``benches/verify_bench.py``) and the bookkeeping after it. The reserve kept is
-#: the larger of this and 1.2 × the second largest such time of the last :data:`OVERHEAD_WINDOW`
-#: steps (one outlier, a page fault or a preemption, does not starve the next 16 solves); the
-#: solver's time limit is the deadline minus the time spent in the step so far minus the reserve.
-DEADLINE_RESERVE = 0.0015
+# -- the deadline's time budget ---------------------------------------------------------------
+# A step under a deadline D runs: set the data of a solve, solve (the Rust solver stops at its
+# time limit), verify the answer, then perhaps another σ. The solver's time limit is what is left
+# of D after the time spent so far and a *reserve* for the work around the last solve (its data
+# set before it, its answer read back and verified after it, the step's bookkeeping). The reserve
+# is measured, never assumed: machines of our kind differ 2x in speed, so every constant below is
+# a share of D or a factor on a measurement, none a number of seconds.
 
-#: Steps over which the time around the last solve is remembered for the deadline's reserve.
-OVERHEAD_WINDOW = 16
+#: Ceiling of the reserve as a share of the deadline. A measured reserve larger than the time the
+#: solver needs would take every step's whole budget and, since a step that does not solve measures
+#: nothing new, keep it so for the rest of the run (issue 15: 148 of 150 steps fell back). At 0.5
+#: the solver always gets at least half of D when a step starts; where setting data and verifying
+#: really take more than half of D, the step overruns its deadline with a verified answer rather
+#: than never solving again.
+RESERVE_CAP_FRACTION = 0.5
+
+#: Floor of the reserve as a share of the deadline: what the reserve decays to while nothing
+#: refreshes it (steps answered without a solver call). 0.05 of 8 ms is 0.4 ms, below one
+#: verification on any machine of our kind, so a floor never hides a measured cost; it only stops
+#: the decay at a positive value.
+RESERVE_FLOOR_FRACTION = 0.05
+
+#: Factor on the largest time around the last solve of the last :data:`RESERVE_WINDOW` steps that
+#: measured one (the reserve is that product, kept between the floor and the ceiling): room for
+#: the step-to-step spread of those phases on a noisy machine.
+RESERVE_MARGIN = 1.25
+
+#: Steps whose measured time around the last solve the reserve remembers: one slow step (a page
+#: fault, a preemption, a phase made slow in a test) raises the reserve for at most this many steps
+#: that measure something; then the reserve is the fast steps' again.
+RESERVE_WINDOW = 4
+
+#: Factor applied to every remembered measurement at a step that measures nothing (no solver call:
+#: a kept certificate answered, or no attempt): the reserve falls geometrically to the floor
+#: (from the ceiling in log(0.5/0.05)/log(2), i.e. about 3 such steps) instead of holding a stale
+#: value for ever.
+RESERVE_DECAY = 0.5
+
+#: Least time limit of a step's first solve, as a share of the deadline: every step attempts at
+#: least one solve, whatever the step's time so far and the reserve say (with the ceiling above,
+#: a step's first solve normally gets 0.5 D or more; this bounds the share of a σ = 0 attempt
+#: followed by σ_fb, which gets half the time left, and a step that starts late). At 8 ms this is
+#: 2 ms, a few warm iterations from the previous step's point.
+MIN_SOLVE_FRACTION = 0.25
+
+#: Steps at x0 run untimed by :meth:`RCMHHC.reset` and discarded but for their warm points and
+#: their measurement of the reserve. Step 0 and 1 pay every first-call cost (compiling the two
+#: per-step problems, without and with (56), building their conic-data maps and Rust work spaces,
+#: the first verification); the third, a repeat of step 1's problem, pays none, and its time around
+#: the solve is the reserve the first timed step starts from.
+SEED_STEPS = 3
+
+
+class _Reserve:
+    """The measured reserve of a deadline (see :data:`RESERVE_CAP_FRACTION` and the constants after it).
+
+    Holds the last :data:`RESERVE_WINDOW` measured times around a step's last solve [s]; a step
+    without a measurement multiplies them by :data:`RESERVE_DECAY`. Nothing measured yet (after
+    ``clear``): the reserve is the ceiling.
+    """
+
+    def __init__(self) -> None:
+        self.kept: list[float] = []
+
+    def clear(self) -> None:
+        self.kept = []
+
+    def update(self, measured: float | None) -> None:
+        """A step's time around its last solve [s], or None when it measured nothing."""
+        if measured is None:
+            self.kept = [RESERVE_DECAY * v for v in self.kept]
+            return
+        v = float(measured)
+        if not math.isfinite(v):  # an unusable measurement: treated as none
+            self.update(None)
+            return
+        self.kept = (self.kept + [max(v, 0.0)])[-RESERVE_WINDOW:]
+
+    def value(self, deadline: float) -> float:
+        """Seconds of ``deadline`` kept back from the solver now."""
+        cap = RESERVE_CAP_FRACTION * deadline
+        if not self.kept:
+            return cap
+        return min(cap, max(RESERVE_FLOOR_FRACTION * deadline, RESERVE_MARGIN * max(self.kept)))
 
 
 def check_deadline(deadline: Any, name: str = "deadline") -> float | None:
@@ -102,6 +179,19 @@ def _accepted_parts(sol: lmi.LMISolution) -> tuple[np.ndarray, np.ndarray, lmi.V
     if not (np.all(np.isfinite(sol.K)) and np.all(np.isfinite(sol.N))):
         raise SolverError("internal: an accepted solution has a non-finite K or N")
     return sol.K, sol.N, sol.verification
+
+
+#: Statuses of an applied (accepted: verified) answer as a :class:`StepRecord` records them: the
+#: solver's optimum, or its reduced-accuracy answer (issue 15: the Rust solver's
+#: ``"almost_optimal"``, applied only because :func:`fjms.lmi.verify` passed, never retried). An
+#: answer cut short at the deadline (``LMISolution.status == "truncated"``) is recorded as
+#: ``"optimal"`` with ``truncated=True``.
+ACCEPTED_STATUSES = ("optimal", "almost_optimal")
+
+
+def _record_status(status: str) -> str:
+    """The StepRecord status of an accepted solution with ``status`` (see :data:`ACCEPTED_STATUSES`)."""
+    return status if status in ACCEPTED_STATUSES else "optimal"
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -148,8 +238,10 @@ class StepRecord:
         Solver of the applied answer (or of the last attempt for a fallback): ``"ipm"``,
         ``"clarabel"`` or ``"cvxopt"``.
     status : str
-        ``"optimal"`` (verified optimum applied), ``"fallback"``, or for RCHC ``"fixed"`` after the
-        first step.
+        The applied answer's status: ``"optimal"`` (verified optimum, or a verified iterate cut
+        short by the deadline, then ``truncated``) or ``"almost_optimal"`` (the solver's
+        reduced-accuracy answer, verified); ``"fallback"``; or for RCHC ``"fixed"`` after the
+        first step (:data:`ACCEPTED_STATUSES`).
     iterations : int
         Interior-point iterations of all solves at this sample (solves that reported no count are not
         counted; -1 if there were solves and none reported one).
@@ -174,7 +266,9 @@ class StepRecord:
     infeasible : int
         Number of infeasibility certificates met (σ raised because of them).
     message : str
-        Why solves failed, if they did.
+        Why solves failed, if they did. Under a deadline a fallback also says where the step's time
+        went: per attempt the phases of :class:`fjms.lmi.warm.SolvePhases` in ms (``set data``,
+        ``solve``, ``verify``), the reserve, and which phase took the most.
     ck : float
         c_k = x(k)ᵀH_{k-1}x(k) + h0 − h_{k-1}, the bound of (56) (nan at k = 0 and for RCHC).
     backend : str
@@ -364,7 +458,7 @@ class RCHC:
             rho=self.rho_f,
             sigma=0.0,
             solver=res.solver,
-            status="optimal" if first else "fixed",
+            status=_record_status(res.status) if first else "fixed",
             iterations=res.iterations if first else 0,
             solve_time=res.solve_time if first else 0.0,
             min_eig=res.verification.min_eig,
@@ -408,12 +502,28 @@ class RCMHHC:
         warm start runs cold and records ``warm=False``). False gives the cold solve of every step.
     deadline : float or None
         Seconds of wall time per step (> 0, finite). None: every solve runs to the solver's
-        tolerances. With a deadline the solver's time limit is what is left of it after the step's
-        time so far and a measured reserve (:data:`DEADLINE_RESERVE`); a solve that reaches it
-        returns its last iterate, which is verified once (:func:`fjms.lmi.verify`) and applied if
-        it passes (``truncated=True``, status kept, ``gap`` recorded), else the fallback (policy
-        step 4). The last iterate is the "best" point: the embedding's residuals and gap fall
-        monotonically, and one check (about 1 ms) is all the budget allows.
+        tolerances. With a deadline D the solver's time limit is what is left of D after the step's
+        time so far and a measured reserve for setting data before the last solve and verifying
+        after it (:attr:`deadline_reserve`: 1.25x the largest such time of the last 4 steps that
+        measured one, halved at each step that did not, kept within 0.05 D and 0.5 D; first
+        measured by the untimed warm-up of :meth:`reset`); a step's first solve gets at least
+        0.25 D whatever the reserve says (:data:`MIN_SOLVE_FRACTION`), so no run of slow steps can
+        stop the controller from solving. A solve that reaches its limit returns its last
+        iterate, which is verified once (:func:`fjms.lmi.verify`) and applied if it passes
+        (``truncated=True``, status kept, ``gap`` recorded), else the fallback (policy step 4),
+        whose message names the phases that used the time. The last iterate is the "best" point:
+        the embedding's residuals and gap fall monotonically, and one check is all the budget
+        allows.
+
+    Attributes
+    ----------
+    deadline_reserve : float
+        Seconds of the deadline kept back from the solver at the next step (0 without a deadline).
+    last_step_time : float
+        Wall seconds of the last :meth:`step` by the controller's own clock (NaN before any).
+    last_phases : tuple of (float, fjms.lmi.warm.SolvePhases)
+        σ and phases of each attempt of the last step that had a WarmState (warm start, or any
+        attempt under a deadline); what the reserve is measured from.
     """
 
     def __init__(
@@ -452,8 +562,13 @@ class RCMHHC:
         self.solver_opts = lmi.check_solver_opts(solver_opts)
         self._rchc: RCHC | None = None
         self._warm = lmi.WarmState()
-        self._budgets: list[lmi.WarmState] = []
-        self._overheads: list[float] = []  # non-solver seconds of recent steps (deadline reserve)
+        self._reserve = _Reserve()  # measured time around the last solve of recent steps
+        # (σ, phases, perf_counter at its end) of this step's budgeted attempts
+        self._phases: list[tuple[float, SolvePhases, float]] = []
+        self._last_around: float | None = None  # this step's time around its last solve [s]
+        self._seeding = False  # inside reset's warm-up (_seed)
+        self.last_step_time = math.nan
+        self.last_phases: tuple[tuple[float, SolvePhases], ...] = ()
         self._reset_state()
         self._started = False
 
@@ -482,8 +597,10 @@ class RCMHHC:
         Clears the warm-start memory and solves the RCHC gain (51), the k = 0 fallback, here rather
         than inside a timed step (once per controller; if (51) has no verified solution the
         SolverError is raised only when that fallback is needed, as before). With ``warm_start``
-        or a ``deadline`` it also runs steps 0 and 1 at x0 untimed and discards them but for their
-        warm points (:meth:`_seed`), so no timed step compiles a problem or starts cold.
+        or a ``deadline`` it also runs :data:`SEED_STEPS` steps at x0 untimed and discards them but
+        for their warm points and the deadline's reserve (:meth:`_seed`), so no timed step
+        compiles a problem, starts cold or pays a first call, and the first timed step knows what
+        setting data and verifying cost on this machine.
         """
         x0 = check_state(x0, "x0")
         self._reset_state()
@@ -496,18 +613,28 @@ class RCMHHC:
             self._seed(x0)
 
     def _seed(self, x0: np.ndarray) -> None:
-        """Steps 0 and 1 at x0 without a deadline, then the state of a fresh run again, the warm
-        points kept: the first timed steps find both per-step problems (without and with (56))
-        compiled and a start point for each. Nothing of these two steps is applied or recorded."""
+        """:data:`SEED_STEPS` steps at x0 without a deadline, then the state of a fresh run again,
+        the warm points kept: the first timed steps find both per-step problems (without and with
+        (56)) compiled, their conic-data maps and solver work spaces built and a start point for
+        each. The reserve is the last seed step's time around its solve (the earlier ones carry
+        the first-call costs); none measured: the ceiling. Nothing of these steps is applied or
+        recorded."""
         deadline, self.deadline = self.deadline, None
+        last: float | None = None
+        self._seeding = True
         try:
-            for _ in range(2):
+            for _ in range(SEED_STEPS):
                 self.step(x0)
+                last = self._last_around
         except SolverError:
             self._warm.clear()  # no verified answer at x0 (raised at k = 0 again, in the run)
         finally:
             self.deadline = deadline
+            self._seeding = False
             self._reset_state(keep_warm=True)
+            self._reserve.clear()
+            if last is not None:
+                self._reserve.update(last)
 
     def sigma_schedule(self, x: np.ndarray) -> list[float]:
         """σ values tried at this sample (policy step 3), ascending, all <= sigma_max."""
@@ -546,28 +673,63 @@ class RCMHHC:
             max_stages=2, retry_seeds=retry_seeds, warm=warm,
         )
 
-    def _budget(self, t_start: float, share: float = 1.0) -> lmi.WarmState | None | bool:
+    def _budget(self, t_start: float, share: float = 1.0, first: bool = False) -> lmi.WarmState | None | bool:
         """The WarmState of the next attempt: the run's memory (warm start) or a fresh one carrying
         only the time budget (cold with a deadline), None (cold, no deadline); False when the
-        deadline leaves no time for another solve. The attempt may use ``share`` of the time left."""
+        deadline leaves no time for another solve. The attempt may use ``share`` of the time left;
+        the step's ``first`` attempt gets at least :data:`MIN_SOLVE_FRACTION` of the deadline, even
+        with no time left. Its time stamps (:meth:`fjms.lmi.WarmState.phases`) are restarted, with
+        or without a deadline, so that the phases of the attempt can be measured."""
         if self.deadline is None:
-            if self.warm_start:
-                self._warm.time_limit = None  # a deadline set for an earlier run (run_realtime) is over
-            return self._warm if self.warm_start else None
+            if not self.warm_start:
+                if not self._seeding:
+                    return None
+                w = lmi.WarmState()  # cold, but its phases measured for the reserve (no point to start from)
+            else:
+                w = self._warm
+            w.set_time_limit(None)  # a deadline set for an earlier run (run_realtime) is over
+            return w
         left = self.deadline - (time.perf_counter() - t_start) - self.deadline_reserve
-        if left <= 0.0:
+        limit = share * left
+        if first:
+            limit = max(limit, MIN_SOLVE_FRACTION * self.deadline)
+        elif left <= 0.0:
             return False
         w = self._warm if self.warm_start else lmi.WarmState()
-        if w not in self._budgets:
-            self._budgets.append(w)
-        w.set_time_limit(share * left)
+        w.set_time_limit(limit)
         return w
 
     @property
     def deadline_reserve(self) -> float:
-        """Seconds of the deadline kept from the solver now (see :data:`DEADLINE_RESERVE`)."""
-        second = sorted(self._overheads)[-2] if len(self._overheads) >= 2 else 0.0
-        return max(DEADLINE_RESERVE, 1.2 * second)
+        """Seconds of the deadline kept back from the solver now (0 without a deadline): 1.25x the
+        largest time around the last solve of the last 4 steps that measured one, within
+        [0.05, 0.5] of the deadline (:data:`RESERVE_CAP_FRACTION` and the constants after it)."""
+        return 0.0 if self.deadline is None else self._reserve.value(self.deadline)
+
+    def _time_note(self, t_start: float, t_end: float) -> str:
+        """Where a step's time went, for the message of a fallback under a deadline: each budgeted
+        attempt's phases in ms, the rest of the step, the reserve, and the phase that took the most."""
+        ms = 1e3
+        parts, largest = [], ("the controller outside the attempts", 0.0)
+        inside = 0.0
+        for sigma, ph, _ in self._phases:
+            if ph.solved:
+                parts.append(f"sigma={sigma:g}: set data {ph.set_data * ms:.1f} ms, solve {ph.solve * ms:.1f} ms, "
+                             f"verify {ph.verify * ms:.1f} ms")
+                named = (("set data", ph.set_data), ("solve", ph.solve), ("verify", ph.verify))
+            else:
+                parts.append(f"sigma={sigma:g}: set data and certificate check {ph.set_data * ms:.1f} ms (no solve)")
+                named = (("set data", ph.set_data),)
+            inside += ph.set_data + ph.solve + ph.verify
+            for name, v in named:
+                if v > largest[1]:
+                    largest = (f"{name} (sigma={sigma:g})", v)
+        rest = max((t_end - t_start) - inside, 0.0)
+        if rest > largest[1]:
+            largest = ("the controller outside the attempts", rest)
+        return (f"deadline {self.deadline * ms:.3g} ms: {(t_end - t_start) * ms:.1f} ms used ("
+                + "; ".join(parts + [f"outside the attempts {rest * ms:.1f} ms"])
+                + f"), reserve {self.deadline_reserve * ms:.1f} ms; most in {largest[0]}: {largest[1] * ms:.1f} ms")
 
     def step(self, x: Any) -> tuple[np.ndarray, StepRecord]:
         """Solve (59) at x(k) with the failure policy; returns (K (2, 8) finite, StepRecord).
@@ -585,16 +747,22 @@ class RCMHHC:
         if not self._started:
             raise StateError("RCMHHC.step(x) called before reset(x0): call reset(x0) to start a run")
         t_start = time.perf_counter()
-        self._budgets: list[lmi.WarmState] = []
+        self._phases = []
+        self._last_around = None
         try:
             return self._step(x, t_start)
         finally:
-            solved = [w for w in self._budgets if math.isfinite(w.solve_ended)]
-            if self.deadline is not None and solved:
-                # the time around the last solve: its data set before, its answer checked after
-                w = max(solved, key=lambda w: w.solve_ended)
-                around = (w.solve_started - w.budget_set_at) + (time.perf_counter() - w.solve_ended)
-                self._overheads = (self._overheads + [max(around, 0.0)])[-OVERHEAD_WINDOW:]
+            # the reserve: the time around the step's last solve, its data set before it and all
+            # after it (the answer read and verified, later attempts without a solver call, the
+            # bookkeeping); a step without a solver call measures nothing (the reserve decays)
+            now = time.perf_counter()
+            self.last_step_time = now - t_start
+            self.last_phases = tuple((sigma, ph) for sigma, ph, _ in self._phases)
+            solved = [(ph, t_done) for _, ph, t_done in self._phases if ph.solved]
+            if solved:
+                ph, t_done = solved[-1]
+                self._last_around = ph.set_data + ph.verify + max(now - t_done, 0.0)
+            self._reserve.update(self._last_around)
 
     def _step(self, x: np.ndarray, t_start: float) -> tuple[np.ndarray, StepRecord]:
         ck = None
@@ -619,13 +787,18 @@ class RCMHHC:
         for i, sigma in enumerate(schedule):
             # with a deadline, σ = 0 first gets half the time when σ_fb > 0 follows
             share = 0.5 if (i == 0 and fb_next and not anytime) else 1.0
-            warm = self._budget(t_start, share)
+            warm = self._budget(t_start, share, first=(i == 0))
             if warm is False:
                 msgs.append(f"deadline {self.deadline:g} s reached before sigma={sigma:g}")
                 break
             if warm is not None:
                 warm.tag = sigma  # a kept certificate is tried on a problem of the same σ only
             sol = self._attempt(x, sigma, ck, self.solver, coords, False, warm)
+            if warm is not None:
+                t_done = time.perf_counter()
+                ph = warm.phases(t_done)
+                if ph is not None:
+                    self._phases.append((float(sigma), ph, t_done))
             tries = [sol]
             if not sol.accepted and sol.status != "infeasible" and self.deadline is None:
                 retries += 1
@@ -659,6 +832,8 @@ class RCMHHC:
         iters = _known_iterations(attempts)
         if chosen is not None:
             return self._apply(x, chosen, sigma_used, ck, iters, t, solves, retries, infeasible, msgs)
+        if self.deadline is not None:
+            msgs.append(self._time_note(t_start, time.perf_counter()))
         return self._fallback(x, iters, t, solves, retries, infeasible, msgs, last_solver)
 
     def _apply(self, x: np.ndarray, sol: lmi.LMISolution, sigma: float, ck: float | None, iters: int, t: float,
@@ -686,7 +861,7 @@ class RCMHHC:
             rho=sol.rho,
             sigma=float(sigma),
             solver=sol.solver,
-            status="optimal",
+            status=_record_status(sol.status),
             iterations=iters,
             solve_time=t,
             min_eig=ver.min_eig,

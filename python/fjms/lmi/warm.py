@@ -23,13 +23,46 @@ import numpy as np
 from ..errors import ParameterError
 from .coordinates import Coordinates
 
-__all__ = ["WarmState", "WARM_MAX_ITER"]
+__all__ = ["WarmState", "WARM_MAX_ITER", "SolvePhases"]
 
 #: Iterations a warm-started solve may take before it is abandoned for the cold start (its
 #: iterations still count). On the five closed loops of ``benches/warm_bench.py`` a warm solve
 #: takes a median of 12 iterations (a cold one 24–28, at most about 50); one still running at 40
 #: has stalled.
 WARM_MAX_ITER = 40
+
+
+@dataclass(frozen=True)
+class SolvePhases:
+    """Wall seconds of the phases of one budgeted attempt (one :meth:`WarmState.set_time_limit`
+    followed by one staged solve), from the WarmState's time stamps.
+
+    Attributes
+    ----------
+    set_data : float
+        From the budget being set to the solver's start: the problem's data set in its
+        coordinates, the conic data, a kept certificate projected and checked (the whole attempt
+        when there was no solver call).
+    solve : float
+        From the first solver call's start to the last one's return (0 without a solver call;
+        with two stages or a warm start abandoned for the cold one, what lies between the calls
+        is counted here too).
+    verify : float
+        From the last solver call's return to the end of the attempt: the point read back and
+        transformed, :func:`fjms.lmi.verify`, and whatever the caller did before it took the time.
+    solved : bool
+        The solver was called (False: e.g. a kept certificate answered the attempt).
+    """
+
+    set_data: float
+    solve: float
+    verify: float
+    solved: bool
+
+    @property
+    def around(self) -> float:
+        """Seconds of the attempt outside the solver (``set_data + verify``)."""
+        return self.set_data + self.verify
 
 
 @dataclass(eq=False)
@@ -112,12 +145,33 @@ class WarmState:
         self.certificates.pop((id(sdp), self.tag), None)
 
     def set_time_limit(self, seconds: float | None) -> None:
-        """The budget of the next solve: None, or seconds (> 0; a spent budget is a tiny positive one)."""
+        """The budget of the next solve: None, or seconds (> 0; a spent budget is a tiny positive one).
+
+        Also restarts the time stamps that :meth:`phases` reads (with ``None`` too, so that the
+        phases of a solve without a time limit can be measured).
+
+        Raises
+        ------
+        ParameterError
+            ``seconds`` NaN or not a number.
+        """
+        if seconds is not None:
+            if isinstance(seconds, (bool, np.bool_)) or not isinstance(seconds, (int, float, np.integer, np.floating)):
+                raise ParameterError(f"time_limit must be None or a number of seconds, got {seconds!r}")
+            v = float(seconds)
+            if math.isnan(v):
+                raise ParameterError("time_limit must be None or a number of seconds, got nan")
         self.budget_set_at, self.solve_started, self.solve_ended = time.perf_counter(), math.nan, math.nan
-        if seconds is None:
-            self.time_limit = None
-            return
-        v = float(seconds)
-        if math.isnan(v):
-            raise ParameterError("time_limit must be None or a number of seconds, got nan")
-        self.time_limit = max(v, 1e-6)
+        self.time_limit = None if seconds is None else max(v, 1e-6)
+
+    def phases(self, now: float | None = None) -> SolvePhases | None:
+        """The phases of the attempt since the last :meth:`set_time_limit`, up to ``now``
+        (``time.perf_counter()`` by default); None if no budget was ever set."""
+        if math.isnan(self.budget_set_at):
+            return None
+        t = time.perf_counter() if now is None else float(now)
+        if math.isnan(self.solve_started) or math.isnan(self.solve_ended):
+            return SolvePhases(max(t - self.budget_set_at, 0.0), 0.0, 0.0, False)
+        return SolvePhases(max(self.solve_started - self.budget_set_at, 0.0),
+                           max(self.solve_ended - self.solve_started, 0.0),
+                           max(t - self.solve_ended, 0.0), True)
