@@ -93,8 +93,8 @@ RESERVE_WINDOW = 4
 
 #: Factor applied to every remembered measurement at a step that measures nothing (no solver call:
 #: a kept certificate answered, or no attempt): the reserve falls geometrically to the floor
-#: (from the ceiling in log(0.5/0.05)/log(2), i.e. about 3 such steps) instead of holding a stale
-#: value for ever.
+#: (from the ceiling in log(0.5/0.05)/log(2), i.e. 4 such steps: a measurement is remembered at
+#: most at the ceiling's level) instead of holding a stale value for ever.
 RESERVE_DECAY = 0.5
 
 #: Least time limit of a step's first solve, as a share of the deadline: every step attempts at
@@ -115,9 +115,11 @@ SEED_STEPS = 3
 class _Reserve:
     """The measured reserve of a deadline (see :data:`RESERVE_CAP_FRACTION` and the constants after it).
 
-    Holds the last :data:`RESERVE_WINDOW` measured times around a step's last solve [s]; a step
-    without a measurement multiplies them by :data:`RESERVE_DECAY`. Nothing measured yet (after
-    ``clear``): the reserve is the ceiling.
+    Holds the last :data:`RESERVE_WINDOW` measured times around a step's last solve [s], each
+    clipped at the ceiling's level (``RESERVE_CAP_FRACTION · D / RESERVE_MARGIN``: a compile or a
+    stall of seconds says no more than "at least the ceiling", and must not take longer to decay);
+    a step without a measurement multiplies them by :data:`RESERVE_DECAY`. Nothing measured yet
+    (after ``clear``): the reserve is the ceiling.
     """
 
     def __init__(self) -> None:
@@ -126,16 +128,17 @@ class _Reserve:
     def clear(self) -> None:
         self.kept = []
 
-    def update(self, measured: float | None) -> None:
-        """A step's time around its last solve [s], or None when it measured nothing."""
-        if measured is None:
-            self.kept = [RESERVE_DECAY * v for v in self.kept]
+    def update(self, measured: float | None, deadline: float | None) -> None:
+        """A step's time around its last solve [s], or None when it measured nothing; ``deadline``
+        the step's (None: nothing is clipped)."""
+        v = math.nan if measured is None else float(measured)
+        if not math.isfinite(v):  # nothing measured (or nothing usable): decay
+            self.kept = [RESERVE_DECAY * k for k in self.kept]
             return
-        v = float(measured)
-        if not math.isfinite(v):  # an unusable measurement: treated as none
-            self.update(None)
-            return
-        self.kept = (self.kept + [max(v, 0.0)])[-RESERVE_WINDOW:]
+        v = max(v, 0.0)
+        if deadline is not None:
+            v = min(v, RESERVE_CAP_FRACTION * deadline / RESERVE_MARGIN)
+        self.kept = (self.kept + [v])[-RESERVE_WINDOW:]
 
     def value(self, deadline: float) -> float:
         """Seconds of ``deadline`` kept back from the solver now."""
@@ -634,7 +637,7 @@ class RCMHHC:
             self._reset_state(keep_warm=True)
             self._reserve.clear()
             if last is not None:
-                self._reserve.update(last)
+                self._reserve.update(last, deadline)
 
     def sigma_schedule(self, x: np.ndarray) -> list[float]:
         """σ values tried at this sample (policy step 3), ascending, all <= sigma_max."""
@@ -762,7 +765,7 @@ class RCMHHC:
             if solved:
                 ph, t_done = solved[-1]
                 self._last_around = ph.set_data + ph.verify + max(now - t_done, 0.0)
-            self._reserve.update(self._last_around)
+            self._reserve.update(self._last_around, self.deadline)
 
     def _step(self, x: np.ndarray, t_start: float) -> tuple[np.ndarray, StepRecord]:
         ck = None

@@ -153,14 +153,14 @@ class WarmState:
         Raises
         ------
         ParameterError
-            ``seconds`` NaN or not a number.
+            ``seconds`` not a real number (a bool, a string, ...), NaN or ±inf.
         """
         if seconds is not None:
             if isinstance(seconds, (bool, np.bool_)) or not isinstance(seconds, (int, float, np.integer, np.floating)):
                 raise ParameterError(f"time_limit must be None or a number of seconds, got {seconds!r}")
             v = float(seconds)
-            if math.isnan(v):
-                raise ParameterError("time_limit must be None or a number of seconds, got nan")
+            if not math.isfinite(v):  # None is "no limit"
+                raise ParameterError(f"time_limit must be None or a finite number of seconds, got {v}")
         self.budget_set_at, self.solve_started, self.solve_ended = time.perf_counter(), math.nan, math.nan
         self.time_limit = None if seconds is None else max(v, 1e-6)
 

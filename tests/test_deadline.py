@@ -1,0 +1,284 @@
+"""The deadline cannot lock up (issue 15 item 1): RCMHHC's reserve, its decay and ceiling, the least
+budget of a step's first solve, the warm-up of ``reset`` and the fallback message that names the phase.
+
+Phases are made slow with ``time.sleep`` in the set-data, solve and verify phases of the real solve
+path, so that what the controller measures is known from below (a sleep of S lasts at least S).
+Assertions are on what the controller records (its attempts, its reserve, its own step time against
+its own deadline), with deadlines 10-30 times a loaded machine's step, so that a noisy 2-core
+machine does not make them flaky.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import math
+import re
+import time
+
+import numpy as np
+import pytest
+
+from fjms import controllers, lmi
+from fjms.controllers import (MIN_SOLVE_FRACTION, RESERVE_CAP_FRACTION, RESERVE_DECAY, RESERVE_FLOOR_FRACTION,
+                              RESERVE_MARGIN, RESERVE_WINDOW, SEED_STEPS, RCMHHC)
+from fjms.errors import ParameterError
+from fjms.lmi import formulation
+from fjms.lmi.backends import ipm as ipm_backend
+from fjms.lmi.backends.base import RawSolution
+from fjms.model import lft_model
+
+lsolve = importlib.import_module("fjms.lmi.solve")  # the module (fjms.lmi exports no name "solve")
+
+RHO_F = 10.0
+X1 = np.array([0.004, 0.03, -0.002, 0.01, 0.004, 0.03, -0.002, 0.01])
+#: the states of a short run: small, slowly shrinking (every one has a verified optimum at σ = 0 or σ_fb)
+XS = [X1 * 0.9**j for j in range(12)]
+
+
+@pytest.fixture(scope="module")
+def dm():
+    return lft_model(disturbance="link_rate").discretize(0.01)
+
+
+# --------------------------------------------------------------------------------------------- helpers
+class _Slow:
+    """Sleeps ``seconds`` in one phase while ``on``: ``"set data"`` (HinfSDP.set_data, after the budget
+    is set and before the solver starts), ``"solve"`` (inside the solver call, between the backend's
+    time stamps) or ``"verify"`` (lmi.verify, after the solver returned)."""
+
+    def __init__(self, monkeypatch, phase: str, seconds: float, refuse: bool = False) -> None:
+        self.on, self.seconds, self.refuse = False, seconds, refuse
+        if phase == "set data":
+            real_set = formulation.HinfSDP.set_data
+
+            def set_data(sdp, *a, **kw):
+                self._nap()
+                return real_set(sdp, *a, **kw)
+
+            monkeypatch.setattr(formulation.HinfSDP, "set_data", set_data)
+        elif phase == "solve":
+            real_ws = ipm_backend._workspace
+            outer = self
+
+            class _Proxy:
+                def __init__(self, ws):
+                    self._ws = ws
+
+                def solve_data(self, *a, **kw):
+                    outer._nap()
+                    return self._ws.solve_data(*a, **kw)
+
+                def __getattr__(self, name):
+                    return getattr(self._ws, name)
+
+            monkeypatch.setattr(ipm_backend, "_workspace", lambda comp, A, cones: _Proxy(real_ws(comp, A, cones)))
+        elif phase != "verify":
+            raise AssertionError(phase)
+        real_verify = lsolve.verify
+        slow_verify = phase == "verify"
+
+        def verify(*a, **kw):
+            if slow_verify:
+                self._nap()
+            ver = real_verify(*a, **kw)
+            if self.on and self.refuse:
+                ver = dataclasses.replace(ver, passed=False, reasons=("refused by the test",))
+            return ver
+
+        monkeypatch.setattr(lsolve, "verify", verify)
+
+    def _nap(self) -> None:
+        if self.on:
+            time.sleep(self.seconds)
+
+
+def _solved(ctrl: RCMHHC) -> bool:
+    """The last step called the solver at least once (a solve was attempted)."""
+    return any(ph.solved for _, ph in ctrl.last_phases)
+
+
+# ---------------------------------------------------------------------------------- the reserve itself
+def test_reserve_is_capped_decays_to_the_floor_and_forgets_a_slow_window():
+    D = 0.008
+    cap, floor = RESERVE_CAP_FRACTION * D, RESERVE_FLOOR_FRACTION * D
+    r = controllers._Reserve()
+    assert r.value(D) == cap  # nothing measured: the ceiling
+    r.update(100.0 * D, D)  # far over the deadline (a compile, a stall): remembered as the ceiling
+    assert r.value(D) == cap
+    values = []
+    for n in range(1, 8):
+        r.update(None, D)  # a step that measured nothing
+        values.append(r.value(D))
+        assert values[-1] == pytest.approx(max(floor, cap * RESERVE_DECAY**n))
+    assert values == sorted(values, reverse=True) and values[-1] == floor
+    # from the ceiling to the floor in log(cap / floor) / log(1 / decay) steps, rounded up
+    n_floor = math.ceil(math.log(RESERVE_CAP_FRACTION / RESERVE_FLOOR_FRACTION) / math.log(1.0 / RESERVE_DECAY))
+    assert values.index(floor) == n_floor - 1 <= 4
+    r.update(10.0 * D, D)
+    assert r.value(D) == cap
+    fast = 0.1 * D
+    for j in range(RESERVE_WINDOW):
+        r.update(fast, D)
+        assert (r.value(D) == cap) == (j < RESERVE_WINDOW - 1)  # the slow one is remembered this long
+    assert r.value(D) == pytest.approx(max(floor, RESERVE_MARGIN * fast))
+    r.update(float("nan"), D)  # no usable measurement: decays
+    assert r.value(D) == pytest.approx(max(floor, RESERVE_MARGIN * fast * RESERVE_DECAY))
+    r.clear()
+    assert r.value(D) == cap
+    assert 0.0 < RESERVE_FLOOR_FRACTION < MIN_SOLVE_FRACTION < RESERVE_CAP_FRACTION < 1.0
+
+
+def test_without_a_deadline_the_reserve_is_zero(dm):
+    ctrl = RCMHHC(dm, rho_f=RHO_F)
+    assert ctrl.deadline_reserve == 0.0
+
+
+# ------------------------------------------------------------------------------------ the least budget
+def test_every_step_solves_with_the_least_budget_whatever_the_reserve_says(dm, monkeypatch):
+    """A reserve larger than the deadline (what locked the controller up): each step still makes its first
+    solve, with a time limit of MIN_SOLVE_FRACTION of the deadline, and tries nothing after it."""
+    D = 0.4
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=D)
+    ctrl.reset(np.zeros(8))
+    monkeypatch.setattr(RCMHHC, "deadline_reserve", property(lambda self: 10.0 * self.deadline))
+    limits: list[float] = []
+    real = lmi.BACKENDS["ipm"]
+
+    def seen(sdp, solver, solver_opts, warm=None):
+        limits.append(warm.time_limit)
+        return real(sdp, solver, solver_opts, warm=warm)
+
+    monkeypatch.setitem(lmi.BACKENDS, "ipm", seen)
+    for x in XS[:4]:
+        limits.clear()
+        K, rec = ctrl.step(x)
+        assert rec.solves >= 1 and _solved(ctrl), rec.message
+        assert limits and limits[0] == pytest.approx(MIN_SOLVE_FRACTION * D)
+        assert len(ctrl.last_phases) == 1  # no time for a second σ
+        assert np.all(np.isfinite(K)) and rec.verified
+        if rec.fallback:
+            assert "reached before" in rec.message and "most in" in rec.message
+
+
+# ------------------------------------------------------------------------------------- slow, then fast
+@pytest.mark.parametrize("phase", ["set data", "verify"])
+def test_slow_phases_then_fast_again_recover_within_the_window(dm, monkeypatch, phase):
+    """Two steps whose set-data (or verify) phase takes longer than the deadline, then normal ones: the slow
+    steps still solve (the reserve stops at its ceiling), and after RESERVE_WINDOW fast steps the reserve is
+    the fast steps' again and no step falls back. Before issue 15 the reserve stayed above the deadline and
+    every later step fell back without a solve."""
+    D, SLOW, N_SLOW = 0.6, 0.7, 2
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=D)
+    ctrl.reset(np.zeros(8))
+    assert ctrl.deadline_reserve < RESERVE_CAP_FRACTION * D  # measured by the warm-up, far below the ceiling
+    slow = _Slow(monkeypatch, phase, SLOW)
+    reserves, recs = [], []
+    for j, x in enumerate(XS[: N_SLOW + RESERVE_WINDOW + 3]):
+        slow.on = j < N_SLOW
+        K, rec = ctrl.step(x)
+        assert np.all(np.isfinite(K)) and rec.verified
+        assert rec.solves >= 1 and _solved(ctrl), (j, rec.message)  # every step solves
+        assert "reached before sigma=0" not in rec.message
+        reserves.append(ctrl.deadline_reserve)
+        recs.append(rec)
+    cap = RESERVE_CAP_FRACTION * D
+    assert all(r <= cap for r in reserves)
+    assert reserves[:N_SLOW] == [cap] * N_SLOW  # 1.25 x (> SLOW) is over the ceiling
+    assert reserves[N_SLOW + RESERVE_WINDOW - 2] == cap  # the last slow step still in the window
+    recovered = reserves[N_SLOW + RESERVE_WINDOW - 1:]
+    assert all(r < RESERVE_MARGIN * SLOW and r < cap for r in recovered), reserves
+    # recovered: the solver has its budget back, nothing falls back
+    assert not any(rec.fallback for rec in recs[N_SLOW + RESERVE_WINDOW:]), [r.message for r in recs]
+
+
+def test_a_slow_solve_does_not_raise_the_reserve(dm, monkeypatch):
+    """The reserve is measured from the phases around the solve only: a solver call made 0.3 s slower
+    leaves it where the fast steps put it."""
+    D = 0.6
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=D)
+    ctrl.reset(np.zeros(8))
+    slow = _Slow(monkeypatch, "solve", 0.3)
+    slow.on = True
+    for x in XS[:3]:
+        _, rec = ctrl.step(x)
+        assert _solved(ctrl) and max(ph.solve for _, ph in ctrl.last_phases) >= 0.3
+        assert ctrl.deadline_reserve < RESERVE_MARGIN * 0.3 and ctrl.deadline_reserve < RESERVE_CAP_FRACTION * D
+
+
+# ----------------------------------------------------------------------------- the warm-up and k = 0, 1
+def test_first_timed_steps_pay_no_first_call_cost(monkeypatch):
+    """A fresh model and no compiled problem in the process: reset compiles, builds the work spaces and
+    measures the reserve; steps k = 0 and 1 then solve within the deadline by the controller's own clock,
+    with no fallback and a reserve below the ceiling (a compile in a timed step takes seconds)."""
+    monkeypatch.setattr(formulation, "_SDP_CACHE", {})
+    fresh = lft_model(disturbance="link_rate").discretize(0.01)
+    D = 1.0
+    ctrl = RCMHHC(fresh, rho_f=RHO_F, deadline=D)
+    ctrl.reset(XS[0])
+    assert len(ctrl._reserve.kept) == 1 and ctrl.deadline_reserve < RESERVE_CAP_FRACTION * D
+    assert SEED_STEPS >= 3
+    for k, x in enumerate(XS[:2]):
+        _, rec = ctrl.step(x)
+        assert rec.k == k and not rec.fallback and not rec.truncated and rec.warm, rec.message
+        assert _solved(ctrl) and ctrl.last_step_time <= D
+        assert ctrl.deadline_reserve < RESERVE_CAP_FRACTION * D
+
+
+def test_a_cold_controller_with_a_deadline_is_measured_too(dm):
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0, warm_start=False)
+    ctrl.reset(XS[0])
+    assert len(ctrl._reserve.kept) == 1 and ctrl.deadline_reserve < RESERVE_CAP_FRACTION
+    _, rec = ctrl.step(XS[0])
+    assert not rec.fallback and not rec.warm and _solved(ctrl)
+
+
+# ------------------------------------------------------------------------------- the fallback's message
+@pytest.mark.parametrize("phase", ["set data", "solve", "verify"])
+def test_a_fallback_names_the_phase_that_used_the_time(dm, monkeypatch, phase):
+    """The solve's answer is cut short and refused by verification, and one phase takes 0.3 s of a 0.2 s
+    deadline: no time for σ = 1, the fallback's message names that phase with its milliseconds."""
+    D, SLOW = 0.2, 0.3
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=D)
+    ctrl.reset(np.zeros(8))
+    real = lmi.BACKENDS["ipm"]
+
+    def cut_short(sdp, solver, solver_opts, warm=None):  # one stage only: a truncated answer ends the attempt
+        raw = real(sdp, solver, solver_opts, warm=warm)
+        if raw.status != "optimal":
+            return raw
+        return RawSolution("truncated", "max_time", raw.solver, raw.values, raw.iterations, raw.solve_time,
+                           "cut short", warm=raw.warm, gap=raw.gap)
+
+    monkeypatch.setitem(lmi.BACKENDS, "ipm", cut_short)
+    slow = _Slow(monkeypatch, phase, SLOW, refuse=True)
+    slow.on = True
+    K, rec = ctrl.step(X1)
+    assert rec.fallback and rec.certified and rec.verified and np.all(np.isfinite(K))
+    assert "deadline 0.2 s reached before sigma=1" in rec.message
+    assert f"most in {phase} (sigma=0)" in rec.message, rec.message
+    m = re.search(rf"sigma=0: [^;)]*?{phase} (\d+\.\d) ms", rec.message)
+    assert m is not None and float(m.group(1)) >= 1e3 * SLOW, rec.message
+    assert "reserve" in rec.message and "ms used" in rec.message
+
+
+# ------------------------------------------------------------------------------------------ bad input
+@pytest.mark.parametrize("bad", [0, -0.008, float("nan"), float("inf"), True, "0.008", [0.008], None])
+def test_bad_deadline_and_time_limit_are_named(dm, bad):
+    if bad is not None:
+        with pytest.raises(ParameterError, match="deadline"):
+            RCMHHC(dm, deadline=bad)
+    if bad is None or isinstance(bad, (int, float)) and not isinstance(bad, bool) and math.isfinite(bad):
+        lmi.WarmState().set_time_limit(bad)  # a spent (<= 0) budget is a tiny positive one, None: no limit
+    else:
+        with pytest.raises(ParameterError, match="time_limit"):
+            lmi.WarmState().set_time_limit(bad)
+
+
+def test_bad_state_under_a_deadline_raises(dm):
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=0.5)
+    ctrl.reset(np.zeros(8))
+    with pytest.raises(ParameterError, match="x"):
+        ctrl.step(np.full(8, np.nan))
+    with pytest.raises(ParameterError, match="x0"):
+        ctrl.reset(np.full(8, np.inf))
