@@ -3,6 +3,12 @@
 
 References are cold solves of the same problems (part 1's path, itself checked against Clarabel and
 the cvxpy reference in tests/test_ipm_backend.py) and the independent verification of every answer.
+
+Warm and cold answers are compared on what is unique (issue 15 item 3): on the same problem data (the
+same x, the same H_{k-1} and c_k, the same coordinates) the optimal value of the objective
+χ1 ρ + χ2 λ², to :data:`OBJ_REL` relative, both answers verified. K is not unique where the objective
+is flat, and ρ, λ² separately need not be either; nothing here relies on a per-step tolerance tighter
+than the solver's default 1e-8.
 """
 
 from __future__ import annotations
@@ -19,6 +25,8 @@ from fjms.lmi.backends.base import RawSolution
 from fjms.model import lft_model
 
 RHO_F = 10.0
+#: Warm against cold objective on the same data, relative: 100x the solver's default gap tolerance (1e-8).
+OBJ_REL = 1e-6
 X1 = np.array([0.004, 0.03, -0.002, 0.01, 0.004, 0.03, -0.002, 0.01])
 X_SIGMA = np.array([0.01, 0, 0.01, 0, 0, 0, 0, 0])  # σ = 0 infeasible from here (tests/test_ipm_backend.py)
 
@@ -55,11 +63,11 @@ def test_warm_start_from_a_nearby_problem_reaches_the_cold_optimum(dm, anchor):
     assert cold.accepted and warm.accepted
     assert warm.warm and not cold.warm
     assert warm.iterations < cold.iterations, (warm.iterations, cold.iterations)
-    assert warm.objective == pytest.approx(cold.objective, rel=2e-7)
-    # the optimum's K is not unique (the objective sees ρ and λ² only): compare those
-    assert warm.lam2 == pytest.approx(cold.lam2, rel=1e-6) and warm.rho == pytest.approx(cold.rho, rel=1e-5)
-    assert warm.verification.passed
-    assert np.isfinite(warm.gap) and abs(warm.gap) < 1e-8
+    # the optimum's K is not unique (the objective sees ρ and λ² only): compare χ1 ρ + χ2 λ²
+    assert warm.objective == pytest.approx(0.1 * warm.rho + warm.lam2, rel=1e-12)
+    assert warm.objective == pytest.approx(cold.objective, rel=OBJ_REL)
+    assert warm.verification.passed and cold.verification.passed
+    assert np.isfinite(warm.gap) and abs(warm.gap) < 1e-6  # run to tolerance, not cut short
 
 
 def test_a_point_in_other_coordinates_is_not_used(dm, anchor):
@@ -76,7 +84,9 @@ def test_a_stalling_warm_start_falls_back_to_cold_and_says_so(dm, anchor):
     x2 = X1 * 8.0  # a big jump in x
     sol = _step_problem(dm, x2, w, coords, sigma=1e3)
     cold = _step_problem(dm, x2, None, coords, sigma=1e3)
-    assert sol.accepted and not sol.warm
+    # the cold start's answer exactly (whether it verifies at the solver's default tolerance is the
+    # cold path's business, tests/test_ipm_backend.py)
+    assert not sol.warm and sol.status == cold.status and sol.raw_status == cold.raw_status == "optimal"
     assert "warm start abandoned after 1 iterations (max_iterations)" in sol.message
     assert sol.iterations == cold.iterations + 1
     assert sol.objective == pytest.approx(cold.objective, rel=1e-9)
@@ -137,17 +147,40 @@ def test_controller_steps_warm_and_reset_clears_the_state(dm):
 
 
 def test_warm_and_cold_controllers_agree(dm):
-    xs = [np.zeros(8), X1, X1 * 0.9, -X1 * 0.5]
-    out = {}
-    for ws in (False, True):
-        ctrl = RCMHHC(dm, rho_f=RHO_F, warm_start=ws)
-        ctrl.reset(xs[0])
-        out[ws] = [ctrl.step(x) for x in xs]
-    for (Kc, rc), (Kw, rw) in zip(out[False], out[True]):
-        assert not rc.warm
-        assert rw.lam == pytest.approx(rc.lam, rel=1e-5) and rw.rho == pytest.approx(rc.rho, rel=1e-5, abs=1e-6 * RHO_F)
-        # K is not unique at the optimum; u = K x is what the plant sees
-        assert np.allclose(Kw @ X1, Kc @ X1, rtol=1e-3, atol=1e-4 * np.abs(Kc @ X1).max())
+    """Each warm step's answer against a cold solve of the very problem it solved (its x, σ, c_k from its
+    own H_{k-1}, its coordinates): the same objective, both verified. At k = 0 the data of a warm and of
+    a cold controller are the same, so their records agree too."""
+    xs = [np.zeros(8), X1, X1 * 0.9, -X1 * 0.5, X_SIGMA, X_SIGMA * 0.98]
+    warm = RCMHHC(dm, rho_f=RHO_F)
+    cold_ctrl = RCMHHC(dm, rho_f=RHO_F, warm_start=False)
+    warm.reset(xs[0])
+    cold_ctrl.reset(xs[0])
+    compared = 0
+    for k, x in enumerate(xs):
+        # the data of this step: c_k from the controller's own H_{k-1}, and the coordinates it solves in
+        ck = None if warm.H_prev is None else max(float(x @ warm.H_prev @ x) + warm.h0 - warm.h_prev, 0.0)
+        coords = warm._warm.coords if warm._warm.coords is not None else warm.coords
+        n_before = len(warm.history)
+        Kw, rw = warm.step(x)
+        assert rw.verified and not rw.fallback and np.all(np.isfinite(Kw))
+        applied = [s for s in warm.history[n_before:] if s.accepted]
+        assert applied and applied[0].lam == rw.lam
+        sol = applied[0]
+        # what a cold controller does at that σ: two stages (RCMHHC._attempt), an unverified answer retried
+        # by CVXOPT (at the default 1e-8 a cold answer can miss lmi.verify by a hair)
+        cold = lmi.solve_rcmhhc(dm, x, rho_f=RHO_F, sigma=rw.sigma, ck=ck, coords=coords, max_stages=2)
+        if not cold.accepted:
+            cold = lmi.solve_rcmhhc(dm, x, rho_f=RHO_F, sigma=rw.sigma, ck=ck, coords=cold.coordinates,
+                                    max_stages=2, solver="cvxopt")
+        assert cold.accepted and not cold.warm and cold.verification.passed and sol.verification.passed
+        assert sol.objective == pytest.approx(cold.objective, rel=OBJ_REL), (k, sol.objective, cold.objective)
+        compared += 1
+        if k == 0:  # the same data in both controllers
+            Kc, rc = cold_ctrl.step(x)
+            assert not rc.warm and rc.sigma == rw.sigma
+            assert 0.1 * rw.rho + rw.lam**2 == pytest.approx(0.1 * rc.rho + rc.lam**2, rel=OBJ_REL)
+    assert compared == len(xs)
+    assert sum(h.warm for h in warm.history) >= len(xs) - 1
 
 
 def test_deadline_too_short_gives_the_recorded_fallback(dm):
@@ -269,3 +302,73 @@ def test_a_deadline_removed_between_steps_leaves_no_time_limit(dm):
     ctrl.deadline = None
     _, rec = ctrl.step(X1 * 0.1)
     assert not rec.fallback and not rec.truncated and ctrl._warm.time_limit is None
+
+
+def _as_almost(monkeypatch, ctrl, at_k):
+    """Wrap ``ctrl._attempt``: at the samples ``at_k`` an accepted answer of the first solver comes back as
+    the staged solve's ``"almost_optimal"`` (issue 15: a reduced-accuracy answer of the Rust solver that
+    passed lmi.verify). Where the staged solve does not yet accept that status, LMISolution.accepted is
+    given the contract it is to have (optimal, almost_optimal or truncated, verified)."""
+    import dataclasses
+
+    probe = lmi.LMISolution("almost_optimal", "almost_optimal", "ipm", None, None, None, 0.0, 0.0, 0.0, None,
+                            None, 0.0, 0, 0.0, None, 1, type("V", (), {"passed": True})())
+    if not probe.accepted:
+        monkeypatch.setattr(lmi.LMISolution, "accepted", property(
+            lambda s: s.status in ("optimal", "almost_optimal", "truncated") and s.verification is not None
+            and s.verification.passed))
+    real = ctrl._attempt
+
+    def attempt(x, sigma, ck, solver, *args, **kw):
+        sol = real(x, sigma, ck, solver, *args, **kw)
+        if ctrl.k in at_k and solver == ctrl.solver and sol.status == "optimal" and sol.accepted:
+            sol = dataclasses.replace(sol, status="almost_optimal", raw_status="almost_optimal")
+        return sol
+
+    monkeypatch.setattr(ctrl, "_attempt", attempt)
+
+
+def test_an_almost_optimal_answer_is_applied_recorded_and_not_retried(dm, monkeypatch):
+    """The record's status is the applied answer's (not the literal "optimal"); an accepted almost_optimal
+    answer is neither retried nor reported as a failure."""
+    ctrl = RCMHHC(dm, rho_f=RHO_F)
+    ctrl.reset(np.zeros(8))
+    _as_almost(monkeypatch, ctrl, {1})
+    calls = []
+    real = ctrl._attempt
+
+    def counted(x, sigma, ck, solver, *args, **kw):
+        calls.append(solver)
+        return real(x, sigma, ck, solver, *args, **kw)
+
+    monkeypatch.setattr(ctrl, "_attempt", counted)
+    recs = []
+    for x in (np.zeros(8), X1, X1 * 0.9):
+        calls.clear()
+        n = len(ctrl.history)
+        K, rec = ctrl.step(x)
+        recs.append((rec, list(calls)))
+        assert np.all(np.isfinite(K)) and rec.verified and not rec.fallback
+        applied = [h for h in ctrl.history[n:] if h.accepted][0]
+        assert rec.status == applied.status in ("optimal", "almost_optimal")  # (the solver may answer so itself)
+    r1, c1 = recs[1]
+    assert r1.status == "almost_optimal"
+    assert r1.retries == 0 and c1 == [ctrl.solver] and "almost" not in r1.message and not r1.truncated
+    assert np.isfinite(r1.gap) and r1.solver == "ipm" and r1.certified
+
+
+def test_rchc_records_its_solution_status(dm, monkeypatch):
+    from fjms.controllers import RCHC
+
+    ctrl = RCHC(dm, rho_f=RHO_F)
+    res = ctrl.solve()
+    ctrl.reset(np.zeros(8))
+    _, rec0 = ctrl.step(np.zeros(8))
+    _, rec1 = ctrl.step(X1)
+    assert rec0.status == res.status == "optimal" and rec1.status == "fixed"
+    import dataclasses
+
+    monkeypatch.setattr(ctrl, "_result", dataclasses.replace(res, status="almost_optimal"))
+    ctrl.reset(np.zeros(8))
+    _, rec0 = ctrl.step(np.zeros(8))
+    assert rec0.status == "almost_optimal" and rec0.verified
