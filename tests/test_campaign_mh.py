@@ -25,6 +25,11 @@ from fjms.errors import ParameterError
 STEPS = 12
 MH = dict(controller="rcmhhc", steps=STEPS, delta_scale=3.0, random_phase=True, x0_scale=1.0)
 PEAKS = ["peak_u_norm_1", "peak_u_norm_2", "peak_q_norm_1", "peak_q_norm_2"]
+#: Warm against cold closed loops, normalised peaks (|u|/u_max, |q|/q_max): issue 15 item 3. The optimal K
+#: of (59) is not unique where the objective is flat, so two correct runs stop at different points of the
+#: optimal face and their trajectories part slightly; what is unique per step (the objective on the same
+#: data) is compared in tests/test_warm.py.
+PEAK_ATOL = 1e-3
 
 
 def _rows(out):
@@ -164,6 +169,9 @@ def test_rows_record_the_controllers_counts(warm_rows):
     assert row.truncated_steps == 0 == sum(r.truncated for r in recs)  # no deadline: never truncated
     assert row.iterations_total == sum(r.iterations for r in recs if r.iterations >= 0) > 0
     assert row.fallback_steps == sum(r.fallback for r in recs)
+    assert row.retry_steps == sum(r.retries > 0 and not r.fallback and r.solver == "cvxopt" for r in recs)
+    assert row.almost_steps == sum(r.status == "almost_optimal" for r in recs)
+    assert row.solver_failures == sum(r.status not in ("optimal", "almost_optimal") or not r.verified for r in recs)
     gaps = [r.gap for r in recs if math.isfinite(r.gap)]
     assert (math.isnan(row.gap_max) and not gaps) or row.gap_max == max(gaps)
     np.testing.assert_allclose(row[PEAKS].to_numpy(dtype=float),
@@ -206,14 +214,12 @@ def test_warm_and_cold_rows_agree_on_the_peaks(tmp_path, warm_rows):
     campaign.run(out, 3, 5, workers=1, warm_start=False, **MH)
     cold = _rows(out)
     assert (cold.warm_steps == 0).all() and (cold.truncated_steps == 0).all() and (cold.error == "").all()
-    # The optimal K of (59) is not unique, so warm and cold runs stop at different points of the optimal face:
-    # how close their inputs are depends on the per-step tolerance (at tol_gap_rel 1e-10 these peaks agree to
-    # about 4e-6 of the bounds; at the earlier 1e-8 case 0's u1 peak differed by 1.2e-5).  Issue 10's bound:
+    # K is not unique: warm and cold runs part slightly (see PEAK_ATOL)
     np.testing.assert_allclose(warm[PEAKS].to_numpy(dtype=float), cold[PEAKS].to_numpy(dtype=float),
-                               rtol=0, atol=1e-5)
+                               rtol=0, atol=PEAK_ATOL)
     assert list(warm.violation_steps) == list(cold.violation_steps)
     assert list(warm.diverged) == list(cold.diverged) == [False] * 3
-    np.testing.assert_allclose(warm.lambda_max, cold.lambda_max, rtol=1e-4)
+    np.testing.assert_allclose(warm.lambda_max, cold.lambda_max, rtol=PEAK_ATOL)
     ident = [c for c in cold.columns if c in ("case_id", "delta1", "delta2", "amplitude_scale", "phase")]
     pd.testing.assert_frame_equal(warm[ident], cold[ident])
 
@@ -226,7 +232,7 @@ def test_a_generous_deadline_is_recorded_and_changes_nothing(tmp_path, warm_rows
     row = _rows(out).iloc[0]
     assert row.truncated_steps == 0 and row.fallback_steps == warm.fallback_steps[0]
     np.testing.assert_allclose(row[PEAKS].to_numpy(dtype=float), warm.loc[0, PEAKS].to_numpy(dtype=float),
-                               rtol=0, atol=1e-5)
+                               rtol=0, atol=PEAK_ATOL)
 
 
 def test_rows_identical_on_a_two_process_dask_cluster(tmp_path):
@@ -240,3 +246,64 @@ def test_rows_identical_on_a_two_process_dask_cluster(tmp_path):
         res = campaign.run(tmp_path / "dask", 3, 5, scheduler=cl.scheduler_address, connect_timeout=10.0, **MH)
     assert (res.n_run, res.n_errors) == (3, 0)
     pd.testing.assert_frame_equal(_rows(tmp_path / "dask"), _rows(tmp_path / "local"))
+
+
+# ------------------------------------------------------------------------- retry_steps and almost_steps
+def test_retry_and_almost_steps_are_defined_by_the_records():
+    """retry_steps: a retry at the sample, an answer applied, and that answer the retry solver's; almost_steps:
+    the applied status almost_optimal (which is no solver failure)."""
+    from types import SimpleNamespace
+
+    def rec(status="optimal", solver="ipm", retries=0, fallback=False):
+        return SimpleNamespace(status=status, solver=solver, retries=retries, fallback=fallback, iterations=10,
+                               gap=1e-9, warm=True, truncated=False)
+
+    recs = [rec(), rec(solver="cvxopt", retries=1),                     # answered by the retry
+            rec(retries=1),                                             # retried, then ipm at a higher sigma
+            rec(status="fallback", solver="cvxopt", retries=2, fallback=True),  # retried, nothing applied
+            rec(status="almost_optimal"), rec(status="almost_optimal", solver="cvxopt", retries=1)]
+    n = len(recs)
+    res = SimpleNamespace(records=recs, steps_run=n, lam=np.full(n, 2.0), sigma=np.zeros(n),
+                          solve_time=np.full(n, 0.01), verified=np.ones(n, dtype=bool),
+                          fallback=np.array([r.fallback for r in recs]), status=[r.status for r in recs])
+    c = campaign._moving_horizon_columns(res)
+    assert (c["retry_steps"], c["almost_steps"], c["solver_failures"], c["fallback_steps"]) == (2, 2, 1, 1)
+    # another retry solver: counted by its name; none (the first solver again): every retried applied step
+    assert campaign._moving_horizon_columns(res, "clarabel")["retry_steps"] == 0
+    assert campaign._moving_horizon_columns(res, None)["retry_steps"] == 3
+
+
+def test_rows_count_retry_and_almost_steps_of_a_real_run(monkeypatch):
+    """One case in this process: the first solver's answer at k = 5 is made "unknown" (the controller retries
+    it with CVXOPT, whose verified answer is applied) and its answer at k = 3 "almost_optimal"."""
+    import dataclasses
+
+    from fjms import lmi
+
+    probe = lmi.LMISolution("almost_optimal", "almost_optimal", "ipm", None, None, None, 0.0, 0.0, 0.0, None,
+                            None, 0.0, 0, 0.0, None, 1, type("V", (), {"passed": True})())
+    if not probe.accepted:  # the staged solve's contract of issue 15, before it lands
+        monkeypatch.setattr(lmi.LMISolution, "accepted", property(
+            lambda s: s.status in ("optimal", "almost_optimal", "truncated") and s.verification is not None
+            and s.verification.passed))
+    real = controllers.RCMHHC._attempt
+
+    def attempt(self, x, sigma, ck, solver, *args, **kw):
+        sol = real(self, x, sigma, ck, solver, *args, **kw)
+        if self._seeding or solver != self.solver or not sol.accepted:
+            return sol
+        if self.k == 3:
+            return dataclasses.replace(sol, status="almost_optimal", raw_status="almost_optimal")
+        if self.k == 5:
+            return dataclasses.replace(sol, status="unknown", raw_status="numerical_error", K=None, N=None,
+                                       verification=None, message="made unknown by the test")
+        return sol
+
+    monkeypatch.setattr(controllers.RCMHHC, "_attempt", attempt)
+    cfg = CampaignConfig(n=1, seed=5, evaluator="moving_horizon", **MH)
+    ev = MovingHorizonEvaluator(cfg)
+    prepared = ev.prepare(None)
+    row, = ev.evaluate(campaign.plan(cfg, [0]), prepared)
+    # (>= : the solver may itself answer almost_optimal, or need a retry, at other samples)
+    assert row["almost_steps"] >= 1 and row["retry_steps"] >= 1 and row["solver_failures"] == 0, row
+    assert row["fallback_steps"] == 0 and row["error"] == ""

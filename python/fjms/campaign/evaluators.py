@@ -3,8 +3,8 @@
 An evaluator is a picklable dataclass with ``config``, ``name``, ``batch_size``, ``prepare(out_dir)`` and
 ``evaluate(cases, prepared) -> list[dict]``.  Owns the per-case scenario, the RCHC gain record
 ``DIR/gain.json`` and the rows' non-metric columns.  Imports config and metrics of this package and, lazily,
-``fjms.closed_loop``, ``fjms.plant``, ``fjms.model``, ``fjms.lmi``; must not import the store, the runners or
-the worst-case search (they use evaluators, not the other way round).
+``fjms.closed_loop``, ``fjms.controllers``, ``fjms.plant``, ``fjms.model``, ``fjms.lmi``; must not import the
+store, the runners or the worst-case search (they use evaluators, not the other way round).
 
 Columns of a row (every evaluator returns all of them; ``fjms.report`` and ``runs.parquet`` read them):
 
@@ -16,11 +16,14 @@ Columns of a row (every evaluator returns all of them; ``fjms.report`` and ``run
   ``max_violation``, ``diverged``, ``diverged_at``;
 * controller, over the samples that were run: ``lambda_min``, ``lambda_max`` (λ_k), ``sigma_steps``
   (σ_k > 0), ``fallback_steps`` (previous gain re-used), ``solver_failures`` (status other than
-  ``optimal`` or an unverified answer; a truncated answer is verified and ``optimal``, so it is not one),
-  ``warm_steps`` (applied answer from a warm-started solve), ``truncated_steps`` (applied answer cut at
-  the deadline), ``iterations_total`` (interior-point iterations of every solve, -1 if none reported),
-  ``gap_max`` (largest relative duality gap of an applied answer, NaN where unknown); for RCHC rows the
-  gain's solve (``iterations_total``) and zero counts;
+  ``optimal`` or ``almost_optimal``, or an unverified answer; a truncated answer is verified and
+  ``optimal``, so it is not one), ``warm_steps`` (applied answer from a warm-started solve),
+  ``truncated_steps`` (applied answer cut at the deadline), ``retry_steps`` (applied answer from the
+  retry solver, see :func:`_moving_horizon_columns`), ``almost_steps`` (applied answer the solver's
+  reduced-accuracy ``almost_optimal``, verified like any other), ``iterations_total`` (interior-point
+  iterations of every solve, -1 if none reported), ``gap_max`` (largest relative duality gap of an
+  applied answer, NaN where unknown); for RCHC rows the gain's solve (``iterations_total``) and zero
+  counts;
 * execution (:data:`fjms.campaign.config.EXECUTION_COLUMNS`, may differ between runs of the same case):
   ``solve_time_median``, ``solve_time_max``, ``solve_time_total`` [s] (solver time per sample, RCHC: the
   gain's), ``wall_time`` [s per case], ``attempts``; and ``error`` (empty, or the exception text of a case
@@ -220,6 +223,8 @@ class FixedGainEvaluator:
             "solver_failures": 0,
             "warm_steps": 0,
             "truncated_steps": 0,
+            "retry_steps": 0,
+            "almost_steps": 0,
             "iterations_total": int(rec["iterations"]) if rec.get("iterations") is not None else -1,
             "gap_max": float("nan"),
             "solve_time_median": rec["solve_time"],
@@ -306,7 +311,7 @@ class MovingHorizonEvaluator:
             res = closed_loop.run(ctrl, sc, params=params, W=self.config.W)
             row = c.columns(self.config)
             row.update(metrics_from_trajectory(res.x, res.u, int(res.diverged_at), u_max=u_max, q_max=q_max))
-            row.update(_moving_horizon_columns(res))
+            row.update(_moving_horizon_columns(res, getattr(ctrl, "retry_solver", DEFAULT_RETRY_SOLVER)))
             row["wall_time"] = time.perf_counter() - t0
             row["error"] = ""
             row["fjms_version"] = _package_version()
@@ -314,8 +319,38 @@ class MovingHorizonEvaluator:
         return rows
 
 
-def _moving_horizon_columns(res: Any) -> dict[str, Any]:
-    """The controller columns of a moving-horizon row from a ``ClosedLoopResult`` (and its step records)."""
+#: The RCMHHC's ``retry_solver`` when the controller does not say (the default of
+#: :class:`fjms.controllers.RCMHHC` and of every campaign's controller).
+DEFAULT_RETRY_SOLVER = "cvxopt"
+
+
+def _moving_horizon_columns(res: Any, retry_solver: str | None = DEFAULT_RETRY_SOLVER) -> dict[str, Any]:
+    """The controller columns of a moving-horizon row from a ``ClosedLoopResult`` (and its step records).
+
+    Parameters
+    ----------
+    res : fjms.closed_loop.ClosedLoopResult
+        Or anything with its attributes (``records``, ``steps_run``, ``lam``, ``sigma``, ``solve_time``,
+        ``verified``, ``fallback``, ``status``); a record without a field counts as its default.
+    retry_solver : str or None
+        The controller's ``retry_solver`` (policy step 2 of :mod:`fjms.controllers`).
+
+    Returns
+    -------
+    dict
+        The columns of the module docstring, of which:
+
+        ``retry_steps``
+            Samples run whose applied answer came from the retry solver: a step record with
+            ``retries > 0`` (a retry was made at this sample), ``fallback`` False (an answer was
+            applied) and ``solver == retry_solver`` (``solver`` is the applied answer's solver; an
+            answer of the first solver at a higher σ after a failed retry is not counted). With
+            ``retry_solver`` None the retry re-uses the first solver and the records cannot tell
+            its answer from the first try's: every non-fallback sample with ``retries > 0`` is
+            counted (an upper bound).
+        ``almost_steps``
+            Samples run whose record has status ``"almost_optimal"``.
+    """
     # only the samples that were run: after a divergence the rest hold status "not_run" and NaN, which is
     # neither a solver failure nor a solve time (as in ClosedLoopResult.summary)
     n = int(getattr(res, "steps_run", len(res.status)))
@@ -324,12 +359,20 @@ def _moving_horizon_columns(res: Any) -> dict[str, Any]:
     st = np.asarray(res.solve_time, dtype=float)[:n]
     st = st[np.isfinite(st)]
     verified = np.asarray(res.verified, dtype=bool)[:n]
-    status_bad = np.array([str(s) != "optimal" for s in list(res.status)[:n]], dtype=bool)
+    from ..controllers import ACCEPTED_STATUSES  # an applied, verified answer: not a solver failure
+
+    status_bad = np.array([str(s) not in ACCEPTED_STATUSES for s in list(res.status)[:n]], dtype=bool)
     fin = lam[np.isfinite(lam)]
     records = list(res.records)[:n]
     iters = [int(r.iterations) for r in records if int(r.iterations) >= 0]
     gaps = np.array([float(getattr(r, "gap", math.nan)) for r in records], dtype=float)
     gaps = gaps[np.isfinite(gaps)]
+
+    def retried(r: Any) -> bool:
+        if int(getattr(r, "retries", 0)) <= 0 or bool(getattr(r, "fallback", False)):
+            return False
+        return retry_solver is None or str(getattr(r, "solver", "")) == retry_solver
+
     return {
         "lambda_min": float(fin.min()) if fin.size else float("nan"),
         "lambda_max": float(fin.max()) if fin.size else float("nan"),
@@ -338,6 +381,8 @@ def _moving_horizon_columns(res: Any) -> dict[str, Any]:
         "solver_failures": int(np.count_nonzero(status_bad | ~verified)),
         "warm_steps": sum(1 for r in records if bool(getattr(r, "warm", False))),
         "truncated_steps": sum(1 for r in records if bool(getattr(r, "truncated", False))),
+        "retry_steps": sum(1 for r in records if retried(r)),
+        "almost_steps": sum(1 for r in records if str(getattr(r, "status", "")) == "almost_optimal"),
         "iterations_total": sum(iters) if iters or not records else -1,
         "gap_max": float(gaps.max()) if gaps.size else float("nan"),
         "solve_time_median": float(np.median(st)) if st.size else float("nan"),
@@ -420,6 +465,8 @@ class LinearTestEvaluator:
                     "solver_failures": 0,
                     "warm_steps": 0,
                     "truncated_steps": 0,
+                    "retry_steps": 0,
+                    "almost_steps": 0,
                     "iterations_total": 0,
                     "gap_max": float("nan"),
                     "solve_time_median": 0.0,
