@@ -631,8 +631,11 @@ BAD_INPUT = {
                                      "direct_solve_method"),
     "clarabel max_threads": (_with(settings={"max_threads": 1}), ParameterError, "max_threads"),
     "clarabel presolve_enable": (_with(settings={"presolve_enable": False}), ParameterError, "presolve_enable"),
-    "clarabel equilibrate_enable": (_with(settings={"equilibrate_enable": True}), ParameterError,
-                                    "equilibrate_enable"),
+    # a setting shared with Clarabel now (issue 15), a bool like verbose
+    "equilibrate_enable 1": (_with(settings={"equilibrate_enable": 1}), ParameterError, "equilibrate_enable"),
+    "equilibrate_max_iter 2.5": (_with(settings={"equilibrate_max_iter": 2.5}), ParameterError,
+                                 "equilibrate_max_iter"),
+    "reduced_tol_feas 0": (_with(settings={"reduced_tol_feas": 0.0}), ParameterError, "reduced_tol_feas"),
     "clarabel tol_ktratio": (_with(settings={"tol_ktratio": 1e-6}), ParameterError, "tol_ktratio"),
     "tol_feas 0": (_with(settings={"tol_feas": 0.0}), ParameterError, "tol_feas"),
     "tol_gap_abs negative": (_with(settings={"tol_gap_abs": -1e-8}), ParameterError, "tol_gap_abs"),
@@ -664,11 +667,12 @@ BAD_INPUT = {
 _STAGE = {
     **dict.fromkeys(("tol_feas 0", "tol_gap_abs negative", "tol_gap_rel NaN", "tol_infeas_abs inf",
                      "tol_infeas_rel -inf", "max_iter 0", "max_iter negative", "max_step_fraction 1",
-                     "time_limit 0", "time_limit NaN"), "rust"),
+                     "time_limit 0", "time_limit NaN", "reduced_tol_feas 0"), "rust"),
     **{k: "solve" for k in BAD_INPUT if k.startswith(("q ", "b ", "A NaN", "A inf", "A -inf", "unknown setting",
                                                       "clarabel ", "tol string", "tol None", "tol bool",
                                                       "max_iter 2.5", "max_iter NaN", "max_iter inf",
-                                                      "max_iter bool", "max_iter string", "verbose "))},
+                                                      "max_iter bool", "max_iter string", "verbose ",
+                                                      "equilibrate_enable ", "equilibrate_max_iter "))},
 }
 
 

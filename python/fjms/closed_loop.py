@@ -84,7 +84,7 @@ CONTROLLER_NAMES = ("rchc", "rcmhhc")
 DEFAULT_DEADLINE_FRACTION = 0.8
 
 #: Step-record statuses meaning "the applied gain is a verified optimum of this (or, RCHC, the one) solve".
-_SOLVED_STATUSES = ("optimal", "fixed")
+_SOLVED_STATUSES = ("optimal", "almost_optimal", "fixed")
 
 
 # ---------------------------------------------------------------------------------------------- the result

@@ -16,10 +16,21 @@ columns of ``A`` (SDPA's formula), Cholesky with static and dynamic regularisati
 refinement, exact step lengths; termination and settings as documented in
 ``rust/src/conic/settings.rs`` and :data:`DEFAULT_SETTINGS`.
 
+The data are equilibrated before the solve (Ruiz, one scalar per PSD block, then ``q`` and ``b``
+normalised; Clarabel's ``equilibrate_*`` settings), so a problem and its copy with ``q``, ``b``
+or a column of ``A`` scaled give the same status; answers are returned in the given units.
+
 Statuses: ``optimal``, ``primal_infeasible`` (``z`` holds a Farkas certificate with ``bᵀz = −1``),
 ``dual_infeasible`` (``x``, ``s`` certify unboundedness with ``qᵀx = −1``), ``max_iterations``,
-``max_time``, ``numerical_error``. Only ``optimal`` carries a solution, and even that is a
-solver's word: callers verify (:func:`fjms.lmi.verify`).
+``max_time``, ``numerical_error``, and the reduced-accuracy ones (Clarabel's ``AlmostSolved``
+family): when the method cannot go on (the factorisation fails after its regularisation has been
+escalated, the step collapses, progress stalls, or ``max_iter``), ``almost_optimal`` returns the
+best iterate seen if it meets the ``reduced_tol_*`` settings, ``almost_primal_infeasible`` /
+``almost_dual_infeasible`` a certificate checked at the reduced tolerances; ``numerical_error`` (or
+``max_iterations``) only where none is met. An infeasibility is claimed only with ``τ < κ`` and
+once the certificate passes the Rust core's own check (``rust/src/conic/ipm.rs``). Only
+``optimal`` and ``almost_optimal`` carry a solution, and even that is a solver's word: callers
+verify (:func:`fjms.lmi.verify`).
 """
 
 from __future__ import annotations
@@ -45,15 +56,19 @@ __all__ = [
     "solve",
 ]
 
+_BOOL_SETTINGS = ("verbose", "equilibrate_enable")
+_INT_SETTINGS = ("max_iter", "iterative_refinement_max_iter", "equilibrate_max_iter")
+
 #: Settings and their defaults, read from the Rust core (``rust/src/conic/settings.rs``, where
 #: each is documented); ``verbose`` is a bool, the iteration limits are integers.
 DEFAULT_SETTINGS: dict[str, Any] = {
-    k: (bool(v) if k == "verbose" else int(v) if k in ("max_iter", "iterative_refinement_max_iter") else v)
+    k: (bool(v) if k in _BOOL_SETTINGS else int(v) if k in _INT_SETTINGS else v)
     for k, v in _core.conic_default_settings()
 }
 
 #: Every status a solve can end with.
-STATUSES = ("optimal", "primal_infeasible", "dual_infeasible", "max_iterations", "max_time", "numerical_error")
+STATUSES = ("optimal", "primal_infeasible", "dual_infeasible", "max_iterations", "max_time", "numerical_error",
+            "almost_optimal", "almost_primal_infeasible", "almost_dual_infeasible")
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,7 +133,7 @@ class ConicSolution:
         The solve started from the given :class:`WarmPoint` (False: cold start, also when the
         given point was not interior).
     snapshot : WarmPoint or None
-        For ``optimal`` and ``max_time``: the warm start for the next, nearby problem (see
+        For ``optimal``, ``almost_optimal`` and ``max_time``: the warm start for the next, nearby problem (see
         :class:`WarmPoint`).
     """
 
@@ -150,8 +165,9 @@ class ConicSolution:
 
     @property
     def gap(self) -> float:
-        """Relative duality gap ``(pobj − dobj) / max(1, |pobj|)`` (NaN unless optimal)."""
-        if not self.solved:
+        """Relative duality gap ``(pobj − dobj) / max(1, |pobj|)`` (NaN unless ``optimal`` or
+        ``almost_optimal``)."""
+        if self.status not in ("optimal", "almost_optimal"):
             return math.nan
         return (self.pobj - self.dobj) / max(1.0, abs(self.pobj))
 
@@ -198,9 +214,9 @@ def check_settings(settings: Mapping[str, Any], name: str = "settings") -> list[
     for key, val in settings.items():
         if key not in DEFAULT_SETTINGS:
             raise ParameterError(f"{name}: unknown setting {key!r} (known: {', '.join(DEFAULT_SETTINGS)})")
-        if key == "verbose":
+        if key in _BOOL_SETTINGS:
             if not isinstance(val, (bool, np.bool_)):
-                raise ParameterError(f"{name}: verbose must be a bool, got {val!r}")
+                raise ParameterError(f"{name}: {key} must be a bool, got {val!r}")
             out.append((key, 1.0 if val else 0.0))
             continue
         if isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating)):

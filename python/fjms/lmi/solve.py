@@ -35,7 +35,8 @@ class LMISolution:
     Attributes
     ----------
     status : str
-        ``"optimal"`` (solver optimal AND verification passed), ``"truncated"`` (the last iterate at
+        ``"optimal"`` (solver optimal AND verification passed), ``"almost_optimal"`` (the Rust
+        solver's reduced-accuracy answer, verification passed), ``"truncated"`` (the last iterate at
         a :class:`WarmState` time limit, verification passed), ``"infeasible"`` (certificate),
         ``"unverified"`` (a point came back, verification failed) or ``"unknown"``.
     raw_status : str
@@ -94,7 +95,7 @@ class LMISolution:
     def accepted(self) -> bool:
         """True iff the solver said optimal (or stopped at the time limit, ``"truncated"``) and every
         verification check passed: a point that may be applied."""
-        return (self.status in ("optimal", "truncated") and self.verification is not None
+        return (self.status in ACCEPTABLE_STATUSES and self.verification is not None
                 and self.verification.passed)
 
     @property
@@ -102,6 +103,11 @@ class LMISolution:
         """An accepted answer that is the last iterate at the time limit, not an optimum."""
         return self.status == "truncated"
 
+
+#: Statuses of a point that may be applied once it passes :func:`verify`: an optimum, a
+#: reduced-accuracy optimum of the Rust solver (``almost_optimal``, recorded as such) and the last
+#: iterate at a deadline (``truncated``).
+ACCEPTABLE_STATUSES = ("optimal", "almost_optimal", "truncated")
 
 #: raw_status of a backend call that raised (recorded as "unknown", see :func:`_call_backend`).
 EXCEPTION_STATUS = "exception"
@@ -254,13 +260,14 @@ def _solve(
                 break  # a crash is not a conditioning problem: other coordinates would not help
             if raw.status in ("infeasible", "truncated") or vals is None:
                 break
-            if raw.status == "optimal" and ver is not None and ver.passed:
+            if raw.status in ("optimal", "almost_optimal") and ver is not None and ver.passed:
                 break
             try:
                 c = Coordinates.from_N(vals["N"], M, source=f"{c0.source}+stage{stage + 1}")
             except (SolverError, np.linalg.LinAlgError):
                 break
-        if raw.status in ("infeasible", "truncated") or (raw.status == "optimal" and ver is not None and ver.passed):
+        if raw.status in ("infeasible", "truncated") or (
+                raw.status in ("optimal", "almost_optimal") and ver is not None and ver.passed):
             break
         if raw.raw_status == EXCEPTION_STATUS or stages >= max_total:
             break
@@ -268,7 +275,7 @@ def _solve(
         raise SolverError("internal: no solve was attempted")
     if raw.status == "infeasible":
         status = "infeasible"
-    elif raw.status in ("optimal", "truncated") and ver is not None:
+    elif raw.status in ACCEPTABLE_STATUSES and ver is not None:
         status = raw.status if ver.passed else "unverified"
     else:
         status = "unknown"

@@ -174,6 +174,81 @@ pub fn cholesky_regularized(n: usize, a: &mut [f64], eps: f64, delta: f64) -> Op
     Some(bumped)
 }
 
+/// Cholesky with symmetric (diagonal) pivoting, `Pᵀ A P = L Lᵀ`: the largest remaining diagonal
+/// entry of the Schur complement is the next pivot (so a numerically rank-deficient positive
+/// semidefinite `A` is factored in its well-determined part first), and a pivot `d ≤ eps` is
+/// replaced by `delta`. `a` (row-major, symmetric) becomes `L` in its lower triangle; `perm[k]`
+/// is the row of `A` of the k-th pivot. Returns the number of replaced pivots, or `None` if a
+/// pivot is not finite. The fallback of the normal equations when the plain factorisation's
+/// directions stay inaccurate ([`super::kkt`]).
+pub fn cholesky_pivoted(n: usize, a: &mut [f64], perm: &mut [usize], eps: f64, delta: f64) -> Option<usize> {
+    for (k, p) in perm.iter_mut().enumerate().take(n) {
+        *p = k;
+    }
+    let mut bumped = 0;
+    for j in 0..n {
+        let mut p = j;
+        for k in (j + 1)..n {
+            if a[k * n + k] > a[p * n + p] {
+                p = k;
+            }
+        }
+        if p != j {
+            for k in 0..n {
+                a.swap(j * n + k, p * n + k);
+            }
+            for k in 0..n {
+                a.swap(k * n + j, k * n + p);
+            }
+            perm.swap(j, p);
+        }
+        let mut d = a[j * n + j];
+        if !d.is_finite() {
+            return None;
+        }
+        if d <= eps {
+            d = delta;
+            bumped += 1;
+        }
+        let ljj = d.sqrt();
+        a[j * n + j] = ljj;
+        let inv = 1.0 / ljj;
+        for i in (j + 1)..n {
+            a[i * n + j] *= inv;
+        }
+        for i in (j + 1)..n {
+            let lij = a[i * n + j];
+            if lij == 0.0 {
+                continue;
+            }
+            for k in (j + 1)..=i {
+                a[i * n + k] -= lij * a[k * n + j];
+            }
+        }
+        // keep the trailing block symmetric (the pivot search and swaps read both triangles)
+        for i in (j + 1)..n {
+            for k in (j + 1)..i {
+                a[k * n + i] = a[i * n + k];
+            }
+        }
+        for k in (j + 1)..n {
+            a[j * n + k] = 0.0;
+        }
+    }
+    Some(bumped)
+}
+
+/// Solves `A x = b` in place with the factor of [`cholesky_pivoted`] (`work`: length `n`).
+pub fn cholesky_pivoted_solve(n: usize, l: &[f64], perm: &[usize], x: &mut [f64], work: &mut [f64]) {
+    for k in 0..n {
+        work[k] = x[perm[k]];
+    }
+    cholesky_solve(n, l, &mut work[..n]);
+    for k in 0..n {
+        x[perm[k]] = work[k];
+    }
+}
+
 /// Solves `L Lᵀ x = b` in place (`l` from [`cholesky`]).
 pub fn cholesky_solve(n: usize, l: &[f64], x: &mut [f64]) {
     for i in 0..n {
@@ -385,6 +460,34 @@ mod tests {
         let mut neg = a;
         neg[0] = -1.0;
         assert_eq!(cholesky_regularized(n, &mut neg, 1e-13, 1.0), Some(1));
+    }
+
+    #[test]
+    fn pivoted_cholesky_solves_and_handles_rank_deficiency() {
+        let n = 7;
+        let a = spd(n);
+        let xs: Vec<f64> = (0..n).map(|i| i as f64 - 2.0).collect();
+        let b: Vec<f64> = (0..n).map(|i| (0..n).map(|j| a[i * n + j] * xs[j]).sum()).collect();
+        let (mut l, mut perm, mut w) = (a.clone(), vec![0; n], vec![0.0; n]);
+        assert_eq!(cholesky_pivoted(n, &mut l, &mut perm, 1e-13, 1e-8), Some(0));
+        let mut x = b.clone();
+        cholesky_pivoted_solve(n, &l, &perm, &mut x, &mut w);
+        for i in 0..n {
+            assert!((x[i] - xs[i]).abs() < 1e-11, "{i}: {} {}", x[i], xs[i]);
+        }
+        // rank 1 (v vᵀ): one pivot kept, the rest replaced, and the solve of a consistent
+        // right-hand side stays finite
+        let v: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
+        let mut r1: Vec<f64> = (0..n * n).map(|q| v[q / n] * v[q % n]).collect();
+        let bumped = cholesky_pivoted(n, &mut r1, &mut perm, 1e-13, 1e-8).unwrap();
+        assert_eq!(bumped, n - 1);
+        assert_eq!(perm[0], n - 1, "the largest diagonal is the first pivot");
+        let mut x = v.clone();
+        cholesky_pivoted_solve(n, &r1, &perm, &mut x, &mut w);
+        assert!(x.iter().all(|e| e.is_finite()));
+        let mut bad = a;
+        bad[3 * n + 3] = f64::NAN;
+        assert_eq!(cholesky_pivoted(n, &mut bad, &mut perm, 1e-13, 1e-8), None);
     }
 
     #[test]

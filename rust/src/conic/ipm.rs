@@ -30,6 +30,7 @@
 use std::time::Instant;
 
 use super::cones::Cone;
+use super::equilibrate::Equilibration;
 use super::kkt::{self, Data, Kkt};
 use super::problem::CscPattern;
 use super::projection::Projector;
@@ -48,8 +49,16 @@ pub enum Status {
     MaxIterations,
     /// `time_limit` reached.
     MaxTime,
-    /// A factorisation failed, an iterate left the cone, or the step became too short.
+    /// A factorisation failed, an iterate left the cone, the step became too short or progress
+    /// stalled, and the best iterate met no reduced tolerance.
     NumericalError,
+    /// The method could not go on (as for `NumericalError`, or `max_iter`), and the best
+    /// iterate meets the reduced tolerances (`Settings::reduced_tol_*`); it is returned.
+    AlmostOptimal,
+    /// As `PrimalInfeasible`, the certificate checked at the reduced tolerances.
+    AlmostPrimalInfeasible,
+    /// As `DualInfeasible`, the certificate checked at the reduced tolerances.
+    AlmostDualInfeasible,
 }
 
 impl Status {
@@ -62,6 +71,9 @@ impl Status {
             Status::MaxIterations => "max_iterations",
             Status::MaxTime => "max_time",
             Status::NumericalError => "numerical_error",
+            Status::AlmostOptimal => "almost_optimal",
+            Status::AlmostPrimalInfeasible => "almost_primal_infeasible",
+            Status::AlmostDualInfeasible => "almost_dual_infeasible",
         }
     }
 }
@@ -158,6 +170,105 @@ pub struct Ipm {
     z0: Vec<f64>,
     /// Early certificates of primal infeasibility (`z` projected onto `Aᵀy = 0`).
     proj: Projector,
+    /// Equilibration of the data of the current solve.
+    eq: Equilibration,
+    /// The best iterate for the reduced-accuracy exit, and the progress watch.
+    best: Best,
+    /// `βγ` of the current solve's equilibration: objective values and gaps are measured in the
+    /// given units (as Clarabel's), the residuals on the equilibrated data.
+    obj_scale: f64,
+    /// The current solve's `D`, `E`, `β`, `γ` (copies, for the certificate checks in the given
+    /// units).
+    row_scale: Vec<f64>,
+    col_scale: Vec<f64>,
+    beta: f64,
+    gamma: f64,
+}
+
+/// Iterations without progress after which a solve ends ("insufficient progress"): progress is
+/// a fall of the best of the optimality and infeasibility measures of [`Best::offer`], or of `μ`,
+/// below [`STALL_FACTOR`] times its value at the last progress (a solve whose iterate still
+/// travels towards a distant optimum lowers `μ` while its relative gap stays put).
+pub const STALL_ITERATIONS: u32 = 15;
+/// See [`STALL_ITERATIONS`].
+pub const STALL_FACTOR: f64 = 0.9;
+
+/// The iterate with the smallest reduced-optimality measure seen in a solve, and the watch on
+/// progress.
+#[derive(Debug, Clone)]
+struct Best {
+    x: Vec<f64>,
+    s: Vec<f64>,
+    z: Vec<f64>,
+    tau: f64,
+    kappa: f64,
+    /// `max(min(gap_abs / reduced_tol_gap_abs, gap_rel / reduced_tol_gap_rel), res_primal /
+    /// reduced_tol_feas, res_dual / reduced_tol_feas, (κ/τ) / reduced_tol_ktratio)` of the kept
+    /// iterate: ≤ 1 meets the reduced tolerances.
+    q: f64,
+    mark: f64,
+    mu_mark: f64,
+    since: u32,
+}
+
+impl Best {
+    fn new(n: usize, m: usize) -> Self {
+        Best {
+            x: vec![0.0; n],
+            s: vec![0.0; m],
+            z: vec![0.0; m],
+            tau: 1.0,
+            kappa: 1.0,
+            q: f64::INFINITY,
+            mark: f64::INFINITY,
+            mu_mark: f64::INFINITY,
+            since: 0,
+        }
+    }
+
+    fn reset(&mut self) {
+        self.q = f64::INFINITY;
+        self.mark = f64::INFINITY;
+        self.mu_mark = f64::INFINITY;
+        self.since = 0;
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn offer(&mut self, met: &Metrics, tau: f64, kappa: f64, mu: f64, st: &Settings, x: &[f64], s: &[f64], z: &[f64]) {
+        let gap = (met.gap_abs / st.reduced_tol_gap_abs).min(met.gap_rel / st.reduced_tol_gap_rel);
+        let q = gap
+            .max(met.res_primal / st.reduced_tol_feas)
+            .max(met.res_dual / st.reduced_tol_feas)
+            .max(kappa / tau / st.reduced_tol_ktratio);
+        if q.is_finite() && q < self.q {
+            self.q = q;
+            self.x.copy_from_slice(x);
+            self.s.copy_from_slice(s);
+            self.z.copy_from_slice(z);
+            (self.tau, self.kappa) = (tau, kappa);
+        }
+        let p = q
+            .min(met.res_primal_inf / st.reduced_tol_infeas_rel)
+            .min(met.res_dual_inf / st.reduced_tol_infeas_rel);
+        let mut progress = false;
+        if p < STALL_FACTOR * self.mark {
+            self.mark = p;
+            progress = true;
+        }
+        if mu < STALL_FACTOR * self.mu_mark {
+            self.mu_mark = mu;
+            progress = true;
+        }
+        self.since = if progress { 0 } else { self.since + 1 };
+    }
+
+    fn stalled(&self) -> bool {
+        self.since >= STALL_ITERATIONS
+    }
+
+    fn meets_reduced(&self) -> bool {
+        self.q <= 1.0
+    }
 }
 
 struct Metrics {
@@ -178,6 +289,7 @@ impl Ipm {
     pub fn new(pattern: CscPattern, cones: Vec<Cone>) -> Self {
         let (m, n) = (pattern.nrows, pattern.ncols);
         let degree = cones.iter().map(Cone::degree).sum();
+        let pattern_nnz = pattern.nnz();
         let v = |k: usize| vec![0.0; k];
         Ipm {
             kkt: Kkt::new(n, m),
@@ -206,6 +318,13 @@ impl Ipm {
             s0: v(m),
             z0: v(m),
             proj: Projector::new(n, m),
+            eq: Equilibration::new(n, m, pattern_nnz),
+            best: Best::new(n, m),
+            obj_scale: 1.0,
+            row_scale: v(m),
+            col_scale: v(n),
+            beta: 1.0,
+            gamma: 1.0,
         }
     }
 
@@ -281,8 +400,9 @@ impl Ipm {
             self.rz[i] -= d.b[i] * tau;
         }
         let (qx, bz) = (kkt::dot(d.q, &self.x), kkt::dot(d.b, &self.z));
-        let pobj = qx / tau;
-        let dobj = -bz / tau;
+        // objective values in the given units (the data are normalised by β, γ: qᵀx = βγ q̃ᵀx̃)
+        let pobj = qx / tau * self.obj_scale;
+        let dobj = -bz / tau * self.obj_scale;
         let gap_abs = (pobj - dobj).abs();
         let gap_rel = gap_abs / 1f64.max(pobj.abs().min(dobj.abs()));
         let (nx, ns, nz) = (kkt::norm_inf(&self.x) / tau, kkt::norm_inf(&self.s) / tau, kkt::norm_inf(&self.z) / tau);
@@ -358,12 +478,61 @@ impl Ipm {
     }
 
     /// Solves with the given problem values, from `start` if given and interior (its lengths are
-    /// checked by the caller), else from the cold start.
+    /// checked by the caller), else from the cold start. The data are equilibrated first
+    /// ([`super::equilibrate`]); `start` and the returned point are in the given units.
     pub fn solve_from(&mut self, q: &[f64], a: &[f64], b: &[f64], st: &Settings, start: Option<&Start>) -> Solution {
         let t0 = Instant::now();
+        let mut eq = std::mem::replace(&mut self.eq, Equilibration::new(0, 0, 0));
+        eq.compute(&self.pattern, &self.cones, q, a, b, st);
+        let scaled_start = start.map(|p| {
+            let (mut x, mut s, mut z) = (vec![0.0; p.x.len()], vec![0.0; p.s.len()], vec![0.0; p.z.len()]);
+            eq.x_in(&p.x, &mut x);
+            eq.s_in(&p.s, &mut s);
+            eq.z_in(&p.z, &mut z);
+            Start { x, s, z, tau: p.tau, kappa: p.kappa / eq.obj_scale() }
+        });
+        self.obj_scale = eq.obj_scale();
+        self.row_scale.copy_from_slice(&eq.d);
+        self.col_scale.copy_from_slice(&eq.e);
+        (self.beta, self.gamma) = (eq.beta, eq.gamma);
+        let mut sol = self.solve_scaled(&eq.q, &eq.a, &eq.b, st, scaled_start.as_ref(), t0);
+        unscale(&mut sol, &eq);
+        sol.solve_time = t0.elapsed().as_secs_f64();
+        self.eq = eq;
+        sol
+    }
+
+    /// The interior-point loop on (equilibrated) data.
+    fn solve_scaled(
+        &mut self,
+        q: &[f64],
+        a: &[f64],
+        b: &[f64],
+        st: &Settings,
+        start: Option<&Start>,
+        t0: Instant,
+    ) -> Solution {
         self.proj.reset();
-        let pattern = self.pattern.clone();
-        let d = Data { pattern: &pattern, a, q, b };
+        self.best.reset();
+        self.kkt.reset_level();
+        let pattern = std::mem::replace(&mut self.pattern, CscPattern::empty());
+        let sol = self.solve_loop(&pattern, q, a, b, st, start, t0);
+        self.pattern = pattern;
+        sol
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn solve_loop(
+        &mut self,
+        pattern: &CscPattern,
+        q: &[f64],
+        a: &[f64],
+        b: &[f64],
+        st: &Settings,
+        start: Option<&Start>,
+        t0: Instant,
+    ) -> Solution {
+        let d = Data { pattern, a, q, b };
         let mut phase = [0.0f64; 5];
         let (mut tau, mut kappa) = (1.0f64, 1.0f64);
         let mut iterations = 0u32;
@@ -403,23 +572,30 @@ impl Ipm {
             sol.reason = why;
             sol.warm = warm;
             let f = 1.0 / tau;
-            if matches!(status, Status::Optimal | Status::MaxTime) && tau > 0.0 && f.is_finite() {
+            if matches!(status, Status::Optimal | Status::AlmostOptimal | Status::MaxTime) && tau > 0.0 && f.is_finite()
+            {
                 // scaled to τ = 1: unscaled, τ drifts down a chain of warm starts (0.02 → 0.001 over
                 // the paper scenario) and the blend's weights drift with it
-                let f = 1.0 / tau;
                 let sc = |v: &[f64]| v.iter().map(|e| e * f).collect::<Vec<f64>>();
                 sol.snapshot = Some(Start { x: sc(&ipm.x), s: sc(&ipm.s), z: sc(&ipm.z), tau: 1.0, kappa: kappa * f });
             }
             if st.verbose && !why.is_empty() {
-                eprintln!("stopped: {why}");
+                eprintln!("stopped: {why} ({})", status.as_str());
             }
             sol
         };
-        // a numerical failure inside the loop, with the last iterate's metrics and the reason
+        // the method cannot go on: the best iterate at the reduced tolerances, else `$status`
+        macro_rules! end_game {
+            ($status:expr, $why:expr) => {{
+                let (status, tau, kappa, met) = self.reduced_exit(&d, st, $status, tau, kappa);
+                return finish(self, status, tau, kappa, iterations, &met, phase, $why);
+            }};
+        }
         macro_rules! fail {
-            ($met:expr, $why:expr) => {
-                return finish(self, Status::NumericalError, tau, kappa, iterations, $met, phase, $why)
-            };
+            ($met:expr, $why:expr) => {{
+                let _ = $met;
+                end_game!(Status::NumericalError, $why)
+            }};
         }
         if !warm && !self.initial_point(&d, st) {
             let met = self.metrics(&d, tau, st);
@@ -448,30 +624,37 @@ impl Ipm {
             if (met.gap_abs <= st.tol_gap_abs || met.gap_rel <= st.tol_gap_rel)
                 && met.res_primal <= st.tol_feas
                 && met.res_dual <= st.tol_feas
+                && kappa <= tau
             {
                 return finish(self, Status::Optimal, tau, kappa, iterations, &met, phase, "");
             }
-            if met.primal_inf {
+            // an infeasibility is claimed only with τ < κ (the embedding has turned to a
+            // certificate) and once the certificate itself passes the check of `certify_primal`
+            if met.primal_inf && tau < kappa && self.certify_primal(&d, st.tol_infeas_abs, st.tol_infeas_rel, false) {
                 return finish(self, Status::PrimalInfeasible, tau, kappa, iterations, &met, phase, "");
             }
             // heading for infeasibility (τ < κ, bᵀz < 0): z projected onto Aᵀy = 0 may already
             // certify it, with 100 times the margin the termination test asks of ‖Aᵀz‖
             if tau < kappa && kkt::dot(d.b, &self.z) < 0.0 {
                 let tol = 0.01 * st.tol_infeas_rel;
-                if self.proj.certificate(&d, &mut self.cones, &self.z, tol, tol) {
-                    self.z.copy_from_slice(&self.proj.y);
+                if self.proj.certificate(&d, &mut self.cones, &self.z, tol, tol) && self.certify_projected(&d, st, false) {
                     let met = self.metrics(&d, tau, st);
                     return finish(self, Status::PrimalInfeasible, tau, kappa, iterations, &met, phase, "");
                 }
             }
-            if met.dual_inf {
+            if met.dual_inf && tau < kappa && self.certify_dual(&d, st.tol_infeas_abs, st.tol_infeas_rel) {
                 return finish(self, Status::DualInfeasible, tau, kappa, iterations, &met, phase, "");
             }
+            let mu_now = (kkt::dot(&self.s, &self.z) + tau * kappa) / nu;
+            self.best.offer(&met, tau, kappa, mu_now, st, &self.x, &self.s, &self.z);
             if iterations >= st.max_iter {
-                return finish(self, Status::MaxIterations, tau, kappa, iterations, &met, phase, "");
+                end_game!(Status::MaxIterations, "max_iter reached");
             }
             if t0.elapsed().as_secs_f64() >= st.time_limit {
                 return finish(self, Status::MaxTime, tau, kappa, iterations, &met, phase, "");
+            }
+            if self.best.stalled() {
+                end_game!(Status::NumericalError, "insufficient progress");
             }
             if st.verbose {
                 eprintln!(
@@ -502,7 +685,16 @@ impl Ipm {
             }
             self.lambda_inv_circ(false);
             let dkappa_rhs = -tau * kappa;
-            let (dtau_a, dkappa_a) = self.direction(&d, st, 1.0, dkappa_rhs, rt, kt, tau, kappa);
+            let (mut dtau_a, mut dkappa_a) = self.direction(&d, st, 1.0, dkappa_rhs, rt, kt, tau, kappa);
+            if st.verbose {
+                eprintln!("      affine kkt res {:.1e} level {}", self.kkt.last_relative_residual(), self.kkt.level());
+            }
+            // a direction the refinement could not make accurate: the factorisation is escalated
+            // (static regularisation, then the pivoted Cholesky factorisation) and it is solved again
+            while !self.kkt.last_solve_accurate() && self.kkt.escalate(st, &mut phase) {
+                self.kkt.prepare(&d, &mut self.cones);
+                (dtau_a, dkappa_a) = self.direction(&d, st, 1.0, dkappa_rhs, rt, kt, tau, kappa);
+            }
             phase[3] += tp.elapsed().as_secs_f64();
             let tp = Instant::now();
             let alpha_aff = self.step_length(dtau_a, dkappa_a, tau, kappa);
@@ -536,8 +728,10 @@ impl Ipm {
             let alpha = (st.max_step_fraction * amax).min(1.0);
             if st.verbose {
                 eprintln!(
-                    "      alpha_aff {alpha_aff:.3e} sigma {sigma:.2e} alpha {alpha:.3e} mu {mu:.2e} dynreg {}",
-                    self.kkt.dynamic_pivots
+                    "      alpha_aff {alpha_aff:.3e} sigma {sigma:.2e} alpha {alpha:.3e} mu {mu:.2e} dynreg {} level {} kkt res {:.1e}",
+                    self.kkt.dynamic_pivots,
+                    self.kkt.level(),
+                    self.kkt.last_relative_residual()
                 );
             }
             if alpha < st.min_step_length {
@@ -571,9 +765,115 @@ impl Ipm {
             }
             phase[2] += tp.elapsed().as_secs_f64();
             if !interior {
+                // back to the last interior iterate (its scaling) before the end game
+                self.x.copy_from_slice(&self.x0);
+                self.s.copy_from_slice(&self.s0);
+                self.z.copy_from_slice(&self.z0);
+                (tau, kappa) = (tau0, kappa0);
+                self.update_scaling();
                 fail!(&met, "iterate left the cone (scaling failed)");
             }
         }
+    }
+
+    /// The end game when the method cannot go on with `status` (`NumericalError` or
+    /// `MaxIterations`): the best iterate seen if it meets the reduced optimality tolerances
+    /// (`AlmostOptimal`); else the current iterate's certificate of primal or dual infeasibility
+    /// at the reduced tolerances, checked (`Almost…Infeasible`); else `status` at the current
+    /// iterate. Returns the status, `τ`, `κ` and the metrics of the iterate left in place.
+    fn reduced_exit(&mut self, d: &Data<'_>, st: &Settings, status: Status, tau: f64, kappa: f64) -> (Status, f64, f64, Metrics) {
+        if self.best.meets_reduced() {
+            self.x.copy_from_slice(&self.best.x);
+            self.s.copy_from_slice(&self.best.s);
+            self.z.copy_from_slice(&self.best.z);
+            let (t, k) = (self.best.tau, self.best.kappa);
+            let met = self.metrics(d, t, st);
+            return (Status::AlmostOptimal, t, k, met);
+        }
+        let (ra, rr) = (st.reduced_tol_infeas_abs, st.reduced_tol_infeas_rel);
+        if tau < kappa && kkt::dot(d.b, &self.z) < 0.0 {
+            if self.certify_primal(d, ra, rr, false) {
+                let met = self.metrics(d, tau, st);
+                return (Status::AlmostPrimalInfeasible, tau, kappa, met);
+            }
+            if self.proj.certificate(d, &mut self.cones, &self.z, rr, rr) && self.certify_projected(d, st, true) {
+                let met = self.metrics(d, tau, st);
+                return (Status::AlmostPrimalInfeasible, tau, kappa, met);
+            }
+        }
+        if tau < kappa && kkt::dot(d.q, &self.x) < 0.0 && self.certify_dual(d, ra, rr) {
+            let met = self.metrics(d, tau, st);
+            return (Status::AlmostDualInfeasible, tau, kappa, met);
+        }
+        let met = self.metrics(d, tau, st);
+        (status, tau, kappa, met)
+    }
+
+    /// Is the current `z` a certificate of primal infeasibility? Normalised to `ẑ = z / (−bᵀz)`:
+    /// `bᵀz < 0`, `−bᵀz ≥ tol_abs ‖z‖∞`, `‖Aᵀẑ‖∞ ≤ tol_rel` and, block by block, the cone
+    /// violation `−λ_min(ẑ)` (or `−min ẑᵢ`) at most `tol_rel ‖ẑ‖∞` (`z` is interior unless it
+    /// comes from the projection, `projected`). Computed from `z` and the data alone, both on the
+    /// equilibrated data the iterations see (a problem normalised to `‖b‖∞ = ‖q‖∞ = 1`, where the
+    /// test means the same whatever the scale of `q`, `b` or a column of `A`) and for the
+    /// certificate in the given units (`‖Aᵀẑ‖∞ ≤ tol_rel` with `bᵀẑ = −1`, what a user checks).
+    fn certify_primal(&mut self, d: &Data<'_>, tol_abs: f64, tol_rel: f64, projected: bool) -> bool {
+        let bz = kkt::dot(d.b, &self.z);
+        let nz = kkt::norm_inf(&self.z);
+        if !(bz < 0.0 && -bz >= tol_abs * nz && nz.is_finite()) {
+            return false;
+        }
+        kkt::at_mul(d.pattern, d.a, &self.z, &mut self.tmpn);
+        let atz = kkt::norm_inf(&self.tmpn) / -bz;
+        // and in the given units: z = D z̃ gives Aᵀz = E⁻¹ Ãᵀz̃ and bᵀz = β b̃ᵀz̃
+        let atz_given = self.tmpn.iter().zip(&self.col_scale).fold(0.0f64, |m, (v, e)| m.max((v / e).abs()));
+        if !(atz <= tol_rel && atz_given <= tol_rel * self.beta * -bz) {
+            return false;
+        }
+        if projected {
+            for c in self.cones.iter_mut() {
+                let (o, dim) = (c.offset(), c.dim());
+                let t = c.max_shift(&self.z[o..o + dim]);
+                if !(t <= tol_rel * nz) {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    /// The projected point [`Projector::y`] in place of `z` if it passes [`Ipm::certify_primal`]
+    /// (at the reduced tolerances if `reduced`); else `z` is left as it was.
+    fn certify_projected(&mut self, d: &Data<'_>, st: &Settings, reduced: bool) -> bool {
+        let (ta, tr) = if reduced {
+            (st.reduced_tol_infeas_abs, st.reduced_tol_infeas_rel)
+        } else {
+            (st.tol_infeas_abs, st.tol_infeas_rel)
+        };
+        self.z0.copy_from_slice(&self.z);
+        self.z.copy_from_slice(&self.proj.y);
+        if self.certify_primal(d, ta, tr, true) {
+            return true;
+        }
+        self.z.copy_from_slice(&self.z0);
+        false
+    }
+
+    /// Is the current `(x, s)` a certificate of dual infeasibility (unboundedness)? With
+    /// `qᵀx < 0`: `−qᵀx ≥ tol_abs ‖x‖∞` and `‖A x + s‖∞ ≤ tol_rel (−qᵀx)`, on the equilibrated
+    /// data and in the given units alike (as [`Ipm::certify_primal`]); `s` is interior.
+    fn certify_dual(&mut self, d: &Data<'_>, tol_abs: f64, tol_rel: f64) -> bool {
+        let qx = kkt::dot(d.q, &self.x);
+        let nx = kkt::norm_inf(&self.x);
+        if !(qx < 0.0 && -qx >= tol_abs * nx && nx.is_finite()) {
+            return false;
+        }
+        kkt::a_mul(d.pattern, d.a, &self.x, &mut self.tmpm);
+        for i in 0..self.tmpm.len() {
+            self.tmpm[i] += self.s[i];
+        }
+        // and in the given units: x = E x̃, s = D⁻¹ s̃ give A x + s = D⁻¹(Ã x̃ + s̃), qᵀx = γ q̃ᵀx̃
+        let given = self.tmpm.iter().zip(&self.row_scale).fold(0.0f64, |m, (v, d)| m.max((v / d).abs()));
+        kkt::norm_inf(&self.tmpm) <= tol_rel * -qx && given <= tol_rel * self.gamma * -qx
     }
 
     /// Solves one Newton direction: linear residuals scaled by `eta`, complementarity through
@@ -671,5 +971,31 @@ impl Ipm {
             warm: false,
             snapshot: None,
         }
+    }
+}
+
+/// The solution of the equilibrated problem in the given units (see [`super::equilibrate`]):
+/// points, certificates (normalised again to `bᵀz = −1`, `qᵀx = −1`) and snapshot (objective
+/// values and gaps are in the given units already; the residuals stay those the termination
+/// tested, on the equilibrated data).
+fn unscale(sol: &mut Solution, eq: &Equilibration) {
+    let bg = eq.obj_scale();
+    match sol.status {
+        Status::PrimalInfeasible | Status::AlmostPrimalInfeasible => eq.z_out(&mut sol.z, 1.0 / bg),
+        Status::DualInfeasible | Status::AlmostDualInfeasible => {
+            eq.x_out(&mut sol.x, 1.0 / bg);
+            eq.s_out(&mut sol.s, 1.0 / bg);
+        }
+        _ => {
+            eq.x_out(&mut sol.x, 1.0);
+            eq.s_out(&mut sol.s, 1.0);
+            eq.z_out(&mut sol.z, 1.0);
+        }
+    }
+    if let Some(p) = sol.snapshot.as_mut() {
+        eq.x_out(&mut p.x, 1.0);
+        eq.s_out(&mut p.s, 1.0);
+        eq.z_out(&mut p.z, 1.0);
+        p.kappa *= bg;
     }
 }

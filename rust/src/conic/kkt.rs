@@ -88,7 +88,27 @@ pub struct Kkt {
     cv: Vec<f64>,
     /// Pivots replaced by dynamic regularisation in the last factorisation.
     pub dynamic_pivots: usize,
+    /// `D H D` before the factorisation, to factor again at a higher [`Kkt::level`].
+    hsave: Vec<f64>,
+    /// Pivot order of the pivoted factorisation (level 2).
+    perm: Vec<usize>,
+    tp: Vec<f64>,
+    /// Escalation level of this factorisation (0 at every [`Kkt::factor`]): 0 = Cholesky with the
+    /// settings' regularisation, 1 = with static regularisation [`ESCALATED_REGULARIZATION`] in
+    /// addition, 2 = Cholesky with diagonal pivoting ([`dense::cholesky_pivoted`]). Iterative
+    /// refinement removes the regularisation at every level.
+    level: u8,
+    /// Refinement residual of the last [`Kkt::solve`] and its acceptance bound.
+    last_residual: f64,
+    last_bound: f64,
 }
+
+/// Static regularisation added to the unit diagonal of `D H D` at escalation level 1.
+pub const ESCALATED_REGULARIZATION: f64 = 1e-10;
+
+/// A direction is accurate when the residual of the three equations after refinement is at
+/// most this times `1 + ‖rhs‖∞`; otherwise the factorisation is escalated ([`Kkt::escalate`]).
+pub const DIRECTION_ACCEPT_TOL: f64 = 1e-9;
 
 /// The data of one solve, borrowed.
 pub struct Data<'a> {
@@ -121,6 +141,12 @@ impl Kkt {
             cx: v(n),
             cv: v(m),
             dynamic_pivots: 0,
+            hsave: v(n * n),
+            perm: vec![0; n],
+            tp: v(n),
+            level: 0,
+            last_residual: 0.0,
+            last_bound: f64::INFINITY,
         }
     }
 
@@ -137,6 +163,7 @@ impl Kkt {
         }
         phase[0] += t0.elapsed().as_secs_f64();
         let t0 = std::time::Instant::now();
+        self.level = 0;
         let ok = self.scale_and_factor(st);
         phase[1] += t0.elapsed().as_secs_f64();
         ok
@@ -154,22 +181,84 @@ impl Kkt {
         for i in 0..n {
             for j in i..n {
                 let v = self.h[i * n + j] * self.dscale[i] * self.dscale[j];
+                if !v.is_finite() {
+                    return false;
+                }
                 self.h[i * n + j] = v;
                 self.h[j * n + i] = v;
             }
-            self.h[i * n + i] += st.static_regularization_constant;
         }
-        match dense::cholesky_regularized(
-            n,
-            &mut self.h,
-            st.dynamic_regularization_eps,
-            st.dynamic_regularization_delta,
-        ) {
-            Some(k) => {
-                self.dynamic_pivots = k;
-                true
+        self.hsave.copy_from_slice(&self.h);
+        self.factor_at_level(st)
+    }
+
+    /// Factors `hsave` (+ the level's regularisation) into `h`; a failure at one level goes on
+    /// to the next.
+    fn factor_at_level(&mut self, st: &Settings) -> bool {
+        let n = self.n;
+        loop {
+            if self.level > 0 {
+                self.h.copy_from_slice(&self.hsave);
             }
-            None => false,
+            let reg = st.static_regularization_constant + if self.level >= 1 { ESCALATED_REGULARIZATION } else { 0.0 };
+            for i in 0..n {
+                self.h[i * n + i] += reg;
+            }
+            let (eps, delta) = (st.dynamic_regularization_eps, st.dynamic_regularization_delta);
+            let r = if self.level >= 2 {
+                dense::cholesky_pivoted(n, &mut self.h, &mut self.perm, eps, delta)
+            } else {
+                dense::cholesky_regularized(n, &mut self.h, eps, delta)
+            };
+            if let Some(k) = r {
+                self.dynamic_pivots = k;
+                return true;
+            }
+            if self.level >= 2 {
+                return false;
+            }
+            self.level += 1;
+        }
+    }
+
+    /// Level 0 for a new solve.
+    pub fn reset_level(&mut self) {
+        self.level = 0;
+    }
+
+    /// The escalation level (see the field's docs).
+    pub fn level(&self) -> u8 {
+        self.level
+    }
+
+    /// Was the last [`Kkt::solve`] refined to [`DIRECTION_ACCEPT_TOL`]?
+    pub fn last_solve_accurate(&self) -> bool {
+        self.last_residual <= self.last_bound
+    }
+
+    /// Refinement residual of the last [`Kkt::solve`] relative to `1 + ‖rhs‖∞`.
+    pub fn last_relative_residual(&self) -> f64 {
+        self.last_residual * DIRECTION_ACCEPT_TOL / self.last_bound
+    }
+
+    /// Factors the same `D H D` again one level up; false at the top level (or if that fails).
+    pub fn escalate(&mut self, st: &Settings, phase: &mut [f64; 5]) -> bool {
+        if self.level >= 2 {
+            return false;
+        }
+        self.level += 1;
+        let t0 = std::time::Instant::now();
+        let ok = self.factor_at_level(st);
+        phase[1] += t0.elapsed().as_secs_f64();
+        ok
+    }
+
+    /// `x = (D H D)⁻¹ x` with the current factor.
+    fn chol_solve(&mut self, x: &mut [f64]) {
+        if self.level >= 2 {
+            dense::cholesky_pivoted_solve(self.n, &self.h, &self.perm, x, &mut self.tp);
+        } else {
+            dense::cholesky_solve(self.n, &self.h, x);
         }
     }
 
@@ -192,7 +281,7 @@ impl Kkt {
         for i in 0..self.n {
             dx[i] = (p[i] + self.tx[i]) * self.dscale[i];
         }
-        dense::cholesky_solve(self.n, &self.h, dx);
+        self.chol_solve(dx);
         for (x, d) in dx.iter_mut().zip(&self.dscale) {
             *x *= d;
         }
@@ -261,8 +350,10 @@ impl Kkt {
         let mut dtau = self.combine(d, rt, kt, dx, v);
         let bound = st.iterative_refinement_reltol * (1.0 + norm_inf(rx).max(norm_inf(rhat)).max(rt.abs()));
         let (mut e3, mut nrm) = self.residual(d, cones, rhs, dx, v, dtau);
-        for _ in 0..st.iterative_refinement_max_iter {
-            if nrm <= bound {
+        let accept = DIRECTION_ACCEPT_TOL * (1.0 + norm_inf(rx).max(norm_inf(rhat)).max(rt.abs()));
+        let mut steps = 0;
+        while steps < 2 * st.iterative_refinement_max_iter {
+            if nrm <= bound || (steps >= st.iterative_refinement_max_iter && nrm <= accept) {
                 break;
             }
             let (e1, e2) = (std::mem::take(&mut self.e1), std::mem::take(&mut self.e2));
@@ -286,10 +377,15 @@ impl Kkt {
             let ratio = nrm / nn;
             (e3, nrm) = (ne3, nn);
             (self.cx, self.cv) = (cx, cv);
-            if ratio < st.iterative_refinement_stop_ratio {
+            if ratio < st.iterative_refinement_stop_ratio && nrm <= accept {
                 break;
             }
+            // short of DIRECTION_ACCEPT_TOL: refinement goes on while it gains at all, up to
+            // twice the usual number of steps
+            steps += 1;
         }
+        self.last_residual = nrm;
+        self.last_bound = accept;
         dtau
     }
 }

@@ -20,6 +20,7 @@
 
 pub mod cones;
 pub mod dense;
+pub mod equilibrate;
 pub mod ipm;
 pub mod kkt;
 pub mod problem;

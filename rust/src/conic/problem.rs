@@ -36,6 +36,11 @@ pub struct CscPattern {
 }
 
 impl CscPattern {
+    /// The pattern of a 0 × 0 matrix (a placeholder while a solve borrows the real one).
+    pub fn empty() -> Self {
+        CscPattern { nrows: 0, ncols: 0, indptr: vec![0], indices: Vec::new() }
+    }
+
     /// Validated pattern: monotone `indptr` from 0 to `nnz`, rows in range, strictly increasing
     /// within each column.
     pub fn new(nrows: usize, ncols: usize, indptr: Vec<usize>, indices: Vec<usize>) -> Result<Self> {

@@ -22,6 +22,39 @@ pub struct Settings {
     pub tol_infeas_abs: f64,
     /// Maximum `‖Aᵀz‖∞ / (−bᵀz)` (or `‖Ax + s‖∞ / (−qᵀx)`) of a certificate (default 1e-8).
     pub tol_infeas_rel: f64,
+    /// Reduced-accuracy exit (Clarabel's `reduced_tol_*`, same defaults): when the method cannot
+    /// go on (the factorisation fails after regularisation has been escalated, the step length
+    /// collapses, progress stalls, or `max_iter` is reached) the best iterate seen is returned
+    /// as `AlmostOptimal` if its gap and residuals meet these looser tolerances and `κ/τ ≤
+    /// reduced_tol_ktratio`, as `AlmostPrimalInfeasible` / `AlmostDualInfeasible` if its
+    /// certificate meets `reduced_tol_infeas_*` (and passes the certificate check at those
+    /// tolerances); `NumericalError` (or `MaxIterations`) only where none is met.
+    /// Absolute gap of an almost optimal point (default 5e-5).
+    pub reduced_tol_gap_abs: f64,
+    /// Relative gap of an almost optimal point (default 5e-5).
+    pub reduced_tol_gap_rel: f64,
+    /// Normalised residuals of an almost optimal point (default 1e-4).
+    pub reduced_tol_feas: f64,
+    /// `−bᵀz / ‖z‖∞` (or `−qᵀx / ‖x‖∞`) of an almost-infeasibility certificate (default 5e-5).
+    pub reduced_tol_infeas_abs: f64,
+    /// `‖Aᵀz‖∞ / (−bᵀz)` (or `‖Ax + s‖∞ / (−qᵀx)`) of an almost-infeasibility certificate
+    /// (default 5e-5).
+    pub reduced_tol_infeas_rel: f64,
+    /// Largest `κ/τ` of an almost optimal point (default 1e-4).
+    pub reduced_tol_ktratio: f64,
+    /// Ruiz equilibration of the data before the solve (default true; Clarabel's
+    /// `equilibrate_enable`): `Ã = D A E` with `D` one positive scalar per PSD block (so the
+    /// cone is kept) and per row of the orthant, `E` per column, then `b̃ = D b / β`, `q̃ = E q / γ`
+    /// with `β = ‖D b‖∞`, `γ = ‖E q‖∞` (1 where zero). Scaling `q`, `b` or a column of `A` then
+    /// changes the iterates only by rounding, and the answer is returned in the given units.
+    /// Off: `D = E = I`, `β = γ = 1`.
+    pub equilibrate_enable: bool,
+    /// Ruiz passes (default 10).
+    pub equilibrate_max_iter: u32,
+    /// Smallest scaling factor of one pass (default 1e-4).
+    pub equilibrate_min_scaling: f64,
+    /// Largest scaling factor of one pass (default 1e4).
+    pub equilibrate_max_scaling: f64,
     /// Iteration limit (default 200, Clarabel's).
     pub max_iter: u32,
     /// Fraction of the maximum step to the cone boundary (default 0.99).
@@ -69,6 +102,16 @@ impl Default for Settings {
             tol_feas: 1e-8,
             tol_infeas_abs: 1e-8,
             tol_infeas_rel: 1e-8,
+            reduced_tol_gap_abs: 5e-5,
+            reduced_tol_gap_rel: 5e-5,
+            reduced_tol_feas: 1e-4,
+            reduced_tol_infeas_abs: 5e-5,
+            reduced_tol_infeas_rel: 5e-5,
+            reduced_tol_ktratio: 1e-4,
+            equilibrate_enable: true,
+            equilibrate_max_iter: 10,
+            equilibrate_min_scaling: 1e-4,
+            equilibrate_max_scaling: 1e4,
             max_iter: 200,
             max_step_fraction: 0.99,
             static_regularization_constant: 0.0,
@@ -92,6 +135,16 @@ pub const SETTING_NAMES: &[&str] = &[
     "tol_feas",
     "tol_infeas_abs",
     "tol_infeas_rel",
+    "reduced_tol_gap_abs",
+    "reduced_tol_gap_rel",
+    "reduced_tol_feas",
+    "reduced_tol_infeas_abs",
+    "reduced_tol_infeas_rel",
+    "reduced_tol_ktratio",
+    "equilibrate_enable",
+    "equilibrate_max_iter",
+    "equilibrate_min_scaling",
+    "equilibrate_max_scaling",
     "max_iter",
     "max_step_fraction",
     "static_regularization_constant",
@@ -122,6 +175,13 @@ fn nonneg(name: &str, v: f64) -> Result<f64> {
     }
 }
 
+fn boolean(name: &str, v: f64) -> Result<bool> {
+    if v != 0.0 && v != 1.0 {
+        return Err(FjmsError::param(name, "0 or 1 (false or true)", v));
+    }
+    Ok(v == 1.0)
+}
+
 fn count(name: &str, v: f64, min: f64, max: f64) -> Result<u32> {
     if v.is_finite() && v.fract() == 0.0 && v >= min && v <= max {
         Ok(v as u32)
@@ -139,6 +199,26 @@ impl Settings {
             "tol_feas" => self.tol_feas = positive(name, v)?,
             "tol_infeas_abs" => self.tol_infeas_abs = positive(name, v)?,
             "tol_infeas_rel" => self.tol_infeas_rel = positive(name, v)?,
+            "reduced_tol_gap_abs" => self.reduced_tol_gap_abs = positive(name, v)?,
+            "reduced_tol_gap_rel" => self.reduced_tol_gap_rel = positive(name, v)?,
+            "reduced_tol_feas" => self.reduced_tol_feas = positive(name, v)?,
+            "reduced_tol_infeas_abs" => self.reduced_tol_infeas_abs = positive(name, v)?,
+            "reduced_tol_infeas_rel" => self.reduced_tol_infeas_rel = positive(name, v)?,
+            "reduced_tol_ktratio" => self.reduced_tol_ktratio = positive(name, v)?,
+            "equilibrate_enable" => self.equilibrate_enable = boolean(name, v)?,
+            "equilibrate_max_iter" => self.equilibrate_max_iter = count(name, v, 0.0, 100.0)?,
+            "equilibrate_min_scaling" => {
+                if !(v.is_finite() && v > 0.0 && v <= 1.0) {
+                    return Err(FjmsError::param(name, "in (0, 1]", v));
+                }
+                self.equilibrate_min_scaling = v;
+            }
+            "equilibrate_max_scaling" => {
+                if !(v.is_finite() && v >= 1.0) {
+                    return Err(FjmsError::param(name, "finite and >= 1", v));
+                }
+                self.equilibrate_max_scaling = v;
+            }
             "max_iter" => self.max_iter = count(name, v, 1.0, 1e6)?,
             "max_step_fraction" => {
                 if !(v.is_finite() && v > 0.0 && v < 1.0) {
@@ -170,12 +250,7 @@ impl Settings {
                 }
                 self.time_limit = v;
             }
-            "verbose" => {
-                if v != 0.0 && v != 1.0 {
-                    return Err(FjmsError::param(name, "0 or 1 (false or true)", v));
-                }
-                self.verbose = v == 1.0;
-            }
+            "verbose" => self.verbose = boolean(name, v)?,
             _ => {
                 return Err(FjmsError::Parameter {
                     name: "settings".into(),
@@ -197,6 +272,16 @@ impl Settings {
             "tol_feas" => self.tol_feas,
             "tol_infeas_abs" => self.tol_infeas_abs,
             "tol_infeas_rel" => self.tol_infeas_rel,
+            "reduced_tol_gap_abs" => self.reduced_tol_gap_abs,
+            "reduced_tol_gap_rel" => self.reduced_tol_gap_rel,
+            "reduced_tol_feas" => self.reduced_tol_feas,
+            "reduced_tol_infeas_abs" => self.reduced_tol_infeas_abs,
+            "reduced_tol_infeas_rel" => self.reduced_tol_infeas_rel,
+            "reduced_tol_ktratio" => self.reduced_tol_ktratio,
+            "equilibrate_enable" => f64::from(u8::from(self.equilibrate_enable)),
+            "equilibrate_max_iter" => self.equilibrate_max_iter as f64,
+            "equilibrate_min_scaling" => self.equilibrate_min_scaling,
+            "equilibrate_max_scaling" => self.equilibrate_max_scaling,
             "max_iter" => self.max_iter as f64,
             "max_step_fraction" => self.max_step_fraction,
             "static_regularization_constant" => self.static_regularization_constant,
@@ -233,8 +318,8 @@ mod tests {
         assert!(s.set("bogus", 1.0).is_err());
         for name in SETTING_NAMES {
             let v = match *name {
-                "max_step_fraction" | "warm_blend" => 0.5,
-                "verbose" => 1.0,
+                "max_step_fraction" | "warm_blend" | "equilibrate_min_scaling" => 0.5,
+                "verbose" | "equilibrate_enable" => 1.0,
                 _ => 2.0,
             };
             s.set(name, v).unwrap();

@@ -24,7 +24,8 @@ __all__ = ["RawSolution", "raw_outcome", "Backend"]
 class RawSolution:
     """What a solver returned, in the solve coordinates.
 
-    status is ``"optimal"``, ``"infeasible"`` (a certificate), ``"truncated"`` (the last iterate
+    status is ``"optimal"``, ``"almost_optimal"`` (a reduced-accuracy answer of the ``ipm`` backend,
+    values set, still to be verified), ``"infeasible"`` (a certificate), ``"truncated"`` (the last iterate
     when the time limit of a :class:`fjms.lmi.WarmState` ran out, values set, still to be
     verified) or ``"unknown"`` (error, inaccurate, anything else); raw_status is the solver's own
     word; values is None unless a point came back. warm says the answer came from a warm-started

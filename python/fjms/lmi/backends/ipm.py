@@ -11,12 +11,14 @@ The data are the numbers cvxpy would hand to Clarabel (the formulation stays sin
 onto the HinfSDP's variables and returned as a :class:`fjms.lmi.RawSolution` that the staged solve
 then verifies (:func:`fjms.lmi.verify`) exactly as on the reference path.
 
-Statuses: ``optimal`` → ``"optimal"`` (values set, still to be verified); ``primal_infeasible`` →
-``"infeasible"`` only if the returned ``z`` passes the independent numpy check of
-:func:`fjms.lmi.certificate.check_infeasibility_certificate` (the controller then raises σ with no
-retry), else ``"unknown"``; every other status (``max_iterations``, ``max_time``,
-``numerical_error``, ``dual_infeasible``, a cone the solver does not handle) → ``"unknown"``, which
-the controller retries with its ``retry_solver``.
+Statuses: ``optimal`` → ``"optimal"`` and ``almost_optimal`` (the solver's reduced-accuracy exit)
+→ ``"almost_optimal"`` (values set, still to be verified exactly like an optimum; a verified one
+is applied and recorded as such, never retried); ``primal_infeasible`` and
+``almost_primal_infeasible`` → ``"infeasible"`` only if the returned ``z`` passes the independent
+numpy check of :func:`fjms.lmi.certificate.check_infeasibility_certificate` (the controller then
+raises σ with no retry), else ``"unknown"``; every other status (``max_iterations``,
+``max_time`` without a deadline, ``numerical_error``, ``dual_infeasible``, a cone the solver does
+not handle) → ``"unknown"``, which the controller retries with its ``retry_solver``.
 
 ``solver="clarabel"`` (the controllers' default primary request) selects the interior-point
 solver, recorded as ``"ipm"``; ``solver="cvxopt"`` goes to the reference backend unchanged.
@@ -52,15 +54,16 @@ NAME = "ipm"
 #: all 100 solvable problems of the first 100 paper-scenario steps, at one more iteration (median
 #: 23). ``tol_gap_abs = 1e-11`` matters only for small objectives: RCHC's λ² = 0.0105 on the
 #: motor-torque channel was 2.9e-6 above Clarabel's at 1e-8, 3e-8 at 1e-11 (two more iterations).
-#: The per-step problems (59) use ``tol_gap_rel = 1e-10`` (:data:`IPM_STEP_SETTINGS`).
+#: The per-step problems (59) use the solver's defaults (:data:`IPM_STEP_SETTINGS`).
 #: Reproduce: tests/test_ipm_backend.py, benches/sdp_bench.py, benches/warm_bench.py.
 IPM_SETTINGS: dict[str, Any] = {"tol_feas": 1e-10, "tol_gap_rel": 1e-9, "tol_gap_abs": 1e-11}
 
-#: :data:`IPM_SETTINGS` for the per-step problems (59) of RCMHHC: warm and cold closed loops
-#: (issue 10) differed by up to 1.8e-5 in a normalised peak at ``tol_gap_rel = 1e-9``, 9.8e-6 at
-#: 1e-10 (+5 % iterations), over the five runs of ``benches/warm_bench.py``. RCHC's (51) keeps
-#: 1e-9: in the paper form on the link-torque channel the solver stalled short of 1e-10.
-IPM_STEP_SETTINGS: dict[str, Any] = {**IPM_SETTINGS, "tol_gap_rel": 1e-10}
+#: Settings of the per-step problems (59) of RCMHHC: the solver's defaults (1e-8; issue 15). The
+#: tighter 1e-10 of issue 10 only served to make warm and cold closed loops agree in K, which is
+#: not unique where the objective is flat; warm and cold answers are now compared on what is
+#: unique, the objective on the same data (tests/test_warm.py). Reduced-accuracy answers
+#: (``almost_optimal``) are verified like optimal ones and recorded as such.
+IPM_STEP_SETTINGS: dict[str, Any] = {}
 
 
 def _settings(solver_opts: Mapping[str, Any] | None, kind: str = "rchc") -> dict[str, Any]:
@@ -150,7 +153,8 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
         sol = ws.solve_data(cd.q, cd.A.data, cd.b, warm_start=start, **wopts)
         iters += sol.iterations
         was_warm = sol.warm
-        if sol.status not in ("optimal", "primal_infeasible", "max_time"):
+        if sol.status not in ("optimal", "almost_optimal", "primal_infeasible", "almost_primal_infeasible",
+                              "max_time"):
             # stalled (or the start was not interior): the cold start, in the time that is left
             notes.append(f"warm start abandoned after {sol.iterations} iterations ({sol.status})")
             was_warm = False
@@ -165,12 +169,15 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
         warm.solve_ended = time.perf_counter()
     detail = "; ".join(notes + [f"gap_rel={sol.gap_rel:.1e} res=({sol.res_primal:.1e}, {sol.res_dual:.1e})"])
     dt = time.perf_counter() - t0
-    if sol.status == "optimal":
+    if sol.status in ("optimal", "almost_optimal"):
         if warm is not None and sol.snapshot is not None and warm.stage_coords is not None:
             warm.keep_point(sdp, warm.stage_coords, sol.snapshot)
         status, values, message = _values(comp, sdp, sol, iters, detail)
+        if sol.status == "almost_optimal" and status == "optimal":
+            status = "almost_optimal"
+            message = f"reduced accuracy ({sol.reason}); {message}".rstrip("; ")
         return RawSolution(status, sol.status, NAME, values, iters, dt, message, warm=was_warm, gap=_gap(sol))
-    if sol.status == "primal_infeasible":
+    if sol.status in ("primal_infeasible", "almost_primal_infeasible"):
         chk = check_infeasibility_certificate(cd.A, cd.b, sol.z, cones)
         if chk.passed and warm is not None:
             warm.keep_certificate(sdp, sol.z)
