@@ -21,6 +21,9 @@ RCMHHC failure policy (per sample k)
    feasible there) and then σ = 0 in the time left, whose verified answer replaces σ_fb's;
    otherwise σ = 0 may use half the time left when σ_fb > 0 follows. An answer cut short by the
    deadline is applied if it passes :func:`fjms.lmi.verify` (``truncated``); no time left → step 4.
+   The first attempt of a step is always made, with at least :data:`MIN_SOLVE_FRACTION` of the
+   deadline; the time kept back for the work around a solve is measured and bounded
+   (:data:`RESERVE_CAP_FRACTION` and the constants after it).
 4. *Fallback*: the previous gain, with ``H_k = H_{k-1}``, ``h_k = h_{k-1}`` and σ = σ_fb (not capped).
    In ``constraint_mode="paper"`` it satisfies (53)-(56), (60) exactly (docs/paper_errata.md, section 2), so it is
    ``certified``; in ``"consistent"`` mode it is certified only if the tightened (54) still holds,
@@ -43,7 +46,7 @@ from .lmi.warm import SolvePhases
 
 __all__ = ["StepRecord", "RCHCResult", "RCHC", "RCMHHC", "check_deadline", "check_state", "ACCEPTED_STATUSES",
            "RESERVE_CAP_FRACTION", "RESERVE_FLOOR_FRACTION", "RESERVE_MARGIN", "RESERVE_WINDOW", "RESERVE_DECAY",
-           "MIN_SOLVE_FRACTION", "SEED_STEPS"]
+           "MIN_SOLVE_FRACTION", "SIGMA0_SHARE", "SEED_STEPS"]
 
 
 def check_state(x: Any, name: str = "x") -> np.ndarray:
@@ -103,6 +106,11 @@ RESERVE_DECAY = 0.5
 #: followed by σ_fb, which gets half the time left, and a step that starts late). At 8 ms this is
 #: 2 ms, a few warm iterations from the previous step's point.
 MIN_SOLVE_FRACTION = 0.25
+
+#: Share of the time left that a step's σ = 0 attempt may use when σ_fb > 0 follows it (policy
+#: step 3): σ = 0 is infeasible at most such samples, and what its certificate leaves must let σ_fb,
+#: whose warm start from the previous (feasible there) answer converges, still run.
+SIGMA0_SHARE = 0.5
 
 #: Steps at x0 run untimed by :meth:`RCMHHC.reset` and discarded but for their warm points and
 #: their measurement of the reserve. Step 0 and 1 pay every first-call cost (compiling the two
@@ -789,7 +797,7 @@ class RCMHHC:
             schedule = [schedule[1], schedule[0]] + schedule[2:]
         for i, sigma in enumerate(schedule):
             # with a deadline, σ = 0 first gets half the time when σ_fb > 0 follows
-            share = 0.5 if (i == 0 and fb_next and not anytime) else 1.0
+            share = SIGMA0_SHARE if (i == 0 and fb_next and not anytime) else 1.0
             warm = self._budget(t_start, share, first=(i == 0))
             if warm is False:
                 msgs.append(f"deadline {self.deadline:g} s reached before sigma={sigma:g}")

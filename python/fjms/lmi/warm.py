@@ -23,13 +23,17 @@ import numpy as np
 from ..errors import ParameterError
 from .coordinates import Coordinates
 
-__all__ = ["WarmState", "WARM_MAX_ITER", "SolvePhases"]
+__all__ = ["WarmState", "WARM_MAX_ITER", "SPENT_BUDGET", "SolvePhases"]
 
 #: Iterations a warm-started solve may take before it is abandoned for the cold start (its
 #: iterations still count). On the five closed loops of ``benches/warm_bench.py`` a warm solve
 #: takes a median of 12 iterations (a cold one 24–28, at most about 50); one still running at 40
 #: has stalled.
 WARM_MAX_ITER = 40
+
+#: Seconds a spent (<= 0) budget becomes: a positive limit the solver reaches at its first check,
+#: so the call returns its start point at once (the caller verifies it, or falls back).
+SPENT_BUDGET = 1e-6
 
 
 @dataclass(frozen=True)
@@ -162,7 +166,7 @@ class WarmState:
             if not math.isfinite(v):  # None is "no limit"
                 raise ParameterError(f"time_limit must be None or a finite number of seconds, got {v}")
         self.budget_set_at, self.solve_started, self.solve_ended = time.perf_counter(), math.nan, math.nan
-        self.time_limit = None if seconds is None else max(v, 1e-6)
+        self.time_limit = None if seconds is None else max(v, SPENT_BUDGET)
 
     def phases(self, now: float | None = None) -> SolvePhases | None:
         """The phases of the attempt since the last :meth:`set_time_limit`, up to ``now``
