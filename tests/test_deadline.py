@@ -245,7 +245,7 @@ def test_a_fallback_names_the_phase_that_used_the_time(dm, monkeypatch, phase):
 
     def cut_short(sdp, solver, solver_opts, warm=None):  # one stage only: a truncated answer ends the attempt
         raw = real(sdp, solver, solver_opts, warm=warm)
-        if raw.status != "optimal":
+        if raw.status not in ("optimal", "almost_optimal"):
             return raw
         return RawSolution("truncated", "max_time", raw.solver, raw.values, raw.iterations, raw.solve_time,
                            "cut short", warm=raw.warm, gap=raw.gap)
