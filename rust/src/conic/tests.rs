@@ -324,3 +324,163 @@ fn projected_certificate_recovers_a_perturbed_farkas_vector() {
     assert!(!pr.certificate(&d, &mut cones, &[0.0, 0.0, 1.0], 1e-12, 1e-12));
     assert!(!pr.certificate(&d, &mut cones, &[f64::NAN, 1.0, 0.0], 1e-12, 1e-12));
 }
+
+// ---------------------------------------------------------------------------------------------
+// the end game (issue 15): reduced accuracy, stalls, scaled copies, certificate checks
+
+fn solve_with(m: usize, n: usize, a: &[f64], q: &[f64], b: &[f64], cones: &[ConeSpec], st: &Settings) -> Solution {
+    let (p, data) = csc(m, n, a);
+    let mut s = ConicSolver::new(p, cones).unwrap();
+    s.solve(q, &data, b, st).unwrap()
+}
+
+/// `lp_known_optimum`'s data: min −x1 − x2 s.t. x1 + 2x2 ≤ 4, 3x1 + x2 ≤ 6, x ≥ 0 (−14/5).
+const LP_A: [f64; 8] = [1.0, 2.0, 3.0, 1.0, -1.0, 0.0, 0.0, -1.0];
+const LP_B: [f64; 4] = [4.0, 6.0, 0.0, 0.0];
+
+#[test]
+fn unreachable_tolerances_end_almost_optimal_at_the_best_iterate() {
+    // tolerances no iterate can meet: the method runs until it cannot go on (a stall, a
+    // collapsed step or max_iter) and returns the best iterate, which meets the reduced ones
+    let st = Settings { tol_gap_abs: 1e-300, tol_gap_rel: 1e-300, tol_feas: 1e-300, ..Default::default() };
+    let sol = solve_with(4, 2, &LP_A, &[-1.0, -1.0], &LP_B, &[ConeSpec::Nonneg(4)], &st);
+    assert_eq!(sol.status, Status::AlmostOptimal, "{sol:?}");
+    assert!(!sol.reason.is_empty());
+    assert!((sol.pobj + 2.8).abs() < 1e-7, "{}", sol.pobj);
+    assert!((sol.x[0] - 1.6).abs() < 1e-6 && (sol.x[1] - 1.2).abs() < 1e-6, "{:?}", sol.x);
+    assert!(sol.snapshot.is_some(), "an almost optimal point warm-starts the next problem");
+}
+
+#[test]
+fn max_iter_with_the_reduced_tolerances_met_is_almost_optimal() {
+    let sol0 = solve(4, 2, &LP_A, &[-1.0, -1.0], &LP_B, &[ConeSpec::Nonneg(4)]);
+    assert_eq!(sol0.status, Status::Optimal);
+    let mut found = false;
+    for it in 1..sol0.iterations {
+        let st = Settings { max_iter: it, ..Default::default() };
+        let sol = solve_with(4, 2, &LP_A, &[-1.0, -1.0], &LP_B, &[ConeSpec::Nonneg(4)], &st);
+        match sol.status {
+            Status::AlmostOptimal => {
+                found = true;
+                assert!(sol.gap_abs <= 5e-5 || sol.gap_rel <= 5e-5, "{sol:?}");
+                assert!(sol.res_primal <= 1e-4 && sol.res_dual <= 1e-4, "{sol:?}");
+            }
+            Status::MaxIterations => assert!(!found, "a later limit cannot be worse: {it}"),
+            s => panic!("{s:?} at max_iter {it}"),
+        }
+    }
+    assert!(found, "some iteration limit below {} meets the reduced tolerances", sol0.iterations);
+}
+
+#[test]
+fn scaled_feasible_lp_is_never_called_infeasible() {
+    // min 1ᵀx  s.t.  x ≥ 0, x1 + x2 ≥ t : optimal value t, for t from 1e-10 to 1e100
+    for e in [-10i32, -5, 0, 5, 10, 20, 50, 100] {
+        let t = 10f64.powi(e);
+        let a = [-1.0, 0.0, 0.0, -1.0, -1.0, -1.0];
+        let sol = solve(3, 2, &a, &[1.0, 1.0], &[0.0, 0.0, -t], &[ConeSpec::Nonneg(3)]);
+        assert!(
+            !matches!(
+                sol.status,
+                Status::PrimalInfeasible | Status::DualInfeasible | Status::AlmostPrimalInfeasible | Status::AlmostDualInfeasible
+            ),
+            "t = 1e{e}: {:?}",
+            sol.status
+        );
+        if e.abs() <= 10 {
+            assert_eq!(sol.status, Status::Optimal, "t = 1e{e}");
+            assert!((sol.pobj - t).abs() <= 1e-7 * t + 1e-8, "t = 1e{e}: {} vs {t}", sol.pobj);
+        }
+    }
+}
+
+#[test]
+fn huge_costs_are_not_unbounded() {
+    // min c (x1 + x2) s.t. x ≥ 0: optimum 0 at x = 0 for every c > 0
+    for e in [-10i32, 0, 10, 50, 100] {
+        let c = 10f64.powi(e);
+        let sol = solve(2, 2, &[-1.0, 0.0, 0.0, -1.0], &[c, c], &[0.0, 0.0], &[ConeSpec::Nonneg(2)]);
+        assert_eq!(sol.status, Status::Optimal, "c = 1e{e}: {sol:?}");
+        assert!(sol.x.iter().all(|v| v.abs() <= 1e-6), "c = 1e{e}: {:?}", sol.x);
+    }
+}
+
+#[test]
+fn column_scaled_copies_give_the_same_answer() {
+    // the LP with x1 measured in another unit (column 1 of A and q1 times f): x1 / f, same value
+    let base = solve(4, 2, &LP_A, &[-1.0, -1.0], &LP_B, &[ConeSpec::Nonneg(4)]);
+    for f in [1e-10, 1e-4, 1e4, 1e10] {
+        let mut a = LP_A;
+        for i in 0..4 {
+            a[i * 2] *= f;
+        }
+        let sol = solve(4, 2, &a, &[-f, -1.0], &LP_B, &[ConeSpec::Nonneg(4)]);
+        assert_eq!(sol.status, Status::Optimal, "f = {f}");
+        // to 1e-6 relative: the residuals are normalised by ‖x‖∞ (1.6e10 at f = 1e-10)
+        assert!((sol.pobj - base.pobj).abs() < 1e-6 * base.pobj.abs(), "f = {f}: {}", sol.pobj);
+        assert!((sol.x[0] * f - base.x[0]).abs() < 1e-5 && (sol.x[1] - base.x[1]).abs() < 1e-5, "f = {f}");
+    }
+}
+
+#[test]
+fn scaled_infeasible_problems_stay_certified_in_the_given_units() {
+    // x ≥ 1 and x ≤ 0, with b scaled by 10^e: still infeasible, the certificate holds as returned
+    for e in [-10i32, 0, 10, 100] {
+        let t = 10f64.powi(e);
+        let b = [-t, 0.0];
+        let sol = solve(2, 1, &[-1.0, 1.0], &[1.0], &b, &[ConeSpec::Nonneg(2)]);
+        assert_eq!(sol.status, Status::PrimalInfeasible, "1e{e}: {sol:?}");
+        let bz = b[0] * sol.z[0] + b[1] * sol.z[1];
+        assert!((bz + 1.0).abs() < 1e-9, "1e{e}: bᵀz = {bz}");
+        let atz = -sol.z[0] + sol.z[1];
+        assert!(atz.abs() <= 1e-8, "1e{e}: Aᵀz = {atz}");
+        assert!(sol.z.iter().all(|&v| v >= 0.0));
+    }
+}
+
+#[test]
+fn without_equilibration_the_data_are_used_as_given() {
+    let st = Settings { equilibrate_enable: false, ..Default::default() };
+    let sol = solve_with(4, 2, &LP_A, &[-1.0, -1.0], &LP_B, &[ConeSpec::Nonneg(4)], &st);
+    assert_eq!(sol.status, Status::Optimal);
+    assert!((sol.pobj + 2.8).abs() < 1e-7);
+}
+
+#[test]
+fn kkt_escalation_levels_give_the_same_direction() {
+    use super::cones::{Cone, NonnegCone, PsdCone};
+    use super::kkt::{Data, Kkt};
+    // the SDP of sdp_two_variables_and_mixed_cones at the identity scaling
+    let r2 = std::f64::consts::SQRT_2;
+    let (p, data) = csc(4, 2, &[1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, -1.0]);
+    let mut cones = vec![Cone::Nonneg(NonnegCone::new(0, 1, &p)), Cone::Psd(Box::new(PsdCone::new(1, 2, &p)))];
+    for c in cones.iter_mut() {
+        c.identity_scaling();
+    }
+    let (q, b) = ([1.0, 1.0], [10.0, 0.0, r2, 0.0]);
+    let d = Data { pattern: &p, a: &data, q: &q, b: &b };
+    let st = Settings::default();
+    let mut kkt = Kkt::new(2, 4);
+    let mut phase = [0.0; 5];
+    let (rx, rz) = ([0.3, -0.7], [1.0, -2.0, 0.5, 0.25]);
+    let mut dirs = vec![];
+    assert!(kkt.factor(&d, &mut cones, &st, &mut phase));
+    for level in 0..3 {
+        assert_eq!(kkt.level(), level);
+        kkt.prepare(&d, &mut cones);
+        let (mut dx, mut v) = (vec![0.0; 2], vec![0.0; 4]);
+        let dtau = kkt.solve(&d, &mut cones, &st, (&rx, &rz, 0.1, 1.0), &mut dx, &mut v);
+        assert!(kkt.last_solve_accurate(), "level {level}: {}", kkt.last_relative_residual());
+        dirs.push((dx, v, dtau));
+        assert_eq!(kkt.escalate(&st, &mut phase), level < 2, "level {level}");
+    }
+    for (dx, v, dtau) in &dirs[1..] {
+        assert!((dtau - dirs[0].2).abs() < 1e-12);
+        for (a, b) in dx.iter().chain(v).zip(dirs[0].0.iter().chain(&dirs[0].1)) {
+            assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+        }
+    }
+    // a new factorisation starts at level 0 again
+    assert!(kkt.factor(&d, &mut cones, &st, &mut phase));
+    assert_eq!(kkt.level(), 0);
+}
