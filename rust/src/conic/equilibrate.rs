@@ -211,7 +211,7 @@ mod tests {
         assert!((eq.q.iter().fold(0.0f64, |m, v| m.max(v.abs())) - 1.0).abs() < 1e-15);
         assert!((eq.b.iter().fold(0.0f64, |m, v| m.max(v.abs())) - 1.0).abs() < 1e-15);
         let amax = eq.a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        assert!(amax <= 1.0 + 1e-9 && amax >= 0.1, "{:?}", eq.a);
+        assert!((0.1..=1.0 + 1e-9).contains(&amax), "{:?}", eq.a);
         // x_in then x_out is the identity (and s, z alike)
         let x = vec![3.0, -7.0];
         let mut xt = vec![0.0; 2];

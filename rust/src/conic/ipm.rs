@@ -9,19 +9,32 @@
 //!   r_x = Aᵀz + q τ,   r_z = A x + s − b τ,   r_τ = qᵀx + bᵀz + κ
 //! ```
 //!
-//! to zero together with `μ = (sᵀz + τκ)/(ν + 1)` (`ν` = barrier degree). Termination, with
-//! `x̄ = x/τ`, `s̄ = s/τ`, `z̄ = z/τ`, `pobj = qᵀx̄`, `dobj = −bᵀz̄`:
+//! to zero together with `μ = (sᵀz + τκ)/(ν + 1)` (`ν` = barrier degree). The loop runs on the
+//! equilibrated data ([`super::equilibrate`]: `Ã = D A E`, `b̃ = D b/β`, `q̃ = E q/γ`); the
+//! residuals below are those of the equilibrated problem, the objective values and gaps are in
+//! the given units (`pobj = βγ q̃ᵀx̃/τ`), and every point is returned in the given units.
+//! Termination, with `x̄ = x/τ`, `s̄ = s/τ`, `z̄ = z/τ`, `pobj = qᵀx̄`, `dobj = −bᵀz̄`:
 //!
 //! - **optimal**: (`|pobj − dobj| ≤ tol_gap_abs` or `|pobj − dobj| / max(1, min(|pobj|, |dobj|))
 //!   ≤ tol_gap_rel`) and `‖A x̄ + s̄ − b‖∞ / max(1, ‖b‖∞ + ‖x̄‖∞ + ‖s̄‖∞) ≤ tol_feas` and
-//!   `‖Aᵀz̄ + q‖∞ / max(1, ‖q‖∞ + ‖x̄‖∞ + ‖z̄‖∞) ≤ tol_feas`;
-//! - **primal infeasible**: `−bᵀz ≥ tol_infeas_abs ‖z‖∞` and `‖Aᵀz‖∞ ≤ tol_infeas_rel (−bᵀz)`;
-//!   the certificate is `z / (−bᵀz)` (so `bᵀz = −1`, `z ∈ K`, `‖Aᵀz‖∞ ≤ tol_infeas_rel`); or,
-//!   earlier, once `τ < κ` and `bᵀz < 0`, `z` projected onto `Aᵀy = 0` ([`super::projection`])
-//!   with `‖Aᵀy‖∞ ≤ 0.01 tol_infeas_rel max(1, ‖y‖∞)` and `λ_min ≥ −0.01 tol_infeas_rel ‖y‖∞`
-//!   in every block (`y` normalised to `bᵀy = −1`);
-//! - **dual infeasible**: `−qᵀx ≥ tol_infeas_abs ‖x‖∞` and `‖A x + s‖∞ ≤ tol_infeas_rel (−qᵀx)`;
-//!   the certificate is `(x, s) / (−qᵀx)`.
+//!   `‖Aᵀz̄ + q‖∞ / max(1, ‖q‖∞ + ‖x̄‖∞ + ‖z̄‖∞) ≤ tol_feas`, and `κ ≤ τ`;
+//! - **primal infeasible**, only with `τ < κ`: `−bᵀz ≥ tol_infeas_abs ‖z‖∞` and `‖Aᵀz‖∞ ≤
+//!   tol_infeas_rel (−bᵀz)` on the equilibrated data and in the given units alike
+//!   (`Ipm::certify_primal`); the certificate is `z / (−bᵀz)` (so `bᵀz = −1`, `z ∈ K`); or,
+//!   earlier, `z` projected onto `Aᵀy = 0` ([`super::projection`]) with `‖Aᵀy‖∞ ≤ 0.01
+//!   tol_infeas_rel max(1, ‖y‖∞)` and `λ_min ≥ −0.01 tol_infeas_rel ‖y‖∞` in every block (`y`
+//!   normalised to `bᵀy = −1`), which must then pass the same check;
+//! - **dual infeasible**, only with `τ < κ`: `−qᵀx ≥ tol_infeas_abs ‖x‖∞` and `‖A x + s‖∞ ≤
+//!   tol_infeas_rel (−qᵀx)`, both ways (`Ipm::certify_dual`); the certificate is
+//!   `(x, s) / (−qᵀx)`.
+//!
+//! The end game (`Ipm::reduced_exit`): when the factorisation fails (after refinement and the
+//! escalated factorisations of [`super::kkt`]), a step length is not finite or collapses below
+//! `min_step_length`, the iterate cannot be kept interior, progress stalls ([`STALL_ITERATIONS`])
+//! or `max_iter` is reached, the best iterate seen is returned as `AlmostOptimal` if it meets the
+//! `reduced_tol_*` settings, else a certificate checked at the reduced infeasibility tolerances
+//! as `AlmostPrimalInfeasible` / `AlmostDualInfeasible`, else `NumericalError` (or
+//! `MaxIterations`). `MaxTime` returns the last iterate (a deadline's caller verifies it).
 //!
 //! Start (CVXOPT): `x̂ = argmin ‖A x − b‖`, `ŝ = b − A x̂`, `ẑ = argmin ‖z‖ s.t. Aᵀz + q = 0`,
 //! each shifted by `(1 + t) e` into the interior when its cone violation `t` is not negative;
@@ -186,7 +199,7 @@ pub struct Ipm {
 }
 
 /// Iterations without progress after which a solve ends ("insufficient progress"): progress is
-/// a fall of the best of the optimality and infeasibility measures of [`Best::offer`], or of `μ`,
+/// a fall of the best of the optimality and infeasibility measures of `Best::offer`, or of `μ`,
 /// below [`STALL_FACTOR`] times its value at the last progress (a solve whose iterate still
 /// travels towards a distant optimum lowers `μ` while its relative gap stays put).
 pub const STALL_ITERATIONS: u32 = 15;
@@ -819,21 +832,21 @@ impl Ipm {
     fn certify_primal(&mut self, d: &Data<'_>, tol_abs: f64, tol_rel: f64, projected: bool) -> bool {
         let bz = kkt::dot(d.b, &self.z);
         let nz = kkt::norm_inf(&self.z);
-        if !(bz < 0.0 && -bz >= tol_abs * nz && nz.is_finite()) {
+        if bz.is_nan() || bz >= 0.0 || -bz < tol_abs * nz || !nz.is_finite() {
             return false;
         }
         kkt::at_mul(d.pattern, d.a, &self.z, &mut self.tmpn);
         let atz = kkt::norm_inf(&self.tmpn) / -bz;
         // and in the given units: z = D z̃ gives Aᵀz = E⁻¹ Ãᵀz̃ and bᵀz = β b̃ᵀz̃
         let atz_given = self.tmpn.iter().zip(&self.col_scale).fold(0.0f64, |m, (v, e)| m.max((v / e).abs()));
-        if !(atz <= tol_rel && atz_given <= tol_rel * self.beta * -bz) {
+        if atz.is_nan() || atz_given.is_nan() || atz > tol_rel || atz_given > tol_rel * self.beta * -bz {
             return false;
         }
         if projected {
             for c in self.cones.iter_mut() {
                 let (o, dim) = (c.offset(), c.dim());
                 let t = c.max_shift(&self.z[o..o + dim]);
-                if !(t <= tol_rel * nz) {
+                if t.is_nan() || t > tol_rel * nz {
                     return false;
                 }
             }
@@ -841,7 +854,7 @@ impl Ipm {
         true
     }
 
-    /// The projected point [`Projector::y`] in place of `z` if it passes [`Ipm::certify_primal`]
+    /// The projected point `Projector::y` in place of `z` if it passes `Ipm::certify_primal`
     /// (at the reduced tolerances if `reduced`); else `z` is left as it was.
     fn certify_projected(&mut self, d: &Data<'_>, st: &Settings, reduced: bool) -> bool {
         let (ta, tr) = if reduced {
@@ -860,11 +873,11 @@ impl Ipm {
 
     /// Is the current `(x, s)` a certificate of dual infeasibility (unboundedness)? With
     /// `qᵀx < 0`: `−qᵀx ≥ tol_abs ‖x‖∞` and `‖A x + s‖∞ ≤ tol_rel (−qᵀx)`, on the equilibrated
-    /// data and in the given units alike (as [`Ipm::certify_primal`]); `s` is interior.
+    /// data and in the given units alike (as `Ipm::certify_primal`); `s` is interior.
     fn certify_dual(&mut self, d: &Data<'_>, tol_abs: f64, tol_rel: f64) -> bool {
         let qx = kkt::dot(d.q, &self.x);
         let nx = kkt::norm_inf(&self.x);
-        if !(qx < 0.0 && -qx >= tol_abs * nx && nx.is_finite()) {
+        if qx.is_nan() || qx >= 0.0 || -qx < tol_abs * nx || !nx.is_finite() {
             return false;
         }
         kkt::a_mul(d.pattern, d.a, &self.x, &mut self.tmpm);
