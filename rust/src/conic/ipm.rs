@@ -497,14 +497,32 @@ impl Ipm {
         let t0 = Instant::now();
         let mut eq = std::mem::replace(&mut self.eq, Equilibration::new(0, 0, 0));
         eq.compute(&self.pattern, &self.cones, q, a, b, st);
+        // the warm start's blend with the unit point is made in the given units (where
+        // warm_blend was measured), then mapped: in the normalised units the same λ weighs the
+        // unit point by βγ differently (18 warm iterations a step instead of 10 on the paper
+        // scenario, benches/warm_bench.py --quick)
         let scaled_start = start.map(|p| {
+            let (l, e) = (st.warm_blend, 1.0 - st.warm_blend);
+            let bx: Vec<f64> = p.x.iter().map(|v| l * v).collect();
+            let (mut bs, mut bz): (Vec<f64>, Vec<f64>) =
+                (p.s.iter().map(|v| l * v).collect(), p.z.iter().map(|v| l * v).collect());
+            Self::add_e(&self.cones, &mut bs, e);
+            Self::add_e(&self.cones, &mut bz, e);
             let (mut x, mut s, mut z) = (vec![0.0; p.x.len()], vec![0.0; p.s.len()], vec![0.0; p.z.len()]);
-            eq.x_in(&p.x, &mut x);
-            eq.s_in(&p.s, &mut s);
-            eq.z_in(&p.z, &mut z);
-            Start { x, s, z, tau: p.tau, kappa: p.kappa / eq.obj_scale() }
+            eq.x_in(&bx, &mut x);
+            eq.s_in(&bs, &mut s);
+            eq.z_in(&bz, &mut z);
+            Start { x, s, z, tau: l * p.tau + e, kappa: (l * p.kappa + e) / eq.obj_scale() }
         });
         self.obj_scale = eq.obj_scale();
+        if st.verbose {
+            let range = |v: &[f64]| v.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), x| (lo.min(*x), hi.max(*x)));
+            let (d, e) = (range(&eq.d), range(&eq.e));
+            eprintln!(
+                "equilibration: beta {:.2e} gamma {:.2e} D in [{:.1e}, {:.1e}] E in [{:.1e}, {:.1e}]",
+                eq.beta, eq.gamma, d.0, d.1, e.0, e.1
+            );
+        }
         self.row_scale.copy_from_slice(&eq.d);
         self.col_scale.copy_from_slice(&eq.e);
         (self.beta, self.gamma) = (eq.beta, eq.gamma);
@@ -550,22 +568,15 @@ impl Ipm {
         let (mut tau, mut kappa) = (1.0f64, 1.0f64);
         let mut iterations = 0u32;
         let nu = (self.degree + 1) as f64;
-        // a given start, blended with the unit point, is used if it is interior (the scaling
-        // factors), else the cold start
+        // a given start (already blended with the unit point by solve_from) is used if it is
+        // interior (the scaling factors), else the cold start
         let mut warm = false;
         if let Some(p) = start {
             if p.tau > 0.0 && p.kappa > 0.0 && p.tau.is_finite() && p.kappa.is_finite() {
-                let (l, e) = (st.warm_blend, 1.0 - st.warm_blend);
-                for (o, v) in self.x.iter_mut().zip(&p.x) {
-                    *o = l * v;
-                }
-                for i in 0..self.s.len() {
-                    self.s[i] = l * p.s[i];
-                    self.z[i] = l * p.z[i];
-                }
-                Self::add_e(&self.cones, &mut self.s, e);
-                Self::add_e(&self.cones, &mut self.z, e);
-                (tau, kappa) = (l * p.tau + e, l * p.kappa + e);
+                self.x.copy_from_slice(&p.x);
+                self.s.copy_from_slice(&p.s);
+                self.z.copy_from_slice(&p.z);
+                (tau, kappa) = (p.tau, p.kappa);
                 warm = self.update_scaling();
             }
             if !warm {
@@ -573,7 +584,10 @@ impl Ipm {
             }
         }
         let warm = warm;
+        // the warm-start snapshot taken during the solve (Settings::warm_snapshot_gap)
+        let mut centred: Option<Start> = None;
         let finish = |ipm: &mut Ipm,
+                      centred: &mut Option<Start>,
                       status: Status,
                       tau: f64,
                       kappa: f64,
@@ -590,7 +604,10 @@ impl Ipm {
                 // scaled to τ = 1: unscaled, τ drifts down a chain of warm starts (0.02 → 0.001 over
                 // the paper scenario) and the blend's weights drift with it
                 let sc = |v: &[f64]| v.iter().map(|e| e * f).collect::<Vec<f64>>();
-                sol.snapshot = Some(Start { x: sc(&ipm.x), s: sc(&ipm.s), z: sc(&ipm.z), tau: 1.0, kappa: kappa * f });
+                sol.snapshot = match (status, centred.take()) {
+                    (Status::Optimal | Status::AlmostOptimal, Some(p)) => Some(p),
+                    _ => Some(Start { x: sc(&ipm.x), s: sc(&ipm.s), z: sc(&ipm.z), tau: 1.0, kappa: kappa * f }),
+                };
             }
             if st.verbose && !why.is_empty() {
                 eprintln!("stopped: {why} ({})", status.as_str());
@@ -601,7 +618,7 @@ impl Ipm {
         macro_rules! end_game {
             ($status:expr, $why:expr) => {{
                 let (status, tau, kappa, met) = self.reduced_exit(&d, st, $status, tau, kappa);
-                return finish(self, status, tau, kappa, iterations, &met, phase, $why);
+                return finish(self, &mut centred, status, tau, kappa, iterations, &met, phase, $why);
             }};
         }
         macro_rules! fail {
@@ -614,6 +631,7 @@ impl Ipm {
             let met = self.metrics(&d, tau, st);
             return finish(
                 self,
+                &mut centred,
                 Status::NumericalError,
                 tau,
                 kappa,
@@ -625,8 +643,9 @@ impl Ipm {
         }
         if !warm && !self.update_scaling() {
             let met = self.metrics(&d, tau, st);
-            return finish(self, Status::NumericalError, tau, kappa, 0, &met, phase, "initial point not interior");
+            return finish(self, &mut centred, Status::NumericalError, tau, kappa, 0, &met, phase, "initial point not interior");
         }
+        let t_loop = Instant::now();
         loop {
             let met = self.metrics(&d, tau, st);
             let vals_ok =
@@ -639,12 +658,12 @@ impl Ipm {
                 && met.res_dual <= st.tol_feas
                 && kappa <= tau
             {
-                return finish(self, Status::Optimal, tau, kappa, iterations, &met, phase, "");
+                return finish(self, &mut centred, Status::Optimal, tau, kappa, iterations, &met, phase, "");
             }
             // an infeasibility is claimed only with τ < κ (the embedding has turned to a
             // certificate) and once the certificate itself passes the check of `certify_primal`
             if met.primal_inf && tau < kappa && self.certify_primal(&d, st.tol_infeas_abs, st.tol_infeas_rel, false) {
-                return finish(self, Status::PrimalInfeasible, tau, kappa, iterations, &met, phase, "");
+                return finish(self, &mut centred, Status::PrimalInfeasible, tau, kappa, iterations, &met, phase, "");
             }
             // heading for infeasibility (τ < κ, bᵀz < 0): z projected onto Aᵀy = 0 may already
             // certify it, with 100 times the margin the termination test asks of ‖Aᵀz‖
@@ -652,19 +671,31 @@ impl Ipm {
                 let tol = 0.01 * st.tol_infeas_rel;
                 if self.proj.certificate(&d, &mut self.cones, &self.z, tol, tol) && self.certify_projected(&d, st, false) {
                     let met = self.metrics(&d, tau, st);
-                    return finish(self, Status::PrimalInfeasible, tau, kappa, iterations, &met, phase, "");
+                    return finish(self, &mut centred, Status::PrimalInfeasible, tau, kappa, iterations, &met, phase, "");
                 }
             }
             if met.dual_inf && tau < kappa && self.certify_dual(&d, st.tol_infeas_abs, st.tol_infeas_rel) {
-                return finish(self, Status::DualInfeasible, tau, kappa, iterations, &met, phase, "");
+                return finish(self, &mut centred, Status::DualInfeasible, tau, kappa, iterations, &met, phase, "");
+            }
+            if centred.is_none()
+                && st.warm_snapshot_gap > 0.0
+                && kappa <= tau
+                && met.gap_rel.max(met.res_primal).max(met.res_dual) <= st.warm_snapshot_gap
+            {
+                let f = 1.0 / tau;
+                let sc = |v: &[f64]| v.iter().map(|e| e * f).collect::<Vec<f64>>();
+                centred = Some(Start { x: sc(&self.x), s: sc(&self.s), z: sc(&self.z), tau: 1.0, kappa: kappa * f });
             }
             let mu_now = (kkt::dot(&self.s, &self.z) + tau * kappa) / nu;
             self.best.offer(&met, tau, kappa, mu_now, st, &self.x, &self.s, &self.z);
             if iterations >= st.max_iter {
                 end_game!(Status::MaxIterations, "max_iter reached");
             }
-            if t0.elapsed().as_secs_f64() >= st.time_limit {
-                return finish(self, Status::MaxTime, tau, kappa, iterations, &met, phase, "");
+            // the time limit, with the next iteration's expected cost (the mean so far): a deadline's
+            // caller gets the point before the limit rather than one iteration after it
+            let per_iteration = if iterations > 0 { t_loop.elapsed().as_secs_f64() / f64::from(iterations) } else { 0.0 };
+            if t0.elapsed().as_secs_f64() + per_iteration >= st.time_limit {
+                return finish(self, &mut centred, Status::MaxTime, tau, kappa, iterations, &met, phase, "");
             }
             if self.best.stalled() {
                 end_game!(Status::NumericalError, "insufficient progress");

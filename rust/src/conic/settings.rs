@@ -80,7 +80,8 @@ pub struct Settings {
     pub iterative_refinement_stop_ratio: f64,
     /// Steps shorter than this end the solve with `NumericalError` (default 1e-8).
     pub min_step_length: f64,
-    /// Wall-clock limit in seconds (default infinity); reached → `MaxTime`.
+    /// Wall-clock limit in seconds (default infinity); reached → `MaxTime`. An iteration is not
+    /// begun when the time so far plus the mean time of the iterations so far would exceed it.
     pub time_limit: f64,
     /// Weight `λ` of the given point in a warm start, `λ·start + (1 − λ)·(0, e, e, 1, 1)` (default
     /// 0.8, in [0, 1); 0 is the unit point). Measured on the warm closed loops of
@@ -90,6 +91,12 @@ pub struct Settings {
     /// The bare previous optimum (λ = 1, on the cone's boundary to rounding) failed on half the
     /// steps.
     pub warm_blend: f64,
+    /// Which iterate an optimal solve keeps as its warm-start [`super::Solution::snapshot`]: 0
+    /// (default) the final one; `g > 0` the first iterate with the relative gap and both
+    /// normalised residuals at most `g` (and `κ ≤ τ`), a point near the central path from which
+    /// the next, nearby problem starts with the blend `warm_blend` (the final iterate if none
+    /// qualified).
+    pub warm_snapshot_gap: f64,
     /// One line per iteration on standard error (default false).
     pub verbose: bool,
 }
@@ -123,6 +130,7 @@ impl Default for Settings {
             min_step_length: 1e-8,
             time_limit: f64::INFINITY,
             warm_blend: 0.8,
+            warm_snapshot_gap: 0.0,
             verbose: false,
         }
     }
@@ -156,6 +164,7 @@ pub const SETTING_NAMES: &[&str] = &[
     "min_step_length",
     "time_limit",
     "warm_blend",
+    "warm_snapshot_gap",
     "verbose",
 ];
 
@@ -250,6 +259,7 @@ impl Settings {
                 }
                 self.time_limit = v;
             }
+            "warm_snapshot_gap" => self.warm_snapshot_gap = nonneg(name, v)?,
             "verbose" => self.verbose = boolean(name, v)?,
             _ => {
                 return Err(FjmsError::Parameter {
@@ -293,6 +303,7 @@ impl Settings {
             "min_step_length" => self.min_step_length,
             "time_limit" => self.time_limit,
             "warm_blend" => self.warm_blend,
+            "warm_snapshot_gap" => self.warm_snapshot_gap,
             "verbose" => f64::from(u8::from(self.verbose)),
             _ => return None,
         })

@@ -340,15 +340,20 @@ const LP_B: [f64; 4] = [4.0, 6.0, 0.0, 0.0];
 
 #[test]
 fn unreachable_tolerances_end_almost_optimal_at_the_best_iterate() {
-    // tolerances no iterate can meet: the method runs until it cannot go on (a stall, a
-    // collapsed step or max_iter) and returns the best iterate, which meets the reduced ones
-    let st = Settings { tol_gap_abs: 1e-300, tol_gap_rel: 1e-300, tol_feas: 1e-300, ..Default::default() };
-    let sol = solve_with(4, 2, &LP_A, &[-1.0, -1.0], &LP_B, &[ConeSpec::Nonneg(4)], &st);
+    // no_strict_interior's problem ([[1, x], [x, 0]] ⪰ 0, min −x → 0) with tolerances no iterate
+    // meets (its gap falls like √μ and never reaches 0): the method runs until it cannot go on
+    // (here max_iter) and returns the best iterate, which meets the reduced tolerances
+    let r2 = std::f64::consts::SQRT_2;
+    let st = Settings { tol_gap_abs: 1e-300, tol_gap_rel: 1e-300, tol_feas: 1e-300, max_iter: 60, ..Default::default() };
+    let sol = solve_with(3, 1, &[0.0, -r2, 0.0], &[-1.0], &[1.0, 0.0, 0.0], &[ConeSpec::Psd(2)], &st);
     assert_eq!(sol.status, Status::AlmostOptimal, "{sol:?}");
     assert!(!sol.reason.is_empty());
-    assert!((sol.pobj + 2.8).abs() < 1e-7, "{}", sol.pobj);
-    assert!((sol.x[0] - 1.6).abs() < 1e-6 && (sol.x[1] - 1.2).abs() < 1e-6, "{:?}", sol.x);
+    assert!(sol.x[0].abs() < 1e-6, "{}", sol.x[0]);
     assert!(sol.snapshot.is_some(), "an almost optimal point warm-starts the next problem");
+    // the same with a limit too low for the reduced tolerances: max_iter, as before
+    let st = Settings { max_iter: 1, ..st };
+    let sol = solve_with(3, 1, &[0.0, -r2, 0.0], &[-1.0], &[1.0, 0.0, 0.0], &[ConeSpec::Psd(2)], &st);
+    assert_eq!(sol.status, Status::MaxIterations, "{sol:?}");
 }
 
 #[test]
