@@ -119,6 +119,9 @@ class IpmProbe:
         #: Clarabel's status on the problems the ipm certified infeasible
         self.objective_diffs: list[float] = []
         self.clarabel_on_infeasible: dict[str, int] = {}
+        #: per ipm solve, the same conic data by Clarabel and by CVXOPT's conelp at their defaults
+        #: (one core, CPU time): (seconds, iterations, status)
+        self.others: dict[str, list[tuple[float, int, str]]] = {"clarabel": [], "cvxopt": []}
         self._pending: list[tuple] = []
         self._orig = conic.ConicSolver.solve_data
         self._cache: dict[int, np.ndarray] = {}
@@ -158,7 +161,14 @@ class IpmProbe:
         st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = 1e-10
         cones = [clarabel.NonnegativeConeT(k) if kind == "l" else clarabel.PSDTriangleConeT(k) for kind, k in solver.cones]
         res = clarabel.DefaultSolver(sp.csc_matrix((n, n)), np.asarray(q, float), A, np.asarray(b, float), cones, st).solve()
-        if sol.status == "optimal":
+        st = clarabel.DefaultSettings()
+        st.verbose, st.max_threads = False, 1
+        t0 = time.process_time()
+        dres = clarabel.DefaultSolver(sp.csc_matrix((n, n)), np.asarray(q, float), A, np.asarray(b, float), cones,
+                                      st).solve()
+        self.others["clarabel"].append((time.process_time() - t0, int(dres.iterations), str(dres.status)))
+        self.others["cvxopt"].append(_cvxopt_conelp(q, A, b, solver.cones))
+        if sol.status in ("optimal", "almost_optimal"):
             if str(res.status) == "Solved":
                 self.objective_diffs.append(abs(sol.pobj - res.obj_val) / max(1.0, abs(res.obj_val)))
             else:
@@ -245,14 +255,15 @@ def report(name: str, r: dict, ref: dict | None) -> None:
     st = np.array([rec.solve_time for rec in recs]) * 1e3
     its = [rec.iterations for rec in recs]
     print(f"\n[{name}] {len(recs)} steps: step cpu median {np.median(cpu):.2f} ms, p95 {np.percentile(cpu, 95):.2f},"
-          f" max {cpu.max():.2f} (wall median {np.median(wall):.2f}, max {wall.max():.2f});"
+          f" p99 {np.percentile(cpu, 99):.2f}, max {cpu.max():.2f} (wall median {np.median(wall):.2f}, max {wall.max():.2f});"
           f" solver time median {np.median(st):.2f} ms; iterations median {np.median(its):.0f}")
     solvers: dict[str, int] = {}
     for rec in recs:
         solvers[rec.solver] = solvers.get(rec.solver, 0) + 1
     print(f"  applied: verified {sum(rec.verified for rec in recs)}, fallback {sum(rec.fallback for rec in recs)}"
           f" (certified {sum(rec.fallback and rec.certified for rec in recs)}); sigma>0 {sum(rec.sigma > 0 for rec in recs)};"
-          f" retries {sum(rec.retries for rec in recs)}; infeasible sigma steps {sum(rec.infeasible for rec in recs)};"
+          f" retries {sum(rec.retries for rec in recs)}; almost_optimal {sum(rec.status == 'almost_optimal' for rec in recs)};"
+          f" infeasible sigma steps {sum(rec.infeasible for rec in recs)};"
           f" answered by {solvers}")
     if ref is not None and ref is not r:
         lam = max(abs(a.lam - b.lam) / abs(b.lam) for a, b in zip(recs, ref["rec"]))
@@ -262,6 +273,52 @@ def report(name: str, r: dict, ref: dict | None) -> None:
         print(f"  vs reference on the same x(k): max rel dlam {lam:.1e}, drho {rho:.1e} (rel. to max(rho,1)), dKx {kx:.1e}")
         ratio = np.median(np.array(ref["cpu"])) / np.median(np.array(r["cpu"]))
         print(f"  speed-up of the median step against the reference, same process: {ratio:.1f}x")
+
+
+def _cvxopt_conelp(q, A, b, cones) -> tuple[float, int, str]:
+    """CVXOPT's conelp at its defaults on Clarabel-form data (``A x + s = b``, PSD blocks as svec):
+    each svec block becomes the full column-major matrix CVXOPT expects. Returns (CPU seconds,
+    iterations, status); the conversion is not timed."""
+    import cvxopt
+    import scipy.sparse as sp
+
+    A = sp.csr_matrix(A)
+    rows, h, dims_l, dims_s = [], [], 0, []
+    off = 0
+    for kind, k in cones:
+        if kind == "l":
+            rows += [A[off + i] for i in range(k)]
+            h += [b[off + i] for i in range(k)]
+            dims_l += k
+            off += k
+    off = 0
+    for kind, k in cones:
+        if kind == "l":
+            off += k
+            continue
+        r = 0
+        idx = {}
+        for j in range(k):  # upper triangle column by column = lower triangle row by row
+            for i in range(j + 1):
+                idx[(i, j)] = idx[(j, i)] = r
+                r += 1
+        for j in range(k):
+            for i in range(k):  # column-major entries (i, j)
+                f = 1.0 if i == j else 1.0 / np.sqrt(2.0)
+                rows.append(A[off + idx[(i, j)]] * f)
+                h.append(b[off + idx[(i, j)]] * f)
+        dims_s.append(k)
+        off += r
+    G = sp.vstack(rows).tocoo()
+    Gc = cvxopt.spmatrix(G.data.tolist(), G.row.tolist(), G.col.tolist(), size=G.shape)
+    cvxopt.solvers.options["show_progress"] = False
+    t0 = time.process_time()
+    try:
+        res = cvxopt.solvers.conelp(cvxopt.matrix(np.asarray(q, float)), Gc, cvxopt.matrix(np.asarray(h, float)),
+                                    {"l": dims_l, "q": [], "s": dims_s})
+    except (ValueError, ArithmeticError) as exc:
+        return time.process_time() - t0, -1, type(exc).__name__
+    return time.process_time() - t0, int(res["iterations"]), str(res["status"])
 
 
 def report_ipm(probe: IpmProbe) -> None:
@@ -290,6 +347,19 @@ def report_ipm(probe: IpmProbe) -> None:
               f" compared ({int(np.sum(~np.isfinite(d)))} where Clarabel did not report Solved), max relative objective"
               f" difference {np.nanmax(d) if np.isfinite(d).any() else float('nan'):.1e} (goal <= 2e-6); Clarabel on the"
               f" {sum(probe.clarabel_on_infeasible.values())} problems the ipm certified infeasible: {probe.clarabel_on_infeasible}")
+        it_ipm = np.array([s.iterations for s in sols], float)
+        t_ipm = np.array([s.solve_time for s in sols]) * 1e3
+        for name, rows in probe.others.items():
+            if not rows:
+                continue
+            tt = np.array([r[0] for r in rows]) * 1e3
+            ii = np.array([r[1] for r in rows], float)
+            stats: dict[str, int] = {}
+            for r in rows:
+                stats[r[2]] = stats.get(r[2], 0) + 1
+            print(f"  {name} at its defaults on the same {len(rows)} problems (one core, CPU): median {np.median(tt):.2f} ms,"
+                  f" {np.median(ii):.0f} iterations, statuses {stats}; ipm median {np.median(t_ipm):.2f} ms,"
+                  f" {np.median(it_ipm):.0f} iterations: {np.median(tt) / max(np.median(t_ipm), 1e-9):.1f}x")
 
 
 def main() -> None:
@@ -321,8 +391,9 @@ def main() -> None:
     for b in names:
         report(b, results[b], results[REFERENCE])
     report_ipm(probe)
-    print("\ngoals (issue 9): verified step median <= 10 ms, p95 <= 20 ms; ipm solve median <= 6 ms;"
-          " every step verified, ipm answer accepted at every solvable step, every infeasible sigma=0 certified")
+    print("\ngoals (issue 15, on the slower machines of our kind): whole step median <= 2 ms, p99 <= 6 ms, max <= 8 ms"
+          " (warm, infeasible samples counted); cold step median <= 6 ms; an iteration <= 1.5 Mflop at >= 8 Gflop/s"
+          " (<= 0.2 ms); every step verified, every infeasible sigma=0 certified")
 
 
 if __name__ == "__main__":
