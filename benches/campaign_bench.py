@@ -147,7 +147,8 @@ def moving_horizon(root: Path, n_mh: int, n_cold: int, worker_counts: list[int],
         return (f"per case {np.median(df.wall_time):.2f} s median; step solve median {np.nanmedian(df.solve_time_median) * 1e3:.2f} ms, "
                 f"max {np.nanmax(df.solve_time_max) * 1e3:.1f} ms; warm {int(df.warm_steps.sum())}/{total} steps, "
                 f"truncated {int(df.truncated_steps.sum())}, fallback {int(df.fallback_steps.sum())}, "
-                f"solver failures {int(df.solver_failures.sum())}; {df.iterations_total.sum() / max(total, 1):.1f} "
+                f"solver failures {int(df.solver_failures.sum())}, retry steps {int(df.retry_steps.sum())}, "
+                f"almost_optimal {int(df.almost_steps.sum())}; {df.iterations_total.sum() / max(total, 1):.1f} "
                 f"iterations per step")
 
     S = campaign._base_scenario(campaign.CampaignConfig(n=1, seed=1, **kw)).steps

@@ -57,6 +57,8 @@ def _frame():
             "solver_failures": [0, 0, 0, 0, 2, np.nan],
             "fallback_steps": [0, 0, 0, 0, 2, np.nan],
             "sigma_steps": [0, 5, 0, 0, 0, np.nan],
+            "retry_steps": [0, 0, 0, 0, 1, np.nan],
+            "almost_steps": [0, 3, 1, 0, 0, np.nan],
             "lambda_min": [2.0, 2.5, 2.0, 2.0, 3.0, np.nan],
             "lambda_max": [2.0, 4.0, 2.0, 2.0, 3.0, np.nan],
             "wall_time": [1.0, 2.0, 3.0, 4.0, 5.0, 0.5],
@@ -76,6 +78,8 @@ def test_summary_counts_rates_and_quantiles():
     assert s["violation"]["any"]["count"] == 2
     assert s["diverged"]["count"] == 1 and s["fallback"]["count"] == 1 and s["solver_failure"]["count"] == 1
     assert s["sigma_relaxed"]["count"] == 1
+    assert s["retry"]["count"] == 1 and s["retry"]["total_steps"] == 1
+    assert s["almost_optimal"]["count"] == 2 and s["almost_optimal"]["total_steps"] == 4
     p = s["peaks"]["peak_u_norm_1"]
     assert p["q50"] == pytest.approx(np.quantile([1.2, 1.1, 0.5, 0.3, 0.2], 0.5))
     assert p["max"] == pytest.approx(1.2) and p["n_finite"] == 5

@@ -148,8 +148,9 @@ def summarize(df: Any, meta: Mapping[str, Any] | None = None) -> dict[str, Any]:
     -------
     dict
         ``n_cases``, ``n_planned``, ``errors`` (count and the first few texts), ``violation`` {u1, u2, q1, q2,
-        any: {count, n, rate, wilson95}}, ``diverged``, ``solver_failure``, ``fallback``, ``sigma_relaxed``
-        (rates of cases with at least one such step), ``peaks`` {column: {q05 … q99, max, mean}},
+        any: {count, n, rate, wilson95}}, ``diverged``, ``solver_failure``, ``fallback``, ``sigma_relaxed``,
+        ``retry`` (a step answered by the retry solver), ``almost_optimal`` (a step applied at the Rust solver's
+        reduced accuracy, verified) (rates of cases with at least one such step, with ``total_steps``), ``peaks`` {column: {q05 … q99, max, mean}},
         ``max_violation`` quantiles, ``lambda`` {min, max}, ``wall_time`` {total_case_seconds, median, max}.
     """
     import pandas as pd
@@ -186,6 +187,8 @@ def summarize(df: Any, meta: Mapping[str, Any] | None = None) -> dict[str, Any]:
         ("solver_failure", "solver_failures"),
         ("fallback", "fallback_steps"),
         ("sigma_relaxed", "sigma_steps"),
+        ("retry", "retry_steps"),
+        ("almost_optimal", "almost_steps"),
     ):
         vals = good[col].fillna(0).astype(float).to_numpy() if col in good else np.zeros(n)
         out[key] = _rate(int(np.count_nonzero(vals > 0)), n)
