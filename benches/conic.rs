@@ -4,6 +4,11 @@
 //! After criterion's report, ratios run in this process: each solve against the 10 ms sampling
 //! period, and the kept work space against a solver built afresh per solve (minimum over
 //! `FJMS_BENCH_REPS` repetitions, default 20).
+//!
+//! `FJMS_CONIC_ONLY=NAME` (one of the problem names, e.g. `step_k0`) skips criterion: it builds the
+//! solver, solves NAME `FJMS_CONIC_SOLVES` times (default 1) and prints the iterations, so that
+//! `valgrind --tool=callgrind` counts the instructions of whole solves (repeatable, unlike times
+//! on a shared machine): the count of 1 solve minus that of 0 solves is one solve.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -118,7 +123,24 @@ fn ratios() {
 
 criterion_group!(conic_benches, benches);
 
+/// `FJMS_CONIC_ONLY`: `FJMS_CONIC_SOLVES` solves of one problem, nothing else.
+fn only(name: &str) {
+    let st = settings();
+    let p = load(name);
+    let mut solver = ConicSolver::new(p.pattern.clone(), &p.cones).unwrap();
+    let reps: usize = std::env::var("FJMS_CONIC_SOLVES").ok().and_then(|v| v.parse().ok()).unwrap_or(1);
+    for _ in 0..reps {
+        let sol = solver.solve(black_box(&p.q), &p.data, &p.b, &st).unwrap();
+        assert_eq!(sol.status, p.expected, "{name}: {:?}", sol.status);
+        println!("{name}: {} iterations, pobj {:.12e}", sol.iterations, sol.pobj);
+    }
+}
+
 fn main() {
+    if let Ok(name) = std::env::var("FJMS_CONIC_ONLY") {
+        only(&name);
+        return;
+    }
     conic_benches();
     Criterion::default().configure_from_args().final_summary();
     ratios();

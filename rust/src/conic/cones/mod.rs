@@ -1,6 +1,7 @@
 //! The cones of `K`: a file per cone, one enum that dispatches to them. Every method acts on
 //! the cone's own rows (slices already cut by the caller).
 
+pub mod kernels;
 pub mod nonneg;
 pub mod psd;
 

@@ -17,6 +17,7 @@
 
 use super::super::dense;
 use super::super::problem::CscPattern;
+use super::kernels;
 
 const SQRT2: f64 = std::f64::consts::SQRT_2;
 
@@ -45,18 +46,7 @@ pub fn svec_len(k: usize) -> usize {
 
 /// svec → full symmetric row-major `k × k`.
 pub fn smat(k: usize, v: &[f64], m: &mut [f64]) {
-    for j in 0..k {
-        for i in 0..=j {
-            let x = v[j * (j + 1) / 2 + i];
-            if i == j {
-                m[i * k + i] = x;
-            } else {
-                let y = x / SQRT2;
-                m[i * k + j] = y;
-                m[j * k + i] = y;
-            }
-        }
-    }
+    kernels::smat(k, v, m)
 }
 
 /// Symmetric row-major `k × k` → svec (the average of `m_ij` and `m_ji` is stored).
@@ -269,14 +259,14 @@ impl PsdCone {
         svec(k, &self.m3, out); // svec averages m3 and m3ᵀ = (AB + BA)/2
     }
 
-    /// `out = svec(l · smat(v) · r)`.
+    /// `out = svec(L · smat(v) · Lᵀ)` with `L = R⁻¹` (`inverse_t`) or `R⁻ᵀ`: `T = L V` by the
+    /// AVX2 product, then only the upper triangle of `T Lᵀ` (symmetric), written in svec order.
     fn congruence(&mut self, inverse_t: bool, v: &[f64], out: &mut [f64]) {
         let k = self.order;
-        smat(k, v, &mut self.m1);
-        let (l, r) = if inverse_t { (&self.rinv, &self.rinvt) } else { (&self.rinvt, &self.rinv) };
+        kernels::smat(k, v, &mut self.m1);
+        let l = if inverse_t { &self.rinv } else { &self.rinvt };
         dense::matmul(k, l, &self.m1, &mut self.m2);
-        dense::matmul(k, &self.m2, r, &mut self.m3);
-        svec(k, &self.m3, out);
+        kernels::svec_t_lt(k, &self.m2, l, out);
     }
 
     /// `W⁻ᵀ v = R⁻¹ V R⁻ᵀ`.
