@@ -138,9 +138,224 @@ unsafe fn svec_t_lt_avx2(k: usize, t: &[f64], l: &[f64], out: &mut [f64]) {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn hsum(v: std::arch::x86_64::__m256d) -> f64 {
+    use std::arch::x86_64::*;
+    let h = _mm256_hadd_pd(v, v);
+    _mm256_cvtsd_f64(_mm256_add_pd(h, _mm256_permute2f128_pd(h, h, 0x01)))
+}
+
+/// `(‖x‖², ‖y‖², x·y)` in one pass over `n` entries.
+#[inline(always)]
+fn dot3_portable(n: usize, x: &[f64], y: &[f64]) -> (f64, f64, f64) {
+    let (mut a, mut b, mut g) = (0.0, 0.0, 0.0);
+    for (p, q) in x[..n].iter().zip(&y[..n]) {
+        a += p * p;
+        b += q * q;
+        g += p * q;
+    }
+    (a, b, g)
+}
+
+/// `x ← c x − s y`, `y ← s x + c y` over `n` entries.
+#[inline(always)]
+fn rotate_portable(n: usize, x: &mut [f64], y: &mut [f64], c: f64, s: f64) {
+    for (p, q) in x[..n].iter_mut().zip(y[..n].iter_mut()) {
+        let (u, v) = (*p, *q);
+        *p = c * u - s * v;
+        *q = s * u + c * v;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn dot3_avx2(n: usize, xp: *const f64, yp: *const f64) -> (f64, f64, f64) {
+    use std::arch::x86_64::*;
+    let n4 = n - n % 4;
+    let (mut a, mut b, mut g) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
+    let mut c = 0;
+    while c < n4 {
+        let (u, v) = (_mm256_loadu_pd(xp.add(c)), _mm256_loadu_pd(yp.add(c)));
+        a = _mm256_fmadd_pd(u, u, a);
+        b = _mm256_fmadd_pd(v, v, b);
+        g = _mm256_fmadd_pd(u, v, g);
+        c += 4;
+    }
+    let (mut sa, mut sb, mut sg) = (hsum(a), hsum(b), hsum(g));
+    while c < n {
+        let (u, v) = (*xp.add(c), *yp.add(c));
+        sa += u * u;
+        sb += v * v;
+        sg += u * v;
+        c += 1;
+    }
+    (sa, sb, sg)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn rotate_avx2(n: usize, xp: *mut f64, yp: *mut f64, c: f64, s: f64) {
+    use std::arch::x86_64::*;
+    let n4 = n - n % 4;
+    let (cv, sv) = (_mm256_set1_pd(c), _mm256_set1_pd(s));
+    let mut j = 0;
+    while j < n4 {
+        let (u, v) = (_mm256_loadu_pd(xp.add(j)), _mm256_loadu_pd(yp.add(j)));
+        _mm256_storeu_pd(xp.add(j), _mm256_fmsub_pd(cv, u, _mm256_mul_pd(sv, v)));
+        _mm256_storeu_pd(yp.add(j), _mm256_fmadd_pd(sv, u, _mm256_mul_pd(cv, v)));
+        j += 4;
+    }
+    while j < n {
+        let (u, v) = (*xp.add(j), *yp.add(j));
+        *xp.add(j) = c * u - s * v;
+        *yp.add(j) = s * u + c * v;
+        j += 1;
+    }
+}
+
+/// The rotation `(c, s)` that makes rows with Gram entries `(a, b, g)` orthogonal, or None if
+/// they already are (to `tol2 = tol²`).
+#[inline(always)]
+fn jacobi_rotation(a: f64, b: f64, g: f64, tol2: f64) -> Option<(f64, f64)> {
+    if g * g <= tol2 * (a * b) || g == 0.0 {
+        return None;
+    }
+    let zeta = (b - a) / (2.0 * g);
+    let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
+    let cs = 1.0 / (1.0 + t * t).sqrt();
+    Some((cs, cs * t))
+}
+
+/// Maximum number of sweeps of [`jacobi_rows`].
+pub const JACOBI_MAX_SWEEPS: usize = 40;
+
+/// One-sided (Hestenes) Jacobi on the rows of the `k × k` row-major `c`: plane rotations
+/// `c ← Jᵀ c` until the rows are orthogonal to `√k ε` relative (`|c_p·c_q| ≤ √k ε ‖c_p‖ ‖c_q‖`,
+/// LAPACK `dgesvj`'s test). With `B = cᵀ` on entry (so the rotations act on `B`'s columns,
+/// `B ← B J`), row `i` of the result is `σ_i u_iᵀ`: `u_i` a left singular vector of `B`, `σ_i` its
+/// singular value (`‖row i‖`, in no particular order; `σ_i²` is written to `norm2`). `V` is not
+/// formed. Rows are rotated in place (contiguous, AVX2 when available); nothing is allocated.
+/// Returns false if it did not converge in [`JACOBI_MAX_SWEEPS`] sweeps or met a non-finite value.
+pub fn jacobi_rows(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
+    assert!(c.len() >= k * k && norm2.len() >= k, "jacobi_rows: buffers too short");
+    #[cfg(target_arch = "x86_64")]
+    {
+        if avx2() {
+            // SAFETY: AVX2 and FMA are present (checked); lengths checked above; the kernel
+            // touches c[..k²] and norm2[..k] only.
+            return unsafe { jacobi_rows_avx2(k, c, norm2) };
+        }
+    }
+    jacobi_rows_portable(k, c, norm2)
+}
+
+fn jacobi_rows_portable(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
+    let tol2 = k as f64 * f64::EPSILON * f64::EPSILON;
+    for _ in 0..JACOBI_MAX_SWEEPS {
+        let mut rotated = false;
+        for p in 0..k {
+            for q in (p + 1)..k {
+                let (head, tail) = c.split_at_mut(q * k);
+                let (x, y) = (&mut head[p * k..(p + 1) * k], &mut tail[..k]);
+                let (a, b, g) = dot3_portable(k, x, y);
+                if let Some((cs, sn)) = jacobi_rotation(a, b, g, tol2) {
+                    rotated = true;
+                    rotate_portable(k, x, y, cs, sn);
+                }
+            }
+        }
+        if !c[..k * k].iter().all(|x| x.is_finite()) {
+            return false;
+        }
+        if !rotated {
+            for i in 0..k {
+                norm2[i] = dot3_portable(k, &c[i * k..], &c[i * k..]).0;
+            }
+            return true;
+        }
+    }
+    false
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn jacobi_rows_avx2(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
+    let tol2 = k as f64 * f64::EPSILON * f64::EPSILON;
+    let cp = c.as_mut_ptr();
+    for _ in 0..JACOBI_MAX_SWEEPS {
+        let mut rotated = false;
+        for p in 0..k {
+            for q in (p + 1)..k {
+                let (x, y) = (cp.add(p * k), cp.add(q * k));
+                let (a, b, g) = dot3_avx2(k, x, y);
+                if let Some((cs, sn)) = jacobi_rotation(a, b, g, tol2) {
+                    rotated = true;
+                    rotate_avx2(k, x, y, cs, sn);
+                }
+            }
+        }
+        if !c[..k * k].iter().all(|x| x.is_finite()) {
+            return false;
+        }
+        if !rotated {
+            for i in 0..k {
+                let r = cp.add(i * k);
+                norm2[i] = dot3_avx2(k, r, r).0;
+            }
+            return true;
+        }
+    }
+    false
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn jacobi_gives_the_singular_values_and_left_vectors() {
+        for k in [1usize, 2, 5, 9, 24] {
+            // B with a wide spread of singular values (graded rows)
+            let b: Vec<f64> = (0..k * k)
+                .map(|q| ((((q * 2654435761usize) % 1000) as f64) / 500.0 - 1.0) * 10f64.powi(-((q / k) as i32 % 6)))
+                .collect();
+            let mut c = vec![0.0; k * k]; // c = Bᵀ
+            for i in 0..k {
+                for j in 0..k {
+                    c[j * k + i] = b[i * k + j];
+                }
+            }
+            let mut n2 = vec![0.0; k];
+            assert!(jacobi_rows(k, &mut c, &mut n2));
+            let mut want: Vec<f64> = nalgebra::DMatrix::from_row_slice(k, k, &b).singular_values().iter().copied().collect();
+            let mut got: Vec<f64> = n2.iter().map(|x| x.sqrt()).collect();
+            want.sort_by(f64::total_cmp);
+            got.sort_by(f64::total_cmp);
+            for (g, w) in got.iter().zip(&want) {
+                assert!((g - w).abs() <= 1e-12 * want[k - 1], "k {k}: {got:?} vs {want:?}");
+            }
+            // rows orthogonal; u_i = row_i / σ_i satisfies Bᵀ u_i = σ_i v_i, i.e. B Bᵀ u_i = σ_i² u_i
+            for p in 0..k {
+                for q in 0..k {
+                    let d: f64 = (0..k).map(|j| c[p * k + j] * c[q * k + j]).sum();
+                    let want = if p == q { n2[p] } else { 0.0 };
+                    assert!((d - want).abs() <= 1e-13 * (n2[p] * n2[q]).sqrt().max(1e-300) + 1e-300, "k {k} ({p}, {q})");
+                }
+                let s2 = n2[p];
+                if s2 > 0.0 {
+                    let u: Vec<f64> = (0..k).map(|j| c[p * k + j] / s2.sqrt()).collect();
+                    let btu: Vec<f64> = (0..k).map(|j| (0..k).map(|i| b[i * k + j] * u[i]).sum()).collect();
+                    let bbtu: Vec<f64> = (0..k).map(|i| (0..k).map(|j| b[i * k + j] * btu[j]).sum()).collect();
+                    for i in 0..k {
+                        assert!((bbtu[i] - s2 * u[i]).abs() <= 1e-12 * want[k - 1] * want[k - 1]);
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn svec_t_lt_matches_plain_loops() {

@@ -193,6 +193,11 @@ impl PsdCone {
     }
 
     /// Nesterov–Todd scaling at `(s, z)`; false if either is not positive definite.
+    ///
+    /// The SVD `L_zᵀ Lₛ = U Λ Vᵀ` by one-sided Jacobi on the rows of `C = Lₛᵀ L_z` (the columns
+    /// of `L_zᵀ Lₛ`): it ends with row `i` of `C` equal to `λ_i u_iᵀ`, so that
+    /// `R⁻¹ = Λ^{-1/2} Uᵀ L_zᵀ = Λ^{-3/2} C L_zᵀ` without `V` or any allocation. If Jacobi does not
+    /// converge (never seen), nalgebra's Golub–Kahan SVD is used as before.
     pub fn update_scaling(&mut self, s: &[f64], z: &[f64]) -> bool {
         let k = self.order;
         // m1 = Ls, m2 = Lz
@@ -201,24 +206,45 @@ impl PsdCone {
         if !dense::cholesky(k, &mut self.m1) || !dense::cholesky(k, &mut self.m2) {
             return false;
         }
-        // m3 = Lzᵀ Ls
+        // m3 = C = Lsᵀ Lz, m4 = Lzᵀ
+        dense::transpose(k, &self.m1, &mut self.m4);
+        dense::matmul(k, &self.m4, &self.m2, &mut self.m3);
         dense::transpose(k, &self.m2, &mut self.m4);
-        dense::matmul(k, &self.m4, &self.m1, &mut self.m3);
-        // SVD: m3 = U Λ Vᵀ; U → rinv (temp), V → m1 (not needed: R = Ls V Λ^{-1/2} is never formed)
-        if !dense::svd(k, &self.m3, &mut self.rinv, &mut self.sig, &mut self.m1) {
-            return false;
-        }
-        if self.sig.iter().any(|&x| !(x > 0.0 && x.is_finite())) {
-            return false;
-        }
-        self.lambda.copy_from_slice(&self.sig);
-        // R⁻¹ = Λ^{-1/2} Uᵀ L_zᵀ: m3 = Uᵀ, m4 = L_zᵀ (still)
-        dense::transpose(k, &self.rinv, &mut self.m3);
-        dense::matmul(k, &self.m3, &self.m4, &mut self.m1);
-        for i in 0..k {
-            let f = 1.0 / self.lambda[i].sqrt();
-            for j in 0..k {
-                self.rinv[i * k + j] = self.m1[i * k + j] * f;
+        if kernels::jacobi_rows(k, &mut self.m3, &mut self.sig) {
+            for i in 0..k {
+                self.sig[i] = self.sig[i].sqrt();
+            }
+            if self.sig.iter().any(|&x| !(x > 0.0 && x.is_finite())) {
+                return false;
+            }
+            self.lambda.copy_from_slice(&self.sig);
+            // R⁻¹ = Λ^{-3/2} C Lzᵀ
+            dense::matmul(k, &self.m3, &self.m4, &mut self.m1);
+            for i in 0..k {
+                let f = 1.0 / (self.lambda[i] * self.lambda[i].sqrt());
+                for j in 0..k {
+                    self.rinv[i * k + j] = self.m1[i * k + j] * f;
+                }
+            }
+        } else {
+            // m3 = Lzᵀ Ls (C was rotated: rebuild from the factors m4 = Lzᵀ, m1 = Ls)
+            dense::matmul(k, &self.m4, &self.m1, &mut self.m3);
+            // SVD: m3 = U Λ Vᵀ; U → rinv (temp), V → m1 (not needed)
+            if !dense::svd(k, &self.m3, &mut self.rinv, &mut self.sig, &mut self.m1) {
+                return false;
+            }
+            if self.sig.iter().any(|&x| !(x > 0.0 && x.is_finite())) {
+                return false;
+            }
+            self.lambda.copy_from_slice(&self.sig);
+            // R⁻¹ = Λ^{-1/2} Uᵀ L_zᵀ: m3 = Uᵀ, m4 = L_zᵀ
+            dense::transpose(k, &self.rinv, &mut self.m3);
+            dense::matmul(k, &self.m3, &self.m4, &mut self.m1);
+            for i in 0..k {
+                let f = 1.0 / self.lambda[i].sqrt();
+                for j in 0..k {
+                    self.rinv[i * k + j] = self.m1[i * k + j] * f;
+                }
             }
         }
         dense::transpose(k, &self.rinv, &mut self.rinvt);
