@@ -311,6 +311,166 @@ unsafe fn jacobi_rows_avx2(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
     false
 }
 
+/// `x·y` over `n` entries (AVX2 + FMA, four lanes, then the tail).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn dot_avx2(n: usize, xp: *const f64, yp: *const f64) -> f64 {
+    use std::arch::x86_64::*;
+    let n4 = n - n % 4;
+    let mut acc = _mm256_setzero_pd();
+    let mut c = 0;
+    while c < n4 {
+        acc = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(c)), _mm256_loadu_pd(yp.add(c)), acc);
+        c += 4;
+    }
+    let mut s = hsum(acc);
+    while c < n {
+        s += *xp.add(c) * *yp.add(c);
+        c += 1;
+    }
+    s
+}
+
+#[inline(always)]
+fn dot_portable(x: &[f64], y: &[f64]) -> f64 {
+    x.iter().zip(y).map(|(a, b)| a * b).sum()
+}
+
+/// Householder tridiagonalisation of the symmetric row-major `m` (destroyed; both triangles
+/// kept so every product runs along contiguous rows): diagonal `d`, sub-diagonal `e[1..n]`
+/// (`e[0] = 0`). `dense::tridiagonalize`'s algorithm, with its dot products vectorised.
+#[inline(always)]
+fn tridiagonalize_body(n: usize, m: &mut [f64], d: &mut [f64], e: &mut [f64], dot: impl Fn(&[f64], &[f64]) -> f64) {
+    e[0] = 0.0;
+    for i in 0..n.saturating_sub(1) {
+        let s = i + 1;
+        let len = n - s;
+        let xnorm = { let x = &m[i * n + s..(i + 1) * n]; dot(x, x) }.sqrt();
+        if len == 1 || xnorm == 0.0 {
+            e[s] = m[i * n + s];
+            continue;
+        }
+        let x0 = m[i * n + s];
+        let alpha = if x0 >= 0.0 { -xnorm } else { xnorm };
+        e[s] = alpha;
+        m[i * n + s] = x0 - alpha;
+        let vtv = { let v = &m[i * n + s..(i + 1) * n]; dot(v, v) };
+        let beta = 2.0 / vtv;
+        let (vrow, rest) = m.split_at_mut((i + 1) * n);
+        let v = &vrow[i * n + s..i * n + n];
+        for r in 0..len {
+            let o = r * n + s;
+            d[s + r] = beta * dot(&rest[o..o + len], v);
+        }
+        let ptv = dot(&d[s..n], v);
+        let kk = 0.5 * beta * ptv;
+        for r in 0..len {
+            d[s + r] -= kk * v[r];
+        }
+        let w = &d[s..n];
+        for r in 0..len {
+            let (vr, wr) = (v[r], w[r]);
+            let o = r * n + s;
+            for ((b, vv), ww) in rest[o..o + len].iter_mut().zip(v).zip(w) {
+                *b -= vr * ww + wr * vv;
+            }
+        }
+    }
+    for i in 0..n {
+        d[i] = m[i * n + i];
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn tridiagonalize_avx2(n: usize, m: &mut [f64], d: &mut [f64], e: &mut [f64]) {
+    // SAFETY (of the closure): both slices are read over min(len) entries, within bounds.
+    tridiagonalize_body(n, m, d, e, |x, y| unsafe { dot_avx2(x.len().min(y.len()), x.as_ptr(), y.as_ptr()) })
+}
+
+/// Number of eigenvalues of the symmetric tridiagonal (`d`, `e[1..n]`) below `x` (Sturm count
+/// of the LDLᵀ pivots of `T − x I`).
+#[inline]
+fn sturm_count(n: usize, d: &[f64], e2: &[f64], x: f64) -> usize {
+    let mut c = 0;
+    let mut q = 1.0f64;
+    for i in 0..n {
+        let qq = if q != 0.0 { q } else { f64::EPSILON * (e2[i].sqrt() + f64::MIN_POSITIVE) };
+        q = d[i] - x - e2[i] / qq;
+        if q < 0.0 {
+            c += 1;
+        }
+    }
+    c
+}
+
+/// Smallest eigenvalue of the symmetric `a` (`k × k` row-major) if it is negative, as a lower
+/// bound within `rel` (relative) of it; `+∞` if `a ⪰ 0` (no pivot of `a − 0·I` negative in the
+/// Sturm count, the exact test of the boundary); NaN if `a` is not finite. `work` holds
+/// `k² + 3k`. `dense::min_eigenvalue_lower_bound`'s method (Householder, Sturm bisection from the
+/// Gershgorin interval, the lower end returned) with vectorised dot products, the squared
+/// off-diagonals kept, and the bisection skipped where no eigenvalue is negative.
+pub fn negative_min_eigenvalue_lower_bound(k: usize, a: &[f64], rel: f64, work: &mut [f64]) -> f64 {
+    if k == 0 {
+        return f64::INFINITY;
+    }
+    if a[..k * k].iter().any(|x| !x.is_finite()) {
+        return f64::NAN;
+    }
+    if k == 1 {
+        return if a[0] >= 0.0 { f64::INFINITY } else { a[0] };
+    }
+    let (m, rest) = work.split_at_mut(k * k);
+    let (diag, rest) = rest.split_at_mut(k);
+    let (off, rest) = rest.split_at_mut(k);
+    let e2 = &mut rest[..k];
+    m.copy_from_slice(&a[..k * k]);
+    #[cfg(target_arch = "x86_64")]
+    let done = if avx2() {
+        // SAFETY: AVX2 and FMA are present (checked).
+        unsafe { tridiagonalize_avx2(k, m, diag, off) };
+        true
+    } else {
+        false
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let done = false;
+    if !done {
+        tridiagonalize_body(k, m, diag, off, dot_portable);
+    }
+    for i in 0..k {
+        e2[i] = off[i] * off[i];
+    }
+    if sturm_count(k, diag, e2, 0.0) == 0 {
+        return f64::INFINITY;
+    }
+    // Gershgorin lower end; the upper end 0 (an eigenvalue is below it)
+    let mut lo = f64::INFINITY;
+    for i in 0..k {
+        let r = off[i].abs() + if i + 1 < k { off[i + 1].abs() } else { 0.0 };
+        lo = lo.min(diag[i] - r);
+    }
+    let mut hi = 0.0f64;
+    let scale = lo.abs().max(f64::MIN_POSITIVE);
+    for _ in 0..200 {
+        let width = hi - lo;
+        if width <= 2.0 * f64::EPSILON * scale || width <= rel * lo.abs().max(hi.abs()) {
+            break;
+        }
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if sturm_count(k, diag, e2, mid) >= 1 {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    lo
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -352,6 +512,31 @@ mod tests {
                     for i in 0..k {
                         assert!((bbtu[i] - s2 * u[i]).abs() <= 1e-12 * want[k - 1] * want[k - 1]);
                     }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn negative_min_eigenvalue_is_a_close_lower_bound() {
+        for k in [1usize, 2, 3, 9, 24] {
+            for seed in 0..6usize {
+                let mut a: Vec<f64> =
+                    (0..k * k).map(|q| (((q + 31 * seed) * 2654435761usize) % 1000) as f64 / 500.0 - 1.0).collect();
+                crate::conic::dense::symmetrize(k, &mut a);
+                if seed % 2 == 1 {
+                    for i in 0..k {
+                        a[i * k + i] += 3.0 * k as f64; // positive definite
+                    }
+                }
+                let exact =
+                    nalgebra::DMatrix::from_row_slice(k, k, &a).symmetric_eigenvalues().iter().copied().fold(f64::INFINITY, f64::min);
+                let mut work = vec![0.0; k * k + 3 * k];
+                let got = negative_min_eigenvalue_lower_bound(k, &a, 1e-7, &mut work);
+                if exact >= 0.0 {
+                    assert_eq!(got, f64::INFINITY, "k {k} seed {seed}");
+                } else {
+                    assert!(got <= exact + 1e-14 && exact - got <= 2e-7 * exact.abs() + 1e-14, "k {k}: {got} vs {exact}");
                 }
             }
         }

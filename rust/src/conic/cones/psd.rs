@@ -166,7 +166,7 @@ impl PsdCone {
             m3: vec![0.0; kk],
             m4: vec![0.0; kk],
             sig: vec![0.0; k],
-            eig_work: vec![0.0; kk + 2 * k],
+            eig_work: vec![0.0; kk + 3 * k],
             yidx: entries.iter().map(|e| e.a * k + e.b).collect(),
             weight: vec![0.0; entries.len()],
             cols,
@@ -308,15 +308,27 @@ impl PsdCone {
     /// Largest `α` with `λ + α d ⪰ 0` (infinity if none binds; NaN if `d` is not finite).
     pub fn step_length(&mut self, d: &[f64]) -> f64 {
         let k = self.order;
-        smat(k, d, &mut self.m1);
+        // m1 = Λ^{-1/2} smat(d) Λ^{-1/2}, built from the svec entries (f = λ^{-1/2} in sig)
         for i in 0..k {
-            for j in 0..k {
-                self.m1[i * k + j] /= (self.lambda[i] * self.lambda[j]).sqrt();
+            self.sig[i] = 1.0 / self.lambda[i].sqrt();
+        }
+        let (m, f) = (&mut self.m1, &self.sig);
+        let mut q = 0;
+        for j in 0..k {
+            let fj = f[j] * std::f64::consts::FRAC_1_SQRT_2;
+            for i in 0..j {
+                let y = d[q] * f[i] * fj;
+                m[i * k + j] = y;
+                m[j * k + i] = y;
+                q += 1;
             }
+            m[j * k + j] = d[q] * f[j] * f[j];
+            q += 1;
         }
         // a lower bound on λ_min within 1e-7 (relative): the step is then at most 1e-7 short of the
-        // boundary, never past it (the caller takes a fraction 0.99 of it anyway)
-        let e = dense::min_eigenvalue_lower_bound(k, &self.m1, STEP_EIG_REL, &mut self.eig_work);
+        // boundary, never past it (the caller takes a fraction 0.99 of it anyway); +∞ where the
+        // Sturm count finds no negative eigenvalue
+        let e = kernels::negative_min_eigenvalue_lower_bound(k, &self.m1, STEP_EIG_REL, &mut self.eig_work);
         if e.is_nan() {
             f64::NAN
         } else if e >= 0.0 {
