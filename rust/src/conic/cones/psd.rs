@@ -347,8 +347,30 @@ impl PsdCone {
 
     /// Adds this block's `Σ ⟨G_i, P G_j P⟩` to the upper triangle of `h` (`n × n` row-major).
     pub fn schur_add(&mut self, data: &[f64], h: &mut [f64], n: usize) {
+        assert!(h.len() >= n * n, "schur_add: h shorter than n²");
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                // SAFETY: AVX2 and FMA are present (checked); the body is the safe code below,
+                // compiled for them (its loops are vectorised 4 wide with FMA).
+                unsafe { self.schur_add_avx2(data, h, n) };
+                return;
+            }
+        }
+        self.schur_add_body(data, h, n)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn schur_add_avx2(&mut self, data: &[f64], h: &mut [f64], n: usize) {
+        self.schur_add_body(data, h, n)
+    }
+
+    #[inline(always)]
+    fn schur_add_body(&mut self, data: &[f64], h: &mut [f64], n: usize) {
         let k = self.order;
         let (t, y, pr, p) = (&mut self.m1, &mut self.m2, &mut self.m3, &self.p);
+        let y = &mut y[..k * k];
         for (w, e) in self.weight.iter_mut().zip(&self.entries) {
             *w = data[e.data] * e.scale * if e.a == e.b { 1.0 } else { 2.0 };
         }
@@ -368,21 +390,23 @@ impl PsdCone {
             }
             // Y = P[:, rows] · T (k × nr times nr × k), one GEMM
             for i in 0..k {
-                for (c, &r) in rows.iter().enumerate() {
-                    pr[i * nr + c] = p[i * k + r];
+                let (dst, src) = (&mut pr[i * nr..(i + 1) * nr], &p[i * k..(i + 1) * k]);
+                for (d, &r) in dst.iter_mut().zip(rows) {
+                    *d = src[r];
                 }
             }
             dense::matmul_rect(k, nr, k, pr, t, y);
             // H_ij += ⟨G_i, Y⟩ for the columns i ≤ j of the block (entries have a ≤ b; Y is
             // symmetric, so an off-diagonal entry counts 2 Y[a, b])
+            let hcol = &mut h[j..];
             for ii in 0..=jj {
                 let i = self.cols[ii];
-                let range = self.col_start[ii]..self.col_start[ii + 1];
+                let (lo, hi) = (self.col_start[ii], self.col_start[ii + 1]);
                 let mut acc = 0.0;
-                for (w, &q) in self.weight[range.clone()].iter().zip(&self.yidx[range]) {
+                for (w, &q) in self.weight[lo..hi].iter().zip(&self.yidx[lo..hi]) {
                     acc += w * y[q];
                 }
-                h[i * n + j] += acc;
+                hcol[i * n] += acc;
             }
         }
     }
