@@ -402,11 +402,22 @@ impl PsdCone {
             for ii in 0..=jj {
                 let i = self.cols[ii];
                 let (lo, hi) = (self.col_start[ii], self.col_start[ii + 1]);
-                let mut acc = 0.0;
-                for (w, &q) in self.weight[lo..hi].iter().zip(&self.yidx[lo..hi]) {
-                    acc += w * y[q];
+                let (ws, qs) = (&self.weight[lo..hi], &self.yidx[lo..hi]);
+                // two accumulators: the columns of the 24×24 block have ~26 entries
+                let (mut a0, mut a1) = (0.0, 0.0);
+                let mut c = 0;
+                while c + 1 < ws.len() {
+                    // SAFETY: yidx entries are a·k + b with a, b < k (built in `new`), and y has k² entries
+                    unsafe {
+                        a0 += ws[c] * *y.get_unchecked(qs[c]);
+                        a1 += ws[c + 1] * *y.get_unchecked(qs[c + 1]);
+                    }
+                    c += 2;
                 }
-                hcol[i * n] += acc;
+                if c < ws.len() {
+                    a0 += ws[c] * y[qs[c]];
+                }
+                hcol[i * n] += a0 + a1;
             }
         }
     }
