@@ -285,6 +285,24 @@ fn jacobi_rows_portable(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
 unsafe fn jacobi_rows_avx2(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
     let tol2 = k as f64 * f64::EPSILON * f64::EPSILON;
     let cp = c.as_mut_ptr();
+    // rows by decreasing norm first (de Rijk): fewer sweeps (the portable path keeps the given
+    // order); the order of the rows is free
+    for i in 0..k {
+        let r = cp.add(i * k);
+        norm2[i] = dot3_avx2(k, r, r).0;
+    }
+    for i in 0..k {
+        let mut best = i;
+        for r in (i + 1)..k {
+            if norm2[r] > norm2[best] {
+                best = r;
+            }
+        }
+        if best != i {
+            norm2.swap(i, best);
+            std::ptr::swap_nonoverlapping(cp.add(i * k), cp.add(best * k), k);
+        }
+    }
     for _ in 0..JACOBI_MAX_SWEEPS {
         let mut rotated = false;
         for p in 0..k {
