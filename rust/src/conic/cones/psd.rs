@@ -17,6 +17,7 @@
 
 use super::super::dense;
 use super::super::problem::CscPattern;
+use super::kernels;
 
 const SQRT2: f64 = std::f64::consts::SQRT_2;
 
@@ -45,18 +46,7 @@ pub fn svec_len(k: usize) -> usize {
 
 /// svec → full symmetric row-major `k × k`.
 pub fn smat(k: usize, v: &[f64], m: &mut [f64]) {
-    for j in 0..k {
-        for i in 0..=j {
-            let x = v[j * (j + 1) / 2 + i];
-            if i == j {
-                m[i * k + i] = x;
-            } else {
-                let y = x / SQRT2;
-                m[i * k + j] = y;
-                m[j * k + i] = y;
-            }
-        }
-    }
+    kernels::smat(k, v, m)
 }
 
 /// Symmetric row-major `k × k` → svec (the average of `m_ij` and `m_ji` is stored).
@@ -176,7 +166,7 @@ impl PsdCone {
             m3: vec![0.0; kk],
             m4: vec![0.0; kk],
             sig: vec![0.0; k],
-            eig_work: vec![0.0; kk + 2 * k],
+            eig_work: vec![0.0; kk + 3 * k],
             yidx: entries.iter().map(|e| e.a * k + e.b).collect(),
             weight: vec![0.0; entries.len()],
             cols,
@@ -203,6 +193,11 @@ impl PsdCone {
     }
 
     /// Nesterov–Todd scaling at `(s, z)`; false if either is not positive definite.
+    ///
+    /// The SVD `L_zᵀ Lₛ = U Λ Vᵀ` by one-sided Jacobi on the rows of `C = Lₛᵀ L_z` (the columns
+    /// of `L_zᵀ Lₛ`): it ends with row `i` of `C` equal to `λ_i u_iᵀ`, so that
+    /// `R⁻¹ = Λ^{-1/2} Uᵀ L_zᵀ = Λ^{-3/2} C L_zᵀ` without `V` or any allocation. If Jacobi does not
+    /// converge (never seen), nalgebra's Golub–Kahan SVD is used as before.
     pub fn update_scaling(&mut self, s: &[f64], z: &[f64]) -> bool {
         let k = self.order;
         // m1 = Ls, m2 = Lz
@@ -211,24 +206,45 @@ impl PsdCone {
         if !dense::cholesky(k, &mut self.m1) || !dense::cholesky(k, &mut self.m2) {
             return false;
         }
-        // m3 = Lzᵀ Ls
+        // m3 = C = Lsᵀ Lz, m4 = Lzᵀ
+        dense::transpose(k, &self.m1, &mut self.m4);
+        dense::matmul(k, &self.m4, &self.m2, &mut self.m3);
         dense::transpose(k, &self.m2, &mut self.m4);
-        dense::matmul(k, &self.m4, &self.m1, &mut self.m3);
-        // SVD: m3 = U Λ Vᵀ; U → rinv (temp), V → m1 (not needed: R = Ls V Λ^{-1/2} is never formed)
-        if !dense::svd(k, &self.m3, &mut self.rinv, &mut self.sig, &mut self.m1) {
-            return false;
-        }
-        if self.sig.iter().any(|&x| !(x > 0.0 && x.is_finite())) {
-            return false;
-        }
-        self.lambda.copy_from_slice(&self.sig);
-        // R⁻¹ = Λ^{-1/2} Uᵀ L_zᵀ: m3 = Uᵀ, m4 = L_zᵀ (still)
-        dense::transpose(k, &self.rinv, &mut self.m3);
-        dense::matmul(k, &self.m3, &self.m4, &mut self.m1);
-        for i in 0..k {
-            let f = 1.0 / self.lambda[i].sqrt();
-            for j in 0..k {
-                self.rinv[i * k + j] = self.m1[i * k + j] * f;
+        if kernels::jacobi_rows(k, &mut self.m3, &mut self.sig) {
+            for i in 0..k {
+                self.sig[i] = self.sig[i].sqrt();
+            }
+            if self.sig.iter().any(|&x| !(x > 0.0 && x.is_finite())) {
+                return false;
+            }
+            self.lambda.copy_from_slice(&self.sig);
+            // R⁻¹ = Λ^{-3/2} C Lzᵀ
+            dense::matmul(k, &self.m3, &self.m4, &mut self.m1);
+            for i in 0..k {
+                let f = 1.0 / (self.lambda[i] * self.lambda[i].sqrt());
+                for j in 0..k {
+                    self.rinv[i * k + j] = self.m1[i * k + j] * f;
+                }
+            }
+        } else {
+            // m3 = Lzᵀ Ls (C was rotated: rebuild from the factors m4 = Lzᵀ, m1 = Ls)
+            dense::matmul(k, &self.m4, &self.m1, &mut self.m3);
+            // SVD: m3 = U Λ Vᵀ; U → rinv (temp), V → m1 (not needed)
+            if !dense::svd(k, &self.m3, &mut self.rinv, &mut self.sig, &mut self.m1) {
+                return false;
+            }
+            if self.sig.iter().any(|&x| !(x > 0.0 && x.is_finite())) {
+                return false;
+            }
+            self.lambda.copy_from_slice(&self.sig);
+            // R⁻¹ = Λ^{-1/2} Uᵀ L_zᵀ: m3 = Uᵀ, m4 = L_zᵀ
+            dense::transpose(k, &self.rinv, &mut self.m3);
+            dense::matmul(k, &self.m3, &self.m4, &mut self.m1);
+            for i in 0..k {
+                let f = 1.0 / self.lambda[i].sqrt();
+                for j in 0..k {
+                    self.rinv[i * k + j] = self.m1[i * k + j] * f;
+                }
             }
         }
         dense::transpose(k, &self.rinv, &mut self.rinvt);
@@ -269,14 +285,14 @@ impl PsdCone {
         svec(k, &self.m3, out); // svec averages m3 and m3ᵀ = (AB + BA)/2
     }
 
-    /// `out = svec(l · smat(v) · r)`.
+    /// `out = svec(L · smat(v) · Lᵀ)` with `L = R⁻¹` (`inverse_t`) or `R⁻ᵀ`: `T = L V` by the
+    /// AVX2 product, then only the upper triangle of `T Lᵀ` (symmetric), written in svec order.
     fn congruence(&mut self, inverse_t: bool, v: &[f64], out: &mut [f64]) {
         let k = self.order;
-        smat(k, v, &mut self.m1);
-        let (l, r) = if inverse_t { (&self.rinv, &self.rinvt) } else { (&self.rinvt, &self.rinv) };
+        kernels::smat(k, v, &mut self.m1);
+        let l = if inverse_t { &self.rinv } else { &self.rinvt };
         dense::matmul(k, l, &self.m1, &mut self.m2);
-        dense::matmul(k, &self.m2, r, &mut self.m3);
-        svec(k, &self.m3, out);
+        kernels::svec_t_lt(k, &self.m2, l, out);
     }
 
     /// `W⁻ᵀ v = R⁻¹ V R⁻ᵀ`.
@@ -292,15 +308,27 @@ impl PsdCone {
     /// Largest `α` with `λ + α d ⪰ 0` (infinity if none binds; NaN if `d` is not finite).
     pub fn step_length(&mut self, d: &[f64]) -> f64 {
         let k = self.order;
-        smat(k, d, &mut self.m1);
+        // m1 = Λ^{-1/2} smat(d) Λ^{-1/2}, built from the svec entries (f = λ^{-1/2} in sig)
         for i in 0..k {
-            for j in 0..k {
-                self.m1[i * k + j] /= (self.lambda[i] * self.lambda[j]).sqrt();
+            self.sig[i] = 1.0 / self.lambda[i].sqrt();
+        }
+        let (m, f) = (&mut self.m1, &self.sig);
+        let mut q = 0;
+        for j in 0..k {
+            let fj = f[j] * std::f64::consts::FRAC_1_SQRT_2;
+            for i in 0..j {
+                let y = d[q] * f[i] * fj;
+                m[i * k + j] = y;
+                m[j * k + i] = y;
+                q += 1;
             }
+            m[j * k + j] = d[q] * f[j] * f[j];
+            q += 1;
         }
         // a lower bound on λ_min within 1e-7 (relative): the step is then at most 1e-7 short of the
-        // boundary, never past it (the caller takes a fraction 0.99 of it anyway)
-        let e = dense::min_eigenvalue_lower_bound(k, &self.m1, STEP_EIG_REL, &mut self.eig_work);
+        // boundary, never past it (the caller takes a fraction 0.99 of it anyway); +∞ where the
+        // Sturm count finds no negative eigenvalue
+        let e = kernels::negative_min_eigenvalue_lower_bound(k, &self.m1, STEP_EIG_REL, &mut self.eig_work);
         if e.is_nan() {
             f64::NAN
         } else if e >= 0.0 {
@@ -319,8 +347,30 @@ impl PsdCone {
 
     /// Adds this block's `Σ ⟨G_i, P G_j P⟩` to the upper triangle of `h` (`n × n` row-major).
     pub fn schur_add(&mut self, data: &[f64], h: &mut [f64], n: usize) {
+        assert!(h.len() >= n * n, "schur_add: h shorter than n²");
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                // SAFETY: AVX2 and FMA are present (checked); the body is the safe code below,
+                // compiled for them (its loops are vectorised 4 wide with FMA).
+                unsafe { self.schur_add_avx2(data, h, n) };
+                return;
+            }
+        }
+        self.schur_add_body(data, h, n)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn schur_add_avx2(&mut self, data: &[f64], h: &mut [f64], n: usize) {
+        self.schur_add_body(data, h, n)
+    }
+
+    #[inline(always)]
+    fn schur_add_body(&mut self, data: &[f64], h: &mut [f64], n: usize) {
         let k = self.order;
         let (t, y, pr, p) = (&mut self.m1, &mut self.m2, &mut self.m3, &self.p);
+        let y = &mut y[..k * k];
         for (w, e) in self.weight.iter_mut().zip(&self.entries) {
             *w = data[e.data] * e.scale * if e.a == e.b { 1.0 } else { 2.0 };
         }
@@ -340,21 +390,34 @@ impl PsdCone {
             }
             // Y = P[:, rows] · T (k × nr times nr × k), one GEMM
             for i in 0..k {
-                for (c, &r) in rows.iter().enumerate() {
-                    pr[i * nr + c] = p[i * k + r];
+                let (dst, src) = (&mut pr[i * nr..(i + 1) * nr], &p[i * k..(i + 1) * k]);
+                for (d, &r) in dst.iter_mut().zip(rows) {
+                    *d = src[r];
                 }
             }
             dense::matmul_rect(k, nr, k, pr, t, y);
             // H_ij += ⟨G_i, Y⟩ for the columns i ≤ j of the block (entries have a ≤ b; Y is
             // symmetric, so an off-diagonal entry counts 2 Y[a, b])
+            let hcol = &mut h[j..];
             for ii in 0..=jj {
                 let i = self.cols[ii];
-                let range = self.col_start[ii]..self.col_start[ii + 1];
-                let mut acc = 0.0;
-                for (w, &q) in self.weight[range.clone()].iter().zip(&self.yidx[range]) {
-                    acc += w * y[q];
+                let (lo, hi) = (self.col_start[ii], self.col_start[ii + 1]);
+                let (ws, qs) = (&self.weight[lo..hi], &self.yidx[lo..hi]);
+                // two accumulators: the columns of the 24×24 block have ~26 entries
+                let (mut a0, mut a1) = (0.0, 0.0);
+                let mut c = 0;
+                while c + 1 < ws.len() {
+                    // SAFETY: yidx entries are a·k + b with a, b < k (built in `new`), and y has k² entries
+                    unsafe {
+                        a0 += ws[c] * *y.get_unchecked(qs[c]);
+                        a1 += ws[c + 1] * *y.get_unchecked(qs[c + 1]);
+                    }
+                    c += 2;
                 }
-                h[i * n + j] += acc;
+                if c < ws.len() {
+                    a0 += ws[c] * y[qs[c]];
+                }
+                hcol[i * n] += a0 + a1;
             }
         }
     }

@@ -1,0 +1,582 @@
+//! Kernels of the PSD cone on row-major `k × k` buffers that produce or consume svec vectors
+//! directly (no full intermediate matrix, no separate svec pass), with AVX2 + FMA paths chosen
+//! at run time like `dense::matmul_rect` and portable loops otherwise.
+//!
+//! The product `X = T Lᵀ` is symmetric wherever it is used here (`T = L V` with `V` symmetric,
+//! so `X = L V Lᵀ`): only its upper triangle is computed, `k(k+1)/2` dot products of rows of `T`
+//! and `L` (`k³` flops instead of `2k³`), each written to its svec place.
+
+const SQRT2: f64 = std::f64::consts::SQRT_2;
+const INV_SQRT2: f64 = std::f64::consts::FRAC_1_SQRT_2;
+
+/// svec → full symmetric row-major `k × k` (off-diagonals × 1/√2).
+pub fn smat(k: usize, v: &[f64], m: &mut [f64]) {
+    let v = &v[..k * (k + 1) / 2];
+    let m = &mut m[..k * k];
+    let mut q = 0;
+    for j in 0..k {
+        for i in 0..j {
+            let y = v[q] * INV_SQRT2;
+            m[i * k + j] = y;
+            m[j * k + i] = y;
+            q += 1;
+        }
+        m[j * k + j] = v[q];
+        q += 1;
+    }
+}
+
+#[inline]
+fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// `out = svec(T Lᵀ)` from the upper triangle: `out[b(b+1)/2 + a] = w_ab Σ_c T[a,c] L[b,c]`
+/// for `a ≤ b` (`w = 1` on the diagonal, `√2` off it). `T`, `L` are `k × k` row-major.
+pub fn svec_t_lt(k: usize, t: &[f64], l: &[f64], out: &mut [f64]) {
+    assert!(t.len() >= k * k && l.len() >= k * k && out.len() >= k * (k + 1) / 2, "svec_t_lt: buffers too short");
+    #[cfg(target_arch = "x86_64")]
+    {
+        if avx2() {
+            // SAFETY: AVX2 and FMA are present (checked); the lengths are checked above and the
+            // kernel reads t[..k²], l[..k²] and writes out[..k(k+1)/2] only.
+            unsafe { svec_t_lt_avx2(k, t, l, out) };
+            return;
+        }
+    }
+    svec_t_lt_portable(k, t, l, out)
+}
+
+fn svec_t_lt_portable(k: usize, t: &[f64], l: &[f64], out: &mut [f64]) {
+    let mut q = 0;
+    for b in 0..k {
+        let lb = &l[b * k..(b + 1) * k];
+        for a in 0..=b {
+            let ta = &t[a * k..(a + 1) * k];
+            let d: f64 = ta.iter().zip(lb).map(|(x, y)| x * y).sum();
+            out[q] = if a == b { d } else { SQRT2 * d };
+            q += 1;
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn svec_t_lt_avx2(k: usize, t: &[f64], l: &[f64], out: &mut [f64]) {
+    use std::arch::x86_64::*;
+    let (tp, lp, op) = (t.as_ptr(), l.as_ptr(), out.as_mut_ptr());
+    let k4 = k - k % 4;
+    let rem = k % 4;
+    // lanes < rem are loaded by the masked load of the last, partial chunk
+    let mask = _mm256_setr_epi64x(
+        if rem > 0 { -1 } else { 0 },
+        if rem > 1 { -1 } else { 0 },
+        if rem > 2 { -1 } else { 0 },
+        0,
+    );
+    let s2 = _mm256_set1_pd(SQRT2);
+    for b in 0..k {
+        let lb = lp.add(b * k);
+        let col = op.add(b * (b + 1) / 2);
+        let mut a = 0;
+        // four rows of T at a time: four dot products, reduced into one vector
+        while a + 4 <= b + 1 {
+            let (t0, t1, t2, t3) = (tp.add(a * k), tp.add((a + 1) * k), tp.add((a + 2) * k), tp.add((a + 3) * k));
+            let (mut c0, mut c1, mut c2, mut c3) =
+                (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
+            let mut c = 0;
+            while c < k4 {
+                let lv = _mm256_loadu_pd(lb.add(c));
+                c0 = _mm256_fmadd_pd(_mm256_loadu_pd(t0.add(c)), lv, c0);
+                c1 = _mm256_fmadd_pd(_mm256_loadu_pd(t1.add(c)), lv, c1);
+                c2 = _mm256_fmadd_pd(_mm256_loadu_pd(t2.add(c)), lv, c2);
+                c3 = _mm256_fmadd_pd(_mm256_loadu_pd(t3.add(c)), lv, c3);
+                c += 4;
+            }
+            if rem > 0 {
+                let lv = _mm256_maskload_pd(lb.add(c), mask);
+                c0 = _mm256_fmadd_pd(_mm256_maskload_pd(t0.add(c), mask), lv, c0);
+                c1 = _mm256_fmadd_pd(_mm256_maskload_pd(t1.add(c), mask), lv, c1);
+                c2 = _mm256_fmadd_pd(_mm256_maskload_pd(t2.add(c), mask), lv, c2);
+                c3 = _mm256_fmadd_pd(_mm256_maskload_pd(t3.add(c), mask), lv, c3);
+            }
+            let h01 = _mm256_hadd_pd(c0, c1);
+            let h23 = _mm256_hadd_pd(c2, c3);
+            let lo = _mm256_permute2f128_pd(h01, h23, 0x20);
+            let hi = _mm256_permute2f128_pd(h01, h23, 0x31);
+            let mut s = _mm256_mul_pd(_mm256_add_pd(lo, hi), s2);
+            if a + 3 == b {
+                // the last lane is the diagonal entry: weight 1, not √2
+                s = _mm256_blend_pd(s, _mm256_mul_pd(s, _mm256_set1_pd(INV_SQRT2)), 0b1000);
+            }
+            _mm256_storeu_pd(col.add(a), s);
+            a += 4;
+        }
+        while a <= b {
+            let ta = tp.add(a * k);
+            let mut c0 = _mm256_setzero_pd();
+            let mut c = 0;
+            while c < k4 {
+                c0 = _mm256_fmadd_pd(_mm256_loadu_pd(ta.add(c)), _mm256_loadu_pd(lb.add(c)), c0);
+                c += 4;
+            }
+            if rem > 0 {
+                c0 = _mm256_fmadd_pd(_mm256_maskload_pd(ta.add(c), mask), _mm256_maskload_pd(lb.add(c), mask), c0);
+            }
+            let h = _mm256_hadd_pd(c0, c0);
+            let d = _mm256_cvtsd_f64(_mm256_add_pd(h, _mm256_permute2f128_pd(h, h, 0x01)));
+            *col.add(a) = if a == b { d } else { SQRT2 * d };
+            a += 1;
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn hsum(v: std::arch::x86_64::__m256d) -> f64 {
+    use std::arch::x86_64::*;
+    let h = _mm256_hadd_pd(v, v);
+    _mm256_cvtsd_f64(_mm256_add_pd(h, _mm256_permute2f128_pd(h, h, 0x01)))
+}
+
+/// `(‖x‖², ‖y‖², x·y)` in one pass over `n` entries.
+#[inline(always)]
+fn dot3_portable(n: usize, x: &[f64], y: &[f64]) -> (f64, f64, f64) {
+    let (mut a, mut b, mut g) = (0.0, 0.0, 0.0);
+    for (p, q) in x[..n].iter().zip(&y[..n]) {
+        a += p * p;
+        b += q * q;
+        g += p * q;
+    }
+    (a, b, g)
+}
+
+/// `x ← c x − s y`, `y ← s x + c y` over `n` entries.
+#[inline(always)]
+fn rotate_portable(n: usize, x: &mut [f64], y: &mut [f64], c: f64, s: f64) {
+    for (p, q) in x[..n].iter_mut().zip(y[..n].iter_mut()) {
+        let (u, v) = (*p, *q);
+        *p = c * u - s * v;
+        *q = s * u + c * v;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn dot3_avx2(n: usize, xp: *const f64, yp: *const f64) -> (f64, f64, f64) {
+    use std::arch::x86_64::*;
+    let n4 = n - n % 4;
+    let (mut a, mut b, mut g) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
+    let mut c = 0;
+    while c < n4 {
+        let (u, v) = (_mm256_loadu_pd(xp.add(c)), _mm256_loadu_pd(yp.add(c)));
+        a = _mm256_fmadd_pd(u, u, a);
+        b = _mm256_fmadd_pd(v, v, b);
+        g = _mm256_fmadd_pd(u, v, g);
+        c += 4;
+    }
+    let (mut sa, mut sb, mut sg) = (hsum(a), hsum(b), hsum(g));
+    while c < n {
+        let (u, v) = (*xp.add(c), *yp.add(c));
+        sa += u * u;
+        sb += v * v;
+        sg += u * v;
+        c += 1;
+    }
+    (sa, sb, sg)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn rotate_avx2(n: usize, xp: *mut f64, yp: *mut f64, c: f64, s: f64) {
+    use std::arch::x86_64::*;
+    let n4 = n - n % 4;
+    let (cv, sv) = (_mm256_set1_pd(c), _mm256_set1_pd(s));
+    let mut j = 0;
+    while j < n4 {
+        let (u, v) = (_mm256_loadu_pd(xp.add(j)), _mm256_loadu_pd(yp.add(j)));
+        _mm256_storeu_pd(xp.add(j), _mm256_fmsub_pd(cv, u, _mm256_mul_pd(sv, v)));
+        _mm256_storeu_pd(yp.add(j), _mm256_fmadd_pd(sv, u, _mm256_mul_pd(cv, v)));
+        j += 4;
+    }
+    while j < n {
+        let (u, v) = (*xp.add(j), *yp.add(j));
+        *xp.add(j) = c * u - s * v;
+        *yp.add(j) = s * u + c * v;
+        j += 1;
+    }
+}
+
+/// The rotation `(c, s)` that makes rows with Gram entries `(a, b, g)` orthogonal, or None if
+/// they already are (to `tol2 = tol²`).
+#[inline(always)]
+fn jacobi_rotation(a: f64, b: f64, g: f64, tol2: f64) -> Option<(f64, f64)> {
+    if g * g <= tol2 * (a * b) || g == 0.0 {
+        return None;
+    }
+    let zeta = (b - a) / (2.0 * g);
+    let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
+    let cs = 1.0 / (1.0 + t * t).sqrt();
+    Some((cs, cs * t))
+}
+
+/// Maximum number of sweeps of [`jacobi_rows`].
+pub const JACOBI_MAX_SWEEPS: usize = 40;
+
+/// One-sided (Hestenes) Jacobi on the rows of the `k × k` row-major `c`: plane rotations
+/// `c ← Jᵀ c` until the rows are orthogonal to `√k ε` relative (`|c_p·c_q| ≤ √k ε ‖c_p‖ ‖c_q‖`,
+/// LAPACK `dgesvj`'s test). With `B = cᵀ` on entry (so the rotations act on `B`'s columns,
+/// `B ← B J`), row `i` of the result is `σ_i u_iᵀ`: `u_i` a left singular vector of `B`, `σ_i` its
+/// singular value (`‖row i‖`, in no particular order; `σ_i²` is written to `norm2`). `V` is not
+/// formed. Rows are rotated in place (contiguous, AVX2 when available); nothing is allocated.
+/// Returns false if it did not converge in [`JACOBI_MAX_SWEEPS`] sweeps or met a non-finite value.
+pub fn jacobi_rows(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
+    assert!(c.len() >= k * k && norm2.len() >= k, "jacobi_rows: buffers too short");
+    #[cfg(target_arch = "x86_64")]
+    {
+        if avx2() {
+            // SAFETY: AVX2 and FMA are present (checked); lengths checked above; the kernel
+            // touches c[..k²] and norm2[..k] only.
+            return unsafe { jacobi_rows_avx2(k, c, norm2) };
+        }
+    }
+    jacobi_rows_portable(k, c, norm2)
+}
+
+fn jacobi_rows_portable(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
+    let tol2 = k as f64 * f64::EPSILON * f64::EPSILON;
+    for _ in 0..JACOBI_MAX_SWEEPS {
+        let mut rotated = false;
+        for p in 0..k {
+            for q in (p + 1)..k {
+                let (head, tail) = c.split_at_mut(q * k);
+                let (x, y) = (&mut head[p * k..(p + 1) * k], &mut tail[..k]);
+                let (a, b, g) = dot3_portable(k, x, y);
+                if let Some((cs, sn)) = jacobi_rotation(a, b, g, tol2) {
+                    rotated = true;
+                    rotate_portable(k, x, y, cs, sn);
+                }
+            }
+        }
+        if !c[..k * k].iter().all(|x| x.is_finite()) {
+            return false;
+        }
+        if !rotated {
+            for i in 0..k {
+                norm2[i] = dot3_portable(k, &c[i * k..], &c[i * k..]).0;
+            }
+            return true;
+        }
+    }
+    false
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn jacobi_rows_avx2(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
+    let tol2 = k as f64 * f64::EPSILON * f64::EPSILON;
+    let cp = c.as_mut_ptr();
+    // rows by decreasing norm first (de Rijk): fewer sweeps (the portable path keeps the given
+    // order); the order of the rows is free
+    for i in 0..k {
+        let r = cp.add(i * k);
+        norm2[i] = dot3_avx2(k, r, r).0;
+    }
+    for i in 0..k {
+        let mut best = i;
+        for r in (i + 1)..k {
+            if norm2[r] > norm2[best] {
+                best = r;
+            }
+        }
+        if best != i {
+            norm2.swap(i, best);
+            std::ptr::swap_nonoverlapping(cp.add(i * k), cp.add(best * k), k);
+        }
+    }
+    for _ in 0..JACOBI_MAX_SWEEPS {
+        let mut rotated = false;
+        for p in 0..k {
+            for q in (p + 1)..k {
+                let (x, y) = (cp.add(p * k), cp.add(q * k));
+                let (a, b, g) = dot3_avx2(k, x, y);
+                if let Some((cs, sn)) = jacobi_rotation(a, b, g, tol2) {
+                    rotated = true;
+                    rotate_avx2(k, x, y, cs, sn);
+                }
+            }
+        }
+        if !c[..k * k].iter().all(|x| x.is_finite()) {
+            return false;
+        }
+        if !rotated {
+            for i in 0..k {
+                let r = cp.add(i * k);
+                norm2[i] = dot3_avx2(k, r, r).0;
+            }
+            return true;
+        }
+    }
+    false
+}
+
+/// `x·y` over `n` entries (AVX2 + FMA, four lanes, then the tail).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn dot_avx2(n: usize, xp: *const f64, yp: *const f64) -> f64 {
+    use std::arch::x86_64::*;
+    let n4 = n - n % 4;
+    let mut acc = _mm256_setzero_pd();
+    let mut c = 0;
+    while c < n4 {
+        acc = _mm256_fmadd_pd(_mm256_loadu_pd(xp.add(c)), _mm256_loadu_pd(yp.add(c)), acc);
+        c += 4;
+    }
+    let mut s = hsum(acc);
+    while c < n {
+        s += *xp.add(c) * *yp.add(c);
+        c += 1;
+    }
+    s
+}
+
+#[inline(always)]
+fn dot_portable(x: &[f64], y: &[f64]) -> f64 {
+    x.iter().zip(y).map(|(a, b)| a * b).sum()
+}
+
+/// Householder tridiagonalisation of the symmetric row-major `m` (destroyed; both triangles
+/// kept so every product runs along contiguous rows): diagonal `d`, sub-diagonal `e[1..n]`
+/// (`e[0] = 0`). `dense::tridiagonalize`'s algorithm, with its dot products vectorised.
+#[inline(always)]
+fn tridiagonalize_body(n: usize, m: &mut [f64], d: &mut [f64], e: &mut [f64], dot: impl Fn(&[f64], &[f64]) -> f64) {
+    e[0] = 0.0;
+    for i in 0..n.saturating_sub(1) {
+        let s = i + 1;
+        let len = n - s;
+        let xnorm = { let x = &m[i * n + s..(i + 1) * n]; dot(x, x) }.sqrt();
+        if len == 1 || xnorm == 0.0 {
+            e[s] = m[i * n + s];
+            continue;
+        }
+        let x0 = m[i * n + s];
+        let alpha = if x0 >= 0.0 { -xnorm } else { xnorm };
+        e[s] = alpha;
+        m[i * n + s] = x0 - alpha;
+        let vtv = { let v = &m[i * n + s..(i + 1) * n]; dot(v, v) };
+        let beta = 2.0 / vtv;
+        let (vrow, rest) = m.split_at_mut((i + 1) * n);
+        let v = &vrow[i * n + s..i * n + n];
+        for r in 0..len {
+            let o = r * n + s;
+            d[s + r] = beta * dot(&rest[o..o + len], v);
+        }
+        let ptv = dot(&d[s..n], v);
+        let kk = 0.5 * beta * ptv;
+        for r in 0..len {
+            d[s + r] -= kk * v[r];
+        }
+        let w = &d[s..n];
+        for r in 0..len {
+            let (vr, wr) = (v[r], w[r]);
+            let o = r * n + s;
+            for ((b, vv), ww) in rest[o..o + len].iter_mut().zip(v).zip(w) {
+                *b -= vr * ww + wr * vv;
+            }
+        }
+    }
+    for i in 0..n {
+        d[i] = m[i * n + i];
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn tridiagonalize_avx2(n: usize, m: &mut [f64], d: &mut [f64], e: &mut [f64]) {
+    // SAFETY (of the closure): both slices are read over min(len) entries, within bounds.
+    tridiagonalize_body(n, m, d, e, |x, y| unsafe { dot_avx2(x.len().min(y.len()), x.as_ptr(), y.as_ptr()) })
+}
+
+/// Number of eigenvalues of the symmetric tridiagonal (`d`, `e[1..n]`) below `x` (Sturm count
+/// of the LDLᵀ pivots of `T − x I`).
+#[inline]
+fn sturm_count(n: usize, d: &[f64], e2: &[f64], x: f64) -> usize {
+    let mut c = 0;
+    let mut q = 1.0f64;
+    for i in 0..n {
+        let qq = if q != 0.0 { q } else { f64::EPSILON * (e2[i].sqrt() + f64::MIN_POSITIVE) };
+        q = d[i] - x - e2[i] / qq;
+        if q < 0.0 {
+            c += 1;
+        }
+    }
+    c
+}
+
+/// Smallest eigenvalue of the symmetric `a` (`k × k` row-major) if it is negative, as a lower
+/// bound within `rel` (relative) of it; `+∞` if `a ⪰ 0` (no pivot of `a − 0·I` negative in the
+/// Sturm count, the exact test of the boundary); NaN if `a` is not finite. `work` holds
+/// `k² + 3k`. `dense::min_eigenvalue_lower_bound`'s method (Householder, Sturm bisection from the
+/// Gershgorin interval, the lower end returned) with vectorised dot products, the squared
+/// off-diagonals kept, and the bisection skipped where no eigenvalue is negative.
+pub fn negative_min_eigenvalue_lower_bound(k: usize, a: &[f64], rel: f64, work: &mut [f64]) -> f64 {
+    if k == 0 {
+        return f64::INFINITY;
+    }
+    if a[..k * k].iter().any(|x| !x.is_finite()) {
+        return f64::NAN;
+    }
+    if k == 1 {
+        return if a[0] >= 0.0 { f64::INFINITY } else { a[0] };
+    }
+    let (m, rest) = work.split_at_mut(k * k);
+    let (diag, rest) = rest.split_at_mut(k);
+    let (off, rest) = rest.split_at_mut(k);
+    let e2 = &mut rest[..k];
+    m.copy_from_slice(&a[..k * k]);
+    #[cfg(target_arch = "x86_64")]
+    let done = if avx2() {
+        // SAFETY: AVX2 and FMA are present (checked).
+        unsafe { tridiagonalize_avx2(k, m, diag, off) };
+        true
+    } else {
+        false
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let done = false;
+    if !done {
+        tridiagonalize_body(k, m, diag, off, dot_portable);
+    }
+    for i in 0..k {
+        e2[i] = off[i] * off[i];
+    }
+    if sturm_count(k, diag, e2, 0.0) == 0 {
+        return f64::INFINITY;
+    }
+    // Gershgorin lower end; the upper end 0 (an eigenvalue is below it)
+    let mut lo = f64::INFINITY;
+    for i in 0..k {
+        let r = off[i].abs() + if i + 1 < k { off[i + 1].abs() } else { 0.0 };
+        lo = lo.min(diag[i] - r);
+    }
+    let mut hi = 0.0f64;
+    let scale = lo.abs().max(f64::MIN_POSITIVE);
+    for _ in 0..200 {
+        let width = hi - lo;
+        if width <= 2.0 * f64::EPSILON * scale || width <= rel * lo.abs().max(hi.abs()) {
+            break;
+        }
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if sturm_count(k, diag, e2, mid) >= 1 {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    lo
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobi_gives_the_singular_values_and_left_vectors() {
+        for k in [1usize, 2, 5, 9, 24] {
+            // B with a wide spread of singular values (graded rows)
+            let b: Vec<f64> = (0..k * k)
+                .map(|q| ((((q * 2654435761usize) % 1000) as f64) / 500.0 - 1.0) * 10f64.powi(-((q / k) as i32 % 6)))
+                .collect();
+            let mut c = vec![0.0; k * k]; // c = Bᵀ
+            for i in 0..k {
+                for j in 0..k {
+                    c[j * k + i] = b[i * k + j];
+                }
+            }
+            let mut n2 = vec![0.0; k];
+            assert!(jacobi_rows(k, &mut c, &mut n2));
+            let mut want: Vec<f64> = nalgebra::DMatrix::from_row_slice(k, k, &b).singular_values().iter().copied().collect();
+            let mut got: Vec<f64> = n2.iter().map(|x| x.sqrt()).collect();
+            want.sort_by(f64::total_cmp);
+            got.sort_by(f64::total_cmp);
+            for (g, w) in got.iter().zip(&want) {
+                assert!((g - w).abs() <= 1e-12 * want[k - 1], "k {k}: {got:?} vs {want:?}");
+            }
+            // rows orthogonal; u_i = row_i / σ_i satisfies Bᵀ u_i = σ_i v_i, i.e. B Bᵀ u_i = σ_i² u_i
+            for p in 0..k {
+                for q in 0..k {
+                    let d: f64 = (0..k).map(|j| c[p * k + j] * c[q * k + j]).sum();
+                    let want = if p == q { n2[p] } else { 0.0 };
+                    assert!((d - want).abs() <= 1e-13 * (n2[p] * n2[q]).sqrt().max(1e-300) + 1e-300, "k {k} ({p}, {q})");
+                }
+                let s2 = n2[p];
+                if s2 > 0.0 {
+                    let u: Vec<f64> = (0..k).map(|j| c[p * k + j] / s2.sqrt()).collect();
+                    let btu: Vec<f64> = (0..k).map(|j| (0..k).map(|i| b[i * k + j] * u[i]).sum()).collect();
+                    let bbtu: Vec<f64> = (0..k).map(|i| (0..k).map(|j| b[i * k + j] * btu[j]).sum()).collect();
+                    for i in 0..k {
+                        assert!((bbtu[i] - s2 * u[i]).abs() <= 1e-12 * want[k - 1] * want[k - 1]);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn negative_min_eigenvalue_is_a_close_lower_bound() {
+        for k in [1usize, 2, 3, 9, 24] {
+            for seed in 0..6usize {
+                let mut a: Vec<f64> =
+                    (0..k * k).map(|q| (((q + 31 * seed) * 2654435761usize) % 1000) as f64 / 500.0 - 1.0).collect();
+                crate::conic::dense::symmetrize(k, &mut a);
+                if seed % 2 == 1 {
+                    for i in 0..k {
+                        a[i * k + i] += 3.0 * k as f64; // positive definite
+                    }
+                }
+                let exact =
+                    nalgebra::DMatrix::from_row_slice(k, k, &a).symmetric_eigenvalues().iter().copied().fold(f64::INFINITY, f64::min);
+                let mut work = vec![0.0; k * k + 3 * k];
+                let got = negative_min_eigenvalue_lower_bound(k, &a, 1e-7, &mut work);
+                if exact >= 0.0 {
+                    assert_eq!(got, f64::INFINITY, "k {k} seed {seed}");
+                } else {
+                    assert!(got <= exact + 1e-14 && exact - got <= 2e-7 * exact.abs() + 1e-14, "k {k}: {got} vs {exact}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn svec_t_lt_matches_plain_loops() {
+        for k in [1usize, 2, 3, 4, 5, 8, 9, 13, 24] {
+            let t: Vec<f64> = (0..k * k).map(|q| ((q * 13) % 7) as f64 - 3.0 + 0.01 * q as f64).collect();
+            let l: Vec<f64> = (0..k * k).map(|q| ((q * 5) % 11) as f64 * 0.25 - 1.0).collect();
+            let d = k * (k + 1) / 2;
+            let (mut fast, mut slow) = (vec![7.0; d], vec![7.0; d]);
+            svec_t_lt(k, &t, &l, &mut fast);
+            svec_t_lt_portable(k, &t, &l, &mut slow);
+            for b in 0..k {
+                for a in 0..=b {
+                    let want: f64 = (0..k).map(|c| t[a * k + c] * l[b * k + c]).sum::<f64>() * if a == b { 1.0 } else { SQRT2 };
+                    let q = b * (b + 1) / 2 + a;
+                    assert!((fast[q] - want).abs() <= 1e-12 * (1.0 + want.abs()), "k {k} ({a}, {b})");
+                    assert!((slow[q] - want).abs() <= 1e-12 * (1.0 + want.abs()));
+                }
+            }
+        }
+    }
+}
