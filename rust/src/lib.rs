@@ -14,6 +14,7 @@ pub mod params;
 pub mod plant;
 mod trig;
 pub mod types;
+pub mod verify;
 
 #[cfg(feature = "python")]
 mod py;
