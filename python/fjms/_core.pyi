@@ -91,3 +91,71 @@ class ConicSolver:
 
 def conic_default_settings() -> list[tuple[str, float]]: ...
 def conic_check_settings(settings: list[tuple[str, float]]) -> None: ...
+
+class LmiVerifier:
+    """The checks of ``fjms.lmi.verify`` for one discrete LFT model (rust/src/verify)."""
+
+    def __init__(
+        self,
+        matrices: dict[str, _F64],
+        exact_ad: _F64,
+        exact_bud: _F64,
+        x_abs_max: float,
+    ) -> None:
+        """``matrices``: Ad, Bud, Bwd, E1d, F1d, F2d, C2d, D2d, D2wd, E2d, Cinfd, Dinfd (2-D, shapes
+        that fit together); ``exact_ad`` (P, n, n), ``exact_bud`` (P, n, nu): the exact-ZOH pairs
+        of the δ grid; ``x_abs_max``: largest |x_i| accepted."""
+        ...
+    @property
+    def dims(self) -> tuple[int, int, int, int, int, int]:
+        """(n, nu, nw, nq, nz, ni)."""
+        ...
+    @property
+    def n_exact(self) -> int: ...
+    def check(
+        self,
+        kind: str,
+        form: str,
+        with_56: bool,
+        n: _F64,
+        r: _F64,
+        lam2: float,
+        tc: _F64,
+        inv_rho54: float,
+        *,
+        vc: _F64 | None = None,
+        rho: float | None = None,
+        k: _F64 | None = None,
+        x: _F64 | None = None,
+        rho_bound: float | None = None,
+        ck: float | None = None,
+        rho_f: float | None = None,
+    ) -> tuple[bool, float, float, list[str], list[float], float, float, _F64 | None, list[str]]:
+        """(passed, min_eig, min_eig_scaled, LMI names, their λ_min/‖M‖₂, rho_lft, rho_exact,
+        zinf_bound or None, reasons)."""
+        ...
+    def blocks(
+        self,
+        kind: str,
+        form: str,
+        with_56: bool,
+        n: _F64,
+        r: _F64,
+        lam2: float,
+        tc: _F64,
+        inv_rho54: float,
+        *,
+        vc: _F64 | None = None,
+        rho: float | None = None,
+        k: _F64 | None = None,
+        x: _F64 | None = None,
+        rho_bound: float | None = None,
+        ck: float | None = None,
+        rho_f: float | None = None,
+    ) -> list[tuple[str, _F64]]:
+        """The LMIs at the candidate, physical coordinates, in the order of ``lmi_blocks``."""
+        ...
+
+def verify_tolerances() -> tuple[float, float]:
+    """(MIN_EIG_REL_TOL, SCHUR_TOL) of the Rust verification."""
+    ...

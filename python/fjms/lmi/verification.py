@@ -1,9 +1,13 @@
-"""Verification of a candidate answer in numpy: :func:`verify` and its parts.
+"""Verification of a candidate answer: :func:`verify` (Rust by default, numpy as the reference) and its parts.
 
 Owns :class:`Verification`, :func:`verify`, :func:`schur_checks`, :func:`ellipsoid_bounds` and
-the tolerances :data:`MIN_EIG_REL_TOL`, :data:`SCHUR_TOL`. It evaluates the LMIs through the
-numpy side of :func:`fjms.lmi.lmi_blocks` and must share no code with any solver: it must not
-import :mod:`.backends`, :mod:`.conic_form`, cvxpy or a solver, nor the staged solve.
+the tolerances :data:`MIN_EIG_REL_TOL`, :data:`SCHUR_TOL`. The numpy engine evaluates the LMIs
+through the numpy side of :func:`fjms.lmi.lmi_blocks`; the Rust engine (``rust/src/verify``,
+``fjms._core.LmiVerifier``, the default) runs the same checks with the same tolerances on its
+transcription of those LMIs (tests/test_verify_rust.py compares the blocks and every reported
+number on the benches' steps). Neither shares code with any solver: this module must not import
+:mod:`.backends`, :mod:`.conic_form`, cvxpy or a solver, nor the staged solve; the Rust module
+does not use ``crate::conic``.
 """
 
 from __future__ import annotations
@@ -14,9 +18,10 @@ from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
+from .. import _core
 from ..errors import ParameterError
 from .._validate import finite_array, shaped_array
-from .checks import (_check_x_magnitude, _int_at_least, _nonneg, check_rho_f, check_state,
+from .checks import (X_ABS_MAX, _check_choice, _check_x_magnitude, _int_at_least, _nonneg, check_rho_f, check_state,
                      check_problem, model_matrices)
 from .coordinates import _factor_N, _transform
 from .formulation import lmi_blocks
@@ -25,6 +30,12 @@ from .formulation import lmi_blocks
 MIN_EIG_REL_TOL = 1e-7
 #: Spectral-radius bound for the Schur checks (strictly inside the unit circle).
 SCHUR_TOL = 1.0 - 1e-9
+#: The engines of :func:`verify`: ``"rust"`` (``fjms._core.LmiVerifier``, the default) and
+#: ``"numpy"`` (this module's reference implementation).
+ENGINES: tuple[str, ...] = ("rust", "numpy")
+
+if _core.verify_tolerances() != (MIN_EIG_REL_TOL, SCHUR_TOL):  # pragma: no cover - build mismatch
+    raise ImportError("fjms._core was built with other verification tolerances than fjms.lmi.verification")
 
 
 @dataclass(frozen=True, eq=False)
@@ -171,6 +182,11 @@ def ellipsoid_bounds(dmodel: Any, N: np.ndarray, K: np.ndarray, rho: float) -> n
     N = finite_array("N", N, (8, 8))
     K = finite_array("K", K, (2, 8))
     rho = _nonneg("rho", rho)
+    return _ellipsoid_bounds(M, N, K, rho)
+
+
+def _ellipsoid_bounds(M: Mapping[str, np.ndarray], N: np.ndarray, K: np.ndarray, rho: float) -> np.ndarray:
+    """:func:`ellipsoid_bounds` without the argument checks: a candidate's non-finite N gives inf."""
     with np.errstate(over="ignore", invalid="ignore"):
         Kc = M["Cinfd"] + M["Dinfd"] @ K
         q = np.einsum("ij,jk,ik->i", Kc, N, Kc)
@@ -385,35 +401,66 @@ def verify(
     data: Mapping[str, Any],
     rho_f: float | None = None,
     n_grid: int = 5,
+    engine: str = "rust",
 ) -> Verification:
     """Check a candidate (physical coordinates) as required before it may be applied.
 
-    1. Every LMI of :func:`lmi_blocks` evaluated in numpy: λ_min >= -1e-7·‖M‖₂, in the physical
-       coordinates and again after the congruence with chol(N); N ≻ 0, T_c > 0 (and V_c > 0 in the
-       paper form); for RCMHHC ρ <= ρ_f(1+σ) (60) and, directly, x'N⁻¹x <= ρ (55), <= c_k (56).
-    2. Schur stability on the LFT vertices and on the exact discretisation (vertices + grid).
+    1. Every LMI of :func:`lmi_blocks` evaluated at the numbers: λ_min >= -1e-7·‖M‖₂, in the
+       physical coordinates and again after the congruence with chol(N); N ≻ 0, T_c > 0 (and V_c > 0
+       in the paper form); for RCMHHC ρ <= ρ_f(1+σ) (60) and, directly, x'N⁻¹x <= ρ (55), <= c_k (56).
+    2. Schur stability on the LFT vertices (eq. 28) and on the exact discretisation (vertices + grid).
     3. RCHC only: the ellipsoid bound on |z∞,i| <= 1 (with 1e-6 relative slack).
 
-    ``data`` holds inv_rho54 and, for RCMHHC, x, ck, rho_bound.
+    Parameters
+    ----------
+    dmodel : fjms.model.DiscreteLFTModel
+        The twelve matrices of eq. (27) (n states, nu inputs, nq uncertainty channels, ni
+        constrained outputs) and ``exact_discrete``.
+    values : mapping
+        The candidate: N (n, n), R (nu, n), lam2, tc (nq,), vc (ni, nq) [paper form], rho
+        [RCMHHC], K (nu, n) [optional: R N⁻¹ if absent].
+    kind, form, with_56
+        The problem: (51) or (59), the form of (54)/(56), (56) included.
+    data : mapping
+        inv_rho54 and, for RCMHHC, x (n,), rho_bound (ρ_f(1+σ)), ck [with (56)].
+    rho_f : float, optional
+        RCHC: the ellipsoid level of the bound (required).
+    n_grid : int
+        The exact discretisation is checked on an n_grid × n_grid δ grid (0 <= n_grid <= 100).
+    engine : {"rust", "numpy"}
+        ``"rust"`` (default): ``fjms._core.LmiVerifier`` (rust/src/verify), one call per candidate,
+        the model and its exact discretisations kept per dmodel and n_grid. ``"numpy"``: the
+        reference in this module (batched numpy, below). Both give the same :class:`Verification`:
+        pass/fail and reasons alike, the numbers to rounding (tests/test_verify_rust.py, on every
+        verified candidate of the benches' closed loops). Where the numpy engine raises on a
+        candidate it cannot put in N-scaled coordinates (SolverError, or ParameterError on
+        overflow), the Rust engine fails the check with a reason instead.
 
-    Cost: the eigenvalue problems are batched (one ``eigvals`` for the 29 closed loops, one
+    Returns
+    -------
+    Verification
+
+    Cost (``python3 benches/verify_bench.py``, the per-step answers of the paper scenario, one
+    process, CPU time): the numpy engine 1.0-1.1 ms per candidate (about 0.3 ms of it LAPACK's
+    ``eigvals`` of the 29 closed loops); the Rust engine, see its bench line and README.
+    The numpy engine batches the eigenvalue problems (one ``eigvals`` for the 29 closed loops, one
     ``eigvalsh`` per LMI size for both coordinate sets, evaluated by one stacked
-    :func:`lmi_blocks`) and the exact discretisations are stacked once per dmodel. Measured with
-    ``python3 benches/verify_bench.py`` (40 per-step answers of the paper scenario, one core, CPU
-    time, reference in the same process): median 1.02-1.08 ms (p95 1.5-1.6 ms) against
-    2.6-2.9 ms for the one-matrix-at-a-time loop of :mod:`fjms.lmi._verify_loop` (ratio
-    0.37-0.39), at machine load 1.6-5 (``uptime``, 2 cores shared); 0.84 ms best of five on one
-    candidate. About 0.3 ms of it is LAPACK's ``eigvals`` of the 29 8×8 closed loops. The checks,
-    tolerances and reasons are those of the loop (tests/test_lmi.py::
+    :func:`lmi_blocks`) and stacks the exact discretisations once per dmodel; its checks,
+    tolerances and reasons are those of :mod:`fjms.lmi._verify_loop` (tests/test_lmi.py::
     test_fast_verify_equals_straightforward_loop); ‖M‖₂ is max |λ| of the symmetric M instead of
     its largest singular value (equal up to rounding).
 
     Raises
     ------
     ParameterError, ShapeError
-        Unknown kind/form, a missing or malformed entry of ``values`` or ``data``, RCHC without
-        ``rho_f``. Numerical trouble in the candidate (NaN, overflow) is never raised: it fails the check.
+        Unknown kind/form/engine, a missing or malformed entry of ``values`` or ``data``, RCHC
+        without ``rho_f``. Numerical trouble in the candidate (NaN, overflow) is never raised: it
+        fails the check.
     """
+    engine = _check_choice("engine", engine, ENGINES)
+    if engine == "rust":
+        return _verify_rust(dmodel, values, kind=kind, form=form, with_56=with_56, data=data, rho_f=rho_f,
+                            n_grid=n_grid)
     _check_values(values, data, kind=kind, form=form, with_56=with_56)
     n_grid = _int_at_least("n_grid", n_grid, 0, 100)
     if kind == "rchc":
@@ -423,6 +470,113 @@ def verify(
     with np.errstate(all="ignore"):
         return _verify(dmodel, values, kind=kind, form=form, with_56=with_56, data=data, rho_f=rho_f,
                        n_grid=n_grid)
+
+
+class _RustEntry(NamedTuple):
+    """A :class:`fjms._core.LmiVerifier` and the model arrays it was built from."""
+
+    verifier: Any
+    arrays: tuple[np.ndarray, ...]
+
+
+#: Per discrete model (held weakly) and grid size: its Rust verifier (the model matrices and the
+#: stacked exact discretisations copied into Rust once).
+_RUST: "weakref.WeakKeyDictionary[Any, dict[int, _RustEntry]]" = weakref.WeakKeyDictionary()
+
+_NAMES = ("Ad", "Bud", "Bwd", "E1d", "F1d", "F2d", "C2d", "D2d", "D2wd", "E2d", "Cinfd", "Dinfd")
+
+
+def _rust_verifier(dmodel: Any, n_grid: int) -> Any:
+    """The cached verifier of ``dmodel`` (rebuilt if any of its twelve arrays was replaced)."""
+    try:
+        per = _RUST.get(dmodel)
+    except TypeError:  # not weakly referenceable / not hashable: no cache, same numbers
+        per = None
+    hit = None if per is None else per.get(n_grid)
+    if hit is not None and all(getattr(dmodel, k, None) is a for k, a in zip(_NAMES, hit.arrays)):
+        return hit.verifier
+    M = model_matrices(dmodel)  # validates dmodel (the error names the matrix)
+    Ad_ex, Bud_ex = _exact_stacks(dmodel, n_grid)
+    ver = _core.LmiVerifier(M, np.ascontiguousarray(Ad_ex, dtype=float), np.ascontiguousarray(Bud_ex, dtype=float),
+                            X_ABS_MAX)
+    try:
+        _RUST.setdefault(dmodel, {})[n_grid] = _RustEntry(ver, tuple(getattr(dmodel, k) for k in _NAMES))
+    except TypeError:
+        pass
+    return ver
+
+
+def _arr(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as a float64 array for the Rust call: taken as it is when it already is one of
+    ``shape``, else converted (and refused) as :func:`fjms._validate.shaped_array` does."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == shape:
+        return value
+    return shaped_array(name, value, shape)
+
+
+def _scalar(name: str, value: Any) -> float:
+    """A real number of the candidate (NaN/inf allowed: they fail the check)."""
+    return float(_arr(name, value, ()))
+
+
+def _state(name: str, x: Any, n: int) -> np.ndarray:
+    """x (n,) (or (n, 1), (1, n)), real; finiteness and magnitude are checked in Rust."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
+        return x
+    if isinstance(x, (str, bytes)) or np.iscomplexobj(x):
+        raise ParameterError(f"{name} must be a real array of shape ({n},), got {type(x).__name__}")
+    try:
+        arr = np.array(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real array of shape ({n},)") from None
+    if arr.shape in ((n, 1), (1, n)):
+        arr = arr.reshape(n)
+    return arr
+
+
+def _verify_rust(dmodel: Any, values: Mapping[str, Any], *, kind: str, form: str, with_56: bool,
+                 data: Mapping[str, Any], rho_f: float | None, n_grid: int) -> Verification:
+    """:func:`verify` by ``fjms._core.LmiVerifier``: the presence of the entries is checked here (the
+    messages of :func:`_check_values`), their shapes and ranges in Rust (errors naming
+    ``values['N']``, ``data['x']``, ...)."""
+    kind, form, with_56 = check_problem(kind, form, with_56)
+    for name, mp in (("values", values), ("data", data)):
+        if not isinstance(mp, Mapping):
+            raise ParameterError(f"{name} must be a mapping, got {type(mp).__name__}")
+    need_v = ["N", "R", "lam2", "tc"] + (["vc"] if form == "paper" else []) + (["rho"] if kind == "rcmhhc" else [])
+    for key in need_v:
+        if key not in values:
+            raise ParameterError(f"values is missing {key!r} (needed: {sorted(need_v)})")
+    need = ["inv_rho54"] + (["x", "rho_bound"] if kind == "rcmhhc" else []) + (["ck"] if with_56 else [])
+    for key in need:
+        if key not in data:
+            raise ParameterError(f"data is missing {key!r} (needed: {need})")
+    n_grid = _int_at_least("n_grid", n_grid, 0, 100)
+    if kind == "rchc":
+        rho_f = check_rho_f(rho_f)
+    ver = _rust_verifier(dmodel, n_grid)
+    n, nu, _, nq, _, ni = ver.dims
+    K = values.get("K")
+    rcm = kind == "rcmhhc"
+    out = ver.check(
+        kind, form, with_56,
+        _arr("values['N']", values["N"], (n, n)),
+        _arr("values['R']", values["R"], (nu, n)),
+        _scalar("values['lam2']", values["lam2"]),
+        _arr("values['tc']", values["tc"], (nq,)),
+        _nonneg("data['inv_rho54']", data["inv_rho54"]),
+        vc=_arr("values['vc']", values["vc"], (ni, nq)) if form == "paper" else None,
+        rho=_scalar("values['rho']", values["rho"]) if rcm else None,
+        k=None if K is None else _arr("values['K']", K, (nu, n)),
+        x=_state("data['x']", data["x"], n) if rcm else None,
+        rho_bound=_nonneg("data['rho_bound']", data["rho_bound"]) if rcm else None,
+        ck=_nonneg("data['ck']", data["ck"]) if with_56 else None,
+        rho_f=rho_f,
+    )
+    passed, min_eig, min_eig_scaled, keys, rels, rho_lft, rho_exact, zinf, reasons = out
+    return Verification(passed=passed, min_eig=min_eig, min_eig_scaled=min_eig_scaled,
+                        lmi_min_eig=dict(zip(keys, rels)), rho_lft=rho_lft, rho_exact=rho_exact, zinf_bound=zinf,
+                        reasons=tuple(reasons))
 
 
 def _verify(dmodel: Any, values: Mapping[str, Any], *, kind: str, form: str, with_56: bool,
@@ -496,7 +650,7 @@ def _verify(dmodel: Any, values: Mapping[str, Any], *, kind: str, form: str, wit
         if not r_ex < SCHUR_TOL:
             reasons.append(f"exact-ZOH closed loop not Schur stable on the δ grid (spectral radius {r_ex:.9f})")
         if kind == "rchc":
-            zb = ellipsoid_bounds(dmodel, N, K, float(rho_f))
+            zb = _ellipsoid_bounds(M, N, np.asarray(K, dtype=float), float(rho_f))  # a NaN N fails, never raises
             if np.any(zb > 1.0 + 1e-6):
                 reasons.append(f"ellipsoid bound max|z_inf| = {zb.max():.6g} > 1")
     else:

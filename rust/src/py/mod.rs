@@ -7,6 +7,7 @@
 use std::borrow::Cow;
 
 mod conic;
+mod verify;
 
 use nalgebra::{DMatrix, SMatrix, SVector};
 use numpy::{IntoPyArray, PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
@@ -298,6 +299,8 @@ fn paper_zoh<'py>(py: Python<'py>, a: Arr<'py>, b: Arr<'py>, ts: f64) -> PyResul
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyParams>()?;
     m.add_class::<conic::PyConicSolver>()?;
+    m.add_class::<verify::PyLmiVerifier>()?;
+    m.add_function(wrap_pyfunction!(verify::verify_tolerances, m)?)?;
     m.add_function(wrap_pyfunction!(conic::conic_default_settings, m)?)?;
     m.add_function(wrap_pyfunction!(conic::conic_check_settings, m)?)?;
     m.add_function(wrap_pyfunction!(dynamics, m)?)?;
