@@ -29,8 +29,8 @@ BENCHES = Path(__file__).resolve().parents[1] / "benches"
 #: Tolerances of the agreement: λ_min/‖M‖₂ lie in [-1, 1] (absolute); spectral radii and the ellipsoid
 #: bounds relative. The largest differences measured on all 350 steps are in the report of
 #: test_every_step_of_the_benches_agrees (printed with -s).
-TOL_EIG = 1e-9
-TOL_RHO = 1e-9
+TOL_EIG = 1e-11
+TOL_RHO = 1e-11
 TOL_ZINF = 1e-10
 
 

@@ -20,6 +20,9 @@
 //! fails a check; it is never an error. Errors ([`FjmsError`]) are for malformed input only:
 //! shapes that do not fit the model, a missing value, step data outside its range.
 
+// `!(a <= b)` on purpose throughout: a NaN must fail every check, as `not a <= b` does in numpy.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod blocks;
 pub mod eig;
 mod pyfmt;

@@ -228,3 +228,44 @@ fn malformed_input_is_a_named_error() {
     assert!(Problem::from_names("rchc", "nope", false).is_err());
     assert!(!Problem::from_names("rchc", "paper", true).unwrap().with_56);
 }
+
+#[test]
+#[ignore = "timing only: cargo test --release --lib verify::tests::timing -- --ignored --nocapture"]
+fn timing() {
+    let mut m = model(8, 2, 2, 4, 0.5);
+    m.ad = DMatrix::from_fn(8, 8, |i, j| if i == j { 0.9 } else { 0.05 * ((i * 3 + j) as f64).sin() });
+    let exact: Vec<_> = (0..25).map(|_| (m.ad.clone(), m.bud.clone())).collect();
+    let v = Verifier::new(m, exact, 1e100).unwrap();
+    let d = v.dims();
+    let p = PROBLEMS[3];
+    let c = candidate(&d, p.kind);
+    let st = data(&d, p.kind);
+    let t = |f: &mut dyn FnMut()| {
+        let t0 = std::time::Instant::now();
+        for _ in 0..2000 {
+            f();
+        }
+        t0.elapsed().as_secs_f64() / 2000.0 * 1e6
+    };
+    let k = DMatrix::from_element(2, 8, 0.01);
+    println!("check       {:.1} us", t(&mut || { std::hint::black_box(v.check(&p, &c, &st).unwrap()); }));
+    println!("schur_radii {:.1} us", t(&mut || { std::hint::black_box(v.schur_radii(&k)); }));
+    let vals = v.values(&c, &st);
+    println!("min_eigs    {:.1} us", t(&mut || { std::hint::black_box(v.min_eigs(&v.m, &vals, &p)); }));
+    println!("scaled      {:.1} us", t(&mut || { std::hint::black_box(v.scaled(&vals).unwrap()); }));
+    println!("blocks      {:.1} us", t(&mut || { std::hint::black_box(lmi_blocks(&v.m, &vals, &p)); }));
+    let a = &v.m.ad + &v.m.bud * DMatrix::from_fn(2, 8, |i, j| ((i + 2 * j) as f64).cos());
+    for _ in 0..3 {
+        let ours = t(&mut || { std::hint::black_box(eig::spectral_radius(a.clone())); });
+        let theirs = t(&mut || {
+            std::hint::black_box(nalgebra::linalg::Schur::try_new(a.clone(), f64::EPSILON, 800).map(|s| s.complex_eigenvalues()));
+        });
+        println!("one radius  {ours:.2} us, nalgebra Schur {theirs:.2} us, ratio {:.2}", ours / theirs);
+    }
+    let b = lmi_blocks(&v.m, &vals, &p);
+    println!("ratio 24x24 {:.2} us", t(&mut || { std::hint::black_box(eig::min_eig_ratio(&b[0].1)); }));
+    let m24 = b[0].1.clone();
+    println!("tridiag 24  {:.2} us", t(&mut || { std::hint::black_box(nalgebra::linalg::SymmetricTridiagonal::new(m24.clone())); }));
+    let (dd, ee) = (vec![2.0; 24], vec![-1.0; 23]);
+    println!("bisect 24   {:.2} us", t(&mut || { std::hint::black_box(eig::extreme_eigenvalues(&dd, &ee)); }));
+}
