@@ -1,14 +1,22 @@
-"""Cost of the per-step work around the solver: ``lmi.verify`` and the parameter → conic-data map.
+"""Cost of the per-step work around the solver: ``lmi.verify`` (Rust and numpy), the parameter → conic-data map,
+and the whole non-solver part of an RCMHHC step.
 
 Problems: the accepted per-step answers of RCMHHC (backend ``clarabel_direct``) along the first
 ``--steps`` samples of the paper scenario (x(0) = 0, ω of eq. 64 on the link-rate channel,
 stiffness 0.8·k̄ then 1.2·k̄ from k = 30), closed on the Rust plant. For each step the bench
 times, in this one process and on one core (CPU time, ``time.process_time``):
 
-* ``lmi.verify`` (batched) against ``lmi._verify_loop.verify_loop`` (the straightforward
-  one-matrix-at-a-time version it replaced), and checks that both decide alike;
+* ``lmi.verify`` with the Rust engine (the default, rust/src/verify) against the numpy engine
+  (``engine="numpy"``, the reference) and against ``lmi._verify_loop.verify_loop`` (the
+  straightforward one-matrix-at-a-time version), and checks that all three decide alike;
 * ``CompiledSDP.conic_data`` (one sparse product per part on the fixed pattern) against
   ``CompiledSDP.conic_data_apply`` (cvxpy's ``apply_parameters``), and checks they are equal.
+
+Then the non-solver part of a step: the committed states of the paper run
+(benches/data/sdp_states.csv, as benches/sdp_bench.py replays them) through ``RCMHHC`` with the
+default ``ipm`` backend, warm; per step the CPU time of ``step`` minus that of the interior-point
+solves in it (``fjms.conic.ConicSolver.solve_data``), with ``lmi.verify`` on the numpy engine
+("before") and on the Rust engine ("after"), alternated ``--rounds`` times in this one process.
 
 Usage::
 
@@ -25,12 +33,16 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import functools  # noqa: E402
+import importlib.util  # noqa: E402
 import subprocess  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from fjms import controllers, lmi, plant  # noqa: E402
+from fjms import conic, controllers, lmi, plant  # noqa: E402
+from fjms.lmi import solve as lmi_solve  # noqa: E402
 from fjms.closed_loop import Scenario  # noqa: E402
 from fjms.lmi._verify_loop import verify_loop  # noqa: E402
 from fjms.model import lft_model  # noqa: E402
@@ -73,21 +85,64 @@ def cpu_per_call(fn, repeats: int) -> float:
     return (time.process_time() - t0) / repeats
 
 
+def _sdp_bench():
+    spec = importlib.util.spec_from_file_location("_sdp_bench", Path(__file__).resolve().parent / "sdp_bench.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def non_solver_times(steps: int, engine: str) -> tuple[np.ndarray, np.ndarray]:
+    """(CPU time of each step, of its non-solver part) [s] over the first ``steps`` committed
+    states of the paper run, ipm backend (warm), ``lmi.verify`` on ``engine``."""
+    sb = _sdp_bench()
+    xs = sb.load_states()["paper"][:steps]
+    ctrl = sb.controller(sb.scenarios()["paper"], "ipm")
+    solver: list[float] = []
+    orig_solve, orig_verify = conic.ConicSolver.solve_data, lmi_solve.verify
+
+    def solve_data(self, *a, **kw):
+        t0 = time.process_time()
+        try:
+            return orig_solve(self, *a, **kw)
+        finally:
+            solver.append(time.process_time() - t0)
+
+    conic.ConicSolver.solve_data = solve_data
+    lmi_solve.verify = functools.partial(lmi.verify, engine=engine)
+    try:
+        ctrl.reset(xs[0])
+        step, non = [], []
+        for x in xs:
+            n0 = len(solver)
+            t0 = time.process_time()
+            ctrl.step(x)
+            dt = time.process_time() - t0
+            step.append(dt)
+            non.append(dt - sum(solver[n0:]))
+    finally:
+        conic.ConicSolver.solve_data, lmi_solve.verify = orig_solve, orig_verify
+    return np.array(step), np.array(non)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=40, help="closed-loop samples of the paper scenario (default 40)")
     ap.add_argument("--repeats", type=int, default=200, help="timed calls per step and variant (default 200)")
+    ap.add_argument("--rounds", type=int, default=3, help="alternated before/after runs of the step loop (default 3)")
     args = ap.parse_args()
     print("load before:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
     dm, probs = collect(args.steps)
     print(f"{len(probs)} accepted per-step answers of {args.steps} samples")
-    t_fast, t_loop, t_map, t_apply = [], [], [], []
+    t_rust, t_fast, t_loop, t_map, t_apply = [], [], [], [], []
     for p in probs:
         kw = dict(kind="rcmhhc", form="reduced", with_56=p["with_56"], data=p["data"])
-        a, b = lmi.verify(dm, p["values"], **kw), verify_loop(dm, p["values"], **kw)
-        if a.passed != b.passed or a.reasons != b.reasons:
-            raise SystemExit(f"verify and verify_loop disagree: {a.reasons} vs {b.reasons}")
-        t_fast.append(cpu_per_call(lambda: lmi.verify(dm, p["values"], **kw), args.repeats))
+        r = lmi.verify(dm, p["values"], engine="rust", **kw)
+        a, b = lmi.verify(dm, p["values"], engine="numpy", **kw), verify_loop(dm, p["values"], **kw)
+        if a.passed != b.passed or a.reasons != b.reasons or r.passed != a.passed:
+            raise SystemExit(f"the verifications disagree: {r.reasons} vs {a.reasons} vs {b.reasons}")
+        t_rust.append(cpu_per_call(lambda: lmi.verify(dm, p["values"], engine="rust", **kw), args.repeats))
+        t_fast.append(cpu_per_call(lambda: lmi.verify(dm, p["values"], engine="numpy", **kw), args.repeats))
         t_loop.append(cpu_per_call(lambda: verify_loop(dm, p["values"], **kw), args.repeats))
         # the conic data of this step's problem in the coordinates it was solved in
         sdp = lmi.get_sdp("rcmhhc", "reduced", p["with_56"])
@@ -102,12 +157,28 @@ def main() -> None:
         t_apply.append(cpu_per_call(comp.conic_data_apply, args.repeats))
     ms = lambda t: 1e3 * float(np.median(t))  # noqa: E731
     p95 = lambda t: 1e3 * float(np.percentile(t, 95))  # noqa: E731
-    print(f"verify (batched)         median {ms(t_fast):.3f} ms, p95 {p95(t_fast):.3f} ms")
-    print(f"verify_loop (before)     median {ms(t_loop):.3f} ms, p95 {p95(t_loop):.3f} ms"
-          f"   ratio {np.median(np.array(t_fast) / np.array(t_loop)):.2f}")
+    print(f"verify, Rust engine      median {ms(t_rust):.3f} ms, p95 {p95(t_rust):.3f} ms"
+          f"   ratio to numpy {np.median(np.array(t_rust) / np.array(t_fast)):.3f}")
+    print(f"verify, numpy engine     median {ms(t_fast):.3f} ms, p95 {p95(t_fast):.3f} ms")
+    print(f"verify_loop              median {ms(t_loop):.3f} ms, p95 {p95(t_loop):.3f} ms"
+          f"   numpy engine / loop {np.median(np.array(t_fast) / np.array(t_loop)):.2f}")
     print(f"conic_data (one product) median {ms(t_map):.3f} ms, p95 {p95(t_map):.3f} ms")
     print(f"apply_parameters (before) median {ms(t_apply):.3f} ms, p95 {p95(t_apply):.3f} ms"
           f"   ratio {np.median(np.array(t_map) / np.array(t_apply)):.3f}")
+    print("load:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
+    runs: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {"numpy": [], "rust": []}
+    for _ in range(max(1, args.rounds)):
+        for engine in ("numpy", "rust"):
+            runs[engine].append(non_solver_times(args.steps, engine))
+    print(f"RCMHHC.step, paper run, {args.steps} steps, ipm warm, CPU time, {args.rounds} alternated rounds:")
+    med = {}
+    for engine, label in (("numpy", "before (verify numpy)"), ("rust", "after (verify Rust)")):
+        step = np.concatenate([r[0] for r in runs[engine]])
+        non = np.concatenate([r[1] for r in runs[engine]])
+        med[engine] = float(np.median(non))
+        print(f"  {label:22s} step median {1e3 * np.median(step):.3f} ms; non-solver median {1e3 * med[engine]:.3f} ms,"
+              f" p90 {1e3 * np.percentile(non, 90):.3f} ms")
+    print(f"  non-solver after/before {med['rust'] / med['numpy']:.3f}")
     print("load after:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
 
 

@@ -411,7 +411,7 @@ def candidates(sol, kind):
 
 
 def test_fast_verify_equals_straightforward_loop(dm, rchc):
-    """lmi.verify (batched eigenvalue problems, cached exact discretisations) returns the same
+    """lmi.verify(engine="numpy") (batched eigenvalue problems, cached exact discretisations) returns the same
     Verification as the one-matrix-at-a-time loop, on real, perturbed and broken candidates."""
     from fjms.lmi._verify_loop import schur_checks_loop, verify_loop
 
@@ -429,7 +429,8 @@ def test_fast_verify_equals_straightforward_loop(dm, rchc):
         for values in candidates(sol, kind):
             for n_grid in (5, 3, 0):
                 kw = dict(kind=kind, form=form, with_56=with_56, data=data, rho_f=rho_f, n_grid=n_grid)
-                assert_same_verification(lmi.verify(dm, values, **kw), verify_loop(dm, values, **kw))
+                # the numpy engine (the Rust one is compared with it in tests/test_verify_rust.py)
+                assert_same_verification(lmi.verify(dm, values, engine="numpy", **kw), verify_loop(dm, values, **kw))
                 n_checked += 1
             n_failed += not verify_loop(dm, values, **kw).passed
     assert n_checked >= 150 and n_failed >= 60  # both outcomes, many reasons

@@ -207,6 +207,29 @@ def test_perturbed_and_failing_candidates_agree(paper_calls):
             "K huge"} <= rejected
 
 
+def test_the_broken_candidates_of_test_lmi_agree():
+    """tests/test_lmi.py's real, perturbed and broken candidates (NaN, 1e300, 1e307 entries, both
+    kinds and forms, three grids): the same decisions; reasons alike up to their numbers, which agree
+    through the reported fields (a finite radius of 1e305 is printed with all its digits)."""
+    import test_lmi as T
+
+    dm = lft_model(disturbance="link_rate").discretize(0.01)
+    x = np.array([0.008, -0.05, -0.006, 0.07, 0.008, -0.05, -0.006, 0.07])
+    cases = [("rchc", "reduced", False, lmi.solve_rchc(dm, T.RHO_F), {"inv_rho54": 1.0 / T.RHO_F}, T.RHO_F)]
+    for ck, form in ((None, "reduced"), (30.0, "paper")):
+        sol = lmi.solve_rcmhhc(dm, x, sigma=1.0, ck=ck, form=form)
+        data = {"x": x, "rho_bound": 2.0 * T.RHO_F, "inv_rho54": 1.0 / T.RHO_F, **({"ck": ck} if ck is not None else {})}
+        cases.append(("rcmhhc", form, ck is not None, sol, data, None))
+    n = 0
+    for kind, form, with_56, sol, data, rho_f in cases:
+        for values in T.candidates(sol, kind):
+            for n_grid in (5, 0):
+                kw = dict(kind=kind, form=form, with_56=with_56, data=data, rho_f=rho_f, n_grid=n_grid)
+                _agree(dm, values, kw)
+                n += 1
+    assert n >= 80
+
+
 def test_blocks_equal_the_formulation(paper_calls):
     """The Rust transcription of the LMIs equals lmi_blocks' numpy side, for both kinds and forms."""
     dmodel = paper_calls[0][0]

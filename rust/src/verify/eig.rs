@@ -120,18 +120,75 @@ pub fn spectral_radius(a: DMatrix<f64>) -> f64 {
     if a.iter().any(|v| !v.is_finite()) {
         return f64::INFINITY;
     }
+    // divided by its largest |entry| (the iteration's squares stay in range for any finite a), the
+    // radius scaled back
+    let amax = a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    if amax == 0.0 {
+        return 0.0;
+    }
     let mut h = vec![0.0; n * n];
     for i in 0..n {
         for j in 0..n {
-            h[i * n + j] = a[(i, j)];
+            h[i * n + j] = a[(i, j)] / amax;
         }
     }
     balance(&mut h, n);
     hessenberg(&mut h, n);
     match hqr(&mut h, n) {
-        Some(r) if r.is_finite() => r,
+        Some(r) if r.is_finite() => r * amax,
         _ => f64::INFINITY,
     }
+}
+
+/// The lower Cholesky factor of the symmetric `a` (lower triangle read), as LAPACK's unblocked
+/// `potrf` decides it: refused only where a pivot is `<= 0`, so a NaN pivot is not refused (numpy's
+/// `cholesky` on OpenBLAS behaves so, and the numpy reference's reasons follow it; the NaN then
+/// fails every later check).
+pub fn cholesky(a: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let n = a.nrows();
+    let mut l = DMatrix::zeros(n, n);
+    for j in 0..n {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if d <= 0.0 {
+            return None;
+        }
+        let ljj = d.sqrt();
+        l[(j, j)] = ljj;
+        for i in (j + 1)..n {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / ljj;
+        }
+    }
+    Some(l)
+}
+
+/// Solves `L Lᵀ y = b` for the factor `l` of [`cholesky`].
+pub fn cholesky_solve(l: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = l.nrows();
+    let mut y = b.clone();
+    for c in 0..y.ncols() {
+        for i in 0..n {
+            let mut s = y[(i, c)];
+            for k in 0..i {
+                s -= l[(i, k)] * y[(k, c)];
+            }
+            y[(i, c)] = s / l[(i, i)];
+        }
+        for i in (0..n).rev() {
+            let mut s = y[(i, c)];
+            for k in (i + 1)..n {
+                s -= l[(k, i)] * y[(k, c)];
+            }
+            y[(i, c)] = s / l[(i, i)];
+        }
+    }
+    y
 }
 
 /// Diagonal similarity scaling by powers of 2 that balances row and column norms (EISPACK balanc).
@@ -450,5 +507,22 @@ mod tests {
         assert!((spectral_radius(j) - 0.5).abs() < 1e-3);
         let r = DMatrix::from_row_slice(2, 2, &[0.0, -2.0, 2.0, 0.0]);
         assert!((spectral_radius(r) - 2.0).abs() < 1e-15);
+        // a huge finite matrix: finite radius, scaled back
+        let big = DMatrix::from_row_slice(2, 2, &[3e306, 0.0, 0.0, -5e306]);
+        assert!((spectral_radius(big) / 5e306 - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn cholesky_refuses_non_positive_pivots_only() {
+        let a = DMatrix::from_row_slice(3, 3, &[4.0, 2.0, 0.4, 2.0, 5.0, 1.0, 0.4, 1.0, 3.0]);
+        let l = cholesky(&a).unwrap();
+        assert!((&l * l.transpose() - &a).abs().max() < 1e-15);
+        let b = DMatrix::from_row_slice(3, 1, &[1.0, -2.0, 0.5]);
+        let y = cholesky_solve(&l, &b);
+        assert!((&a * y - b).abs().max() < 1e-14);
+        let mut c = a.clone();
+        c[(2, 2)] = 0.0;
+        assert!(cholesky(&c).is_none());
+        assert!(cholesky(&DMatrix::from_element(2, 2, f64::NAN)).is_some());
     }
 }

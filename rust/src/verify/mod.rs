@@ -6,7 +6,8 @@
 //!
 //! The checks, in the order their reasons are reported:
 //!
-//! 1. N ≻ 0 (Cholesky of ½(N + Nᵀ)), T_c > 0, V_c > 0 (paper form);
+//! 1. N ≻ 0 (Cholesky of ½(N + Nᵀ), a pivot ≤ 0 refuses it, as numpy's `cholesky` decides),
+//!    T_c > 0, V_c > 0 (paper form);
 //! 2. every LMI ⪰ 0 as λ_min(M)/‖M‖₂ ≥ −[`MIN_EIG_REL_TOL`] in the physical coordinates, and again
 //!    after the congruence x = L x̃ with L = chol(N) (Ñ ≈ I, channel scales s balancing
 //!    ‖L⁻¹E1‖ and ‖F1 L‖) — only where N ≻ 0;
@@ -435,7 +436,8 @@ impl Verifier {
         let v = self.values(c, d);
         let nsym = &v.n;
         let n_finite = nsym.iter().all(|x| x.is_finite());
-        let chol = if n_finite { Cholesky::new(nsym.clone()) } else { None };
+        // as numpy's cholesky decides it (a NaN pivot is not refused): the reasons then read alike
+        let chol = eig::cholesky(nsym);
         let n_pd = chol.is_some();
         if !n_pd {
             reasons.push("N not positive definite".to_string());
@@ -458,7 +460,7 @@ impl Verifier {
             }
         }
         let mut worst_scaled = f64::NEG_INFINITY;
-        if n_pd {
+        if n_pd && n_finite {
             match self.scaled(&v) {
                 Ok((ms, vs)) => {
                     let per_s = self.min_eigs(&ms, &vs, p);
@@ -479,7 +481,8 @@ impl Verifier {
                 reasons.push(format!("rho = {} > rho_f(1+sigma) = {} (60)", pyfmt::g(rho, 6), pyfmt::g(rb, 6)));
             }
             if let (Some(ch), Some(x)) = (&chol, &d.x) {
-                let xnx = x.dot(&ch.solve(x));
+                let xc = DMatrix::from_column_slice(n, 1, x.as_slice());
+                let xnx = x.dot(&eig::cholesky_solve(ch, &xc).column(0));
                 let slack = 1e-9 * rb;
                 if !(xnx <= rho + 1e-6 * rho.abs().max(xnx) + slack) {
                     reasons.push(format!("(55): x'N^-1x = {} > rho = {}", pyfmt::g(xnx, 6), pyfmt::g(rho, 6)));
@@ -494,7 +497,7 @@ impl Verifier {
         }
         let k = match (&c.k, &chol) {
             (Some(k), _) => k.clone(),
-            (None, Some(ch)) => ch.solve(&c.r.transpose()).transpose(),
+            (None, Some(ch)) => eig::cholesky_solve(ch, &c.r.transpose()).transpose(),
             (None, None) => DMatrix::from_element(nu, n, f64::NAN),
         };
         let mut zinf = None;
