@@ -5,7 +5,7 @@
 //! Both refuse nothing: a matrix that is not finite, or a Schur iteration that does not converge,
 //! gives the value that fails the check (−∞ for λ_min/‖M‖₂, +∞ for a spectral radius).
 
-use nalgebra::linalg::SymmetricTridiagonal;
+use nalgebra::linalg::{Schur, SymmetricTridiagonal};
 use nalgebra::DMatrix;
 
 /// `λ_min(M) / ‖M‖₂` of the symmetric `M` (lower triangle read), with ‖M‖₂ = max |λ|; `0` for
@@ -106,8 +106,9 @@ pub(crate) fn extreme_eigenvalues(d: &[f64], e: &[f64]) -> (f64, f64) {
     (kth(1), kth(n))
 }
 
-/// max |λ| of the square matrix `a`; `+∞` if an entry is not finite or the QR iteration does not
-/// converge (30 iterations per eigenvalue, as EISPACK's `hqr`): never stable.
+/// max |λ| of the square matrix `a`; `+∞` if an entry is not finite or neither the QR iteration
+/// below (30·max(10, n) iterations per eigenvalue, exceptional shifts every 10) nor nalgebra's
+/// real Schur decomposition (1000·n iterations) converges: never stable.
 ///
 /// Eigenvalues only, on one row-major work array: balancing (EISPACK `balanc`), reduction to upper
 /// Hessenberg form by stabilised elementary similarity transformations (`elmhes`), then the
@@ -136,7 +137,19 @@ pub fn spectral_radius(a: DMatrix<f64>) -> f64 {
     hessenberg(&mut h, n);
     match hqr(&mut h, n) {
         Some(r) if r.is_finite() => r * amax,
-        _ => f64::INFINITY,
+        // rare slow convergence (one LFT closed loop of the benches' 350 steps): nalgebra's real
+        // Schur decomposition, itself bounded
+        _ => match Schur::try_new(a / amax, f64::EPSILON, 1000 * n) {
+            Some(sch) => {
+                let r = sch.complex_eigenvalues().iter().fold(0.0_f64, |m, z| m.max(z.norm()));
+                if r.is_finite() {
+                    r * amax
+                } else {
+                    f64::INFINITY
+                }
+            }
+            None => f64::INFINITY,
+        },
     }
 }
 
@@ -280,7 +293,7 @@ fn hessenberg(a: &mut [f64], n: usize) {
 }
 
 /// max |λ| of the upper Hessenberg `a` (destroyed) by EISPACK's hqr; None if an eigenvalue needs
-/// more than 30 iterations.
+/// more than 30·max(10, n) iterations.
 fn hqr(a: &mut [f64], n: usize) -> Option<f64> {
     // 1-based indexing as in the original, a(i, j) = a[(i-1) n + j-1]
     let ix = |i: usize, j: usize| (i - 1) * n + (j - 1);
@@ -333,10 +346,10 @@ fn hqr(a: &mut [f64], n: usize) -> Option<f64> {
                 nn -= 2;
                 break;
             }
-            if its == 30 {
+            if its == 30 * n.max(10) {
                 return None;
             }
-            if its == 10 || its == 20 {
+            if its > 0 && its % 10 == 0 {
                 t += x;
                 for i in 1..=nn {
                     a[ix(i, i)] -= x;
