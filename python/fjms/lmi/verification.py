@@ -440,9 +440,11 @@ def verify(
     -------
     Verification
 
-    Cost (``python3 benches/verify_bench.py``, the per-step answers of the paper scenario, one
-    process, CPU time): the numpy engine 1.0-1.1 ms per candidate (about 0.3 ms of it LAPACK's
-    ``eigvals`` of the 29 closed loops); the Rust engine, see its bench line and README.
+    Cost (``python3 benches/verify_bench.py``, the 40 per-step answers of the paper scenario, one
+    process, CPU time): the Rust engine takes 0.24-0.25 of the numpy engine's time (median of the
+    per-candidate ratios; 1.29-1.30 ms against 5.17-5.28 ms at machine load 4.6-5, where the numpy
+    engine was measured at 1.0-1.1 ms on a quiet machine). Of a Rust call, about 0.15-0.25 ms
+    (at that load) is this function's Python side (argument checks, conversion, the result).
     The numpy engine batches the eigenvalue problems (one ``eigvals`` for the 29 closed loops, one
     ``eigvalsh`` per LMI size for both coordinate sets, evaluated by one stacked
     :func:`lmi_blocks`) and stacks the exact discretisations once per dmodel; its checks,
