@@ -1,0 +1,541 @@
+//! The eigenvalue kernels of the verification: extreme eigenvalues of a symmetric matrix
+//! (Householder tridiagonalisation, then Sturm-sequence bisection, which always terminates) and
+//! the spectral radius of a general square matrix (real Schur form, bounded iterations).
+//!
+//! Both refuse nothing: a matrix that is not finite, or a Schur iteration that does not converge,
+//! gives the value that fails the check (−∞ for λ_min/‖M‖₂, +∞ for a spectral radius).
+
+use nalgebra::linalg::{Schur, SymmetricTridiagonal};
+use nalgebra::DMatrix;
+
+/// `λ_min(M) / ‖M‖₂` of the symmetric `M` (lower triangle read), with ‖M‖₂ = max |λ|; `0` for
+/// `M = 0`; `−∞` if an entry is not finite.
+///
+/// The ratio does not depend on the scale of `M`, so `M` is divided by its largest |entry| first
+/// (no overflow in the Householder reflections, for any finite `M`).
+pub fn min_eig_ratio(m: &DMatrix<f64>) -> f64 {
+    let n = m.nrows();
+    if n == 0 {
+        return 0.0;
+    }
+    if m.iter().any(|v| !v.is_finite()) {
+        return f64::NEG_INFINITY;
+    }
+    let amax = m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+    if amax == 0.0 {
+        return 0.0;
+    }
+    if n == 1 {
+        return m[(0, 0)] / m[(0, 0)].abs();
+    }
+    let scaled = m / amax;
+    let tri = SymmetricTridiagonal::new(scaled);
+    let d: Vec<f64> = tri.diagonal().iter().copied().collect();
+    let e: Vec<f64> = tri.off_diagonal().iter().copied().collect();
+    if d.iter().chain(e.iter()).any(|v| !v.is_finite()) {
+        return f64::NEG_INFINITY; // cannot happen for |entries| <= 1; never a pass
+    }
+    let (lo, hi) = extreme_eigenvalues(&d, &e);
+    let nrm = lo.abs().max(hi.abs());
+    if nrm > 0.0 {
+        lo / nrm
+    } else {
+        0.0
+    }
+}
+
+/// Number of eigenvalues of the symmetric tridiagonal `T(d, e)` that are `< x` (Sturm count by
+/// the pivots of the LDLᵀ factorisation of `T − x I`; a zero pivot is replaced by `−pivmin`).
+fn count_below(d: &[f64], e2: &[f64], x: f64, pivmin: f64) -> usize {
+    let mut count = 0;
+    let mut q = d[0] - x;
+    if q.abs() < pivmin {
+        q = -pivmin;
+    }
+    if q < 0.0 {
+        count += 1;
+    }
+    for i in 1..d.len() {
+        q = d[i] - x - e2[i - 1] / q;
+        if q.abs() < pivmin {
+            q = -pivmin;
+        }
+        if q < 0.0 {
+            count += 1;
+        }
+    }
+    count
+}
+
+/// (λ_min, λ_max) of the symmetric tridiagonal matrix with diagonal `d` (n ≥ 1) and off-diagonal
+/// `e` (n − 1), by bisection on Gershgorin's interval to an absolute width of ≈ 2 ε ‖T‖.
+pub(crate) fn extreme_eigenvalues(d: &[f64], e: &[f64]) -> (f64, f64) {
+    let n = d.len();
+    let e2: Vec<f64> = e.iter().map(|v| v * v).collect();
+    let mut glo = f64::INFINITY;
+    let mut ghi = f64::NEG_INFINITY;
+    for i in 0..n {
+        let r = if i > 0 { e[i - 1].abs() } else { 0.0 } + if i + 1 < n { e[i].abs() } else { 0.0 };
+        glo = glo.min(d[i] - r);
+        ghi = ghi.max(d[i] + r);
+    }
+    let tnorm = glo.abs().max(ghi.abs());
+    let pivmin = f64::MIN_POSITIVE * e2.iter().fold(1.0_f64, |a, v| a.max(*v));
+    let width = 2.0 * f64::EPSILON * tnorm + pivmin;
+    let glo = glo - width;
+    let ghi = ghi + width;
+    // the k-th smallest eigenvalue (k = 1 or n): smallest x with count_below(x) >= k
+    let kth = |k: usize| {
+        let (mut lo, mut hi) = (glo, ghi);
+        for _ in 0..200 {
+            if hi - lo <= width {
+                break;
+            }
+            let mid = 0.5 * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            if count_below(d, &e2, mid, pivmin) >= k {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    };
+    (kth(1), kth(n))
+}
+
+/// max |λ| of the square matrix `a`; `+∞` if an entry is not finite or neither the QR iteration
+/// below (30·max(10, n) iterations per eigenvalue, exceptional shifts every 10) nor nalgebra's
+/// real Schur decomposition (1000·n iterations) converges: never stable.
+///
+/// Eigenvalues only, on one row-major work array: balancing (EISPACK `balanc`), reduction to upper
+/// Hessenberg form by stabilised elementary similarity transformations (`elmhes`), then the
+/// Francis double-shift QR iteration without accumulating transformations (`hqr`).
+pub fn spectral_radius(a: DMatrix<f64>) -> f64 {
+    let n = a.nrows();
+    if n == 0 {
+        return 0.0;
+    }
+    if a.iter().any(|v| !v.is_finite()) {
+        return f64::INFINITY;
+    }
+    // divided by its largest |entry| (the iteration's squares stay in range for any finite a), the
+    // radius scaled back
+    let amax = a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    if amax == 0.0 {
+        return 0.0;
+    }
+    let mut h = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            h[i * n + j] = a[(i, j)] / amax;
+        }
+    }
+    balance(&mut h, n);
+    hessenberg(&mut h, n);
+    match hqr(&mut h, n) {
+        Some(r) if r.is_finite() => r * amax,
+        // rare slow convergence (one LFT closed loop of the benches' 350 steps): nalgebra's real
+        // Schur decomposition, itself bounded
+        _ => match Schur::try_new(a / amax, f64::EPSILON, 1000 * n) {
+            Some(sch) => {
+                let r = sch.complex_eigenvalues().iter().fold(0.0_f64, |m, z| m.max(z.norm()));
+                if r.is_finite() {
+                    r * amax
+                } else {
+                    f64::INFINITY
+                }
+            }
+            None => f64::INFINITY,
+        },
+    }
+}
+
+/// The lower Cholesky factor of the symmetric `a` (lower triangle read), as LAPACK's unblocked
+/// `potrf` decides it: refused only where a pivot is `<= 0`, so a NaN pivot is not refused (numpy's
+/// `cholesky` on OpenBLAS behaves so, and the numpy reference's reasons follow it; the NaN then
+/// fails every later check).
+pub fn cholesky(a: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let n = a.nrows();
+    let mut l = DMatrix::zeros(n, n);
+    for j in 0..n {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if d <= 0.0 {
+            return None;
+        }
+        let ljj = d.sqrt();
+        l[(j, j)] = ljj;
+        for i in (j + 1)..n {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / ljj;
+        }
+    }
+    Some(l)
+}
+
+/// Solves `L Lᵀ y = b` for the factor `l` of [`cholesky`].
+pub fn cholesky_solve(l: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = l.nrows();
+    let mut y = b.clone();
+    for c in 0..y.ncols() {
+        for i in 0..n {
+            let mut s = y[(i, c)];
+            for k in 0..i {
+                s -= l[(i, k)] * y[(k, c)];
+            }
+            y[(i, c)] = s / l[(i, i)];
+        }
+        for i in (0..n).rev() {
+            let mut s = y[(i, c)];
+            for k in (i + 1)..n {
+                s -= l[(k, i)] * y[(k, c)];
+            }
+            y[(i, c)] = s / l[(i, i)];
+        }
+    }
+    y
+}
+
+/// Diagonal similarity scaling by powers of 2 that balances row and column norms (EISPACK balanc).
+fn balance(a: &mut [f64], n: usize) {
+    const RADIX: f64 = 2.0;
+    let sqrdx = RADIX * RADIX;
+    let mut done = false;
+    let mut sweeps = 0;
+    while !done && sweeps < 100 {
+        sweeps += 1;
+        done = true;
+        for i in 0..n {
+            let (mut r, mut c) = (0.0_f64, 0.0_f64);
+            for j in 0..n {
+                if j != i {
+                    c += a[j * n + i].abs();
+                    r += a[i * n + j].abs();
+                }
+            }
+            if c != 0.0 && r != 0.0 {
+                let mut g = r / RADIX;
+                let mut f = 1.0;
+                let s = c + r;
+                while c < g {
+                    f *= RADIX;
+                    c *= sqrdx;
+                }
+                g = r * RADIX;
+                while c > g {
+                    f /= RADIX;
+                    c /= sqrdx;
+                }
+                if (c + r) / f < 0.95 * s {
+                    done = false;
+                    let g = 1.0 / f;
+                    for j in 0..n {
+                        a[i * n + j] *= g;
+                    }
+                    for j in 0..n {
+                        a[j * n + i] *= f;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Upper Hessenberg form by Gaussian elimination with partial pivoting (EISPACK elmhes); the
+/// entries below the subdiagonal are set to zero.
+fn hessenberg(a: &mut [f64], n: usize) {
+    for m in 1..n.saturating_sub(1) {
+        let mut x = 0.0_f64;
+        let mut i = m;
+        for j in m..n {
+            if a[j * n + m - 1].abs() > x.abs() {
+                x = a[j * n + m - 1];
+                i = j;
+            }
+        }
+        if i != m {
+            for j in (m - 1)..n {
+                a.swap(i * n + j, m * n + j);
+            }
+            for j in 0..n {
+                a.swap(j * n + i, j * n + m);
+            }
+        }
+        if x != 0.0 {
+            for i in (m + 1)..n {
+                let mut y = a[i * n + m - 1];
+                if y != 0.0 {
+                    y /= x;
+                    a[i * n + m - 1] = y;
+                    for j in m..n {
+                        a[i * n + j] -= y * a[m * n + j];
+                    }
+                    for j in 0..n {
+                        a[j * n + m] += y * a[j * n + i];
+                    }
+                }
+            }
+        }
+    }
+    for i in 2..n {
+        for j in 0..(i - 1) {
+            a[i * n + j] = 0.0;
+        }
+    }
+}
+
+/// max |λ| of the upper Hessenberg `a` (destroyed) by EISPACK's hqr; None if an eigenvalue needs
+/// more than 30·max(10, n) iterations.
+fn hqr(a: &mut [f64], n: usize) -> Option<f64> {
+    // 1-based indexing as in the original, a(i, j) = a[(i-1) n + j-1]
+    let ix = |i: usize, j: usize| (i - 1) * n + (j - 1);
+    let mut anorm = 0.0_f64;
+    for i in 1..=n {
+        for j in i.saturating_sub(1).max(1)..=n {
+            anorm += a[ix(i, j)].abs();
+        }
+    }
+    let mut radius = 0.0_f64;
+    let mut nn = n;
+    let mut t = 0.0_f64;
+    let sign = |a: f64, b: f64| if b >= 0.0 { a.abs() } else { -a.abs() };
+    while nn >= 1 {
+        let mut its = 0;
+        loop {
+            let mut l = nn;
+            while l >= 2 {
+                let mut s = a[ix(l - 1, l - 1)].abs() + a[ix(l, l)].abs();
+                if s == 0.0 {
+                    s = anorm;
+                }
+                if a[ix(l, l - 1)].abs() + s == s {
+                    a[ix(l, l - 1)] = 0.0;
+                    break;
+                }
+                l -= 1;
+            }
+            let mut x = a[ix(nn, nn)];
+            if l == nn {
+                radius = radius.max((x + t).abs());
+                nn -= 1;
+                break;
+            }
+            let mut y = a[ix(nn - 1, nn - 1)];
+            let mut w = a[ix(nn, nn - 1)] * a[ix(nn - 1, nn)];
+            if l == nn - 1 {
+                let p = 0.5 * (y - x);
+                let q = p * p + w;
+                let z = q.abs().sqrt();
+                x += t;
+                if q >= 0.0 {
+                    let z = p + sign(z, p);
+                    let w1 = x + z;
+                    let w2 = if z != 0.0 { x - w / z } else { w1 };
+                    radius = radius.max(w1.abs()).max(w2.abs());
+                } else {
+                    radius = radius.max((x + p).hypot(z));
+                }
+                nn -= 2;
+                break;
+            }
+            if its == 30 * n.max(10) {
+                return None;
+            }
+            if its > 0 && its % 10 == 0 {
+                t += x;
+                for i in 1..=nn {
+                    a[ix(i, i)] -= x;
+                }
+                let s = a[ix(nn, nn - 1)].abs() + a[ix(nn - 1, nn - 2)].abs();
+                x = 0.75 * s;
+                y = x;
+                w = -0.4375 * s * s;
+            }
+            its += 1;
+            let mut m = nn - 2;
+            let (mut p, mut q, mut r);
+            loop {
+                let z = a[ix(m, m)];
+                let r0 = x - z;
+                let s0 = y - z;
+                p = (r0 * s0 - w) / a[ix(m + 1, m)] + a[ix(m, m + 1)];
+                q = a[ix(m + 1, m + 1)] - z - r0 - s0;
+                r = a[ix(m + 2, m + 1)];
+                let s = p.abs() + q.abs() + r.abs();
+                p /= s;
+                q /= s;
+                r /= s;
+                if m == l {
+                    break;
+                }
+                let u = a[ix(m, m - 1)].abs() * (q.abs() + r.abs());
+                let v = p.abs() * (a[ix(m - 1, m - 1)].abs() + z.abs() + a[ix(m + 1, m + 1)].abs());
+                if u + v == v {
+                    break;
+                }
+                m -= 1;
+            }
+            for i in (m + 2)..=nn {
+                a[ix(i, i - 2)] = 0.0;
+                if i != m + 2 {
+                    a[ix(i, i - 3)] = 0.0;
+                }
+            }
+            let mut k = m;
+            while k < nn {
+                if k != m {
+                    p = a[ix(k, k - 1)];
+                    q = a[ix(k + 1, k - 1)];
+                    r = if k != nn - 1 { a[ix(k + 2, k - 1)] } else { 0.0 };
+                    x = p.abs() + q.abs() + r.abs();
+                    if x != 0.0 {
+                        p /= x;
+                        q /= x;
+                        r /= x;
+                    }
+                }
+                let s = sign((p * p + q * q + r * r).sqrt(), p);
+                if s != 0.0 {
+                    if k == m {
+                        if l != m {
+                            a[ix(k, k - 1)] = -a[ix(k, k - 1)];
+                        }
+                    } else {
+                        a[ix(k, k - 1)] = -s * x;
+                    }
+                    p += s;
+                    x = p / s;
+                    y = q / s;
+                    let z = r / s;
+                    q /= p;
+                    r /= p;
+                    for j in k..=nn {
+                        let mut pp = a[ix(k, j)] + q * a[ix(k + 1, j)];
+                        if k != nn - 1 {
+                            pp += r * a[ix(k + 2, j)];
+                            a[ix(k + 2, j)] -= pp * z;
+                        }
+                        a[ix(k + 1, j)] -= pp * y;
+                        a[ix(k, j)] -= pp * x;
+                    }
+                    let mmin = if nn < k + 3 { nn } else { k + 3 };
+                    for i in l..=mmin {
+                        let mut pp = x * a[ix(i, k)] + y * a[ix(i, k + 1)];
+                        if k != nn - 1 {
+                            pp += z * a[ix(i, k + 2)];
+                            a[ix(i, k + 2)] -= pp * r;
+                        }
+                        a[ix(i, k + 1)] -= pp * q;
+                        a[ix(i, k)] -= pp;
+                    }
+                }
+                k += 1;
+            }
+            if l >= nn - 1 {
+                break; // cannot happen: l < nn - 1 here; kept as the original's loop condition
+            }
+        }
+    }
+    Some(radius)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn min_eig_ratio_of_diagonal_and_rotated_matrices() {
+        let m = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![3.0, -0.5, 2.0, 7.0]));
+        assert!((min_eig_ratio(&m) - (-0.5 / 7.0)).abs() < 1e-15);
+        // Q diag Qᵀ with a Householder Q: same eigenvalues
+        let v = nalgebra::DVector::from_vec(vec![1.0, 2.0, -1.0, 0.5]);
+        let q: DMatrix<f64> = DMatrix::identity(4, 4) - (&v * v.transpose()) * (2.0 / v.norm_squared());
+        let r = &q * &m * q.transpose();
+        assert!((min_eig_ratio(&r) - (-0.5 / 7.0)).abs() < 1e-14);
+        let big = &r * 1e300;
+        assert!((min_eig_ratio(&big) - (-0.5 / 7.0)).abs() < 1e-14);
+        assert_eq!(min_eig_ratio(&DMatrix::zeros(3, 3)), 0.0);
+        let mut bad = r.clone();
+        bad[(1, 1)] = f64::NAN;
+        assert_eq!(min_eig_ratio(&bad), f64::NEG_INFINITY);
+        assert_eq!(min_eig_ratio(&DMatrix::from_element(1, 1, -2.0)), -1.0);
+    }
+
+    #[test]
+    fn extreme_eigenvalues_of_a_known_tridiagonal() {
+        // tridiag(-1, 2, -1) of order n: 2 - 2 cos(kπ/(n+1))
+        let n = 24;
+        let d = vec![2.0; n];
+        let e = vec![-1.0; n - 1];
+        let (lo, hi) = extreme_eigenvalues(&d, &e);
+        let pi = std::f64::consts::PI;
+        assert!((lo - (2.0 - 2.0 * (pi / (n as f64 + 1.0)).cos())).abs() < 1e-14);
+        assert!((hi - (2.0 - 2.0 * (n as f64 * pi / (n as f64 + 1.0)).cos())).abs() < 1e-14);
+    }
+
+    #[test]
+    fn spectral_radius_of_rotations_and_bad_input() {
+        let c = 0.3_f64.cos() * 0.9;
+        let s = 0.3_f64.sin() * 0.9;
+        let a = DMatrix::from_row_slice(3, 3, &[c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 0.5]);
+        assert!((spectral_radius(a) - 0.9).abs() < 1e-15);
+        let mut b = DMatrix::<f64>::identity(2, 2);
+        b[(0, 1)] = f64::INFINITY;
+        assert_eq!(spectral_radius(b), f64::INFINITY);
+        assert_eq!(spectral_radius(DMatrix::zeros(0, 0)), 0.0);
+        assert_eq!(spectral_radius(DMatrix::from_element(1, 1, -0.7)), 0.7);
+    }
+
+    #[test]
+    fn spectral_radius_agrees_with_nalgebra_schur_on_many_matrices() {
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for n in 1..=12 {
+            for scale in [1e-3, 1.0, 1e3] {
+                let a = DMatrix::from_fn(n, n, |_, _| rnd() * scale);
+                let want = nalgebra::linalg::Schur::new(a.clone())
+                    .complex_eigenvalues()
+                    .iter()
+                    .fold(0.0_f64, |m, z| m.max(z.norm()));
+                let got = spectral_radius(a);
+                assert!((got - want).abs() <= 1e-12 * want.max(1e-300), "{n} {scale}: {got} {want}");
+            }
+        }
+        // a Jordan-like block and a rotation with a zero diagonal
+        let mut j = DMatrix::<f64>::identity(4, 4) * 0.5;
+        for i in 0..3 {
+            j[(i, i + 1)] = 1.0;
+        }
+        assert!((spectral_radius(j) - 0.5).abs() < 1e-3);
+        let r = DMatrix::from_row_slice(2, 2, &[0.0, -2.0, 2.0, 0.0]);
+        assert!((spectral_radius(r) - 2.0).abs() < 1e-15);
+        // a huge finite matrix: finite radius, scaled back
+        let big = DMatrix::from_row_slice(2, 2, &[3e306, 0.0, 0.0, -5e306]);
+        assert!((spectral_radius(big) / 5e306 - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn cholesky_refuses_non_positive_pivots_only() {
+        let a = DMatrix::from_row_slice(3, 3, &[4.0, 2.0, 0.4, 2.0, 5.0, 1.0, 0.4, 1.0, 3.0]);
+        let l = cholesky(&a).unwrap();
+        assert!((&l * l.transpose() - &a).abs().max() < 1e-15);
+        let b = DMatrix::from_row_slice(3, 1, &[1.0, -2.0, 0.5]);
+        let y = cholesky_solve(&l, &b);
+        assert!((&a * y - b).abs().max() < 1e-14);
+        let mut c = a.clone();
+        c[(2, 2)] = 0.0;
+        assert!(cholesky(&c).is_none());
+        assert!(cholesky(&DMatrix::from_element(2, 2, f64::NAN)).is_some());
+    }
+}
