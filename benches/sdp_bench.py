@@ -186,10 +186,11 @@ def flop_estimate(solver: conic.ConicSolver) -> np.ndarray:
       T = G_j P on those rows (2·2·e_j·k), the upper triangle of Y = P T (2·r_j·k(k+1)/2), the inner
       products ⟨G_i, Y⟩ over i ≤ j (2·e_i); the orthant: 2 per pair of entries in a row;
     * Cholesky of the n×n Schur complement: n³/3;
-    * NT scaling per PSD block: two Cholesky factorisations (2·k³/3), three k×k products (6k³), an
-      SVD with both factors (≈ 22k³, Golub–Kahan);
-    * solves: ≈ 25 applications of W⁻ᵀ or W⁻¹ per iteration (two k×k products each, 4k³) and as many
-      products with A or Aᵀ (2·nnz);
+    * NT scaling per PSD block: two Cholesky factorisations (2·k³/3), three k×k products (6k³), the
+      one-sided Jacobi SVD of cones/psd.rs (U and Λ only: ≈ 7.5 sweeps of k(k−1)/2 rotations of two
+      rows, 6k flops each, measured 7–9 sweeps on the 24×24 block);
+    * solves: ≈ 25 applications of W⁻ᵀ or W⁻¹ per iteration (a k×k product and the upper triangle of
+      a second one, 3k³) and as many products with A or Aᵀ (2·nnz);
     * step lengths: four symmetric eigenvalue problems per block (tridiagonal reduction 4k³/3).
     """
     m, n = solver.shape
@@ -219,8 +220,8 @@ def flop_estimate(solver: conic.ConicSolver) -> np.ndarray:
             e = np.array([t[0] for t in ent], float)
             rr = np.array([t[1] for t in ent], float)
             schur += float(np.sum(4 * e * k + rr * k * (k + 1)) + np.sum(2 * np.cumsum(e)))
-            scal += 2 * k ** 3 / 3 + 6 * k ** 3 + 22 * k ** 3
-            solves += 25 * 4 * k ** 3
+            scal += 2 * k ** 3 / 3 + 6 * k ** 3 + 7.5 * (k * (k - 1) / 2) * 6 * k
+            solves += 25 * 3 * k ** 3
             steps += 4 * 4 * k ** 3 / 3
         off += rows
     solves += 25 * 2 * solver.nnz
