@@ -35,6 +35,8 @@ from hypothesis import strategies as st
 from fjms import conic
 from fjms.errors import ParameterError, ShapeError
 
+from cone_algebra import blocks, cone_rows, ninf, rand_orth, smat, svec  # noqa: F401
+
 SQRT2 = math.sqrt(2.0)
 SEED = 20261216
 
@@ -51,36 +53,6 @@ N_INFEASIBLE_SLOW = 400
 # cone algebra (numpy only)
 
 
-def svec(M: np.ndarray) -> np.ndarray:
-    """Clarabel's triangle vector of the symmetric ``M``."""
-    k = M.shape[0]
-    W = M * SQRT2
-    W[np.diag_indices(k)] = np.diag(M)
-    return W[np.tril_indices(k)]
-
-
-def smat(v: np.ndarray, k: int) -> np.ndarray:
-    """Inverse of :func:`svec`."""
-    L = np.zeros((k, k))
-    L[np.tril_indices(k)] = v
-    M = (L + L.T) / SQRT2
-    M[np.diag_indices(k)] = np.diag(L)
-    return M
-
-
-def cone_rows(cones) -> int:
-    return sum(n if kind == "l" else n * (n + 1) // 2 for kind, n in cones)
-
-
-def blocks(v: np.ndarray, cones):
-    """``(kind, order, block)`` per cone; PSD blocks as symmetric matrices."""
-    o = 0
-    for kind, n in cones:
-        d = n if kind == "l" else n * (n + 1) // 2
-        yield kind, n, (v[o:o + d] if kind == "l" else smat(v[o:o + d], n))
-        o += d
-
-
 def cone_violation(v: np.ndarray, cones) -> float:
     """``max(0, −min)`` over the orthant entries and the PSD blocks' smallest eigenvalues."""
     worst = 0.0
@@ -92,11 +64,6 @@ def cone_violation(v: np.ndarray, cones) -> float:
 
 def orthant_min(v: np.ndarray, cones) -> float:
     return min((float(np.min(blk)) for kind, _, blk in blocks(v, cones) if kind == "l"), default=0.0)
-
-
-def rand_orth(rng: np.random.Generator, k: int) -> np.ndarray:
-    Q, R = np.linalg.qr(rng.standard_normal((k, k)))
-    return Q * np.sign(np.diag(R))
 
 
 def interior_point(rng: np.random.Generator, cones) -> np.ndarray:
@@ -234,10 +201,6 @@ def clarabel_solve(q, A, b, cones, tight: bool = True):
 
 def rel(a: float, b: float) -> float:
     return abs(a - b) / max(1.0, abs(b))
-
-
-def ninf(v) -> float:
-    return float(np.max(np.abs(v))) if np.size(v) else 0.0
 
 
 # --------------------------------------------------------------------------------------------

@@ -48,6 +48,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from cone_algebra import blocks, cone_rows, ninf, rand_orth, smat, svec  # noqa: F401
 from fjms import conic
 
 SQRT2 = math.sqrt(2.0)
@@ -74,49 +75,12 @@ K_LARGE = [-100, -50, -30, -20, -15, 15, 20, 30, 50, 100]
 # cone algebra (numpy only)
 
 
-def svec(M: np.ndarray) -> np.ndarray:
-    """Clarabel's triangle vector of the symmetric ``M`` (upper triangle by columns, off-diagonal × √2)."""
-    k = M.shape[0]
-    W = M * SQRT2
-    W[np.diag_indices(k)] = np.diag(M)
-    return W[np.tril_indices(k)]
-
-
-def smat(v: np.ndarray, k: int) -> np.ndarray:
-    L = np.zeros((k, k))
-    L[np.tril_indices(k)] = v
-    M = (L + L.T) / SQRT2
-    M[np.diag_indices(k)] = np.diag(L)
-    return M
-
-
-def cone_rows(cones) -> int:
-    return sum(n if kind == "l" else n * (n + 1) // 2 for kind, n in cones)
-
-
-def blocks(v: np.ndarray, cones):
-    o = 0
-    for kind, n in cones:
-        d = n if kind == "l" else n * (n + 1) // 2
-        yield kind, n, (np.asarray(v[o:o + d]) if kind == "l" else smat(v[o:o + d], n))
-        o += d
-
-
 def cone_min(v: np.ndarray, cones) -> float:
     """Smallest orthant entry / PSD eigenvalue of ``v`` (≥ 0 iff ``v ∈ K``; K is self-dual)."""
     lo = math.inf
     for kind, _, blk in blocks(v, cones):
         lo = min(lo, float(np.min(blk)) if kind == "l" else float(np.linalg.eigvalsh(blk)[0]))
     return lo
-
-
-def ninf(v) -> float:
-    return float(np.max(np.abs(v))) if np.size(v) else 0.0
-
-
-def rand_orth(rng: np.random.Generator, k: int) -> np.ndarray:
-    Q, R = np.linalg.qr(rng.standard_normal((k, k)))
-    return Q * np.sign(np.diag(R))
 
 
 def interior_point(rng: np.random.Generator, cones) -> np.ndarray:

@@ -301,17 +301,27 @@ pub fn min_eigenvalue(n: usize, a: &[f64], work: &mut [f64]) -> f64 {
 
 /// Householder tridiagonalisation of the symmetric row-major `m` (destroyed): diagonal `d`,
 /// sub-diagonal `e[1..n]` (`e[i]` couples `d[i-1]` and `d[i]`; `e[0] = 0`).
+fn tridiagonalize(n: usize, m: &mut [f64], d: &mut [f64], e: &mut [f64]) {
+    tridiagonalize_with(n, m, d, e, |x, y| x.iter().zip(y).map(|(a, b)| a * b).sum());
+}
+
+/// [`tridiagonalize`] with the dot product given (the cones pass a vectorised one).
 ///
 /// Top down on the full symmetric matrix (both triangles kept), so that the matrix–vector product
 /// and the rank-2 update of each step run along contiguous rows; `d` is the work vector `p` of
 /// the current step until the end.
-fn tridiagonalize(n: usize, m: &mut [f64], d: &mut [f64], e: &mut [f64]) {
+#[inline(always)]
+pub(crate) fn tridiagonalize_with(n: usize, m: &mut [f64], d: &mut [f64], e: &mut [f64], dot: impl Fn(&[f64], &[f64]) -> f64) {
     e[0] = 0.0;
     for i in 0..n.saturating_sub(1) {
         let s = i + 1; // the trailing block is m[s.., s..]; the Householder vector acts on rows s..
         let len = n - s;
         // x = m[i, s..] (= the column below the diagonal)
-        let xnorm = m[i * n + s..(i + 1) * n].iter().map(|x| x * x).sum::<f64>().sqrt();
+        let xnorm = {
+            let x = &m[i * n + s..(i + 1) * n];
+            dot(x, x)
+        }
+        .sqrt();
         if len == 1 || xnorm == 0.0 {
             e[s] = m[i * n + s];
             continue;
@@ -321,26 +331,29 @@ fn tridiagonalize(n: usize, m: &mut [f64], d: &mut [f64], e: &mut [f64]) {
         e[s] = alpha;
         // v = x − α e₁ (kept in row i, which is not needed any more), β = 2 / vᵀv
         m[i * n + s] = x0 - alpha;
-        let vtv: f64 = m[i * n + s..(i + 1) * n].iter().map(|x| x * x).sum();
+        let vtv = {
+            let v = &m[i * n + s..(i + 1) * n];
+            dot(v, v)
+        };
         let beta = 2.0 / vtv;
         // p = β B v (in d[s..]), then w = p − (β/2)(pᵀv) v
         let (vrow, rest) = m.split_at_mut((i + 1) * n);
         let v = &vrow[i * n + s..i * n + n];
         for r in 0..len {
-            let brow = &rest[(r + s - i - 1) * n + s..(r + s - i - 1) * n + n];
-            d[s + r] = beta * brow.iter().zip(v).map(|(b, vv)| b * vv).sum::<f64>();
+            let o = r * n + s;
+            d[s + r] = beta * dot(&rest[o..o + len], v);
         }
-        let ptv: f64 = d[s..n].iter().zip(v).map(|(p, vv)| p * vv).sum();
-        let k = 0.5 * beta * ptv;
+        let ptv = dot(&d[s..n], v);
+        let kk = 0.5 * beta * ptv;
         for r in 0..len {
-            d[s + r] -= k * v[r];
+            d[s + r] -= kk * v[r];
         }
         // B ← B − v wᵀ − w vᵀ, row by row
         let w = &d[s..n];
         for r in 0..len {
             let (vr, wr) = (v[r], w[r]);
-            let brow = &mut rest[(r + s - i - 1) * n + s..(r + s - i - 1) * n + n];
-            for ((b, vv), ww) in brow.iter_mut().zip(v).zip(w) {
+            let o = r * n + s;
+            for ((b, vv), ww) in rest[o..o + len].iter_mut().zip(v).zip(w) {
                 *b -= vr * ww + wr * vv;
             }
         }

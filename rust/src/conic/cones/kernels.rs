@@ -355,56 +355,11 @@ fn dot_portable(x: &[f64], y: &[f64]) -> f64 {
     x.iter().zip(y).map(|(a, b)| a * b).sum()
 }
 
-/// Householder tridiagonalisation of the symmetric row-major `m` (destroyed; both triangles
-/// kept so every product runs along contiguous rows): diagonal `d`, sub-diagonal `e[1..n]`
-/// (`e[0] = 0`). `dense::tridiagonalize`'s algorithm, with its dot products vectorised.
-#[inline(always)]
-fn tridiagonalize_body(n: usize, m: &mut [f64], d: &mut [f64], e: &mut [f64], dot: impl Fn(&[f64], &[f64]) -> f64) {
-    e[0] = 0.0;
-    for i in 0..n.saturating_sub(1) {
-        let s = i + 1;
-        let len = n - s;
-        let xnorm = { let x = &m[i * n + s..(i + 1) * n]; dot(x, x) }.sqrt();
-        if len == 1 || xnorm == 0.0 {
-            e[s] = m[i * n + s];
-            continue;
-        }
-        let x0 = m[i * n + s];
-        let alpha = if x0 >= 0.0 { -xnorm } else { xnorm };
-        e[s] = alpha;
-        m[i * n + s] = x0 - alpha;
-        let vtv = { let v = &m[i * n + s..(i + 1) * n]; dot(v, v) };
-        let beta = 2.0 / vtv;
-        let (vrow, rest) = m.split_at_mut((i + 1) * n);
-        let v = &vrow[i * n + s..i * n + n];
-        for r in 0..len {
-            let o = r * n + s;
-            d[s + r] = beta * dot(&rest[o..o + len], v);
-        }
-        let ptv = dot(&d[s..n], v);
-        let kk = 0.5 * beta * ptv;
-        for r in 0..len {
-            d[s + r] -= kk * v[r];
-        }
-        let w = &d[s..n];
-        for r in 0..len {
-            let (vr, wr) = (v[r], w[r]);
-            let o = r * n + s;
-            for ((b, vv), ww) in rest[o..o + len].iter_mut().zip(v).zip(w) {
-                *b -= vr * ww + wr * vv;
-            }
-        }
-    }
-    for i in 0..n {
-        d[i] = m[i * n + i];
-    }
-}
-
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn tridiagonalize_avx2(n: usize, m: &mut [f64], d: &mut [f64], e: &mut [f64]) {
     // SAFETY (of the closure): both slices are read over min(len) entries, within bounds.
-    tridiagonalize_body(n, m, d, e, |x, y| unsafe { dot_avx2(x.len().min(y.len()), x.as_ptr(), y.as_ptr()) })
+    crate::conic::dense::tridiagonalize_with(n, m, d, e, |x, y| unsafe { dot_avx2(x.len().min(y.len()), x.as_ptr(), y.as_ptr()) })
 }
 
 /// Number of eigenvalues of the symmetric tridiagonal (`d`, `e[1..n]`) below `x` (Sturm count
@@ -455,7 +410,7 @@ pub fn negative_min_eigenvalue_lower_bound(k: usize, a: &[f64], rel: f64, work: 
     #[cfg(not(target_arch = "x86_64"))]
     let done = false;
     if !done {
-        tridiagonalize_body(k, m, diag, off, dot_portable);
+        crate::conic::dense::tridiagonalize_with(k, m, diag, off, dot_portable);
     }
     for i in 0..k {
         e2[i] = off[i] * off[i];
