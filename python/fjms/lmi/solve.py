@@ -93,8 +93,8 @@ class LMISolution:
 
     @property
     def accepted(self) -> bool:
-        """True iff the solver said optimal (or stopped at the time limit, ``"truncated"``) and every
-        verification check passed: a point that may be applied."""
+        """True iff the solver said optimal (or ``"almost_optimal"``, or stopped at the time limit,
+        ``"truncated"``) and every verification check passed: a point that may be applied."""
         return (self.status in ACCEPTABLE_STATUSES and self.verification is not None
                 and self.verification.passed)
 
