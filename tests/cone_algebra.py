@@ -48,3 +48,28 @@ def rand_orth(rng: np.random.Generator, k: int) -> np.ndarray:
 
 def ninf(v) -> float:
     return float(np.max(np.abs(v))) if np.size(v) else 0.0
+
+
+def cone_min(v: np.ndarray, cones) -> float:
+    """Smallest orthant entry / PSD eigenvalue of ``v`` (>= 0 iff ``v ∈ K``; K is self-dual)."""
+    lo = math.inf
+    for kind, _, blk in blocks(v, cones):
+        lo = min(lo, float(np.min(blk)) if kind == "l" else float(np.linalg.eigvalsh(blk)[0]))
+    return lo
+
+
+def cone_violation(v: np.ndarray, cones) -> float:
+    """``max(0, −min)`` over the orthant entries and the PSD blocks' smallest eigenvalues."""
+    return max(0.0, -cone_min(v, cones))
+
+
+def interior_point(rng: np.random.Generator, cones) -> np.ndarray:
+    """A random point of ``int K``."""
+    parts = []
+    for kind, n in cones:
+        if kind == "l":
+            parts.append(rng.uniform(0.5, 2.0, n))
+        else:
+            U = rand_orth(rng, n)
+            parts.append(svec(U @ np.diag(rng.uniform(0.5, 2.0, n)) @ U.T))
+    return np.concatenate(parts)

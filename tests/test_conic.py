@@ -35,7 +35,8 @@ from hypothesis import strategies as st
 from fjms import conic
 from fjms.errors import ParameterError, ShapeError
 
-from cone_algebra import blocks, cone_rows, ninf, rand_orth, smat, svec  # noqa: F401
+from cone_algebra import (blocks, cone_min, cone_rows, cone_violation, interior_point, ninf,  # noqa: F401
+                          rand_orth, smat, svec)
 
 SQRT2 = math.sqrt(2.0)
 SEED = 20261216
@@ -53,29 +54,8 @@ N_INFEASIBLE_SLOW = 400
 # cone algebra (numpy only)
 
 
-def cone_violation(v: np.ndarray, cones) -> float:
-    """``max(0, −min)`` over the orthant entries and the PSD blocks' smallest eigenvalues."""
-    worst = 0.0
-    for kind, _, blk in blocks(v, cones):
-        lo = float(np.min(blk)) if kind == "l" else float(np.linalg.eigvalsh(blk)[0])
-        worst = max(worst, -lo)
-    return worst
-
-
 def orthant_min(v: np.ndarray, cones) -> float:
     return min((float(np.min(blk)) for kind, _, blk in blocks(v, cones) if kind == "l"), default=0.0)
-
-
-def interior_point(rng: np.random.Generator, cones) -> np.ndarray:
-    """A random point of ``int K``."""
-    parts = []
-    for kind, n in cones:
-        if kind == "l":
-            parts.append(rng.uniform(0.5, 2.0, n))
-        else:
-            U = rand_orth(rng, n)
-            parts.append(svec(U @ np.diag(rng.uniform(0.5, 2.0, n)) @ U.T))
-    return np.concatenate(parts)
 
 
 def random_cones(rng: np.random.Generator, max_order: int = 6):

@@ -48,7 +48,8 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from cone_algebra import blocks, cone_rows, ninf, rand_orth, smat, svec  # noqa: F401
+from cone_algebra import (blocks, cone_min, cone_rows, cone_violation, interior_point, ninf,  # noqa: F401
+                          rand_orth, smat, svec)
 from fjms import conic
 
 SQRT2 = math.sqrt(2.0)
@@ -73,25 +74,6 @@ K_LARGE = [-100, -50, -30, -20, -15, 15, 20, 30, 50, 100]
 
 # --------------------------------------------------------------------------------------------
 # cone algebra (numpy only)
-
-
-def cone_min(v: np.ndarray, cones) -> float:
-    """Smallest orthant entry / PSD eigenvalue of ``v`` (≥ 0 iff ``v ∈ K``; K is self-dual)."""
-    lo = math.inf
-    for kind, _, blk in blocks(v, cones):
-        lo = min(lo, float(np.min(blk)) if kind == "l" else float(np.linalg.eigvalsh(blk)[0]))
-    return lo
-
-
-def interior_point(rng: np.random.Generator, cones) -> np.ndarray:
-    parts = []
-    for kind, n in cones:
-        if kind == "l":
-            parts.append(rng.uniform(0.5, 2.0, n))
-        else:
-            U = rand_orth(rng, n)
-            parts.append(svec(U @ np.diag(rng.uniform(0.5, 2.0, n)) @ U.T))
-    return np.concatenate(parts)
 
 
 def test_svec_convention():

@@ -444,32 +444,19 @@ impl Ipm {
         self.row_scale.copy_from_slice(&eq.d);
         self.col_scale.copy_from_slice(&eq.e);
         (self.beta, self.gamma) = (eq.beta, eq.gamma);
-        let mut sol = self.solve_scaled(&eq.q, &eq.a, &eq.b, st, scaled_start.as_ref(), t0);
+        self.proj.reset();
+        self.best.reset();
+        self.kkt.reset_level();
+        let pattern = std::mem::replace(&mut self.pattern, CscPattern::empty());
+        let mut sol = self.solve_loop(&pattern, &eq.q, &eq.a, &eq.b, st, scaled_start.as_ref(), t0);
+        self.pattern = pattern;
         unscale(&mut sol, &eq);
         sol.solve_time = t0.elapsed().as_secs_f64();
         self.eq = eq;
         sol
     }
 
-    /// The interior-point loop on (equilibrated) data.
-    fn solve_scaled(
-        &mut self,
-        q: &[f64],
-        a: &[f64],
-        b: &[f64],
-        st: &Settings,
-        start: Option<&Start>,
-        t0: Instant,
-    ) -> Solution {
-        self.proj.reset();
-        self.best.reset();
-        self.kkt.reset_level();
-        let pattern = std::mem::replace(&mut self.pattern, CscPattern::empty());
-        let sol = self.solve_loop(&pattern, q, a, b, st, start, t0);
-        self.pattern = pattern;
-        sol
-    }
-
+    /// The interior-point loop on the (equilibrated) data.
     #[allow(clippy::too_many_arguments)]
     fn solve_loop(
         &mut self,
