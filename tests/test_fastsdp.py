@@ -271,3 +271,56 @@ def test_unpack_primal_equals_cvxpys_unpack(kind, with_56):
         for k, v in sdp.vars.items():
             if isinstance(v, cp.Variable):
                 assert np.array_equal(fast[k], np.array(v.value)), k
+
+
+def test_transform_matrices_cache_is_exact_and_never_stale():
+    """transform_matrices keeps the last transform on the Coordinates for a model of frozen arrays: a
+    repeated call returns the same numbers (a fresh dict, read-only arrays); another model, or a
+    model of writeable arrays, is transformed anew and equals the uncached arithmetic."""
+    dm1 = model.lft_model().discretize(0.01)
+    dm2 = model.lft_model(W=(0.3, 0.1)).discretize(0.01)
+    M1, M2 = lmi.model_matrices(dm1), lmi.model_matrices(dm2)
+    c = lmi.initial_coordinates(dm1)
+    first = lmi.transform_matrices(M1, c)
+    again = lmi.transform_matrices(M1, c)
+    assert again is not first and all(again[k] is first[k] for k in first)
+    assert all(not v.flags.writeable for v in again.values())
+    with pytest.raises(ValueError):
+        again["Ad"][0, 0] = 1.0  # the kept arrays cannot be changed behind the cache
+    other = lmi.transform_matrices(M2, c)
+    Linv = np.linalg.inv(c.L)
+    np.testing.assert_array_equal(other["Ad"], Linv @ M2["Ad"] @ c.L)
+    assert not np.array_equal(other["E1d"], first["E1d"])
+    writeable = {k: np.array(v) for k, v in M1.items()}
+    w1 = lmi.transform_matrices(writeable, c)
+    writeable["Ad"][0, 0] += 1.0  # changed in place: must not come back from a cache
+    w2 = lmi.transform_matrices(writeable, c)
+    np.testing.assert_array_equal(w2["Ad"], Linv @ writeable["Ad"] @ c.L)
+    assert not np.array_equal(w1["Ad"], w2["Ad"])
+    assert c.L.flags.writeable is False and c.s.flags.writeable is False
+
+
+def test_set_data_skips_only_what_it_stored():
+    """set_data skips checking and storing the twelve matrices when they are the very frozen arrays of
+    its last call and the parameters still hold what it stored; a value set from outside since, or
+    other matrices, are stored again (the conic data then equal a fresh problem's)."""
+    dm = model.lft_model().discretize(0.01)
+    M = lmi.model_matrices(dm)
+    c = lmi.initial_coordinates(dm)
+    Mt = lmi.transform_matrices(M, c)
+    sdp = lmi.get_sdp("rcmhhc", "reduced", False)
+    kw = dict(inv_rho54=0.1, x=np.full(8, 1e-3), rho_bound=12.5)
+    sdp.set_data(Mt, **kw)
+    ref = lmi.conic_data(sdp)
+    sdp.params["Ad"].value = np.zeros((8, 8))  # behind set_data's back
+    sdp.set_data(lmi.transform_matrices(M, c), **kw)  # the same arrays: stored again all the same
+    np.testing.assert_array_equal(sdp.params["Ad"].value, Mt["Ad"])
+    got = lmi.conic_data(sdp)
+    np.testing.assert_array_equal(got.A.toarray(), ref.A.toarray())
+    np.testing.assert_array_equal(got.b, ref.b)
+    M2 = lmi.model_matrices(model.lft_model(W=(0.3, 0.1)).discretize(0.01))
+    Mt2 = lmi.transform_matrices(M2, c)
+    sdp.set_data(Mt2, **kw)
+    np.testing.assert_array_equal(sdp.params["E1d"].value, Mt2["E1d"])
+    with pytest.raises(ParameterError):
+        sdp.set_data({k: v for k, v in Mt2.items() if k != "Ad"}, **kw)  # still checked when not the same

@@ -141,11 +141,30 @@ class RCMHHC:
         # the rounding of h0 (1e-16 h0), which swamps c_k once x'H x is that small (a converged regulator)
         self.h_slack: float = 0.0
         self.prev: dict[str, Any] | None = None  # last applied solution (K, N, lam, min_eig, solver)
-        self.coords: lmi.Coordinates | None = None
+        self._coords: lmi.Coordinates | None = None
+        self._coords_N: np.ndarray | None = None  # N_k of the last answer, made coordinates when asked (coords)
         self.history: list[lmi.LMISolution] = []
         self._prev_sigma = 0.0  # σ of the last step (applied or fallback)
         if not keep_warm:
             self._warm.clear()
+
+    @property
+    def coords(self) -> lmi.Coordinates | None:
+        """The coordinates of the next cold solve: L = chol(N_k) of the last applied answer
+        (:meth:`fjms.lmi.Coordinates.from_N`, source ``"previous"``), None before any or where N_k
+        gives none. Built when first asked for: while warm starts hold their own coordinates fixed
+        (:attr:`fjms.lmi.WarmState.coords`) no step needs them."""
+        if self._coords is None and self._coords_N is not None:
+            N, self._coords_N = self._coords_N, None
+            try:
+                self._coords = lmi.Coordinates.from_N(N, lmi.model_matrices(self.dmodel), source="previous")
+            except (SolverError, np.linalg.LinAlgError):
+                self._coords = None
+        return self._coords
+
+    @coords.setter
+    def coords(self, value: lmi.Coordinates | None) -> None:
+        self._coords, self._coords_N = value, None
 
     def _rchc_gain(self) -> RCHC:
         if self._rchc is None:
@@ -459,10 +478,7 @@ class RCMHHC:
             self.h_prev = self.h_prev - drop
             self.h_slack = self.h_slack + drop
         self.H_prev = Hk
-        try:
-            self.coords = lmi.Coordinates.from_N(N, lmi.model_matrices(self.dmodel), source="previous")
-        except (SolverError, np.linalg.LinAlgError):
-            self.coords = None
+        self._coords, self._coords_N = None, N
         self.prev = {"K": _frozen(K), "N": _frozen(N), "lam": sol.lam, "min_eig": ver.min_eig,
                      "solver": sol.solver}
         rec = StepRecord(

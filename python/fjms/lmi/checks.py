@@ -220,6 +220,12 @@ def check_solver_opts(solver_opts: Any) -> dict[str, Any] | None:
     return dict(solver_opts)
 
 
+def _frozen(a: Any) -> bool:
+    """A float64 ndarray that owns its data and is read-only (the matrices of a :mod:`fjms.lft`
+    system): its values cannot change while it is the same object."""
+    return type(a) is np.ndarray and a.dtype == np.float64 and a.flags.owndata and not a.flags.writeable
+
+
 def check_matrices(M: Any, name: str = "M", dims: Dims | None = None) -> dict[str, np.ndarray]:
     """The twelve model matrices of eq. (27) from a mapping: present, of consistent shapes, finite.
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import ParameterError, ShapeError, SolverError
 from .._validate import finite_array
-from .checks import PAPER_DIMS, Dims, check_matrices, dims_of, model_dims, model_matrices
+from .checks import _MATRIX_NAMES, PAPER_DIMS, Dims, _frozen, check_matrices, dims_of, model_dims, model_matrices
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,9 +56,14 @@ class Coordinates:
             cond = np.inf if Linv is None else float(np.linalg.norm(L, 1) * np.linalg.norm(Linv, 1))
         if not cond <= 1e14:
             raise ParameterError(f"L must be invertible with 1-norm condition number <= 1e14 (x = L x̃), got {cond:.3g}")
+        # own read-only copies: the coordinates cannot change behind the cache of transform_matrices
+        L, s = np.array(L, dtype=float), np.array(s, dtype=float)
+        L.setflags(write=False)
+        s.setflags(write=False)
         object.__setattr__(self, "L", L)
         object.__setattr__(self, "s", s)
         object.__setattr__(self, "source", str(self.source))
+        object.__setattr__(self, "_transformed", None)  # (M's arrays, their transform), transform_matrices
 
     @property
     def dims(self) -> tuple[int, int]:
@@ -214,6 +219,10 @@ def transform_matrices(M: Mapping[str, np.ndarray], c: Coordinates) -> dict[str,
     """
     if not isinstance(c, Coordinates):
         raise ParameterError(f"c must be a fjms.lmi.Coordinates, got {type(c).__name__}")
+    hit = c._transformed
+    if hit is not None and isinstance(M, Mapping) and all(M.get(k) is a for k, a in zip(_MATRIX_NAMES, hit[0])):
+        return dict(hit[1])  # the very same frozen arrays: the same transform (a fresh dict, frozen arrays)
+    Min = M
     M = check_matrices(M)
     c.check_fits(dims_of(M), "c")
     L = c.L
@@ -221,6 +230,14 @@ def transform_matrices(M: Mapping[str, np.ndarray], c: Coordinates) -> dict[str,
         out = _transform(M, L, np.linalg.inv(L), np.diag(c.s), np.diag(1.0 / c.s))
     if not all(np.all(np.isfinite(v)) for v in out.values()):
         raise ParameterError("c: the model matrices overflow in these coordinates (L or s too large)")
+    objs = tuple(Min[k] for k in _MATRIX_NAMES)
+    if all(_frozen(a) for a in objs):
+        # a per-step solve transforms the same model in the same coordinates while the warm starts
+        # hold them fixed: kept for the next call (checks, copies and 20 products, 0.2-0.5 ms)
+        for v in out.values():
+            v.setflags(write=False)
+        object.__setattr__(c, "_transformed", (objs, out))
+        return dict(out)
     return out
 
 

@@ -14,8 +14,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import ParameterError, ShapeError, SolverError
-from .checks import (FORMS, KINDS, PAPER_DIMS, _MATRIX_NAMES, Dims, _check_choice, _nonneg, check_matrices,
-                     check_problem, matrix_shapes, check_state, check_weights)
+from .checks import (FORMS, KINDS, PAPER_DIMS, _MATRIX_NAMES, Dims, _check_choice, _frozen, _nonneg,
+                     check_matrices, check_problem, matrix_shapes, check_state, check_weights)
 
 
 class _NumpyLib:
@@ -249,10 +249,23 @@ class HinfSDP:
             self.constraint_groups[name] = group
             cons.extend(group)
         self.params = P
+        # (the arrays given, the values stored) of the last set_data with frozen matrices (_same_matrices)
+        self._stored_mt: tuple[tuple[Any, ...], tuple[Any, ...]] | None = None
         self.vars = V
         self.problem = cp.Problem(objective, cons)
         if not self.problem.is_dcp(dpp=True):  # pragma: no cover - formulation invariant
             raise SolverError("internal: HinfSDP is not DPP")
+
+    def _same_matrices(self, Mt: Any) -> bool:
+        """The twelve matrices are the very frozen arrays of the last :meth:`set_data` and the parameters
+        still hold what it stored (nothing set them since): their check and store can be skipped (a
+        per-step solve in fixed coordinates passes the same transformed matrices at every step)."""
+        kept = self._stored_mt
+        if kept is None or not isinstance(Mt, Mapping):
+            return False
+        given, stored = kept
+        return all(Mt.get(k) is a for k, a in zip(self.params, given)) and all(
+            p.value is v for p, v in zip(self.params.values(), stored))
 
     def set_data(
         self,
@@ -287,7 +300,10 @@ class HinfSDP:
         chi2 : float, optional
             Weight χ2 of λ² in the objective (59) (RCMHHC only).
         """
-        Mt = check_matrices(Mt, "Mt", self.dims)
+        Mt_in = Mt
+        same = self._same_matrices(Mt)
+        if not same:
+            Mt = check_matrices(Mt, "Mt", self.dims)
         inv_rho54 = _nonneg("inv_rho54", inv_rho54)
         if self.kind == "rcmhhc":
             x = check_state(x, n=self.dims.n)
@@ -297,8 +313,13 @@ class HinfSDP:
                 if ck is None:
                     raise ParameterError("ck must be given for a problem with (56)")
                 ck = _nonneg("ck", ck)
-        for k, p in self.params.items():
-            _store(p, Mt[k])
+        if not same:
+            self._stored_mt = None
+            for k, p in self.params.items():
+                _store(p, Mt[k])
+            given = tuple(Mt_in[k] for k in self.params) if isinstance(Mt_in, Mapping) else ()
+            if len(given) == len(self.params) and all(_frozen(a) for a in given):
+                self._stored_mt = (given, tuple(p.value for p in self.params.values()))
         _store(self.inv_rho54, inv_rho54)
         if self.kind == "rcmhhc":
             _store(self.x, x)

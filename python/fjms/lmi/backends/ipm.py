@@ -89,21 +89,23 @@ def _workspace(comp: CompiledSDP, A: Any, cones: list) -> conic.ConicSolver:
 
 def _repaired(A: Any, z: np.ndarray) -> np.ndarray:
     """``z`` projected onto the null space of ``Aᵀ``: ``z − A y`` with ``AᵀA y = Aᵀz`` (Cholesky of
-    the n×n Gram matrix, n ≈ 60, and one refinement step; a dense least-squares solve of the
-    ~530×60 ``A`` cost 0.8 ms). A certificate of the previous step's data then has ``Aᵀz = 0``
+    the n×n Gram matrix, n ≈ 60, and one refinement step, on the dense ``A``: 0.5 ms against 1.2 ms
+    with scipy.sparse products, load 4; a dense least-squares solve of the ~530×60 ``A`` cost 0.8 ms).
+    A certificate of the previous step's data then has ``Aᵀz = 0``
     on the new data to rounding; whether it still certifies anything (``bᵀz < 0``, ``z ∈ K``,
     ``‖Aᵀz‖`` small) is for :func:`check_infeasibility_certificate` to say."""
     import scipy.linalg as sla
 
-    G = (A.T @ A).toarray()
+    Ad = A.toarray()
+    G = Ad.T @ Ad
     try:
         factor = sla.cho_factor(G, check_finite=False)
     except (np.linalg.LinAlgError, ValueError):
-        y, *_ = np.linalg.lstsq(A.toarray(), z, rcond=None)
-        return z - A @ y
+        y, *_ = np.linalg.lstsq(Ad, z, rcond=None)
+        return z - Ad @ y
     zr = np.array(z, dtype=float)
     for _ in range(2):
-        zr = zr - A @ sla.cho_solve(factor, A.T @ zr, check_finite=False)
+        zr = zr - Ad @ sla.cho_solve(factor, Ad.T @ zr, check_finite=False)
     return zr
 
 
