@@ -20,6 +20,7 @@ not only ``b``.
 
 from __future__ import annotations
 
+import functools
 import warnings
 import weakref
 from dataclasses import dataclass
@@ -36,23 +37,73 @@ __all__ = ["ConicData", "CompiledSDP", "compiled", "conic_data", "reference_coni
 class ConicData:
     """Clarabel's standard form ``min qᵀx + d  s.t.  A x + s = b, s ∈ cones``.
 
+    ``A`` is kept as its values on the fixed compressed-column pattern and built as a
+    ``scipy.sparse.csc_matrix`` only when first read: the interior-point backend hands the solver
+    the values alone, and building the matrix (scipy's format checks) took about half of a
+    per-step :meth:`CompiledSDP.conic_data`.
+
     Attributes
     ----------
     q : ndarray (n,)
+        Objective vector.
     d : float
         Constant offset of the objective.
-    A : scipy.sparse.csc_matrix (m, n)
-        Fixed sparsity pattern (explicit zeros kept where a parameter can act).
+    A_data : ndarray (nnz,)
+        The values of ``A`` in the compressed-column order of its pattern.
+    A_indices, A_indptr : ndarray
+        The pattern of ``A`` (row indices, column pointers; sorted, explicit zeros kept where a
+        parameter can act).
+    shape : tuple of int
+        ``(m, n)``.
     b : ndarray (m,)
+        Right-hand side.
     cones : list
         Clarabel cone objects (non-negative orthant, PSD triangle cones) in row order.
     """
 
     q: np.ndarray
     d: float
-    A: Any
+    A_data: np.ndarray
+    A_indices: np.ndarray
+    A_indptr: np.ndarray
+    shape: tuple[int, int]
     b: np.ndarray
     cones: list
+
+    @functools.cached_property
+    def A(self) -> Any:
+        """``scipy.sparse.csc_matrix`` (m, n) of :attr:`A_data` on the pattern (built once, when first read)."""
+        import scipy.sparse as sp
+
+        A = sp.csc_matrix((self.A_data, self.A_indices, self.A_indptr), shape=self.shape)
+        A.has_sorted_indices = True
+        return A
+
+    @classmethod
+    def from_matrix(cls, q: np.ndarray, d: float, A: Any, b: np.ndarray, cones: list) -> "ConicData":
+        """The data of a built matrix ``A`` (a ``scipy.sparse.csc_matrix`` with sorted indices).
+
+        Parameters
+        ----------
+        q : ndarray (n,)
+            Objective vector.
+        d : float
+            Constant offset of the objective.
+        A : scipy.sparse.csc_matrix (m, n)
+            The constraint matrix, indices sorted.
+        b : ndarray (m,)
+            Right-hand side.
+        cones : list
+            Clarabel cone objects in row order.
+
+        Returns
+        -------
+        ConicData
+            With ``A`` already built (the given matrix).
+        """
+        cd = cls(q, d, A.data, A.indices, A.indptr, tuple(A.shape), b, cones)
+        cd.__dict__["A"] = A  # functools.cached_property's slot: the matrix is not built again
+        return cd
 
 
 class CompiledSDP:
@@ -127,16 +178,13 @@ class CompiledSDP:
             self._map = self._fast_map()
         if self._map is False:
             return self.conic_data_apply()
-        import scipy.sparse as sp
-
         TA, A_indices, A_indptr, Tb, b_rows, Tq = self._map
         p = self._param_vec()
-        A = sp.csc_matrix((TA @ p, A_indices, A_indptr), shape=(self.m, self.n))
-        A.has_sorted_indices = True
         b = np.zeros(self.m)
         b[b_rows] = Tb @ p
         qd = Tq @ p
-        return ConicData(qd[: self.n], float(qd[self.n]), A, b, self.cones)
+        return ConicData(qd[: self.n], float(qd[self.n]), TA @ p, A_indices, A_indptr, (self.m, self.n), b,
+                         self.cones)
 
     def conic_data_apply(self) -> ConicData:
         """The same data through cvxpy's ``ParamConeProg.apply_parameters(keep_zeros=True)``.
@@ -156,7 +204,7 @@ class CompiledSDP:
         A.sort_indices()
         if self._pattern is None:
             self._pattern = (A.indptr.copy(), A.indices.copy())
-        return ConicData(np.asarray(q, float), float(d), A, np.asarray(b, float).reshape(-1), self.cones)
+        return ConicData.from_matrix(np.asarray(q, float), float(d), A, np.asarray(b, float).reshape(-1), self.cones)
 
     def _param_vec(self) -> np.ndarray:
         """cvxpy's flattened parameter vector (with the constant 1), as apply_parameters builds it."""
@@ -376,5 +424,6 @@ def reference_conic_data(sdp: HinfSDP) -> ConicData:
         warnings.simplefilter("ignore")
         data, _, inv = sdp.problem.get_problem_data(cp.CLARABEL, solver_opts={})
     A = sp.csc_matrix(data["A"])
-    return ConicData(np.asarray(data["c"], float), float(inv[-1][cp.settings.OFFSET]) if cp.settings.OFFSET in inv[-1]
+    A.sort_indices()
+    return ConicData.from_matrix(np.asarray(data["c"], float), float(inv[-1][cp.settings.OFFSET]) if cp.settings.OFFSET in inv[-1]
                      else 0.0, A, np.asarray(data["b"], float), dims_to_solver_cones(data["dims"]))

@@ -36,7 +36,7 @@ import numpy as np
 from ... import conic
 from ...errors import ParameterError
 from ..certificate import check_infeasibility_certificate
-from ..conic_form import CompiledSDP, compiled
+from ..conic_form import CompiledSDP, ConicData, compiled
 from ..formulation import HinfSDP
 from ..warm import WarmState
 from . import cvxpy as _reference
@@ -75,14 +75,14 @@ def _settings(solver_opts: Mapping[str, Any] | None, kind: str = "rchc") -> dict
     return opts
 
 
-def _workspace(comp: CompiledSDP, A: Any, cones: list) -> conic.ConicSolver:
-    """The kept solver of ``comp`` if ``A`` has its pattern (it always has: cvxpy's map is built
+def _workspace(comp: CompiledSDP, cd: ConicData, cones: list) -> conic.ConicSolver:
+    """The kept solver of ``comp`` if ``cd.A`` has its pattern (it always has: cvxpy's map is built
     with a fixed pattern), else a new one."""
     ws = comp.workspace.get(NAME)
     if ws is None or ws.cones != cones or not (
-        np.array_equal(ws.indptr, A.indptr) and np.array_equal(ws.indices, A.indices)
+        np.array_equal(ws.indptr, cd.A_indptr) and np.array_equal(ws.indices, cd.A_indices)
     ):
-        ws = conic.ConicSolver(A, cones)
+        ws = conic.ConicSolver(cd.A, cones)
         comp.workspace[NAME] = ws
     return ws
 
@@ -144,7 +144,7 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
             warm.drop_certificate(sdp)  # tried once: a solve now, and a new one is kept if found
         if warm.time_limit is not None:
             opts = {**opts, "time_limit": min(float(opts.get("time_limit", np.inf)), warm.time_limit)}
-    ws = _workspace(comp, cd.A, cones)
+    ws = _workspace(comp, cd, cones)
     if warm is not None and math.isnan(warm.solve_started):
         warm.solve_started = time.perf_counter()
     start = None if warm is None else warm.point(sdp, warm.stage_coords)
@@ -152,7 +152,7 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
     sol = None
     if start is not None:
         wopts = {**opts, "max_iter": min(int(opts.get("max_iter", conic.DEFAULT_SETTINGS["max_iter"])), warm.max_iter)}
-        sol = ws.solve_data(cd.q, cd.A.data, cd.b, warm_start=start, **wopts)
+        sol = ws.solve_data(cd.q, cd.A_data, cd.b, warm_start=start, **wopts)
         iters += sol.iterations
         was_warm = sol.warm
         if sol.status not in ("optimal", "almost_optimal", "primal_infeasible", "almost_primal_infeasible",
@@ -165,7 +165,7 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
                 left = warm.time_limit - (time.perf_counter() - t0)
                 opts = {**opts, "time_limit": max(left, 1e-6)}
     if sol is None:
-        sol = ws.solve_data(cd.q, cd.A.data, cd.b, **opts)
+        sol = ws.solve_data(cd.q, cd.A_data, cd.b, **opts)
         iters += sol.iterations
     if warm is not None:
         warm.solve_ended = time.perf_counter()
