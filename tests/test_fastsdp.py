@@ -324,3 +324,16 @@ def test_set_data_skips_only_what_it_stored():
     np.testing.assert_array_equal(sdp.params["E1d"].value, Mt2["E1d"])
     with pytest.raises(ParameterError):
         sdp.set_data({k: v for k, v in Mt2.items() if k != "Ad"}, **kw)  # still checked when not the same
+
+
+def test_model_matrices_skip_checks_only_for_unchanged_frozen_arrays():
+    """model_matrices skips re-checking a system's twelve arrays only while they are the same frozen
+    objects: an array made writeable again and changed to NaN in place is refused at the next call."""
+    dm = model.lft_model().discretize(0.01)
+    first = lmi.model_matrices(dm)
+    assert all(first[k] is lmi.model_matrices(dm)[k] for k in first)  # the cached hit: the same arrays
+    Ad = dm.Ad
+    Ad.setflags(write=True)  # the owner can: it is no longer frozen
+    Ad[0, 0] = np.nan
+    with pytest.raises(ParameterError, match="Ad"):
+        lmi.model_matrices(dm)

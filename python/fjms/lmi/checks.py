@@ -253,16 +253,23 @@ def check_matrices(M: Any, name: str = "M", dims: Dims | None = None) -> dict[st
 
 
 #: Per discrete system (held weakly): the twelve array objects its sizes were last read from, the
-#: sizes and the shapes they ask for. A hit (the very same arrays) skips :func:`infer_dims` and
-#: :func:`matrix_shapes` (≈ 40 µs of a per-step call on the manipulator); every array is still
-#: checked (type, shape, finite) at every call, as before issue 16.
-_SIZES: "weakref.WeakKeyDictionary[Any, tuple[tuple[Any, ...], Dims, tuple[tuple[int, int], ...]]]" = (
+#: sizes, the shapes they ask for and whether all twelve are frozen (read-only, owning their data,
+#: as an fjms.lft system holds them). A hit (the very same arrays) skips :func:`infer_dims` and
+#: :func:`matrix_shapes` (≈ 40 µs of a per-step call on the manipulator); the arrays are checked
+#: again (type, shape, finite) unless they are frozen, whose values cannot have changed.
+_SIZES: "weakref.WeakKeyDictionary[Any, tuple[tuple[Any, ...], Dims, tuple[tuple[int, int], ...], bool]]" = (
     weakref.WeakKeyDictionary()
 )
 
 
 #: The twelve matrices of a system as a tuple, in :data:`_MATRIX_NAMES` order (one C call).
 _GET_MATRICES = operator.attrgetter(*_MATRIX_NAMES)
+
+
+def _check_exact(dmodel: Any) -> None:
+    if has_exact(dmodel) and not callable(getattr(dmodel, "exact_discrete", None)):
+        raise ParameterError("dmodel.exact_discrete must be callable when dmodel.continuous is not None "
+                             "(the exact-ZOH check of the verification)")
 
 
 def _dmodel_arrays(dmodel: Any) -> tuple[dict[str, np.ndarray], Dims]:
@@ -282,6 +289,12 @@ def _dmodel_arrays(dmodel: Any) -> tuple[dict[str, np.ndarray], Dims]:
     except TypeError:  # not weakly referenceable: no cache, same checks
         hit = None
     cached = hit is not None and all(map(operator.is_, hit[0], objs))
+    if cached and hit[3] and not any(a.flags.writeable for a in objs):  # writeable again: checked below
+        # the very arrays checked when cached, all frozen (read-only, owning their data: the matrices
+        # of an fjms.lft system), so still finite and of their shapes: no check again
+        out = dict(zip(_MATRIX_NAMES, objs))
+        _check_exact(dmodel)
+        return out, hit[1]
     if cached:
         d, shape_list = hit[1], hit[2]
     else:
@@ -296,12 +309,10 @@ def _dmodel_arrays(dmodel: Any) -> tuple[dict[str, np.ndarray], Dims]:
             a = np.asarray(a, dtype=float)
             ok = False
         out[k] = a
-    if has_exact(dmodel) and not callable(getattr(dmodel, "exact_discrete", None)):
-        raise ParameterError("dmodel.exact_discrete must be callable when dmodel.continuous is not None "
-                             "(the exact-ZOH check of the verification)")
+    _check_exact(dmodel)
     if ok and not cached:
         try:
-            _SIZES[dmodel] = (objs, d, shape_list)
+            _SIZES[dmodel] = (objs, d, shape_list, all(_frozen(a) for a in objs))
         except TypeError:
             pass
     return out, d
