@@ -45,7 +45,9 @@ pub fn min_eig_ratio(m: &DMatrix<f64>) -> f64 {
 }
 
 /// Number of eigenvalues of the symmetric tridiagonal `T(d, e)` that are `< x` (Sturm count by
-/// the pivots of the LDLᵀ factorisation of `T − x I`; a zero pivot is replaced by `−pivmin`).
+/// the pivots of the LDLᵀ factorisation of `T − x I`; a zero pivot is replaced by `−pivmin`): the
+/// one-point form of [`count_below4`], kept for the tests' reference bisection.
+#[cfg(test)]
 fn count_below(d: &[f64], e2: &[f64], x: f64, pivmin: f64) -> usize {
     let mut count = 0;
     let mut q = d[0] - x;
@@ -67,8 +69,29 @@ fn count_below(d: &[f64], e2: &[f64], x: f64, pivmin: f64) -> usize {
     count
 }
 
+/// Sturm counts of `T(d, e) − x I` at the four points `x` at once (four independent recurrences in
+/// one loop: the divisions of one do not wait for those of the others); each as [`count_below`].
+fn count_below4(d: &[f64], e2: &[f64], x: [f64; 4], pivmin: f64) -> [usize; 4] {
+    let mut count = [0usize; 4];
+    let mut q = [0.0_f64; 4];
+    for i in 0..d.len() {
+        for j in 0..4 {
+            let mut qj = if i == 0 { d[0] - x[j] } else { d[i] - x[j] - e2[i - 1] / q[j] };
+            if qj.abs() < pivmin {
+                qj = -pivmin;
+            }
+            count[j] += usize::from(qj < 0.0);
+            q[j] = qj;
+        }
+    }
+    count
+}
+
 /// (λ_min, λ_max) of the symmetric tridiagonal matrix with diagonal `d` (n ≥ 1) and off-diagonal
-/// `e` (n − 1), by bisection on Gershgorin's interval to an absolute width of ≈ 2 ε ‖T‖.
+/// `e` (n − 1), by trisection on Gershgorin's interval to an absolute width of ≈ 2 ε ‖T‖: per
+/// step both intervals are cut in three by two Sturm counts each, the four counts run together
+/// ([`count_below4`]); the same bracketing as bisection (the smallest x with count_below(x) ≥ k,
+/// k = 1 and n), in log₃ instead of log₂ steps.
 pub(crate) fn extreme_eigenvalues(d: &[f64], e: &[f64]) -> (f64, f64) {
     let n = d.len();
     let e2: Vec<f64> = e.iter().map(|v| v * v).collect();
@@ -84,26 +107,43 @@ pub(crate) fn extreme_eigenvalues(d: &[f64], e: &[f64]) -> (f64, f64) {
     let width = 2.0 * f64::EPSILON * tnorm + pivmin;
     let glo = glo - width;
     let ghi = ghi + width;
-    // the k-th smallest eigenvalue (k = 1 or n): smallest x with count_below(x) >= k
-    let kth = |k: usize| {
-        let (mut lo, mut hi) = (glo, ghi);
-        for _ in 0..200 {
-            if hi - lo <= width {
-                break;
-            }
-            let mid = 0.5 * (lo + hi);
-            if mid <= lo || mid >= hi {
-                break;
-            }
-            if count_below(d, &e2, mid, pivmin) >= k {
-                hi = mid;
-            } else {
-                lo = mid;
+    // bracket [lo, hi] of the k-th smallest eigenvalue (k = 1 and n): count_below(lo) < k <= count_below(hi)
+    let k = [1, n];
+    let mut br = [(glo, ghi), (glo, ghi)];
+    let mut open = [true, true];
+    for _ in 0..200 {
+        let mut x = [0.0; 4];
+        for (j, (lo, hi)) in br.iter().enumerate() {
+            let t = (hi - lo) / 3.0;
+            x[2 * j] = lo + t;
+            x[2 * j + 1] = hi - t;
+        }
+        for j in 0..2 {
+            let (lo, hi) = br[j];
+            // a cut not strictly inside (lo < a <= b < hi): the bracket is as narrow as it gets
+            if open[j] && (hi - lo <= width || !(lo < x[2 * j] && x[2 * j] <= x[2 * j + 1] && x[2 * j + 1] < hi)) {
+                open[j] = false;
             }
         }
-        0.5 * (lo + hi)
-    };
-    (kth(1), kth(n))
+        if !open[0] && !open[1] {
+            break;
+        }
+        let c = count_below4(d, &e2, x, pivmin);
+        for j in 0..2 {
+            if !open[j] {
+                continue;
+            }
+            let (a, b) = (x[2 * j], x[2 * j + 1]);
+            br[j] = if c[2 * j] >= k[j] {
+                (br[j].0, a)
+            } else if c[2 * j + 1] >= k[j] {
+                (a, b)
+            } else {
+                (b, br[j].1)
+            };
+        }
+    }
+    (0.5 * (br[0].0 + br[0].1), 0.5 * (br[1].0 + br[1].1))
 }
 
 /// max |λ| of the square matrix `a`; `+∞` if an entry is not finite or neither the QR iteration
@@ -467,6 +507,57 @@ mod tests {
         bad[(1, 1)] = f64::NAN;
         assert_eq!(min_eig_ratio(&bad), f64::NEG_INFINITY);
         assert_eq!(min_eig_ratio(&DMatrix::from_element(1, 1, -2.0)), -1.0);
+    }
+
+    /// The bisection `extreme_eigenvalues` did before the trisection: the k-th smallest eigenvalue
+    /// to the same width.
+    fn bisection(d: &[f64], e: &[f64], k: usize) -> f64 {
+        let n = d.len();
+        let e2: Vec<f64> = e.iter().map(|v| v * v).collect();
+        let (mut glo, mut ghi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for i in 0..n {
+            let r = if i > 0 { e[i - 1].abs() } else { 0.0 } + if i + 1 < n { e[i].abs() } else { 0.0 };
+            glo = glo.min(d[i] - r);
+            ghi = ghi.max(d[i] + r);
+        }
+        let tnorm = glo.abs().max(ghi.abs());
+        let pivmin = f64::MIN_POSITIVE * e2.iter().fold(1.0_f64, |a, v| a.max(*v));
+        let width = 2.0 * f64::EPSILON * tnorm + pivmin;
+        let (mut lo, mut hi) = (glo - width, ghi + width);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if hi - lo <= width || mid <= lo || mid >= hi {
+                break;
+            }
+            if count_below(d, &e2, mid, pivmin) >= k {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    #[test]
+    fn trisection_agrees_with_bisection() {
+        let mut seed = 777u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for n in 1..=30 {
+            for scale in [1e-6, 1.0, 1e6] {
+                let d: Vec<f64> = (0..n).map(|_| rnd() * scale).collect();
+                let mut e: Vec<f64> = (0..n - 1).map(|_| rnd() * scale).collect();
+                if n > 3 {
+                    e[n / 2] = 0.0; // a split: repeated and clustered eigenvalues
+                }
+                let (lo, hi) = extreme_eigenvalues(&d, &e);
+                let tn = d.iter().chain(&e).fold(0.0_f64, |a, v| a.max(v.abs())) * 3.0;
+                assert!((lo - bisection(&d, &e, 1)).abs() <= 4.0 * f64::EPSILON * tn, "{n} {scale}");
+                assert!((hi - bisection(&d, &e, n)).abs() <= 4.0 * f64::EPSILON * tn, "{n} {scale}");
+            }
+        }
     }
 
     #[test]
