@@ -5,7 +5,7 @@
 //! Both refuse nothing: a matrix that is not finite, or a Schur iteration that does not converge,
 //! gives the value that fails the check (−∞ for λ_min/‖M‖₂, +∞ for a spectral radius).
 
-use nalgebra::linalg::{Schur, SymmetricTridiagonal};
+use nalgebra::linalg::Schur;
 use nalgebra::DMatrix;
 
 /// `λ_min(M) / ‖M‖₂` of the symmetric `M` (lower triangle read), with ‖M‖₂ = max |λ|; `0` for
@@ -28,10 +28,16 @@ pub fn min_eig_ratio(m: &DMatrix<f64>) -> f64 {
     if n == 1 {
         return m[(0, 0)] / m[(0, 0)].abs();
     }
-    let scaled = m / amax;
-    let tri = SymmetricTridiagonal::new(scaled);
-    let d: Vec<f64> = tri.diagonal().iter().copied().collect();
-    let e: Vec<f64> = tri.off_diagonal().iter().copied().collect();
+    // the lower triangle, scaled, mirrored into a column-major work array
+    let mut a = vec![0.0; n * n];
+    for j in 0..n {
+        for i in j..n {
+            let v = m[(i, j)] / amax;
+            a[j * n + i] = v;
+            a[i * n + j] = v;
+        }
+    }
+    let (d, e) = tridiagonalize(&mut a, n);
     if d.iter().chain(e.iter()).any(|v| !v.is_finite()) {
         return f64::NEG_INFINITY; // cannot happen for |entries| <= 1; never a pass
     }
@@ -42,6 +48,62 @@ pub fn min_eig_ratio(m: &DMatrix<f64>) -> f64 {
     } else {
         0.0
     }
+}
+
+/// (diagonal, off-diagonal) of a tridiagonal matrix orthogonally similar to the symmetric `a`
+/// (n × n, column-major, both triangles; destroyed) by Householder reflections, eigenvalues only
+/// (the reflections are not kept): for column k, v = x + sign(x₀)‖x‖e₁ of its part x below the
+/// diagonal, p = β A₂₂ v, w = p − (β/2)(pᵀv) v, A₂₂ ← A₂₂ − v wᵀ − w vᵀ on the whole square (the
+/// updates run down contiguous columns).
+fn tridiagonalize(a: &mut [f64], n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut d = vec![0.0; n];
+    let mut e = vec![0.0; n.saturating_sub(1)];
+    let mut v = vec![0.0; n];
+    let mut w = vec![0.0; n];
+    for k in 0..n.saturating_sub(2) {
+        let m = n - k - 1;
+        let (o, c) = (k + 1, k * n + k + 1); // A₂₂ = a[o.., o..]; x = a[c..c + m]
+        d[k] = a[k * n + k];
+        let x = &a[c..c + m];
+        let tail: f64 = x[1..].iter().map(|t| t * t).sum();
+        if tail == 0.0 {
+            e[k] = x[0]; // already tridiagonal in this column
+            continue;
+        }
+        let norm = (x[0] * x[0] + tail).sqrt();
+        let alpha = if x[0] >= 0.0 { -norm } else { norm };
+        e[k] = alpha;
+        let v = &mut v[..m];
+        v.copy_from_slice(x);
+        v[0] -= alpha;
+        let beta = 2.0 / (v[0] * v[0] + tail);
+        let w = &mut w[..m];
+        w.fill(0.0);
+        for j in 0..m {
+            let vj = beta * v[j];
+            let col = &a[(o + j) * n + o..(o + j) * n + n];
+            for (wi, aij) in w.iter_mut().zip(col) {
+                *wi += aij * vj;
+            }
+        }
+        let kk = 0.5 * beta * w.iter().zip(v.iter()).map(|(p, q)| p * q).sum::<f64>();
+        for (wi, vi) in w.iter_mut().zip(v.iter()) {
+            *wi -= kk * vi;
+        }
+        for j in 0..m {
+            let (vj, wj) = (v[j], w[j]);
+            let col = &mut a[(o + j) * n + o..(o + j) * n + n];
+            for ((aij, vi), wi) in col.iter_mut().zip(v.iter()).zip(w.iter()) {
+                *aij -= vi * wj + wi * vj;
+            }
+        }
+    }
+    if n >= 2 {
+        d[n - 2] = a[(n - 2) * n + n - 2];
+        e[n - 2] = a[(n - 2) * n + n - 1];
+    }
+    d[n - 1] = a[(n - 1) * n + n - 1];
+    (d, e)
 }
 
 /// Number of eigenvalues of the symmetric tridiagonal `T(d, e)` that are `< x` (Sturm count by
@@ -536,6 +598,33 @@ mod tests {
             }
         }
         0.5 * (lo + hi)
+    }
+
+    #[test]
+    fn min_eig_ratio_agrees_with_nalgebra_eigenvalues() {
+        let mut seed = 4242u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for n in 2..=26 {
+            for scale in [1e-5, 1.0, 1e5] {
+                let b = DMatrix::from_fn(n, n, |_, _| rnd() * scale);
+                let mut s = &b + b.transpose();
+                if n > 4 {
+                    // a block already tridiagonal in its first columns, and a near-singular direction
+                    for i in 3..n {
+                        s[(i, 0)] = 0.0;
+                        s[(0, i)] = 0.0;
+                    }
+                }
+                let ev = s.clone().symmetric_eigenvalues();
+                let lo = ev.iter().fold(f64::INFINITY, |a, v| a.min(*v));
+                let nrm = ev.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+                let got = min_eig_ratio(&s);
+                assert!((got - lo / nrm).abs() < 1e-13, "{n} {scale}: {got} {}", lo / nrm);
+            }
+        }
     }
 
     #[test]
