@@ -519,24 +519,44 @@ fn hqr(a: &mut [f64], n: usize) -> Option<f64> {
                     let z = r / s;
                     q /= p;
                     r /= p;
-                    for j in k..=nn {
-                        let mut pp = a[ix(k, j)] + q * a[ix(k + 1, j)];
-                        if k != nn - 1 {
-                            pp += r * a[ix(k + 2, j)];
-                            a[ix(k + 2, j)] -= pp * z;
+                    // rows k, k + 1 (, k + 2), columns k..=nn: three slices, one pass
+                    let (head, rest) = a.split_at_mut(k * n);
+                    let r0 = &mut head[(k - 1) * n + k - 1..(k - 1) * n + nn];
+                    let (r1, r2) = rest.split_at_mut(n);
+                    let r1 = &mut r1[k - 1..nn];
+                    if k != nn - 1 {
+                        let r2 = &mut r2[k - 1..nn];
+                        for ((a0, a1), a2) in r0.iter_mut().zip(r1.iter_mut()).zip(r2.iter_mut()) {
+                            let pp = *a0 + q * *a1 + r * *a2;
+                            *a2 -= pp * z;
+                            *a1 -= pp * y;
+                            *a0 -= pp * x;
                         }
-                        a[ix(k + 1, j)] -= pp * y;
-                        a[ix(k, j)] -= pp * x;
+                    } else {
+                        for (a0, a1) in r0.iter_mut().zip(r1.iter_mut()) {
+                            let pp = *a0 + q * *a1;
+                            *a1 -= pp * y;
+                            *a0 -= pp * x;
+                        }
                     }
+                    // columns k, k + 1 (, k + 2), rows l..=min(nn, k + 3)
                     let mmin = if nn < k + 3 { nn } else { k + 3 };
-                    for i in l..=mmin {
-                        let mut pp = x * a[ix(i, k)] + y * a[ix(i, k + 1)];
-                        if k != nn - 1 {
-                            pp += z * a[ix(i, k + 2)];
-                            a[ix(i, k + 2)] -= pp * r;
+                    let rows = a.chunks_exact_mut(n).skip(l - 1).take(mmin + 1 - l);
+                    if k != nn - 1 {
+                        for row in rows {
+                            let c = &mut row[k - 1..k + 2];
+                            let pp = x * c[0] + y * c[1] + z * c[2];
+                            c[2] -= pp * r;
+                            c[1] -= pp * q;
+                            c[0] -= pp;
                         }
-                        a[ix(i, k + 1)] -= pp * q;
-                        a[ix(i, k)] -= pp;
+                    } else {
+                        for row in rows {
+                            let c = &mut row[k - 1..k + 1];
+                            let pp = x * c[0] + y * c[1];
+                            c[1] -= pp * q;
+                            c[0] -= pp;
+                        }
                     }
                 }
                 k += 1;
