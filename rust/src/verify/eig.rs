@@ -53,8 +53,8 @@ pub fn min_eig_ratio(m: &DMatrix<f64>) -> f64 {
 /// (diagonal, off-diagonal) of a tridiagonal matrix orthogonally similar to the symmetric `a`
 /// (n × n, column-major, both triangles; destroyed) by Householder reflections, eigenvalues only
 /// (the reflections are not kept): for column k, v = x + sign(x₀)‖x‖e₁ of its part x below the
-/// diagonal, p = β A₂₂ v, w = p − (β/2)(pᵀv) v, A₂₂ ← A₂₂ − v wᵀ − w vᵀ on the whole square (the
-/// updates run down contiguous columns).
+/// diagonal (scaled by max |x_i|), p = β A₂₂ v, w = p − (β/2)(pᵀv) v, A₂₂ ← A₂₂ − v wᵀ − w vᵀ on
+/// the whole square (the updates run down contiguous columns).
 fn tridiagonalize(a: &mut [f64], n: usize) -> (Vec<f64>, Vec<f64>) {
     let mut d = vec![0.0; n];
     let mut e = vec![0.0; n.saturating_sub(1)];
@@ -65,16 +65,22 @@ fn tridiagonalize(a: &mut [f64], n: usize) -> (Vec<f64>, Vec<f64>) {
         let (o, c) = (k + 1, k * n + k + 1); // A₂₂ = a[o.., o..]; x = a[c..c + m]
         d[k] = a[k * n + k];
         let x = &a[c..c + m];
-        let tail: f64 = x[1..].iter().map(|t| t * t).sum();
-        if tail == 0.0 {
+        let tmax = x[1..].iter().fold(0.0_f64, |a, t| a.max(t.abs()));
+        if tmax == 0.0 {
             e[k] = x[0]; // already tridiagonal in this column
             continue;
         }
-        let norm = (x[0] * x[0] + tail).sqrt();
-        let alpha = if x[0] >= 0.0 { -norm } else { norm };
-        e[k] = alpha;
+        // the reflector of x / s, s = max |x_i| (the same reflection; no under- or overflow in
+        // the squares: vᵀv >= 1, so β <= 2)
+        let sc = x[0].abs().max(tmax);
         let v = &mut v[..m];
-        v.copy_from_slice(x);
+        for (vi, xi) in v.iter_mut().zip(x) {
+            *vi = xi / sc;
+        }
+        let tail: f64 = v[1..].iter().map(|t| t * t).sum();
+        let norm = (v[0] * v[0] + tail).sqrt();
+        let alpha = if v[0] >= 0.0 { -norm } else { norm };
+        e[k] = alpha * sc;
         v[0] -= alpha;
         let beta = 2.0 / (v[0] * v[0] + tail);
         let w = &mut w[..m];
@@ -589,6 +595,11 @@ mod tests {
         bad[(1, 1)] = f64::NAN;
         assert_eq!(min_eig_ratio(&bad), f64::NEG_INFINITY);
         assert_eq!(min_eig_ratio(&DMatrix::from_element(1, 1, -2.0)), -1.0);
+        // a column whose part below the diagonal squares to a subnormal: finite, the diagonal's ratio
+        let mut tiny = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1.0, -0.5, 2.0]));
+        tiny[(2, 0)] = 1e-160;
+        tiny[(0, 2)] = 1e-160;
+        assert!((min_eig_ratio(&tiny) - (-0.25)).abs() < 1e-15);
     }
 
     /// The bisection `extreme_eigenvalues` did before the trisection: the k-th smallest eigenvalue
