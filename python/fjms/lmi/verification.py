@@ -477,9 +477,27 @@ def _arr(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
     return shaped_array(name, value, shape)
 
 
+#: The scalar types taken as they are by :func:`_scalar` and :func:`_nonneg_data` (exact types, no
+#: subclasses: bool and other subclasses go through the full checks).
+_FLOATS = (float, np.float64)
+
+
 def _scalar(name: str, value: Any) -> float:
     """A real number of the candidate (NaN/inf allowed: they fail the check)."""
+    if type(value) in _FLOATS:
+        return float(value)
     return float(_arr(name, value, ()))
+
+
+def _nonneg_data(name: str, value: Any) -> float:
+    """:func:`_nonneg` with a fast path for a float that is finite and >= 0 (the per-step case)."""
+    if type(value) in _FLOATS and 0.0 <= value < np.inf:
+        return float(value)
+    return _nonneg(name, value)
+
+
+def _is_mapping(value: Any) -> bool:
+    return type(value) is dict or isinstance(value, Mapping)
 
 
 def _state(name: str, x: Any, n: int) -> np.ndarray:
@@ -504,7 +522,7 @@ def _verify_rust(dmodel: Any, values: Mapping[str, Any], *, kind: str, form: str
     ``values['N']``, ``data['x']``, ...)."""
     kind, form, with_56 = check_problem(kind, form, with_56)
     for name, mp in (("values", values), ("data", data)):
-        if not isinstance(mp, Mapping):
+        if not _is_mapping(mp):
             raise ParameterError(f"{name} must be a mapping, got {type(mp).__name__}")
     need_v = ["N", "R", "lam2", "tc"] + (["vc"] if form == "paper" else []) + (["rho"] if kind == "rcmhhc" else [])
     for key in need_v:
@@ -527,13 +545,13 @@ def _verify_rust(dmodel: Any, values: Mapping[str, Any], *, kind: str, form: str
         _arr("values['R']", values["R"], (nu, n)),
         _scalar("values['lam2']", values["lam2"]),
         _arr("values['tc']", values["tc"], (nq,)),
-        _nonneg("data['inv_rho54']", data["inv_rho54"]),
+        _nonneg_data("data['inv_rho54']", data["inv_rho54"]),
         vc=_arr("values['vc']", values["vc"], (ni, nq)) if form == "paper" else None,
         rho=_scalar("values['rho']", values["rho"]) if rcm else None,
         k=None if K is None else _arr("values['K']", K, (nu, n)),
         x=_state("data['x']", data["x"], n) if rcm else None,
-        rho_bound=_nonneg("data['rho_bound']", data["rho_bound"]) if rcm else None,
-        ck=_nonneg("data['ck']", data["ck"]) if with_56 else None,
+        rho_bound=_nonneg_data("data['rho_bound']", data["rho_bound"]) if rcm else None,
+        ck=_nonneg_data("data['ck']", data["ck"]) if with_56 else None,
         rho_f=rho_f,
     )
     passed, min_eig, min_eig_scaled, keys, rels, rho_lft, rho_exact, zinf, reasons = out
