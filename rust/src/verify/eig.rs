@@ -1,5 +1,5 @@
 //! The eigenvalue kernels of the verification: extreme eigenvalues of a symmetric matrix
-//! (Householder tridiagonalisation, then Sturm-sequence bisection, which always terminates) and
+//! (Householder tridiagonalisation, then Sturm-sequence trisection, which always terminates) and
 //! the spectral radius of a general square matrix (real Schur form, bounded iterations).
 //!
 //! Both refuse nothing: a matrix that is not finite, or a Schur iteration that does not converge,
