@@ -1,11 +1,11 @@
 //! The eigenvalue kernels of the verification: extreme eigenvalues of a symmetric matrix
-//! (Householder tridiagonalisation, then Sturm-sequence bisection, which always terminates) and
+//! (Householder tridiagonalisation, then Sturm-sequence trisection, which always terminates) and
 //! the spectral radius of a general square matrix (real Schur form, bounded iterations).
 //!
 //! Both refuse nothing: a matrix that is not finite, or a Schur iteration that does not converge,
 //! gives the value that fails the check (−∞ for λ_min/‖M‖₂, +∞ for a spectral radius).
 
-use nalgebra::linalg::{Schur, SymmetricTridiagonal};
+use nalgebra::linalg::Schur;
 use nalgebra::DMatrix;
 
 /// `λ_min(M) / ‖M‖₂` of the symmetric `M` (lower triangle read), with ‖M‖₂ = max |λ|; `0` for
@@ -28,10 +28,16 @@ pub fn min_eig_ratio(m: &DMatrix<f64>) -> f64 {
     if n == 1 {
         return m[(0, 0)] / m[(0, 0)].abs();
     }
-    let scaled = m / amax;
-    let tri = SymmetricTridiagonal::new(scaled);
-    let d: Vec<f64> = tri.diagonal().iter().copied().collect();
-    let e: Vec<f64> = tri.off_diagonal().iter().copied().collect();
+    // the lower triangle, scaled, mirrored into a column-major work array
+    let mut a = vec![0.0; n * n];
+    for j in 0..n {
+        for i in j..n {
+            let v = m[(i, j)] / amax;
+            a[j * n + i] = v;
+            a[i * n + j] = v;
+        }
+    }
+    let (d, e) = tridiagonalize(&mut a, n);
     if d.iter().chain(e.iter()).any(|v| !v.is_finite()) {
         return f64::NEG_INFINITY; // cannot happen for |entries| <= 1; never a pass
     }
@@ -44,8 +50,72 @@ pub fn min_eig_ratio(m: &DMatrix<f64>) -> f64 {
     }
 }
 
+/// (diagonal, off-diagonal) of a tridiagonal matrix orthogonally similar to the symmetric `a`
+/// (n × n, column-major, both triangles; destroyed) by Householder reflections, eigenvalues only
+/// (the reflections are not kept): for column k, v = x + sign(x₀)‖x‖e₁ of its part x below the
+/// diagonal (scaled by max |x_i|), p = β A₂₂ v, w = p − (β/2)(pᵀv) v, A₂₂ ← A₂₂ − v wᵀ − w vᵀ on
+/// the whole square (the updates run down contiguous columns).
+fn tridiagonalize(a: &mut [f64], n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut d = vec![0.0; n];
+    let mut e = vec![0.0; n.saturating_sub(1)];
+    let mut v = vec![0.0; n];
+    let mut w = vec![0.0; n];
+    for k in 0..n.saturating_sub(2) {
+        let m = n - k - 1;
+        let (o, c) = (k + 1, k * n + k + 1); // A₂₂ = a[o.., o..]; x = a[c..c + m]
+        d[k] = a[k * n + k];
+        let x = &a[c..c + m];
+        let tmax = x[1..].iter().fold(0.0_f64, |a, t| a.max(t.abs()));
+        if tmax == 0.0 {
+            e[k] = x[0]; // already tridiagonal in this column
+            continue;
+        }
+        // the reflector of x / s, s = max |x_i| (the same reflection; no under- or overflow in
+        // the squares: vᵀv >= 1, so β <= 2)
+        let sc = x[0].abs().max(tmax);
+        let v = &mut v[..m];
+        for (vi, xi) in v.iter_mut().zip(x) {
+            *vi = xi / sc;
+        }
+        let tail: f64 = v[1..].iter().map(|t| t * t).sum();
+        let norm = (v[0] * v[0] + tail).sqrt();
+        let alpha = if v[0] >= 0.0 { -norm } else { norm };
+        e[k] = alpha * sc;
+        v[0] -= alpha;
+        let beta = 2.0 / (v[0] * v[0] + tail);
+        let w = &mut w[..m];
+        w.fill(0.0);
+        for j in 0..m {
+            let vj = beta * v[j];
+            let col = &a[(o + j) * n + o..(o + j) * n + n];
+            for (wi, aij) in w.iter_mut().zip(col) {
+                *wi += aij * vj;
+            }
+        }
+        let kk = 0.5 * beta * w.iter().zip(v.iter()).map(|(p, q)| p * q).sum::<f64>();
+        for (wi, vi) in w.iter_mut().zip(v.iter()) {
+            *wi -= kk * vi;
+        }
+        for j in 0..m {
+            let (vj, wj) = (v[j], w[j]);
+            let col = &mut a[(o + j) * n + o..(o + j) * n + n];
+            for ((aij, vi), wi) in col.iter_mut().zip(v.iter()).zip(w.iter()) {
+                *aij -= vi * wj + wi * vj;
+            }
+        }
+    }
+    if n >= 2 {
+        d[n - 2] = a[(n - 2) * n + n - 2];
+        e[n - 2] = a[(n - 2) * n + n - 1];
+    }
+    d[n - 1] = a[(n - 1) * n + n - 1];
+    (d, e)
+}
+
 /// Number of eigenvalues of the symmetric tridiagonal `T(d, e)` that are `< x` (Sturm count by
-/// the pivots of the LDLᵀ factorisation of `T − x I`; a zero pivot is replaced by `−pivmin`).
+/// the pivots of the LDLᵀ factorisation of `T − x I`; a zero pivot is replaced by `−pivmin`): the
+/// one-point form of [`count_below4`], kept for the tests' reference bisection.
+#[cfg(test)]
 fn count_below(d: &[f64], e2: &[f64], x: f64, pivmin: f64) -> usize {
     let mut count = 0;
     let mut q = d[0] - x;
@@ -67,8 +137,29 @@ fn count_below(d: &[f64], e2: &[f64], x: f64, pivmin: f64) -> usize {
     count
 }
 
+/// Sturm counts of `T(d, e) − x I` at the four points `x` at once (four independent recurrences in
+/// one loop: the divisions of one do not wait for those of the others); each as [`count_below`].
+fn count_below4(d: &[f64], e2: &[f64], x: [f64; 4], pivmin: f64) -> [usize; 4] {
+    let mut count = [0usize; 4];
+    let mut q = [0.0_f64; 4];
+    for i in 0..d.len() {
+        for j in 0..4 {
+            let mut qj = if i == 0 { d[0] - x[j] } else { d[i] - x[j] - e2[i - 1] / q[j] };
+            if qj.abs() < pivmin {
+                qj = -pivmin;
+            }
+            count[j] += usize::from(qj < 0.0);
+            q[j] = qj;
+        }
+    }
+    count
+}
+
 /// (λ_min, λ_max) of the symmetric tridiagonal matrix with diagonal `d` (n ≥ 1) and off-diagonal
-/// `e` (n − 1), by bisection on Gershgorin's interval to an absolute width of ≈ 2 ε ‖T‖.
+/// `e` (n − 1), by trisection on Gershgorin's interval to an absolute width of ≈ 2 ε ‖T‖: per
+/// step both intervals are cut in three by two Sturm counts each, the four counts run together
+/// ([`count_below4`]); the same bracketing as bisection (the smallest x with count_below(x) ≥ k,
+/// k = 1 and n), in log₃ instead of log₂ steps.
 pub(crate) fn extreme_eigenvalues(d: &[f64], e: &[f64]) -> (f64, f64) {
     let n = d.len();
     let e2: Vec<f64> = e.iter().map(|v| v * v).collect();
@@ -84,26 +175,43 @@ pub(crate) fn extreme_eigenvalues(d: &[f64], e: &[f64]) -> (f64, f64) {
     let width = 2.0 * f64::EPSILON * tnorm + pivmin;
     let glo = glo - width;
     let ghi = ghi + width;
-    // the k-th smallest eigenvalue (k = 1 or n): smallest x with count_below(x) >= k
-    let kth = |k: usize| {
-        let (mut lo, mut hi) = (glo, ghi);
-        for _ in 0..200 {
-            if hi - lo <= width {
-                break;
-            }
-            let mid = 0.5 * (lo + hi);
-            if mid <= lo || mid >= hi {
-                break;
-            }
-            if count_below(d, &e2, mid, pivmin) >= k {
-                hi = mid;
-            } else {
-                lo = mid;
+    // bracket [lo, hi] of the k-th smallest eigenvalue (k = 1 and n): count_below(lo) < k <= count_below(hi)
+    let k = [1, n];
+    let mut br = [(glo, ghi), (glo, ghi)];
+    let mut open = [true, true];
+    for _ in 0..200 {
+        let mut x = [0.0; 4];
+        for (j, (lo, hi)) in br.iter().enumerate() {
+            let t = (hi - lo) / 3.0;
+            x[2 * j] = lo + t;
+            x[2 * j + 1] = hi - t;
+        }
+        for j in 0..2 {
+            let (lo, hi) = br[j];
+            // a cut not strictly inside (lo < a <= b < hi): the bracket is as narrow as it gets
+            if open[j] && (hi - lo <= width || !(lo < x[2 * j] && x[2 * j] <= x[2 * j + 1] && x[2 * j + 1] < hi)) {
+                open[j] = false;
             }
         }
-        0.5 * (lo + hi)
-    };
-    (kth(1), kth(n))
+        if !open[0] && !open[1] {
+            break;
+        }
+        let c = count_below4(d, &e2, x, pivmin);
+        for j in 0..2 {
+            if !open[j] {
+                continue;
+            }
+            let (a, b) = (x[2 * j], x[2 * j + 1]);
+            br[j] = if c[2 * j] >= k[j] {
+                (br[j].0, a)
+            } else if c[2 * j + 1] >= k[j] {
+                (a, b)
+            } else {
+                (b, br[j].1)
+            };
+        }
+    }
+    (0.5 * (br[0].0 + br[0].1), 0.5 * (br[1].0 + br[1].1))
 }
 
 /// max |λ| of the square matrix `a`; `+∞` if an entry is not finite or neither the QR iteration
@@ -417,24 +525,44 @@ fn hqr(a: &mut [f64], n: usize) -> Option<f64> {
                     let z = r / s;
                     q /= p;
                     r /= p;
-                    for j in k..=nn {
-                        let mut pp = a[ix(k, j)] + q * a[ix(k + 1, j)];
-                        if k != nn - 1 {
-                            pp += r * a[ix(k + 2, j)];
-                            a[ix(k + 2, j)] -= pp * z;
+                    // rows k, k + 1 (, k + 2), columns k..=nn: three slices, one pass
+                    let (head, rest) = a.split_at_mut(k * n);
+                    let r0 = &mut head[(k - 1) * n + k - 1..(k - 1) * n + nn];
+                    let (r1, r2) = rest.split_at_mut(n);
+                    let r1 = &mut r1[k - 1..nn];
+                    if k != nn - 1 {
+                        let r2 = &mut r2[k - 1..nn];
+                        for ((a0, a1), a2) in r0.iter_mut().zip(r1.iter_mut()).zip(r2.iter_mut()) {
+                            let pp = *a0 + q * *a1 + r * *a2;
+                            *a2 -= pp * z;
+                            *a1 -= pp * y;
+                            *a0 -= pp * x;
                         }
-                        a[ix(k + 1, j)] -= pp * y;
-                        a[ix(k, j)] -= pp * x;
+                    } else {
+                        for (a0, a1) in r0.iter_mut().zip(r1.iter_mut()) {
+                            let pp = *a0 + q * *a1;
+                            *a1 -= pp * y;
+                            *a0 -= pp * x;
+                        }
                     }
+                    // columns k, k + 1 (, k + 2), rows l..=min(nn, k + 3)
                     let mmin = if nn < k + 3 { nn } else { k + 3 };
-                    for i in l..=mmin {
-                        let mut pp = x * a[ix(i, k)] + y * a[ix(i, k + 1)];
-                        if k != nn - 1 {
-                            pp += z * a[ix(i, k + 2)];
-                            a[ix(i, k + 2)] -= pp * r;
+                    let rows = a.chunks_exact_mut(n).skip(l - 1).take(mmin + 1 - l);
+                    if k != nn - 1 {
+                        for row in rows {
+                            let c = &mut row[k - 1..k + 2];
+                            let pp = x * c[0] + y * c[1] + z * c[2];
+                            c[2] -= pp * r;
+                            c[1] -= pp * q;
+                            c[0] -= pp;
                         }
-                        a[ix(i, k + 1)] -= pp * q;
-                        a[ix(i, k)] -= pp;
+                    } else {
+                        for row in rows {
+                            let c = &mut row[k - 1..k + 1];
+                            let pp = x * c[0] + y * c[1];
+                            c[1] -= pp * q;
+                            c[0] -= pp;
+                        }
                     }
                 }
                 k += 1;
@@ -467,6 +595,89 @@ mod tests {
         bad[(1, 1)] = f64::NAN;
         assert_eq!(min_eig_ratio(&bad), f64::NEG_INFINITY);
         assert_eq!(min_eig_ratio(&DMatrix::from_element(1, 1, -2.0)), -1.0);
+        // a column whose part below the diagonal squares to a subnormal: finite, the diagonal's ratio
+        let mut tiny = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1.0, -0.5, 2.0]));
+        tiny[(2, 0)] = 1e-160;
+        tiny[(0, 2)] = 1e-160;
+        assert!((min_eig_ratio(&tiny) - (-0.25)).abs() < 1e-15);
+    }
+
+    /// The bisection `extreme_eigenvalues` did before the trisection: the k-th smallest eigenvalue
+    /// to the same width.
+    fn bisection(d: &[f64], e: &[f64], k: usize) -> f64 {
+        let n = d.len();
+        let e2: Vec<f64> = e.iter().map(|v| v * v).collect();
+        let (mut glo, mut ghi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for i in 0..n {
+            let r = if i > 0 { e[i - 1].abs() } else { 0.0 } + if i + 1 < n { e[i].abs() } else { 0.0 };
+            glo = glo.min(d[i] - r);
+            ghi = ghi.max(d[i] + r);
+        }
+        let tnorm = glo.abs().max(ghi.abs());
+        let pivmin = f64::MIN_POSITIVE * e2.iter().fold(1.0_f64, |a, v| a.max(*v));
+        let width = 2.0 * f64::EPSILON * tnorm + pivmin;
+        let (mut lo, mut hi) = (glo - width, ghi + width);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if hi - lo <= width || mid <= lo || mid >= hi {
+                break;
+            }
+            if count_below(d, &e2, mid, pivmin) >= k {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    #[test]
+    fn min_eig_ratio_agrees_with_nalgebra_eigenvalues() {
+        let mut seed = 4242u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for n in 2..=26 {
+            for scale in [1e-5, 1.0, 1e5] {
+                let b = DMatrix::from_fn(n, n, |_, _| rnd() * scale);
+                let mut s = &b + b.transpose();
+                if n > 4 {
+                    // a block already tridiagonal in its first columns, and a near-singular direction
+                    for i in 3..n {
+                        s[(i, 0)] = 0.0;
+                        s[(0, i)] = 0.0;
+                    }
+                }
+                let ev = s.clone().symmetric_eigenvalues();
+                let lo = ev.iter().fold(f64::INFINITY, |a, v| a.min(*v));
+                let nrm = ev.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+                let got = min_eig_ratio(&s);
+                assert!((got - lo / nrm).abs() < 1e-13, "{n} {scale}: {got} {}", lo / nrm);
+            }
+        }
+    }
+
+    #[test]
+    fn trisection_agrees_with_bisection() {
+        let mut seed = 777u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for n in 1..=30 {
+            for scale in [1e-6, 1.0, 1e6] {
+                let d: Vec<f64> = (0..n).map(|_| rnd() * scale).collect();
+                let mut e: Vec<f64> = (0..n - 1).map(|_| rnd() * scale).collect();
+                if n > 3 {
+                    e[n / 2] = 0.0; // a split: repeated and clustered eigenvalues
+                }
+                let (lo, hi) = extreme_eigenvalues(&d, &e);
+                let tn = d.iter().chain(&e).fold(0.0_f64, |a, v| a.max(v.abs())) * 3.0;
+                assert!((lo - bisection(&d, &e, 1)).abs() <= 4.0 * f64::EPSILON * tn, "{n} {scale}");
+                assert!((hi - bisection(&d, &e, n)).abs() <= 4.0 * f64::EPSILON * tn, "{n} {scale}");
+            }
+        }
     }
 
     #[test]
