@@ -2,7 +2,6 @@
 //! the cone's own rows (slices already cut by the caller).
 
 pub mod kernels;
-pub mod lowrank;
 pub mod nonneg;
 pub mod psd;
 

@@ -19,7 +19,6 @@
 use super::super::dense;
 use super::super::problem::CscPattern;
 use super::kernels;
-use super::lowrank::{ColEntry, LowRank};
 
 const SQRT2: f64 = std::f64::consts::SQRT_2;
 
@@ -115,9 +114,6 @@ pub struct PsdCone {
     /// `⟨G_i, Y⟩` (`g` on the diagonal, `2g` off it; refreshed from A's values per build).
     yidx: Vec<usize>,
     weight: Vec<f64>,
-    /// The columns in low-rank form ([`super::lowrank`]), where that build is estimated cheaper
-    /// than the column-wise one.
-    lowrank: Option<LowRank>,
 }
 
 impl PsdCone {
@@ -185,18 +181,6 @@ impl PsdCone {
                 row_start.push(rows.len());
             }
         }
-        let col_entries: Vec<ColEntry> =
-            entries.iter().map(|e| ColEntry { a: e.a, b: e.b, data: e.data, scale: e.scale }).collect();
-        let lowrank = LowRank::new(k, &cols, &col_start, &col_entries);
-        // flops of the column-wise build: T (2k per entry), the upper triangle of P[:, rows] T
-        // (nr·k(k+1)/2), the inner products with the columns before (their entries)
-        let (mut dense_cost, mut before) = (0, 0);
-        for jj in 0..cols.len() {
-            let (ne, nr) = (col_start[jj + 1] - col_start[jj], row_start[jj + 1] - row_start[jj]);
-            before += ne;
-            dense_cost += 2 * k * ne + nr * k * (k + 1) / 2 + before;
-        }
-        let lowrank = if lowrank.cost() < dense_cost { Some(lowrank) } else { None };
         let kk = k * k;
         let mut eye = vec![0.0; kk];
         for i in 0..k {
@@ -223,7 +207,6 @@ impl PsdCone {
             entries,
             row_off: rows.iter().map(|&r| r * k).collect(),
             row_start,
-            lowrank,
         }
     }
 
@@ -431,10 +414,6 @@ impl PsdCone {
 
     #[inline(always)]
     fn schur_add_body(&mut self, data: &[f64], h: &mut [f64], n: usize) {
-        if let Some(lr) = self.lowrank.as_mut() {
-            lr.schur_add(&self.p, data, h, n);
-            return;
-        }
         let k = self.order;
         let (t, y, p) = (&mut self.m1, &mut self.m2, &self.p);
         for (w, e) in self.weight.iter_mut().zip(&self.entries) {
