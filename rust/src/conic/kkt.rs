@@ -40,8 +40,10 @@ pub fn a_mul(p: &CscPattern, data: &[f64], x: &[f64], out: &mut [f64]) {
     for j in 0..p.ncols {
         let xj = x[j];
         if xj != 0.0 {
-            for q in p.indptr[j]..p.indptr[j + 1] {
-                out[p.indices[q]] += data[q] * xj;
+            let (lo, hi) = (p.indptr[j], p.indptr[j + 1]);
+            // zipped slices: one bounds check per entry (the row) instead of three
+            for (&r, &a) in p.indices[lo..hi].iter().zip(&data[lo..hi]) {
+                out[r] += a * xj;
             }
         }
     }
@@ -50,9 +52,10 @@ pub fn a_mul(p: &CscPattern, data: &[f64], x: &[f64], out: &mut [f64]) {
 /// `out = Aᵀ z`.
 pub fn at_mul(p: &CscPattern, data: &[f64], z: &[f64], out: &mut [f64]) {
     for j in 0..p.ncols {
+        let (lo, hi) = (p.indptr[j], p.indptr[j + 1]);
         let mut v = 0.0;
-        for q in p.indptr[j]..p.indptr[j + 1] {
-            v += data[q] * z[p.indices[q]];
+        for (&r, &a) in p.indices[lo..hi].iter().zip(&data[lo..hi]) {
+            v += a * z[r];
         }
         out[j] = v;
     }
