@@ -250,20 +250,26 @@ pub fn cholesky_pivoted_solve(n: usize, l: &[f64], perm: &[usize], x: &mut [f64]
 }
 
 /// Solves `L Lᵀ x = b` in place (`l` from [`cholesky`]).
+///
+/// The sums run over zipped slices (row `i` of `L`, then its column `i` by steps of `n`) in the
+/// order of the plain loops, without a bounds check per term.
 pub fn cholesky_solve(n: usize, l: &[f64], x: &mut [f64]) {
+    let (l, x) = (&l[..n * n], &mut x[..n]);
     for i in 0..n {
-        let mut v = x[i];
-        for k in 0..i {
-            v -= l[i * n + k] * x[k];
+        let (head, tail) = x.split_at_mut(i);
+        let mut v = tail[0];
+        for (lik, xk) in l[i * n..i * n + i].iter().zip(head.iter()) {
+            v -= lik * xk;
         }
-        x[i] = v / l[i * n + i];
+        tail[0] = v / l[i * n + i];
     }
     for i in (0..n).rev() {
-        let mut v = x[i];
-        for k in (i + 1)..n {
-            v -= l[k * n + i] * x[k];
+        let (head, tail) = x.split_at_mut(i + 1);
+        let mut v = head[i];
+        for (lki, xk) in l[i * n + i..].iter().step_by(n).skip(1).zip(tail.iter()) {
+            v -= lki * xk;
         }
-        x[i] = v / l[i * n + i];
+        head[i] = v / l[i * n + i];
     }
 }
 
