@@ -337,3 +337,29 @@ def test_model_matrices_skip_checks_only_for_unchanged_frozen_arrays():
     Ad[0, 0] = np.nan
     with pytest.raises(ParameterError, match="Ad"):
         lmi.model_matrices(dm)
+
+
+def test_caches_see_an_array_made_writeable_and_changed():
+    """transform_matrices and set_data keep nothing for arrays that were frozen when kept but have been
+    made writeable again and changed in place since (their owner can)."""
+    dm = model.lft_model().discretize(0.01)
+    M = {k: np.array(v) for k, v in lmi.model_matrices(dm).items()}
+    for v in M.values():
+        v.setflags(write=False)  # frozen, owning their data: cached
+    c = lmi.initial_coordinates(dm)
+    first = lmi.transform_matrices(M, c)
+    M["Ad"].setflags(write=True)
+    M["Ad"][0, 0] += 1.0
+    again = lmi.transform_matrices(M, c)
+    np.testing.assert_array_equal(again["Ad"], np.linalg.inv(c.L) @ M["Ad"] @ c.L)
+    assert not np.array_equal(again["Ad"], first["Ad"])
+    Mt = {k: np.array(v) for k, v in first.items()}
+    for v in Mt.values():
+        v.setflags(write=False)
+    sdp = lmi.get_sdp("rcmhhc", "reduced", False)
+    kw = dict(inv_rho54=0.1, x=np.full(8, 1e-3), rho_bound=12.5)
+    sdp.set_data(Mt, **kw)
+    Mt["Bud"].setflags(write=True)
+    Mt["Bud"][0, 0] += 1.0
+    sdp.set_data(Mt, **kw)
+    np.testing.assert_array_equal(sdp.params["Bud"].value, Mt["Bud"])

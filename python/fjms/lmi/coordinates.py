@@ -220,7 +220,8 @@ def transform_matrices(M: Mapping[str, np.ndarray], c: Coordinates) -> dict[str,
     if not isinstance(c, Coordinates):
         raise ParameterError(f"c must be a fjms.lmi.Coordinates, got {type(c).__name__}")
     hit = c._transformed
-    if hit is not None and isinstance(M, Mapping) and all(M.get(k) is a for k, a in zip(_MATRIX_NAMES, hit[0])):
+    if hit is not None and isinstance(M, Mapping) and all(M.get(k) is a and not a.flags.writeable
+                                                          for k, a in zip(_MATRIX_NAMES, hit[0])):
         return dict(hit[1])  # the very same frozen arrays: the same transform (a fresh dict, frozen arrays)
     Min = M
     M = check_matrices(M)

@@ -264,7 +264,7 @@ class HinfSDP:
         if kept is None or not isinstance(Mt, Mapping):
             return False
         given, stored = kept
-        return all(Mt.get(k) is a for k, a in zip(self.params, given)) and all(
+        return all(Mt.get(k) is a and not a.flags.writeable for k, a in zip(self.params, given)) and all(
             p.value is v for p, v in zip(self.params.values(), stored))
 
     def set_data(
