@@ -413,7 +413,7 @@ def verify(
     per-candidate ratios; 1.29-1.30 ms against 5.17-5.28 ms at machine load 4.6-5, where the numpy
     engine was measured at 1.0-1.1 ms on a quiet machine). Of a Rust call, about 0.15-0.25 ms
     (at that load) is this function's Python side (argument checks, conversion, the result).
-    With the tighter eigenvalue kernels of rust/src/verify/eig.rs (trisection with four Sturm
+    With the tighter eigenvalue kernels of rust/src/verify/eig/ (trisection with four Sturm
     counts per step, a flat Householder tridiagonalisation, hqr's sweep on row slices) and this
     function's fast paths: 0.176 of the numpy engine's time, 0.98 ms against 5.61 ms at load
     1.8-2.7 (before them 0.236, 1.32 ms against 5.52 ms at load 4-5.7); of a call about 0.1 ms

@@ -1,0 +1,19 @@
+//! The eigenvalue kernels of the verification: extreme eigenvalues of a symmetric matrix
+//! (Householder tridiagonalisation, then Sturm-sequence trisection, which always terminates) and
+//! the spectral radius of a general square matrix (real Schur form, bounded iterations).
+//!
+//! Both refuse nothing: a matrix that is not finite, or a Schur iteration that does not converge,
+//! gives the value that fails the check (−∞ for λ_min/‖M‖₂, +∞ for a spectral radius).
+//!
+//! `symmetric` holds the first and the Cholesky factorisation of the N ≻ 0 check, `general`
+//! the second.
+
+mod general;
+mod symmetric;
+#[cfg(test)]
+mod tests;
+
+pub use general::spectral_radius;
+#[cfg(test)]
+pub(crate) use symmetric::extreme_eigenvalues;
+pub use symmetric::{cholesky, cholesky_solve, min_eig_ratio};

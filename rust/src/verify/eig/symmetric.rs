@@ -1,0 +1,261 @@
+//! Extreme eigenvalues of a symmetric matrix (Householder tridiagonalisation, then Sturm-sequence
+//! trisection, which always terminates) and the Cholesky factorisation and solves of the N ≻ 0 check.
+
+use nalgebra::DMatrix;
+
+/// `λ_min(M) / ‖M‖₂` of the symmetric `M` (lower triangle read), with ‖M‖₂ = max |λ|; `0` for
+/// `M = 0`; `−∞` if an entry is not finite.
+///
+/// The ratio does not depend on the scale of `M`, so `M` is divided by its largest |entry| first
+/// (no overflow in the Householder reflections, for any finite `M`).
+pub fn min_eig_ratio(m: &DMatrix<f64>) -> f64 {
+    let n = m.nrows();
+    if n == 0 {
+        return 0.0;
+    }
+    if m.iter().any(|v| !v.is_finite()) {
+        return f64::NEG_INFINITY;
+    }
+    let amax = m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+    if amax == 0.0 {
+        return 0.0;
+    }
+    if n == 1 {
+        return m[(0, 0)] / m[(0, 0)].abs();
+    }
+    // the lower triangle, scaled, mirrored into a column-major work array
+    let mut a = vec![0.0; n * n];
+    for j in 0..n {
+        for i in j..n {
+            let v = m[(i, j)] / amax;
+            a[j * n + i] = v;
+            a[i * n + j] = v;
+        }
+    }
+    let (d, e) = tridiagonalize(&mut a, n);
+    if d.iter().chain(e.iter()).any(|v| !v.is_finite()) {
+        return f64::NEG_INFINITY; // cannot happen for |entries| <= 1; never a pass
+    }
+    let (lo, hi) = extreme_eigenvalues(&d, &e);
+    let nrm = lo.abs().max(hi.abs());
+    if nrm > 0.0 {
+        lo / nrm
+    } else {
+        0.0
+    }
+}
+
+/// (diagonal, off-diagonal) of a tridiagonal matrix orthogonally similar to the symmetric `a`
+/// (n × n, column-major, both triangles; destroyed) by Householder reflections, eigenvalues only
+/// (the reflections are not kept): for column k, v = x + sign(x₀)‖x‖e₁ of its part x below the
+/// diagonal (scaled by max |x_i|), p = β A₂₂ v, w = p − (β/2)(pᵀv) v, A₂₂ ← A₂₂ − v wᵀ − w vᵀ on
+/// the whole square (the updates run down contiguous columns).
+pub(super) fn tridiagonalize(a: &mut [f64], n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut d = vec![0.0; n];
+    let mut e = vec![0.0; n.saturating_sub(1)];
+    let mut v = vec![0.0; n];
+    let mut w = vec![0.0; n];
+    for k in 0..n.saturating_sub(2) {
+        let m = n - k - 1;
+        let (o, c) = (k + 1, k * n + k + 1); // A₂₂ = a[o.., o..]; x = a[c..c + m]
+        d[k] = a[k * n + k];
+        let x = &a[c..c + m];
+        let tmax = x[1..].iter().fold(0.0_f64, |a, t| a.max(t.abs()));
+        if tmax == 0.0 {
+            e[k] = x[0]; // already tridiagonal in this column
+            continue;
+        }
+        // the reflector of x / s, s = max |x_i| (the same reflection; no under- or overflow in
+        // the squares: vᵀv >= 1, so β <= 2)
+        let sc = x[0].abs().max(tmax);
+        let v = &mut v[..m];
+        for (vi, xi) in v.iter_mut().zip(x) {
+            *vi = xi / sc;
+        }
+        let tail: f64 = v[1..].iter().map(|t| t * t).sum();
+        let norm = (v[0] * v[0] + tail).sqrt();
+        let alpha = if v[0] >= 0.0 { -norm } else { norm };
+        e[k] = alpha * sc;
+        v[0] -= alpha;
+        let beta = 2.0 / (v[0] * v[0] + tail);
+        let w = &mut w[..m];
+        w.fill(0.0);
+        for j in 0..m {
+            let vj = beta * v[j];
+            let col = &a[(o + j) * n + o..(o + j) * n + n];
+            for (wi, aij) in w.iter_mut().zip(col) {
+                *wi += aij * vj;
+            }
+        }
+        let kk = 0.5 * beta * w.iter().zip(v.iter()).map(|(p, q)| p * q).sum::<f64>();
+        for (wi, vi) in w.iter_mut().zip(v.iter()) {
+            *wi -= kk * vi;
+        }
+        for j in 0..m {
+            let (vj, wj) = (v[j], w[j]);
+            let col = &mut a[(o + j) * n + o..(o + j) * n + n];
+            for ((aij, vi), wi) in col.iter_mut().zip(v.iter()).zip(w.iter()) {
+                *aij -= vi * wj + wi * vj;
+            }
+        }
+    }
+    if n >= 2 {
+        d[n - 2] = a[(n - 2) * n + n - 2];
+        e[n - 2] = a[(n - 2) * n + n - 1];
+    }
+    d[n - 1] = a[(n - 1) * n + n - 1];
+    (d, e)
+}
+
+/// Number of eigenvalues of the symmetric tridiagonal `T(d, e)` that are `< x` (Sturm count by
+/// the pivots of the LDLᵀ factorisation of `T − x I`; a zero pivot is replaced by `−pivmin`): the
+/// one-point form of [`count_below4`], kept for the tests' reference bisection.
+#[cfg(test)]
+pub(super) fn count_below(d: &[f64], e2: &[f64], x: f64, pivmin: f64) -> usize {
+    let mut count = 0;
+    let mut q = d[0] - x;
+    if q.abs() < pivmin {
+        q = -pivmin;
+    }
+    if q < 0.0 {
+        count += 1;
+    }
+    for i in 1..d.len() {
+        q = d[i] - x - e2[i - 1] / q;
+        if q.abs() < pivmin {
+            q = -pivmin;
+        }
+        if q < 0.0 {
+            count += 1;
+        }
+    }
+    count
+}
+
+/// Sturm counts of `T(d, e) − x I` at the four points `x` at once (four independent recurrences in
+/// one loop: the divisions of one do not wait for those of the others); each as [`count_below`].
+pub(super) fn count_below4(d: &[f64], e2: &[f64], x: [f64; 4], pivmin: f64) -> [usize; 4] {
+    let mut count = [0usize; 4];
+    let mut q = [0.0_f64; 4];
+    for i in 0..d.len() {
+        for j in 0..4 {
+            let mut qj = if i == 0 { d[0] - x[j] } else { d[i] - x[j] - e2[i - 1] / q[j] };
+            if qj.abs() < pivmin {
+                qj = -pivmin;
+            }
+            count[j] += usize::from(qj < 0.0);
+            q[j] = qj;
+        }
+    }
+    count
+}
+
+/// (λ_min, λ_max) of the symmetric tridiagonal matrix with diagonal `d` (n ≥ 1) and off-diagonal
+/// `e` (n − 1), by trisection on Gershgorin's interval to an absolute width of ≈ 2 ε ‖T‖: per
+/// step both intervals are cut in three by two Sturm counts each, the four counts run together
+/// ([`count_below4`]); the same bracketing as bisection (the smallest x with count_below(x) ≥ k,
+/// k = 1 and n), in log₃ instead of log₂ steps.
+pub(crate) fn extreme_eigenvalues(d: &[f64], e: &[f64]) -> (f64, f64) {
+    let n = d.len();
+    let e2: Vec<f64> = e.iter().map(|v| v * v).collect();
+    let mut glo = f64::INFINITY;
+    let mut ghi = f64::NEG_INFINITY;
+    for i in 0..n {
+        let r = if i > 0 { e[i - 1].abs() } else { 0.0 } + if i + 1 < n { e[i].abs() } else { 0.0 };
+        glo = glo.min(d[i] - r);
+        ghi = ghi.max(d[i] + r);
+    }
+    let tnorm = glo.abs().max(ghi.abs());
+    let pivmin = f64::MIN_POSITIVE * e2.iter().fold(1.0_f64, |a, v| a.max(*v));
+    let width = 2.0 * f64::EPSILON * tnorm + pivmin;
+    let glo = glo - width;
+    let ghi = ghi + width;
+    // bracket [lo, hi] of the k-th smallest eigenvalue (k = 1 and n): count_below(lo) < k <= count_below(hi)
+    let k = [1, n];
+    let mut br = [(glo, ghi), (glo, ghi)];
+    let mut open = [true, true];
+    for _ in 0..200 {
+        let mut x = [0.0; 4];
+        for (j, (lo, hi)) in br.iter().enumerate() {
+            let t = (hi - lo) / 3.0;
+            x[2 * j] = lo + t;
+            x[2 * j + 1] = hi - t;
+        }
+        for j in 0..2 {
+            let (lo, hi) = br[j];
+            // a cut not strictly inside (lo < a <= b < hi): the bracket is as narrow as it gets
+            if open[j] && (hi - lo <= width || !(lo < x[2 * j] && x[2 * j] <= x[2 * j + 1] && x[2 * j + 1] < hi)) {
+                open[j] = false;
+            }
+        }
+        if !open[0] && !open[1] {
+            break;
+        }
+        let c = count_below4(d, &e2, x, pivmin);
+        for j in 0..2 {
+            if !open[j] {
+                continue;
+            }
+            let (a, b) = (x[2 * j], x[2 * j + 1]);
+            br[j] = if c[2 * j] >= k[j] {
+                (br[j].0, a)
+            } else if c[2 * j + 1] >= k[j] {
+                (a, b)
+            } else {
+                (b, br[j].1)
+            };
+        }
+    }
+    (0.5 * (br[0].0 + br[0].1), 0.5 * (br[1].0 + br[1].1))
+}
+
+/// The lower Cholesky factor of the symmetric `a` (lower triangle read), as LAPACK's unblocked
+/// `potrf` decides it: refused only where a pivot is `<= 0`, so a NaN pivot is not refused (numpy's
+/// `cholesky` on OpenBLAS behaves so, and the numpy reference's reasons follow it; the NaN then
+/// fails every later check).
+pub fn cholesky(a: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let n = a.nrows();
+    let mut l = DMatrix::zeros(n, n);
+    for j in 0..n {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if d <= 0.0 {
+            return None;
+        }
+        let ljj = d.sqrt();
+        l[(j, j)] = ljj;
+        for i in (j + 1)..n {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / ljj;
+        }
+    }
+    Some(l)
+}
+
+/// Solves `L Lᵀ y = b` for the factor `l` of [`cholesky`].
+pub fn cholesky_solve(l: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = l.nrows();
+    let mut y = b.clone();
+    for c in 0..y.ncols() {
+        for i in 0..n {
+            let mut s = y[(i, c)];
+            for k in 0..i {
+                s -= l[(i, k)] * y[(k, c)];
+            }
+            y[(i, c)] = s / l[(i, i)];
+        }
+        for i in (0..n).rev() {
+            let mut s = y[(i, c)];
+            for k in (i + 1)..n {
+                s -= l[(k, i)] * y[(k, c)];
+            }
+            y[(i, c)] = s / l[(i, i)];
+        }
+    }
+    y
+}
