@@ -150,10 +150,12 @@ class RCMHHC:
 
     @property
     def coords(self) -> lmi.Coordinates | None:
-        """The coordinates of the next cold solve: L = chol(N_k) of the last applied answer
-        (:meth:`fjms.lmi.Coordinates.from_N`, source ``"previous"``), None before any or where N_k
-        gives none. Built when first asked for: while warm starts hold their own coordinates fixed
-        (:attr:`fjms.lmi.WarmState.coords`) no step needs them."""
+        """The coordinates of the next cold solve (L = chol(N_k) of the last applied answer).
+
+        Built by :meth:`fjms.lmi.Coordinates.from_N` (source ``"previous"``) when first asked for:
+        while warm starts hold their own coordinates fixed (:attr:`fjms.lmi.WarmState.coords`) no
+        step needs them. None before any answer, or where N_k gives none.
+        """
         if self._coords is None and self._coords_N is not None:
             N, self._coords_N = self._coords_N, None
             try:
