@@ -112,6 +112,8 @@ def real_scalar(name: str, value: Any, bound: str = "") -> float:
 
 def nonneg_scalar(name: str, value: Any) -> float:
     """A finite real scalar >= 0 as float, else :class:`ParameterError` naming ``name``."""
+    if type(value) in (float, np.float64) and 0.0 <= value < np.inf:  # the per-step case, at once
+        return float(value)
     f = real_scalar(name, value, " >= 0")
     if not np.isfinite(f) or f < 0.0:
         raise ParameterError(f"{name} must be finite and >= 0, got {value!r}")

@@ -482,8 +482,8 @@ def _arr(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
     return shaped_array(name, value, shape)
 
 
-#: The scalar types taken as they are by :func:`_scalar` and :func:`_nonneg_data` (exact types, no
-#: subclasses: bool and other subclasses go through the full checks).
+#: The scalar types taken as they are by :func:`_scalar` (exact types, no subclasses: bool and other
+#: subclasses go through the full checks).
 _FLOATS = (float, np.float64)
 
 
@@ -492,13 +492,6 @@ def _scalar(name: str, value: Any) -> float:
     if type(value) in _FLOATS:
         return float(value)
     return float(_arr(name, value, ()))
-
-
-def _nonneg_data(name: str, value: Any) -> float:
-    """:func:`_nonneg` with a fast path for a float that is finite and >= 0 (the per-step case)."""
-    if type(value) in _FLOATS and 0.0 <= value < np.inf:
-        return float(value)
-    return _nonneg(name, value)
 
 
 def _is_mapping(value: Any) -> bool:
@@ -550,13 +543,13 @@ def _verify_rust(dmodel: Any, values: Mapping[str, Any], *, kind: str, form: str
         _arr("values['R']", values["R"], (nu, n)),
         _scalar("values['lam2']", values["lam2"]),
         _arr("values['tc']", values["tc"], (nq,)),
-        _nonneg_data("data['inv_rho54']", data["inv_rho54"]),
+        _nonneg("data['inv_rho54']", data["inv_rho54"]),
         vc=_arr("values['vc']", values["vc"], (ni, nq)) if form == "paper" else None,
         rho=_scalar("values['rho']", values["rho"]) if rcm else None,
         k=None if K is None else _arr("values['K']", K, (nu, n)),
         x=_state("data['x']", data["x"], n) if rcm else None,
-        rho_bound=_nonneg_data("data['rho_bound']", data["rho_bound"]) if rcm else None,
-        ck=_nonneg_data("data['ck']", data["ck"]) if with_56 else None,
+        rho_bound=_nonneg("data['rho_bound']", data["rho_bound"]) if rcm else None,
+        ck=_nonneg("data['ck']", data["ck"]) if with_56 else None,
         rho_f=rho_f,
     )
     passed, min_eig, min_eig_scaled, keys, rels, rho_lft, rho_exact, zinf, reasons = out
