@@ -460,7 +460,9 @@ def test_package_import_rules():
         "backends.registry": {"backends.base", "backends.cvxpy", "backends.clarabel_direct", "backends.ipm"},
         "backends": {"backends.base", "backends.registry"},
         "_stacked": {"formulation"},
-        "verification": {"checks", "coordinates", "formulation", "_stacked"},
+        "_verify_common": {"checks"},
+        "_verify_rust": {"checks", "_verify_common"},
+        "verification": {"checks", "coordinates", "formulation", "_stacked", "_verify_common", "_verify_rust"},
         "_verify_loop": {"checks", "coordinates", "formulation", "verification"},
         "solve": {"checks", "coordinates", "formulation", "backends.base", "backends.registry", "verification",
                   "warm"},
@@ -482,5 +484,6 @@ def test_package_import_rules():
                                for a in node.names), (name, [a.name for a in node.names])
         assert got <= ok, f"fjms.lmi.{name} imports {sorted(got - ok)}"
         assert not {"cvxpy", "clarabel"} & {n.split(".")[0] for n in got}
-    src = (root / "verification.py").read_text()
-    assert "import cvxpy" not in src and "clarabel" not in src.replace("Clarabel", "")
+    for name in ("verification", "_verify_common", "_verify_rust"):
+        src = (root / f"{name}.py").read_text()
+        assert "import cvxpy" not in src and "clarabel" not in src.replace("Clarabel", ""), name

@@ -1,191 +1,42 @@
 """Verification of a candidate answer: :func:`verify` (Rust by default, numpy as the reference) and its parts.
 
-Owns :class:`Verification`, :func:`verify`, :func:`schur_checks`, :func:`ellipsoid_bounds` and
-the tolerances :data:`MIN_EIG_REL_TOL`, :data:`SCHUR_TOL`. The numpy engine evaluates the LMIs
-through the numpy side of :func:`fjms.lmi.lmi_blocks`; the Rust engine (``rust/src/verify``,
-``fjms._core.LmiVerifier``, the default) runs the same checks with the same tolerances on its
-transcription of those LMIs (tests/test_verify_rust.py compares the blocks and every reported
-number on the benches' steps). Neither shares code with any solver: this module must not import
+The public face of the verification: owns :func:`verify`, :data:`ENGINES` and the numpy reference
+engine (:func:`schur_checks`, :func:`ellipsoid_bounds`, the LMI and positivity checks of
+``engine="numpy"``), and re-exports, unchanged, :class:`Verification`, the tolerances
+:data:`MIN_EIG_REL_TOL`, :data:`SCHUR_TOL` and the δ points :func:`delta_vertices`,
+:func:`exact_points` of :mod:`fjms.lmi._verify_common` (shared by both engines) and the Rust-engine
+wrapper of :mod:`fjms.lmi._verify_rust` (``_verify_rust``, ``_rust_verifier``, ...), so every name
+is importable from here as before. The numpy engine evaluates the LMIs through the numpy side of
+:func:`fjms.lmi.lmi_blocks`; the Rust engine (``rust/src/verify``, ``fjms._core.LmiVerifier``, the
+default) runs the same checks with the same tolerances on its transcription of those LMIs
+(tests/test_verify_rust.py compares the blocks and every reported number on the benches' steps).
+Neither shares code with any solver: this module and the two above must not import
 :mod:`.backends`, :mod:`.conic_form`, cvxpy or a solver, nor the staged solve; the Rust module
 does not use ``crate::conic``.
 """
 
 from __future__ import annotations
 
-import functools
-import itertools
-import weakref
-from dataclasses import dataclass
 from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
-from .. import _core
+from .. import _core  # noqa: F401  (re-exported: a name of this module before the split)
 from ..errors import ParameterError
 from .._validate import finite_array, shaped_array
-from .checks import (X_ABS_MAX, Dims, _check_choice, _check_x_magnitude, _int_at_least, _nonneg, check_rho_f,
-                     check_state, check_problem, dims_of, has_exact, model_dims, model_matrices)
+from .checks import (X_ABS_MAX, Dims, _check_choice, _check_x_magnitude, _int_at_least, _nonneg,  # noqa: F401
+                     check_rho_f, check_state, check_problem, dims_of, has_exact, model_dims, model_matrices)
 from .coordinates import _factor_N, _transform
 from ._stacked import _lmi_min_eigs
+# What both engines share, and the Rust engine's wrapper: defined there, importable from here.
+from ._verify_common import (MIN_EIG_REL_TOL, SCHUR_TOL, _EXACT_STACKS, Verification, _delta_points,  # noqa: F401
+                             _distinct, _exact_stacks, delta_vertices, exact_points)
+from ._verify_rust import (_FLOATS, _NAMES, _RUST, _RustEntry, _arr, _is_mapping, _rust_verifier,  # noqa: F401
+                           _scalar, _state, _verify_rust)
 
-#: Relative tolerance of the LMI check: min eig(M) >= -MIN_EIG_REL_TOL * ||M||_2.
-MIN_EIG_REL_TOL = 1e-7
-#: Spectral-radius bound for the Schur checks (strictly inside the unit circle).
-SCHUR_TOL = 1.0 - 1e-9
 #: The engines of :func:`verify`: ``"rust"`` (``fjms._core.LmiVerifier``, the default) and
 #: ``"numpy"`` (this module's reference implementation).
 ENGINES: tuple[str, ...] = ("rust", "numpy")
-
-if _core.verify_tolerances() != (MIN_EIG_REL_TOL, SCHUR_TOL):  # pragma: no cover - build mismatch
-    raise ImportError("fjms._core was built with other verification tolerances than fjms.lmi.verification")
-
-
-@dataclass(frozen=True, eq=False)
-class Verification:
-    """Result of checking one candidate solution in the physical coordinates.
-
-    Attributes
-    ----------
-    passed : bool
-        All checks passed (LMIs, positivity, Schur on the LFT and on the exact discretisation,
-        and for RCHC the ellipsoid bound).
-    min_eig : float
-        min over all LMIs of λ_min(M)/‖M‖₂ in physical coordinates (>= -MIN_EIG_REL_TOL required).
-    min_eig_scaled : float
-        The same after the congruence x = L x̃ with L = chol(N) (Ñ = I); also required >= -1e-7.
-    lmi_min_eig : dict
-        Per LMI name the worst λ_min(M)/‖M‖₂ (physical coordinates).
-    rho_lft : float
-        Largest spectral radius of Ad + Bud K + E1d δ(F1d + F2d K) over the 2**nd δ vertices.
-    rho_exact : float
-        Largest spectral radius of the exact-ZOH closed loop over the δ points of
-        :func:`exact_points` (for the paper's two channels: the vertices and a 5×5 grid); NaN where
-        the exact check was skipped (``exact_checked`` False).
-    zinf_bound : ndarray (ni,) or None
-        RCHC: max over {xᵀN⁻¹x <= ρ_f} of |z∞,i| (must be <= 1).
-    reasons : tuple of str
-        Why it failed (empty if passed).
-    exact_checked : bool
-        The closed loop was checked on the exact discretisation: False where the system carries no
-        continuous model (``dmodel.continuous is None``); then only the LFT vertices were checked.
-    exact_points : int
-        Number of distinct δ points of the exact-ZOH check (0 where it was skipped).
-    """
-
-    passed: bool
-    min_eig: float
-    min_eig_scaled: float
-    lmi_min_eig: dict[str, float]
-    rho_lft: float
-    rho_exact: float
-    zinf_bound: np.ndarray | None
-    reasons: tuple[str, ...]
-    exact_checked: bool = True
-    exact_points: int = 0
-
-
-@functools.lru_cache(maxsize=32)
-def delta_vertices(nd: int) -> np.ndarray:
-    """The 2**nd vertices of the uncertainty box δ ∈ [−1, 1]^nd.
-
-    Parameters
-    ----------
-    nd : int
-        Number of uncertainty channels (columns of E1d).
-
-    Returns
-    -------
-    ndarray (2**nd, nd)
-        The vertices in the order of ``itertools.product((-1, 1), repeat=nd)`` (the first channel varies
-        slowest); read-only.
-    """
-    out = np.array(list(itertools.product((-1.0, 1.0), repeat=nd)), dtype=float).reshape(-1, nd)
-    out.flags.writeable = False
-    return out
-
-
-def _delta_points(n_grid: int = 5, nd: int = 2) -> np.ndarray:
-    """The vertices followed by the grid of :func:`exact_points` (with repeats)."""
-    verts = delta_vertices(nd)
-    if n_grid < 2:
-        return verts
-    g = np.linspace(-1.0, 1.0, n_grid)
-    if nd <= 2:  # the full n_grid**nd grid (the paper's 5×5 for two channels)
-        grid = np.array(list(itertools.product(g, repeat=nd)), dtype=float).reshape(-1, nd)
-    else:  # the axis points t·e_i, t in the grid (the centre among them)
-        grid = np.zeros((nd * n_grid, nd))
-        for i in range(nd):
-            grid[i * n_grid:(i + 1) * n_grid, i] = g
-    return np.vstack([verts, grid])
-
-
-def _distinct(points: np.ndarray) -> np.ndarray:
-    """The rows of ``points`` without repeats, first occurrence first (the grid contains the vertices)."""
-    seen: set[tuple[float, ...]] = set()
-    keep = []
-    for i, d in enumerate(points):
-        key = tuple(float(v) for v in d)
-        if key not in seen:
-            seen.add(key)
-            keep.append(i)
-    return points[keep]
-
-
-def exact_points(nd: int, n_grid: int = 5) -> np.ndarray:
-    """The δ points at which the exact-ZOH closed loop is checked, shape (P, nd), distinct.
-
-    The 2**nd vertices, then, for ``n_grid >= 2`` with g = linspace(−1, 1, n_grid):
-
-    * nd <= 2: the full grid g^nd (for the paper's two channels and the default n_grid = 5 the 5×5
-      grid, so the manipulator's checks are those of before issue 16; 29 points, 25 distinct);
-    * nd >= 3: the axis points t·e_i for t in g (the centre, ±1 and ±0.5 on each axis), so the
-      number of points stays at most 2**nd + nd·n_grid instead of growing as n_grid**nd (for
-      n_grid = 5: 2**nd + 4·nd + 1).
-
-    Parameters
-    ----------
-    nd : int
-        Number of uncertainty channels.
-    n_grid : int, optional
-        Grid values per axis; below 2 only the vertices.
-
-    Returns
-    -------
-    ndarray (P, nd)
-        The distinct δ points, the vertices first.
-    """
-    return _distinct(_delta_points(n_grid, nd))
-
-
-#: Per discrete model (held weakly) and grid size: the exact-ZOH (Ad(δ), Bud(δ)) at the distinct
-#: δ points of the Schur check (:func:`exact_points`), stacked; empty stacks (0, n, n), (0, n, m)
-#: for a system without a continuous model. They do not depend on the answer, and the model caches
-#: ``exact_discrete`` per δ itself, so this only saves the look-ups and the stacking per call.
-_EXACT_STACKS: "weakref.WeakKeyDictionary[Any, dict[int, tuple[np.ndarray, np.ndarray]]]" = (
-    weakref.WeakKeyDictionary()
-)
-
-
-def _exact_stacks(dmodel: Any, n_grid: int) -> tuple[np.ndarray, np.ndarray]:
-    try:
-        per = _EXACT_STACKS.get(dmodel)
-    except TypeError:  # not weakly referenceable / not hashable: no cache, same numbers
-        per = None
-    hit = None if per is None else per.get(n_grid)
-    if hit is not None:
-        return hit
-    d = model_dims(dmodel)
-    if has_exact(dmodel):
-        ex = [dmodel.exact_discrete(p) for p in exact_points(d.nd, n_grid)]
-        hit = (np.array([np.asarray(e.Ad, dtype=float) for e in ex]),
-               np.array([np.asarray(e.Bud, dtype=float) for e in ex]))
-    else:
-        hit = (np.zeros((0, d.n, d.n)), np.zeros((0, d.n, d.m)))
-    try:
-        _EXACT_STACKS.setdefault(dmodel, {})[n_grid] = hit
-    except TypeError:
-        pass
-    return hit
 
 
 def _spectral_radii(A: np.ndarray) -> np.ndarray:
@@ -438,127 +289,6 @@ def verify(
     with np.errstate(all="ignore"):
         return _verify(dmodel, values, kind=kind, form=form, with_56=with_56, data=data, rho_f=rho_f,
                        n_grid=n_grid)
-
-
-class _RustEntry(NamedTuple):
-    """A :class:`fjms._core.LmiVerifier` and the model arrays it was built from."""
-
-    verifier: Any
-    arrays: tuple[np.ndarray, ...]
-
-
-#: Per discrete model (held weakly) and grid size: its Rust verifier (the model matrices and the
-#: stacked exact discretisations copied into Rust once).
-_RUST: "weakref.WeakKeyDictionary[Any, dict[int, _RustEntry]]" = weakref.WeakKeyDictionary()
-
-_NAMES = ("Ad", "Bud", "Bwd", "E1d", "F1d", "F2d", "C2d", "D2d", "D2wd", "E2d", "Cinfd", "Dinfd")
-
-
-def _rust_verifier(dmodel: Any, n_grid: int) -> Any:
-    """The cached verifier of ``dmodel`` (rebuilt if any of its twelve arrays was replaced)."""
-    try:
-        per = _RUST.get(dmodel)
-    except TypeError:  # not weakly referenceable / not hashable: no cache, same numbers
-        per = None
-    hit = None if per is None else per.get(n_grid)
-    if hit is not None and all(getattr(dmodel, k, None) is a for k, a in zip(_NAMES, hit.arrays)):
-        return hit.verifier
-    M = model_matrices(dmodel)  # validates dmodel (the error names the matrix)
-    Ad_ex, Bud_ex = _exact_stacks(dmodel, n_grid)
-    ver = _core.LmiVerifier(M, np.ascontiguousarray(Ad_ex, dtype=float), np.ascontiguousarray(Bud_ex, dtype=float),
-                            X_ABS_MAX)
-    try:
-        _RUST.setdefault(dmodel, {})[n_grid] = _RustEntry(ver, tuple(getattr(dmodel, k) for k in _NAMES))
-    except TypeError:
-        pass
-    return ver
-
-
-def _arr(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
-    """``value`` as a float64 array for the Rust call: taken as it is when it already is one of
-    ``shape``, else converted (and refused) as :func:`fjms._validate.shaped_array` does."""
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == shape:
-        return value
-    return shaped_array(name, value, shape)
-
-
-#: The scalar types taken as they are by :func:`_scalar` (exact types, no subclasses: bool and other
-#: subclasses go through the full checks).
-_FLOATS = (float, np.float64)
-
-
-def _scalar(name: str, value: Any) -> float:
-    """A real number of the candidate (NaN/inf allowed: they fail the check)."""
-    if type(value) in _FLOATS:
-        return float(value)
-    return float(_arr(name, value, ()))
-
-
-def _is_mapping(value: Any) -> bool:
-    return type(value) is dict or isinstance(value, Mapping)
-
-
-def _state(name: str, x: Any, n: int) -> np.ndarray:
-    """x (n,) (or (n, 1), (1, n)), real; finiteness and magnitude are checked in Rust."""
-    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
-        return x
-    if isinstance(x, (str, bytes)) or np.iscomplexobj(x):
-        raise ParameterError(f"{name} must be a real array of shape ({n},), got {type(x).__name__}")
-    try:
-        arr = np.array(x, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a real array of shape ({n},)") from None
-    if arr.shape in ((n, 1), (1, n)):
-        arr = arr.reshape(n)
-    return arr
-
-
-def _verify_rust(dmodel: Any, values: Mapping[str, Any], *, kind: str, form: str, with_56: bool,
-                 data: Mapping[str, Any], rho_f: float | None, n_grid: int) -> Verification:
-    """:func:`verify` by ``fjms._core.LmiVerifier``: the presence of the entries is checked here (the
-    messages of :func:`_check_values`), their shapes and ranges in Rust (errors naming
-    ``values['N']``, ``data['x']``, ...)."""
-    kind, form, with_56 = check_problem(kind, form, with_56)
-    for name, mp in (("values", values), ("data", data)):
-        if not _is_mapping(mp):
-            raise ParameterError(f"{name} must be a mapping, got {type(mp).__name__}")
-    need_v = ["N", "R", "lam2", "tc"] + (["vc"] if form == "paper" else []) + (["rho"] if kind == "rcmhhc" else [])
-    for key in need_v:
-        if key not in values:
-            raise ParameterError(f"values is missing {key!r} (needed: {sorted(need_v)})")
-    need = ["inv_rho54"] + (["x", "rho_bound"] if kind == "rcmhhc" else []) + (["ck"] if with_56 else [])
-    for key in need:
-        if key not in data:
-            raise ParameterError(f"data is missing {key!r} (needed: {need})")
-    n_grid = _int_at_least("n_grid", n_grid, 0, 100)
-    if kind == "rchc":
-        rho_f = check_rho_f(rho_f)
-    ver = _rust_verifier(dmodel, n_grid)
-    n, nu, _, nq, _, ni = ver.dims
-    K = values.get("K")
-    rcm = kind == "rcmhhc"
-    out = ver.check(
-        kind, form, with_56,
-        _arr("values['N']", values["N"], (n, n)),
-        _arr("values['R']", values["R"], (nu, n)),
-        _scalar("values['lam2']", values["lam2"]),
-        _arr("values['tc']", values["tc"], (nq,)),
-        _nonneg("data['inv_rho54']", data["inv_rho54"]),
-        vc=_arr("values['vc']", values["vc"], (ni, nq)) if form == "paper" else None,
-        rho=_scalar("values['rho']", values["rho"]) if rcm else None,
-        k=None if K is None else _arr("values['K']", K, (nu, n)),
-        x=_state("data['x']", data["x"], n) if rcm else None,
-        rho_bound=_nonneg("data['rho_bound']", data["rho_bound"]) if rcm else None,
-        ck=_nonneg("data['ck']", data["ck"]) if with_56 else None,
-        rho_f=rho_f,
-    )
-    passed, min_eig, min_eig_scaled, keys, rels, rho_lft, rho_exact, zinf, reasons = out
-    n_exact = ver.n_exact
-    if n_exact == 0:  # nothing checked (no continuous model): no radius, not a radius of 0
-        rho_exact = float("nan")
-    return Verification(passed=passed, min_eig=min_eig, min_eig_scaled=min_eig_scaled,
-                        lmi_min_eig=dict(zip(keys, rels)), rho_lft=rho_lft, rho_exact=rho_exact, zinf_bound=zinf,
-                        reasons=tuple(reasons), exact_checked=n_exact > 0, exact_points=n_exact)
 
 
 def _verify(dmodel: Any, values: Mapping[str, Any], *, kind: str, form: str, with_56: bool,
