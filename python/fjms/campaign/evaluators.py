@@ -1,9 +1,15 @@
 """Evaluators — what a campaign case computes: fixed gain (RCHC), moving horizon (RCMHHC), linear test.
 
 An evaluator is a picklable dataclass with ``config``, ``name``, ``batch_size``, ``prepare(out_dir)`` and
-``evaluate(cases, prepared) -> list[dict]``.  Owns the per-case scenario, the RCHC gain record
-``DIR/gain.json`` and the rows' non-metric columns.  Imports config and metrics of this package and, lazily,
-``fjms.closed_loop``, ``fjms.controllers``, ``fjms.plant``, ``fjms.model``, ``fjms.lmi``; must not import the
+``evaluate(cases, prepared) -> list[dict]``.  Owns the evaluators of a campaign on the manipulator
+(:class:`FixedGainEvaluator`, :class:`MovingHorizonEvaluator`, :class:`LinearTestEvaluator`), the choice
+among them and the LFT one (:func:`default_evaluator`), the per-thread RCMHHC of moving-horizon cases, the
+rows' assembly and their non-metric columns (``wall_time``, ``error``, ``fjms_version``), and the backend
+check.  The per-case scenario is :mod:`fjms.campaign.case_scenario`'s, the RCHC gain record ``DIR/gain.json``
+:mod:`fjms.campaign.gain_record`'s, the columns computed from a run :mod:`fjms.campaign.row_metrics`' and
+:mod:`fjms.campaign.metrics`'; their names used here before (``_case_scenario``, ``_moving_horizon_columns``,
+...) are re-exported.  Imports config, metrics, case_scenario, gain_record and row_metrics of this package
+and, lazily, ``fjms.closed_loop``, ``fjms.params``, ``fjms.plant``, ``fjms.lmi``; must not import the
 store, the runners or the worst-case search (they use evaluators, not the other way round).
 
 Columns of a row (every evaluator returns all of them; ``fjms.report`` and ``runs.parquet`` read them):
@@ -47,10 +53,15 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .._io import atomic_write_text, jsonable
-from ..errors import ParameterError, SolverError, StateError
+from .._io import atomic_write_text
+from ..errors import ParameterError, SolverError
 from .config import CampaignConfig, Case
 from .metrics import metrics_batch, metrics_from_trajectory
+# Defined in the modules of their topic; imported here under the names the rest of the package, the benches
+# and the tests use (fjms.campaign.evaluators._case_arrays, ...).
+from .case_scenario import _base_scenario, _case_arrays, _case_scenario, _limits, _params  # noqa: F401
+from .gain_record import _gain_record, _load_gain
+from .row_metrics import DEFAULT_RETRY_SOLVER, _fixed_gain_columns, _moving_horizon_columns  # noqa: F401
 
 
 @functools.lru_cache(maxsize=1)
@@ -61,80 +72,6 @@ def _package_version() -> str:
         return version("fjms")
     except Exception:  # PackageNotFoundError or a broken metadata install
         return "unknown"
-
-
-def _case_scenario(base: Any, case: Case, W: Sequence[float]) -> Any:
-    """The closed_loop.Scenario of one case (constant stiffness k̄(1 + Wδ), scaled ω, phase, x0)."""
-    f1 = 1.0 + W[0] * case.delta[0]
-    f2 = 1.0 + W[1] * case.delta[1]
-    x0 = tuple(float(a + b) for a, b in zip(base.x0, case.x0_offset))
-    changes: dict[str, Any] = {
-        "stiffness": ((0, f1, f2),),
-        "w_amplitude": float(base.w_amplitude) * case.amplitude_scale,
-        "x0": x0,
-    }
-    if case.phase is not None:
-        changes["w_phase"] = float(case.phase)
-    return base.replace(**changes)
-
-
-def _case_arrays(
-    base: Any, cases: Sequence[Case], W: Sequence[float], params: Any
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """x0 (B, 8), ω (B, S, 2) and stiffness (B, S, 2) of B cases without building B Scenario objects.
-
-    Equal, bit for bit, to ``x0``, ``disturbance_sequence()`` and ``stiffness_sequence(params)`` of each
-    :func:`_case_scenario` (the same floating-point operations in the same order, vectorised over the
-    cases; ``tests/test_campaign.py::test_case_arrays_equal_the_case_scenarios`` checks it).  Building and
-    validating a Scenario per case cost about as much as a third of the batched simulation itself
-    (``benches/campaign_bench.py``).  ω is eq. (64): sign · a·w_amplitude · sin(kπ/10 + phase) inside each
-    window of the base scenario; the stiffness is k̄_i(1 + W_i δ_i) from k = 0 on.
-    """
-    B, S = len(cases), int(base.steps)
-    offsets = np.array([c.x0_offset for c in cases], dtype=float).reshape(B, 8)
-    x0 = np.asarray(base.x0, dtype=float)[None, :] + offsets
-    amp = np.array([float(base.w_amplitude) * c.amplitude_scale for c in cases], dtype=float)
-    phase = np.array([float(base.w_phase) if c.phase is None else float(c.phase) for c in cases], dtype=float)
-    w = np.zeros((B, S, 2))
-    for a, b, sign in base.w_windows:
-        k = np.arange(a, b + 1)
-        w[:, a : b + 1, :] = (sign * amp[:, None] * np.sin(k[None, :] * math.pi / 10 + phase[:, None]))[:, :, None]
-    f = np.array([(1.0 + W[0] * c.delta[0], 1.0 + W[1] * c.delta[1]) for c in cases], dtype=float).reshape(B, 2)
-    stiff = np.empty((B, S, 2))
-    stiff[:, :, 0] = (params.k1 * f[:, 0])[:, None]
-    stiff[:, :, 1] = (params.k2 * f[:, 1])[:, None]
-    return x0, w, stiff
-
-
-def _load_gain(path: Path) -> dict[str, Any]:
-    """The RCHC gain record of an earlier run of this campaign, re-checked (never applied unchecked)."""
-    try:
-        rec = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise StateError(f"{path} exists but cannot be read ({exc}); delete it to re-solve the gain") from None
-    try:
-        K = np.asarray(rec["K"], dtype=float)
-        lam = float(rec["lam"])
-        float(rec["solve_time"])
-    except (KeyError, TypeError, ValueError):
-        raise StateError(f"{path} is not an RCHC gain record (needs K, lam, solve_time); delete it") from None
-    if K.shape != (2, 8) or not np.isfinite(K).all() or not math.isfinite(lam):
-        raise StateError(f"{path} holds a non-finite or mis-shaped gain (K shape {K.shape}); delete it")
-    return rec
-
-
-def _base_scenario(config: CampaignConfig) -> Any:
-    from .. import closed_loop
-
-    sc = closed_loop.Scenario() if config.scenario is None else closed_loop.Scenario.from_dict(dict(config.scenario))
-    # the stiffness schedule is replaced by each case's constant k̄(1 + Wδ); nominal until then
-    changes: dict[str, Any] = {"constraint_mode": config.constraint_mode, "stiffness": ((0, 1.0, 1.0),)}
-    if config.steps is not None:
-        S = config.steps
-        changes["steps"] = S
-        # a shorter run keeps the parts of the disturbance windows that fall inside it
-        changes["w_windows"] = tuple((a, min(b, S - 1), s) for a, b, s in sc.w_windows if a < S)
-    return sc.replace(**changes)
 
 
 @dataclass
@@ -209,18 +146,7 @@ class FixedGainEvaluator:
             K = np.asarray(res.K, dtype=float)
             if K.shape != (2, 8) or not np.isfinite(K).all():
                 raise SolverError(f"RCHC returned a non-finite or mis-shaped gain (status {res.status!r})")
-            verification = getattr(res, "verification", None)
-            rec = {
-                "K": K.tolist(),
-                "lam": float(res.lam),
-                "N": np.asarray(res.N, dtype=float).tolist(),
-                "status": str(res.status),
-                "solver": str(res.solver),
-                "iterations": int(res.iterations) if res.iterations is not None else None,
-                "solve_time": float(res.solve_time),
-                "verification": jsonable(verification),
-                "rho_f": float(base.rho_f),
-            }
+            rec = _gain_record(res, base.rho_f)
             if gain_path is not None:
                 atomic_write_text(gain_path, json.dumps(rec, indent=2))
         # the version is looked up once here: importlib.metadata takes ~16 ms, in every worker otherwise
@@ -254,25 +180,12 @@ class FixedGainEvaluator:
         wall = (time.perf_counter() - t0) / max(1, len(cases))
         u_max, q_max = _limits(params, self.config.W, base)
         metrics = metrics_batch(traj.states, traj.inputs, traj.diverged_at, u_max=u_max, q_max=q_max)
-        same = {  # the columns every case of the task shares (one gain, one batch)
-            "lambda_min": rec["lam"],
-            "lambda_max": rec["lam"],
-            "sigma_steps": 0,
-            "fallback_steps": 0,
-            "solver_failures": 0,
-            "warm_steps": 0,
-            "truncated_steps": 0,
-            "retry_steps": 0,
-            "almost_steps": 0,
-            "iterations_total": int(rec["iterations"]) if rec.get("iterations") is not None else -1,
-            "gap_max": float("nan"),
-            "solve_time_median": rec["solve_time"],
-            "solve_time_max": rec["solve_time"],
-            "solve_time_total": rec["solve_time"],
-            "wall_time": wall,
-            "error": "",
-            "fjms_version": prepared.get("fjms_version") or _package_version(),
-        }
+        # the columns every case of the task shares (one gain, one batch)
+        same = _fixed_gain_columns(
+            rec["lam"], int(rec["iterations"]) if rec.get("iterations") is not None else -1, rec["solve_time"]
+        )
+        same.update({"wall_time": wall, "error": "",
+                     "fjms_version": prepared.get("fjms_version") or _package_version()})
         rows = []
         for b, c in enumerate(cases):
             row = c.columns(self.config)
@@ -395,93 +308,6 @@ class MovingHorizonEvaluator:
         return rows
 
 
-#: The RCMHHC's ``retry_solver`` when the controller does not say (the default of
-#: :class:`fjms.controllers.RCMHHC` and of every campaign's controller).
-DEFAULT_RETRY_SOLVER = "cvxopt"
-
-
-def _moving_horizon_columns(res: Any, retry_solver: str | None = DEFAULT_RETRY_SOLVER) -> dict[str, Any]:
-    """The controller columns of a moving-horizon row from a ``ClosedLoopResult`` (and its step records).
-
-    Parameters
-    ----------
-    res : fjms.closed_loop.ClosedLoopResult
-        Or anything with its attributes (``records``, ``steps_run``, ``lam``, ``sigma``, ``solve_time``,
-        ``verified``, ``fallback``, ``status``); a record without a field counts as its default.
-    retry_solver : str or None
-        The controller's ``retry_solver`` (policy step 2 of :mod:`fjms.controllers`).
-
-    Returns
-    -------
-    dict
-        The columns of the module docstring, of which:
-
-        ``retry_steps``
-            Samples run whose applied answer came from the retry solver: a step record with
-            ``retries > 0`` (a retry was made at this sample), ``fallback`` False (an answer was
-            applied) and ``solver == retry_solver`` (``solver`` is the applied answer's solver; an
-            answer of the first solver at a higher σ after a failed retry is not counted). With
-            ``retry_solver`` None the retry re-uses the first solver and the records cannot tell
-            its answer from the first try's: every non-fallback sample with ``retries > 0`` is
-            counted (an upper bound).
-        ``almost_steps``
-            Samples run whose record has status ``"almost_optimal"``.
-    """
-    # only the samples that were run: after a divergence the rest hold status "not_run" and NaN, which is
-    # neither a solver failure nor a solve time (as in ClosedLoopResult.summary)
-    n = int(getattr(res, "steps_run", len(res.status)))
-    lam = np.asarray(res.lam, dtype=float)[:n]
-    sigma = np.asarray(res.sigma, dtype=float)[:n]
-    st = np.asarray(res.solve_time, dtype=float)[:n]
-    st = st[np.isfinite(st)]
-    verified = np.asarray(res.verified, dtype=bool)[:n]
-    from ..controllers import ACCEPTED_STATUSES  # an applied, verified answer: not a solver failure
-
-    status_bad = np.array([str(s) not in ACCEPTED_STATUSES for s in list(res.status)[:n]], dtype=bool)
-    fin = lam[np.isfinite(lam)]
-    records = list(res.records)[:n]
-    iters = [int(r.iterations) for r in records if int(r.iterations) >= 0]
-    gaps = np.array([float(getattr(r, "gap", math.nan)) for r in records], dtype=float)
-    gaps = gaps[np.isfinite(gaps)]
-
-    def retried(r: Any) -> bool:
-        if int(getattr(r, "retries", 0)) <= 0 or bool(getattr(r, "fallback", False)):
-            return False
-        return retry_solver is None or str(getattr(r, "solver", "")) == retry_solver
-
-    return {
-        "lambda_min": float(fin.min()) if fin.size else float("nan"),
-        "lambda_max": float(fin.max()) if fin.size else float("nan"),
-        "sigma_steps": int(np.count_nonzero(sigma > 0)),
-        "fallback_steps": int(np.count_nonzero(np.asarray(res.fallback, dtype=bool)[:n])),
-        "solver_failures": int(np.count_nonzero(status_bad | ~verified)),
-        "warm_steps": sum(1 for r in records if bool(getattr(r, "warm", False))),
-        "truncated_steps": sum(1 for r in records if bool(getattr(r, "truncated", False))),
-        "retry_steps": sum(1 for r in records if retried(r)),
-        "almost_steps": sum(1 for r in records if str(getattr(r, "status", "")) == "almost_optimal"),
-        "iterations_total": sum(iters) if iters or not records else -1,
-        "gap_max": float(gaps.max()) if gaps.size else float("nan"),
-        "solve_time_median": float(np.median(st)) if st.size else float("nan"),
-        "solve_time_max": float(st.max()) if st.size else float("nan"),
-        "solve_time_total": float(st.sum()),
-    }
-
-
-def _params(d: Mapping[str, float]) -> Any:
-    """fjms.Params from its as_dict() (the Rust-backed object does not pickle, so tasks carry the dict)."""
-    from ..params import Params
-
-    return Params(**d)
-
-
-def _limits(params: Any, W: Sequence[float], scenario: Any) -> tuple[tuple[float, float], tuple[float, float]]:
-    """(u_max, q_max) from the LFT model (section 6: (100, 50) N·m, (0.15, 0.15) rad)."""
-    from .. import model
-
-    m = model.lft_model(params, W=tuple(W), disturbance=scenario.disturbance)
-    return tuple(float(v) for v in m.u_max), tuple(float(v) for v in m.q_max)  # type: ignore[return-value]
-
-
 @dataclass
 class LinearTestEvaluator:
     """A cheap, deterministic stand-in case function for testing and benchmarking the machinery.
@@ -563,27 +389,8 @@ class LinearTestEvaluator:
                     x[k + 1, 2 * j], x[k + 1, 2 * j + 1] = s
             row = c.columns(self.config)
             row.update(metrics_from_trajectory(x, u, -1, u_max=prepared["u_max"], q_max=prepared["q_max"]))
-            row.update(
-                {
-                    "lambda_min": float("nan"),
-                    "lambda_max": float("nan"),
-                    "sigma_steps": 0,
-                    "fallback_steps": 0,
-                    "solver_failures": 0,
-                    "warm_steps": 0,
-                    "truncated_steps": 0,
-                    "retry_steps": 0,
-                    "almost_steps": 0,
-                    "iterations_total": 0,
-                    "gap_max": float("nan"),
-                    "solve_time_median": 0.0,
-                    "solve_time_max": 0.0,
-                    "solve_time_total": 0.0,
-                    "wall_time": time.perf_counter() - t0,
-                    "error": "",
-                    "fjms_version": _package_version(),
-                }
-            )
+            row.update(_fixed_gain_columns(float("nan"), 0, 0.0))
+            row.update({"wall_time": time.perf_counter() - t0, "error": "", "fjms_version": _package_version()})
             rows.append(row)
         return rows
 

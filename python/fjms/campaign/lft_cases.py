@@ -1,12 +1,14 @@
-"""What a case of a campaign over an LFT system computes: :class:`LFTEvaluator` and the rows' metrics.
+"""What a case of a campaign over an LFT system computes: :class:`LFTEvaluator` and the rows it returns.
 
 Each case is :func:`fjms.closed_loop.run_lft` of the campaign's :class:`fjms.lft.DiscreteLFTSystem` under RCHC
 (the gain of (51), solved once on the driver, recorded in ``DIR/gain.json`` and shipped with the solved
 controller to the workers) or RCMHHC ((59), one controller per worker thread, reset per case), with the case's
-δ sequence, x(0) and disturbance (:class:`fjms.campaign.lft_plan.LFTCase`).  Imports config, lft_plan, metrics'
-neighbours in :mod:`fjms.campaign.evaluators` (version, the moving-horizon columns, the backend check) and,
-lazily, :mod:`fjms.closed_loop` and :mod:`fjms.controllers`; must not import the store, the runners or the
-worst-case search.
+δ sequence, x(0) and disturbance (:class:`fjms.campaign.lft_plan.LFTCase`).  Owns the evaluator, its
+``gain.json`` resume check and the per-thread controller; the columns computed from a run (:func:`lft_metrics`,
+the controller columns) are :mod:`fjms.campaign.row_metrics`' (``lft_metrics`` is re-exported here), the gain
+record's fields :mod:`fjms.campaign.gain_record`'.  Imports config, lft_plan, row_metrics, gain_record and, from
+:mod:`fjms.campaign.evaluators`, the version and the backend check, and, lazily, :mod:`fjms.closed_loop` and
+:mod:`fjms.controllers`; must not import the store, the runners or the worst-case search.
 
 Columns of a row:
 
@@ -20,7 +22,8 @@ Columns of a row:
 * controller, over the samples that were run: ``lambda_min``, ``lambda_max``, ``solved_steps`` (applied answer
   a verified solve or RCHC's fixed gain), ``solver_failures`` (the others), ``fallback_steps``,
   ``retry_steps``, ``sigma_steps``, ``warm_steps``, ``truncated_steps``, ``almost_steps``,
-  ``iterations_total``, ``gap_max`` (as :func:`fjms.campaign.evaluators._moving_horizon_columns`);
+  ``iterations_total``, ``gap_max`` (:func:`fjms.campaign.row_metrics._lft_controller_columns`, as
+  :func:`fjms.campaign.row_metrics._moving_horizon_columns`);
 * execution (may differ between runs of a case): ``solve_time_median``, ``solve_time_max``,
   ``solve_time_total`` [s], ``wall_time`` [s], ``attempts``; ``error``, ``fjms_version``.
 
@@ -32,7 +35,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import os
 import threading
 import time
@@ -42,89 +44,19 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .._io import atomic_write_text, jsonable
+from .._io import atomic_write_text
 from ..errors import ParameterError, SolverError, StateError
 from .config import CampaignConfig
-from .evaluators import DEFAULT_RETRY_SOLVER, _check_backend, _moving_horizon_columns, _package_version
+from .evaluators import _check_backend, _package_version
+from .gain_record import _gain_record
 from .lft_plan import LFTCase, system_from_spec
+from .row_metrics import DEFAULT_RETRY_SOLVER, _lft_controller_columns, lft_metrics
 
 __all__ = ["LFTEvaluator", "lft_metrics"]
 
 
-def lft_metrics(res: Any) -> dict[str, Any]:
-    """The constraint and state columns of an LFT row.
-
-    Over the samples that were run (``steps_run``): peaks of |z∞,i| (inf when no sample was run),
-    violation counts (strict |z∞,i| > 1), divergence, and the final state's norm and ratio to ‖x(0)‖
-    (inf when the run diverged; the ratio NaN when x(0) = 0).
-
-    Parameters
-    ----------
-    res : fjms.closed_loop.ClosedLoopResult
-        Of :func:`fjms.closed_loop.run_lft` (or anything with ``steps_run``, ``zinf``, ``diverged_at``, ``x``).
-
-    Returns
-    -------
-    dict
-        The columns ``peak_zinf_<i>``, ``viol_steps_zinf_<i>``, ``violation_steps``, ``worst_peak_norm``,
-        ``max_violation``, ``diverged``, ``diverged_at``, ``final_state_norm``, ``final_state_ratio``.
-    """
-    n = int(res.steps_run)
-    zi = np.abs(np.asarray(res.zinf, dtype=float)[:n])
-    ni = zi.shape[1]
-    out: dict[str, Any] = {}
-    peaks = zi.max(axis=0) if n else np.full(ni, np.inf)
-    viol = zi > 1.0
-    for i in range(ni):
-        out[f"peak_zinf_{i + 1}"] = float(peaks[i])
-    for i in range(ni):
-        out[f"viol_steps_zinf_{i + 1}"] = int(np.count_nonzero(viol[:, i]))
-    worst = float(peaks.max())
-    diverged = int(res.diverged_at) >= 0
-    x0 = float(np.linalg.norm(res.x[0]))
-    xf = math.inf if diverged else float(np.linalg.norm(res.x[-1]))
-    out.update({
-        "violation_steps": int(np.count_nonzero(viol.any(axis=1))),
-        "worst_peak_norm": worst,
-        "max_violation": max(0.0, worst - 1.0),
-        "diverged": diverged,
-        "diverged_at": int(res.diverged_at),
-        "final_state_norm": xf,
-        "final_state_ratio": xf / x0 if x0 > 0 else math.nan,
-    })
-    return out
-
-
-def _controller_columns(res: Any, retry_solver: str | None) -> dict[str, Any]:
-    """The controller columns: those of the manipulator's moving-horizon rows, with ``solved_steps`` and a
-    ``solver_failures`` that counts RCHC's ``fixed`` steps (the verified gain re-applied) as solved."""
-    from ..closed_loop.result import SOLVED_STATUSES
-
-    out = _moving_horizon_columns(res, retry_solver)
-    n = int(res.steps_run)
-    ok = [str(s) in SOLVED_STATUSES and bool(v) for s, v in zip(list(res.status)[:n], res.verified[:n])]
-    out["solved_steps"] = int(sum(ok))
-    out["solver_failures"] = int(n - sum(ok))
-    return out
-
-
 #: One controller per worker thread, re-used by consecutive cases of the same campaign: (key, controller).
 _CONTROLLERS = threading.local()
-
-
-def _rchc_record(ctrl: Any) -> dict[str, Any]:
-    res = ctrl.result
-    return {
-        "K": np.asarray(res.K, dtype=float).tolist(),
-        "lam": float(res.lam),
-        "N": np.asarray(res.N, dtype=float).tolist(),
-        "status": str(res.status),
-        "solver": str(res.solver),
-        "iterations": int(res.iterations) if res.iterations is not None else None,
-        "solve_time": float(res.solve_time),
-        "verification": jsonable(getattr(res, "verification", None)),
-        "rho_f": float(ctrl.rho_f),
-    }
 
 
 @dataclass
@@ -192,7 +124,7 @@ class LFTEvaluator:
             ctrl.solve()
         except SolverError as exc:
             raise SolverError(f"RCHC (51) for the campaign's system: {exc}") from None
-        rec = _rchc_record(ctrl)
+        rec = _gain_record(ctrl.result, ctrl.rho_f)
         gain_path = None if out_dir is None else Path(out_dir) / "gain.json"
         if gain_path is not None and gain_path.exists():
             try:
@@ -254,7 +186,7 @@ class LFTEvaluator:
                           w=c.disturbance(S, system.n_w))
             row = c.columns(self.config)
             row.update(lft_metrics(res))
-            row.update(_controller_columns(res, retry))
+            row.update(_lft_controller_columns(res, retry))
             row["wall_time"] = time.perf_counter() - t0
             row["error"] = ""
             row["fjms_version"] = version
