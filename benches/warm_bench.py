@@ -14,6 +14,16 @@ variant: step median / p95 / max, the solver's own time and iterations (from the
 verified / truncated / fallback, the relative duality gap of truncated steps, and the largest
 difference of the normalised peaks (|u|/u_max, |q|/q_max) from the cold run.
 
+``--budget N[,N...]`` runs the paper scenario with a deadline that is cut by a number of solver
+iterations instead of by the clock (machine-independent, so it compares deadline policies where a
+timed run only shows the machine's noise): each step's solves together get at most N iterations;
+a solve that reaches its share returns its last iterate as the Rust solver does at its time limit
+(status ``max_time``, the iterate as the next step's start), and a solve called with none left gets
+none (a solver error, as under a real deadline, where the controller tries no further solve).
+The controller's own deadline is 1 s, so the clock never binds. Each N runs with RCMHHC's
+``deadline_margin`` 0 and at its default (:data:`fjms.controllers.deadline.DEADLINE_MARGIN`): the
+measurement behind that default.
+
 ``--blend`` runs the warm closed loops again for several values of the solver's ``warm_blend``
 setting and reports the solver iterations in all (the measurement behind its default,
 ``rust/src/conic/settings.rs``).
@@ -23,6 +33,7 @@ Usage::
     python3 benches/warm_bench.py               # the three variants on all five runs
     python3 benches/warm_bench.py --quick       # the paper run only
     python3 benches/warm_bench.py --blend 0.5,0.7,0.8,0.9,0.99
+    python3 benches/warm_bench.py --quick --budget 4,6
 """
 
 from __future__ import annotations
@@ -33,6 +44,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import dataclasses  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -42,7 +54,8 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from sdp_bench import controller, scenarios  # noqa: E402
 
-from fjms import closed_loop  # noqa: E402
+from fjms import closed_loop, conic  # noqa: E402
+from fjms.controllers.deadline import DEADLINE_MARGIN  # noqa: E402
 
 VARIANTS = {"cold": {"warm_start": False}, "warm": {"warm_start": True},
             "deadline": {"warm_start": True, "deadline": 0.008}}
@@ -118,15 +131,74 @@ def blend_sweep(values: list[float], names: list[str]) -> None:
               f" max {max(its)}; warm starts abandoned {abandoned}; fallback steps {fallback}", flush=True)
 
 
+class _IterationBudget:
+    """Replaces :meth:`fjms.conic.ConicSolver.solve_data` while active: the solves of one step share
+    ``n`` iterations (see ``--budget`` in the module notes); :meth:`new_step` restarts the count."""
+
+    def __init__(self, n: int) -> None:
+        self.n, self.used, self.orig = n, 0, conic.ConicSolver.solve_data
+
+    def new_step(self) -> None:
+        self.used = 0
+
+    def __enter__(self) -> "_IterationBudget":
+        budget, orig = self, self.orig
+
+        def solve_data(solver, q, data, b, warm_start=None, **st):
+            left = budget.n - budget.used
+            st = {**st, "max_iter": min(left, int(st.get("max_iter", 10**6)))}  # 0 left: the solver refuses
+            st.pop("time_limit", None)
+            sol = orig(solver, q, data, b, warm_start=warm_start, **st)
+            budget.used += sol.iterations
+            if sol.iterations >= st["max_iter"] and sol.status in ("max_iterations", "almost_optimal"):
+                # cut by the budget: what the solver returns at its time limit, the iterate kept to go on from
+                snap = conic.WarmPoint(sol.x.copy(), sol.s.copy(), sol.z.copy(), 1.0, sol.kappa / sol.tau)
+                sol = dataclasses.replace(sol, status="max_time", snapshot=snap)
+            return sol
+
+        conic.ConicSolver.solve_data = solve_data
+        return self
+
+    def __exit__(self, *exc) -> None:
+        conic.ConicSolver.solve_data = self.orig
+
+
+def budget_runs(ns: list[int]) -> None:
+    """The paper scenario under a deadline of N solver iterations a step, deadline_margin 0 and default."""
+    scen = scenarios()["paper"]
+    for n in ns:
+        for margin in (0.0, DEADLINE_MARGIN):
+            with _IterationBudget(n) as budget:
+                ctrl = controller(scen, "ipm", warm_start=True, deadline=1.0, deadline_margin=margin)
+                real_step = ctrl.step
+
+                def step(x, _real=real_step, _b=budget):
+                    _b.new_step()
+                    return _real(x)
+
+                ctrl.step = step
+                res = closed_loop.run(ctrl, scen)
+            recs = res.records
+            peaks = np.nanmax(np.abs(res.zinf), axis=0)
+            print(f"  budget {n} iterations a step, deadline_margin {margin:g}: fallback {sum(r.fallback for r in recs)}"
+                  f" of {len(recs)}, truncated (verified, applied) {sum(r.truncated for r in recs)},"
+                  f" almost_optimal {sum(r.status == 'almost_optimal' for r in recs)}, solves {len(ctrl.history)};"
+                  f" peaks |u1|/u1max {peaks[0]:.4f}, |u2|/u2max {peaks[1]:.4f}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the paper run only")
     ap.add_argument("--blend", default="", help="comma-separated warm_blend values to replay (solver only)")
+    ap.add_argument("--budget", default="", help="comma-separated iteration budgets a step (paper run; see the notes)")
     args = ap.parse_args()
     names = ["paper"] if args.quick else list(scenarios())
     print(f"load {os.getloadavg()[0]:.2f} (2 cores); runs {names}; timing = whole RCMHHC.step (CPU of this process)")
     if args.blend:
         blend_sweep([float(v) for v in args.blend.split(",")], names)
+        return
+    if args.budget:
+        budget_runs([int(v) for v in args.budget.split(",")])
         return
     results = {k: run_variant(v, names) for k, v in VARIANTS.items()}
     for k in VARIANTS:

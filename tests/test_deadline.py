@@ -262,6 +262,101 @@ def test_a_fallback_names_the_phase_that_used_the_time(dm, monkeypatch, phase):
     assert "reserve" in rec.message and "ms used" in rec.message
 
 
+# ------------------------------------------------------------------------------ the deadline's margin
+def _warm_bench():
+    """benches/warm_bench.py as a module (its iteration budget cuts solves like a deadline, without a clock)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "benches" / "warm_bench.py"
+    spec = importlib.util.spec_from_file_location("_warm_bench", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_tightened_holds_every_block_inside_by_the_margin():
+    """b − m‖S_i‖₂ on the diagonal of each PSD block (positions found by walking the column-wise upper
+    triangle, not by the formula under test; ‖S_i‖₂ by numpy's SVD of the block built entry by entry),
+    b_j − m|s_j| on non-negative rows, nothing else; b unchanged."""
+    rng = np.random.default_rng(3)
+    cones = [("l", 3), ("s", 4), ("l", 1), ("s", 2)]
+    m = 3 + 10 + 1 + 3
+    b, s = rng.normal(size=m), rng.normal(size=m)
+    b0, margin = b.copy(), 1e-3
+    out = ipm_backend._tightened(b, cones, s, margin)
+    assert np.array_equal(b, b0)
+    want = np.zeros(m)
+    off = 0
+    for kind, k in cones:
+        if kind == "l":
+            want[off:off + k] = margin * np.abs(s[off:off + k])
+            off += k
+            continue
+        d = k * (k + 1) // 2
+        S, diag, idx = np.zeros((k, k)), [], off
+        for j in range(k):
+            for i in range(j + 1):
+                S[i, j] = S[j, i] = s[idx] if i == j else s[idx] / np.sqrt(2.0)
+                if i == j:
+                    diag.append(idx)
+                idx += 1
+        want[diag] = margin * np.linalg.norm(S, 2)
+        off += d
+    np.testing.assert_allclose(b - out, want, rtol=1e-12, atol=0.0)
+    assert np.array_equal(ipm_backend._tightened(b, cones, s, 0.0), b)
+
+
+def _budget_run(dm, margin, n_iter):
+    """XS under a deadline of ``n_iter`` solver iterations a step (benches/warm_bench.py --budget): records, history."""
+    budget_cls = _warm_bench()._IterationBudget
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0, deadline_margin=margin)
+    ctrl.reset(XS[0])
+    recs = []
+    with budget_cls(n_iter) as budget:
+        for x in XS:
+            budget.new_step()
+            recs.append(ctrl.step(x)[1])
+    return recs, ctrl.history
+
+
+def test_the_deadline_margin_lets_cut_short_iterates_pass_verification(dm):
+    """A deadline that leaves a few iterations a step (counted, not timed): held 3e-7 inside the cones, the
+    cut-short iterates pass lmi.verify and are applied; on the problem as formulated they sit just outside
+    the active LMIs and fewer (here: none) pass. Every applied answer is verified either way."""
+    plain, _ = _budget_run(dm, 0.0, 3)
+    held, history = _budget_run(dm, controllers.DEADLINE_MARGIN, 3)
+    assert all(r.verified for r in plain + held)
+    n_plain, n_held = sum(r.truncated for r in plain), sum(r.truncated for r in held)
+    assert n_held > n_plain, (n_plain, n_held)
+    assert sum(r.fallback for r in held) < sum(r.fallback for r in plain)
+    assert any("cones held 3e-07 inside (deadline)" in h.message for h in history)
+
+
+def test_the_margin_is_used_only_under_a_deadline_and_from_a_warm_start(dm):
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline_margin=1e-6)  # no deadline: the problem as formulated
+    ctrl.reset(XS[0])
+    for x in XS[:3]:
+        ctrl.step(x)
+    assert not any("held" in h.message for h in ctrl.history)
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0, deadline_margin=0.0)
+    ctrl.reset(XS[0])
+    for x in XS[:3]:
+        ctrl.step(x)
+    assert not any("held" in h.message for h in ctrl.history)
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0, warm_start=False)  # cold: no slack to scale by
+    ctrl.reset(XS[0])
+    for x in XS[:3]:
+        ctrl.step(x)
+    assert not any("held" in h.message for h in ctrl.history)
+
+
+@pytest.mark.parametrize("bad", [-1e-6, float("nan"), float("inf"), 1e-3, 0.5, True, "1e-6", [1e-6], None])
+def test_bad_deadline_margin_is_named(dm, bad):
+    with pytest.raises(ParameterError, match="deadline_margin"):
+        RCMHHC(dm, deadline=0.008, deadline_margin=bad)
+
+
 # ------------------------------------------------------------------------------------------ bad input
 @pytest.mark.parametrize("bad", [0, -0.008, float("nan"), float("inf"), True, "0.008", [0.008], None])
 def test_bad_deadline_and_time_limit_are_named(dm, bad):

@@ -194,11 +194,13 @@ def test_deadline_too_short_gives_the_recorded_fallback(dm):
 
 
 def test_generous_deadline_gives_the_exact_answer(dm):
-    """Also after a step at σ > 0, where a deadline tries σ_fb before σ = 0 (the same answers)."""
+    """Also after a step at σ > 0, where a deadline tries σ_fb before σ = 0 (the same answers). With the
+    deadline's margin off: the margin (on by default) changes the problem a deadline solves, see
+    test_generous_deadline_with_its_margin_gives_a_nearby_verified_answer."""
     xs = [np.zeros(8), X1, X1 * 0.9, X_SIGMA, X_SIGMA * 0.98, X_SIGMA * 0.96]
     out, order = {}, {}
     for dl in (None, 30.0):
-        ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=dl)
+        ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=dl, deadline_margin=0.0)
         ctrl.reset(xs[0])
         tried, attempt = [], ctrl._attempt
 
@@ -217,6 +219,24 @@ def test_generous_deadline_gives_the_exact_answer(dm):
     for (Ka, ra), (Kb, rb) in zip(out[None], out[30.0]):
         assert np.array_equal(Ka, Kb) and not rb.truncated and not rb.fallback
         assert ra.sigma == rb.sigma and ra.lam == rb.lam  # (σ = 0 may start from another point: iterations differ)
+
+
+def test_generous_deadline_with_its_margin_gives_a_nearby_verified_answer(dm):
+    """Under a deadline the warm solves hold the cones 3e-7 inside (RCMHHC's default deadline_margin): every
+    step is solved and verified, σ > 0 at the same steps (σ_fb, read off the previous answer, moves with it),
+    with λ at or above the answer without a deadline, by less than 1 % (0.4 % measured; 1.5 % at a margin of
+    1e-6)."""
+    xs = [np.zeros(8), X1, X1 * 0.9, X_SIGMA, X_SIGMA * 0.98, X_SIGMA * 0.96]
+    out = {}
+    for dl in (None, 30.0):
+        ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=dl)
+        ctrl.reset(xs[0])
+        out[dl] = [ctrl.step(x)[1] for x in xs]
+    for ra, rb in zip(out[None], out[30.0]):
+        assert rb.verified and not rb.truncated and not rb.fallback
+        assert (ra.sigma > 0) == (rb.sigma > 0) and abs(rb.sigma - ra.sigma) <= 1e-2 * max(ra.sigma, 1.0)
+        assert ra.lam * (1 - 1e-8) <= rb.lam <= ra.lam * (1 + 1e-2), (ra.lam, rb.lam)
+    assert any("held 3e-07 inside" in h.message for h in ctrl.history)
 
 
 def test_a_truncated_answer_is_verified_applied_and_recorded(dm, monkeypatch):

@@ -23,7 +23,9 @@ RCMHHC failure policy (per sample k)
    deadline is applied if it passes :func:`fjms.lmi.verify` (``truncated``); no time left → step 4.
    The first attempt of a step is always made, with at least :data:`MIN_SOLVE_FRACTION` of the
    deadline; the time kept back for the work around a solve is measured and bounded
-   (:data:`RESERVE_CAP_FRACTION` and the constants after it).
+   (:data:`RESERVE_CAP_FRACTION` and the constants after it). A warm-started solve under a
+   deadline holds the cone constraints :data:`DEADLINE_MARGIN` (relative) inside their boundary,
+   so that an iterate cut short can pass the verification of the problem as formulated.
 4. *Fallback*: the previous gain, with ``H_k = H_{k-1}``, ``h_k = h_{k-1}`` and σ = σ_fb (not capped).
    In ``constraint_mode="paper"`` it satisfies (53)-(56), (60) exactly (docs/paper_errata.md, section 2), so it is
    ``certified``; in ``"consistent"`` mode it is certified only if the tightened (54) still holds,
@@ -36,7 +38,7 @@ Modules: :mod:`.protocol` (the ``reset``/``step`` protocol, argument checks, acc
 
 from __future__ import annotations
 
-from .deadline import (MIN_SOLVE_FRACTION, RESERVE_CAP_FRACTION, RESERVE_DECAY, RESERVE_FLOOR_FRACTION,
+from .deadline import (DEADLINE_MARGIN, DEADLINE_MARGIN_MAX, MIN_SOLVE_FRACTION, RESERVE_CAP_FRACTION, RESERVE_DECAY, RESERVE_FLOOR_FRACTION,
                        RESERVE_MARGIN, RESERVE_WINDOW, SEED_STEPS, SIGMA0_SHARE, _Reserve)  # noqa: F401
 from .protocol import ACCEPTED_STATUSES, Controller, check_deadline, check_state
 from .rchc import RCHC
@@ -45,4 +47,5 @@ from .records import RCHCResult, StepRecord
 
 __all__ = ["StepRecord", "RCHCResult", "RCHC", "RCMHHC", "Controller", "check_deadline", "check_state",
            "ACCEPTED_STATUSES", "RESERVE_CAP_FRACTION", "RESERVE_FLOOR_FRACTION", "RESERVE_MARGIN",
-           "RESERVE_WINDOW", "RESERVE_DECAY", "MIN_SOLVE_FRACTION", "SIGMA0_SHARE", "SEED_STEPS"]
+           "RESERVE_WINDOW", "RESERVE_DECAY", "MIN_SOLVE_FRACTION", "SIGMA0_SHARE", "SEED_STEPS",
+           "DEADLINE_MARGIN", "DEADLINE_MARGIN_MAX"]

@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 
 __all__ = ["RESERVE_CAP_FRACTION", "RESERVE_FLOOR_FRACTION", "RESERVE_MARGIN", "RESERVE_WINDOW",
-           "RESERVE_DECAY", "MIN_SOLVE_FRACTION", "SIGMA0_SHARE", "SEED_STEPS"]
+           "RESERVE_DECAY", "MIN_SOLVE_FRACTION", "SIGMA0_SHARE", "SEED_STEPS", "DEADLINE_MARGIN",
+           "DEADLINE_MARGIN_MAX"]
 
 
 # -- the deadline's time budget ---------------------------------------------------------------
@@ -69,6 +70,26 @@ SIGMA0_SHARE = 0.5
 #: the first verification); the third, a repeat of step 1's problem, pays none, and its time around
 #: the solve is the reserve the first timed step starts from.
 SEED_STEPS = 3
+
+#: Relative margin of the cone constraints in a warm-started solve under a deadline
+#: (:attr:`fjms.lmi.WarmState.margin`): the solver is given ``b`` with every LMI block i held
+#: ``⪰ m‖S_i‖₂ I`` and every non-negative row ``≥ m|s_j|``, ``s`` the slack of the start point (the
+#: previous step's answer, in the solve's coordinates). Without it the optimum lies on the
+#: boundary of the active LMIs, and an iterate cut short by the deadline is outside them by more
+#: than :func:`fjms.lmi.verify` allows (λ_min/‖M‖₂ ≥ −1e-7), so it is refused and the step falls
+#: back; held inside, most such iterates pass. The price is a more conservative answer: on the
+#: states of tests/test_warm.py λ is 0.04–0.14 % above the unmargined optimum at m = 1e-7,
+#: 0.1–0.4 % at 3e-7 and 0.5–1.5 % at 1e-6 (LMI (53), whose norm is set by its largest entries,
+#: accounts for nearly all of it). With a deadline of N solver iterations a step on the paper
+#: scenario (``python3 benches/warm_bench.py --quick --budget 4,6``, counted, not timed, so the
+#: same on any machine): at N = 4, 150 of 150 steps fall back at m = 0, 57 at 1e-7, 45 at 3e-7 and
+#: 36 at 1e-6. Only under a deadline and only from a warm start (a cold start has no slack to scale
+#: by); without a deadline every solve is of the problem as formulated.
+DEADLINE_MARGIN = 3e-7
+
+#: Largest accepted ``deadline_margin`` of :class:`fjms.controllers.RCMHHC` (exclusive): a margin of
+#: this size changes the problem, not just its rounding.
+DEADLINE_MARGIN_MAX = 1e-3
 
 
 class _Reserve:

@@ -10,10 +10,10 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import lmi
-from .._validate import flag
-from ..errors import SolverError, StateError
+from .._validate import flag, nonneg_scalar
+from ..errors import ParameterError, SolverError, StateError
 from ..lmi.warm import SolvePhases
-from .deadline import MIN_SOLVE_FRACTION, SEED_STEPS, SIGMA0_SHARE, _Reserve
+from .deadline import DEADLINE_MARGIN, DEADLINE_MARGIN_MAX, MIN_SOLVE_FRACTION, SEED_STEPS, SIGMA0_SHARE, _Reserve
 from .protocol import (_accepted_parts, _check_dmodel, _check_weight, _fallback_sigma, _frozen,
                        _inv_spd, _known_iterations, _record_status, check_deadline,
                        check_state)
@@ -71,6 +71,14 @@ class RCMHHC:
         whose message names the phases that used the time. The last iterate is the "best" point:
         the embedding's residuals and gap fall monotonically, and one check is all the budget
         allows.
+    deadline_margin : float
+        Under a deadline, a warm-started solve holds every cone constraint this much (relative to
+        the start point's slack) inside its boundary, so that an iterate cut short can pass the
+        verification of the problem as formulated (:data:`fjms.controllers.deadline.DEADLINE_MARGIN`
+        = 3e-7, the default, says why and how it was measured, and what it costs); 0 solves the
+        problem as formulated.
+        In [0, :data:`~fjms.controllers.deadline.DEADLINE_MARGIN_MAX`). Without a deadline it is
+        not used.
 
     Attributes
     ----------
@@ -100,6 +108,7 @@ class RCMHHC:
         solver_opts: Mapping[str, Any] | None = None,
         warm_start: bool = True,
         deadline: float | None = None,
+        deadline_margin: float = DEADLINE_MARGIN,
     ) -> None:
         self.dmodel = _check_dmodel(dmodel)
         dims = lmi.model_dims(self.dmodel)  # the sizes the LMI layer reads off the matrices (cached)
@@ -107,6 +116,9 @@ class RCMHHC:
         self.rho_f = lmi.check_rho_f(rho_f)
         self.warm_start = flag("warm_start", warm_start)
         self.deadline = check_deadline(deadline)
+        self.deadline_margin = nonneg_scalar("deadline_margin", deadline_margin)
+        if not self.deadline_margin < DEADLINE_MARGIN_MAX:
+            raise ParameterError(f"deadline_margin must be < {DEADLINE_MARGIN_MAX:g}, got {deadline_margin!r}")
         self.chi1, self.chi2 = lmi.check_weights(chi1, chi2)
         self.constraint_mode = lmi._check_choice("constraint_mode", constraint_mode, lmi.CONSTRAINT_MODES)
         self.form = lmi._check_choice("form", form, lmi.FORMS)
@@ -310,6 +322,7 @@ class RCMHHC:
             return False
         w = self._warm if self.warm_start else lmi.WarmState()
         w.set_time_limit(limit)
+        w.margin = self.deadline_margin
         return w
 
     @property

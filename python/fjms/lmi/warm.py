@@ -95,6 +95,12 @@ class WarmState:
         to the tolerances).
     max_iter : int
         :data:`WARM_MAX_ITER` by default.
+    margin : float
+        Relative margin (>= 0) by which a warm-started solve under :attr:`time_limit` holds the cone
+        constraints inside their boundary (backend ``"ipm"``: ``b − margin·‖s_i‖ e_i`` per block,
+        ``s`` the start point's slack), so that an iterate cut short by the limit can pass
+        :func:`fjms.lmi.verify`; set by the controller (0: the problem as formulated). Ignored
+        without a time limit or a start point.
     budget_set_at, solve_started, solve_ended : float
         ``time.perf_counter()`` when the time limit was last set, and when the backend's last solve
         under it began and returned (NaN before any): what the controller needs to learn how much
@@ -108,6 +114,7 @@ class WarmState:
     stage_coords: Coordinates | None = None
     time_limit: float | None = None
     max_iter: int = WARM_MAX_ITER
+    margin: float = 0.0
     budget_set_at: float = math.nan
     solve_started: float = math.nan
     solve_ended: float = math.nan

@@ -20,12 +20,18 @@ raises σ with no retry), else ``"unknown"``; every other status (``max_iteratio
 ``max_time`` without a deadline, ``numerical_error``, ``dual_infeasible``, a cone the solver does
 not handle) → ``"unknown"``, which the controller retries with its ``retry_solver``.
 
+Under a deadline, a warm-started solve is given ``b`` with its cone constraints held
+``warm.margin`` inside their boundary (:func:`_tightened`; the controller's ``deadline_margin``),
+so that an iterate cut short can pass the verification of the problem as formulated; the record's
+message says so. Certificates are checked, and answers verified, on the untightened data.
+
 ``solver="clarabel"`` (the controllers' default primary request) selects the interior-point
 solver, recorded as ``"ipm"``; ``solver="cvxopt"`` goes to the reference backend unchanged.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from types import SimpleNamespace
@@ -35,7 +41,7 @@ import numpy as np
 
 from ... import conic
 from ...errors import ParameterError
-from ..certificate import check_infeasibility_certificate
+from ..certificate import _smat, check_infeasibility_certificate
 from ..conic_form import CompiledSDP, ConicData, compiled
 from ..formulation import HinfSDP
 from ..warm import WarmState
@@ -109,6 +115,36 @@ def _repaired(A: Any, z: np.ndarray) -> np.ndarray:
     return zr
 
 
+@functools.lru_cache(maxsize=64)
+def _svec_diagonal(k: int) -> np.ndarray:
+    """Positions of the diagonal of a k×k block in its svec (column-wise upper triangle, as the
+    solver and Clarabel order it): ``j(j+1)/2 + j``."""
+    j = np.arange(k)
+    out = j * (j + 1) // 2 + j
+    out.setflags(write=False)
+    return out
+
+
+def _tightened(b: np.ndarray, cones: list[tuple[str, int]], s: np.ndarray, margin: float) -> np.ndarray:
+    """``b`` with every cone constraint held ``margin`` inside its boundary, relative to the slack
+    ``s`` of the start point (:data:`fjms.controllers.deadline.DEADLINE_MARGIN`): a PSD block i
+    gets ``b_i − margin·‖S_i‖₂·svec(I)`` (the block ``⪰ margin‖S_i‖₂ I``, ``S_i = smat(s_i)``, in the
+    spectral norm that :func:`fjms.lmi.verify` normalises λ_min by), a non-negative row j
+    ``b_j − margin·|s_j|``. A new array; ``b`` is not changed."""
+    out = np.array(b, dtype=float)
+    off = 0
+    for kind, k in cones:
+        if kind == "l":
+            out[off:off + k] -= margin * np.abs(s[off:off + k])
+            off += k
+        else:
+            d = k * (k + 1) // 2
+            ev = np.linalg.eigvalsh(_smat(s[off:off + d], k))
+            out[off + _svec_diagonal(k)] -= margin * float(max(abs(ev[0]), abs(ev[-1])))
+            off += d
+    return out
+
+
 def _gap(sol: conic.ConicSolution) -> float:
     """(pobj − dobj)/max(1, |pobj|) of the last iterate (NaN if not finite)."""
     g = (sol.pobj - sol.dobj) / max(1.0, abs(sol.pobj))
@@ -150,9 +186,13 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
     start = None if warm is None else warm.point(sdp, warm.stage_coords)
     iters, was_warm, notes = 0, False, []
     sol = None
+    b = cd.b  # what the solver is given; certificates and verification use cd.b, the problem as formulated
+    if start is not None and warm.time_limit is not None and warm.margin > 0.0:
+        b = _tightened(cd.b, cones, start.s, warm.margin)
+        notes.append(f"cones held {warm.margin:g} inside (deadline)")
     if start is not None:
         wopts = {**opts, "max_iter": min(int(opts.get("max_iter", conic.DEFAULT_SETTINGS["max_iter"])), warm.max_iter)}
-        sol = ws.solve_data(cd.q, cd.A_data, cd.b, warm_start=start, **wopts)
+        sol = ws.solve_data(cd.q, cd.A_data, b, warm_start=start, **wopts)
         iters += sol.iterations
         was_warm = sol.warm
         if sol.status not in ("optimal", "almost_optimal", "primal_infeasible", "almost_primal_infeasible",
@@ -165,7 +205,7 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
                 left = warm.time_limit - (time.perf_counter() - t0)
                 opts = {**opts, "time_limit": max(left, 1e-6)}
     if sol is None:
-        sol = ws.solve_data(cd.q, cd.A_data, cd.b, **opts)
+        sol = ws.solve_data(cd.q, cd.A_data, b, **opts)
         iters += sol.iterations
     if warm is not None:
         warm.solve_ended = time.perf_counter()
