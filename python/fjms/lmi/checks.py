@@ -226,6 +226,20 @@ def _frozen(a: Any) -> bool:
     return type(a) is np.ndarray and a.dtype == np.float64 and a.flags.owndata and not a.flags.writeable
 
 
+def _still_frozen(given: Any, kept: tuple[Any, ...]) -> bool:
+    """``given`` (an iterable) holds the very objects ``kept`` (frozen arrays, :func:`_frozen`, kept by a
+    cache), in the same order, and none has been made writeable again since (its owner could then
+    have changed it in place): the cached result computed from them still holds. The one test behind
+    the per-step caches of :func:`transform_matrices`, :meth:`HinfSDP.set_data` and
+    :func:`model_matrices`."""
+    n = 0
+    for a, b in zip(given, kept):
+        if a is not b or a.flags.writeable:
+            return False
+        n += 1
+    return n == len(kept)
+
+
 def check_matrices(M: Any, name: str = "M", dims: Dims | None = None) -> dict[str, np.ndarray]:
     """The twelve model matrices of eq. (27) from a mapping: present, of consistent shapes, finite.
 
@@ -288,13 +302,13 @@ def _dmodel_arrays(dmodel: Any) -> tuple[dict[str, np.ndarray], Dims]:
         hit = _SIZES.get(dmodel)
     except TypeError:  # not weakly referenceable: no cache, same checks
         hit = None
-    cached = hit is not None and all(map(operator.is_, hit[0], objs))
-    if cached and hit[3] and not any(a.flags.writeable for a in objs):  # writeable again: checked below
+    if hit is not None and hit[3] and _still_frozen(objs, hit[0]):
         # the very arrays checked when cached, all frozen (read-only, owning their data: the matrices
         # of an fjms.lft system), so still finite and of their shapes: no check again
         out = dict(zip(_MATRIX_NAMES, objs))
         _check_exact(dmodel)
         return out, hit[1]
+    cached = hit is not None and all(map(operator.is_, hit[0], objs))  # the same arrays, not all frozen
     if cached:
         d, shape_list = hit[1], hit[2]
     else:

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import ParameterError, ShapeError, SolverError
 from .._validate import finite_array
-from .checks import _MATRIX_NAMES, PAPER_DIMS, Dims, _frozen, check_matrices, dims_of, model_dims, model_matrices
+from .checks import _MATRIX_NAMES, PAPER_DIMS, Dims, _frozen, _still_frozen, check_matrices, dims_of, model_dims, model_matrices
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,8 +220,7 @@ def transform_matrices(M: Mapping[str, np.ndarray], c: Coordinates) -> dict[str,
     if not isinstance(c, Coordinates):
         raise ParameterError(f"c must be a fjms.lmi.Coordinates, got {type(c).__name__}")
     hit = c._transformed
-    if hit is not None and isinstance(M, Mapping) and all(M.get(k) is a and not a.flags.writeable
-                                                          for k, a in zip(_MATRIX_NAMES, hit[0])):
+    if hit is not None and isinstance(M, Mapping) and _still_frozen(map(M.get, _MATRIX_NAMES), hit[0]):
         return dict(hit[1])  # the very same frozen arrays: the same transform (a fresh dict, frozen arrays)
     Min = M
     M = check_matrices(M)

@@ -14,7 +14,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import ParameterError, ShapeError, SolverError
-from .checks import (FORMS, KINDS, PAPER_DIMS, _MATRIX_NAMES, Dims, _check_choice, _frozen, _nonneg,
+from .checks import (FORMS, KINDS, PAPER_DIMS, _MATRIX_NAMES, Dims, _check_choice, _frozen, _nonneg, _still_frozen,
                      check_matrices, check_problem, matrix_shapes, check_state, check_weights)
 
 
@@ -264,7 +264,7 @@ class HinfSDP:
         if kept is None or not isinstance(Mt, Mapping):
             return False
         given, stored = kept
-        return all(Mt.get(k) is a and not a.flags.writeable for k, a in zip(self.params, given)) and all(
+        return _still_frozen(map(Mt.get, self.params), given) and all(
             p.value is v for p, v in zip(self.params.values(), stored))
 
     def set_data(
