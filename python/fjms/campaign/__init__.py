@@ -36,7 +36,7 @@ samples, x(0) and the disturbance drawn from the case's stream (:mod:`fjms.campa
 :class:`LFTEvaluator` (:mod:`fjms.campaign.lft_cases`); seeded, durable and resumable like the others.
 
 Modules, low to high: ``lft_plan`` (an LFT campaign's system record and cases) · ``config`` (configuration
-and plan) · ``metrics`` · ``evaluators`` · ``lft_cases`` · ``faults`` (and the worker-side task) · ``store`` · ``dask_runner``, ``processes`` (the runners) · ``runner`` (:func:`run`) ·
+and plan) · ``metrics`` · ``case_scenario``, ``gain_record``, ``row_metrics`` (what the evaluators share) · ``evaluators`` · ``lft_cases`` · ``faults`` (and the worker-side task) · ``store`` · ``dask_runner``, ``processes`` (the runners) · ``runner`` (:func:`run`) ·
 ``search`` (:func:`worst_case`).  This ``__init__`` only re-exports; it defines nothing.
 """
 
