@@ -276,9 +276,9 @@ def _warm_bench():
 
 
 def test_tightened_holds_every_block_inside_by_the_margin():
-    """b − m‖S_i‖₂ on the diagonal of each PSD block (positions found by walking the column-wise upper
-    triangle, not by the formula under test; ‖S_i‖₂ by numpy's SVD of the block built entry by entry),
-    b_j − m|s_j| on non-negative rows, nothing else; b unchanged."""
+    """b − m‖S_i‖_F on the diagonal of each PSD block (positions found by walking the column-wise upper
+    triangle, not by the formula under test; ‖S_i‖_F of the block built entry by entry), b_j − m|s_j| on
+    non-negative rows, nothing else; b unchanged."""
     rng = np.random.default_rng(3)
     cones = [("l", 3), ("s", 4), ("l", 1), ("s", 2)]
     m = 3 + 10 + 1 + 3
@@ -301,10 +301,13 @@ def test_tightened_holds_every_block_inside_by_the_margin():
                 if i == j:
                     diag.append(idx)
                 idx += 1
-        want[diag] = margin * np.linalg.norm(S, 2)
+        want[diag] = margin * np.linalg.norm(S, "fro")
         off += d
     np.testing.assert_allclose(b - out, want, rtol=1e-12, atol=0.0)
     assert np.array_equal(ipm_backend._tightened(b, cones, s, 0.0), b)
+    s[3:13] = 1e200  # the first PSD block's slack overflows when squared: that block is left as it is
+    out = ipm_backend._tightened(b, cones, s, margin)
+    assert np.all(np.isfinite(out)) and np.array_equal(out[3:13], b[3:13])
 
 
 def _budget_run(dm, margin, n_iter):
