@@ -73,7 +73,7 @@ SEED_STEPS = 3
 
 #: Relative margin of the cone constraints in a warm-started solve under a deadline
 #: (:attr:`fjms.lmi.WarmState.margin`): the solver is given ``b`` with every LMI block i held
-#: ``⪰ m‖S_i‖₂ I`` and every non-negative row ``≥ m|s_j|``, ``s`` the slack of the start point (the
+#: ``⪰ m‖S_i‖_F I`` and every non-negative row ``≥ m|s_j|``, ``s`` the slack of the start point (the
 #: previous step's answer, in the solve's coordinates). Without it the optimum lies on the
 #: boundary of the active LMIs, and an iterate cut short by the deadline is outside them by more
 #: than :func:`fjms.lmi.verify` allows (λ_min/‖M‖₂ ≥ −1e-7), so it is refused and the step falls
