@@ -334,6 +334,7 @@ def test_the_deadline_margin_lets_cut_short_iterates_pass_verification(dm):
     assert n_held > n_plain, (n_plain, n_held)
     assert sum(r.fallback for r in held) < sum(r.fallback for r in plain)
     assert any("cones held 3e-07 inside (deadline)" in h.message for h in history)
+    assert all("cones held 3e-07 inside (deadline)" in r.message for r in held if r.truncated)  # the record says so
 
 
 def test_the_margin_is_used_only_under_a_deadline_and_from_a_warm_start(dm):

@@ -496,6 +496,8 @@ class RCMHHC:
         self._coords, self._coords_N = None, N
         self.prev = {"K": _frozen(K), "N": _frozen(N), "lam": sol.lam, "min_eig": ver.min_eig,
                      "solver": sol.solver}
+        # an answer of a problem held inside its cones (deadline_margin) says so in the step's record too
+        held = [part for part in sol.message.split("; ") if part.startswith("cones held ")]
         rec = StepRecord(
             backend=self.backend,
             lam=sol.lam,
@@ -514,7 +516,7 @@ class RCMHHC:
             solves=solves,
             retries=retries,
             infeasible=infeasible,
-            message="; ".join(msgs),
+            message="; ".join(msgs + held[:1]),
             ck=float("nan") if ck is None else float(ck),
             gap=float(sol.gap),
             truncated=sol.truncated,
