@@ -110,6 +110,11 @@ def test_cli_options_parse_and_bad_deadline_exits_2(capsys):
             p.parse_args(base + ["--deadline", bad])
         assert e.value.code == 2
         assert "--deadline" in capsys.readouterr().err
+    ns = p.parse_args(base + ["--deadline", "0.008", "--deadline-margin", "1e-7"])
+    assert (ns.deadline, ns.deadline_margin) == (0.008, 1e-7)
+    assert p.parse_args(base).deadline_margin is None
+    assert cli_campaign.cmd_campaign(p.parse_args(base + ["--deadline-margin", "1e-7"])) == 2  # needs --deadline
+    assert "--deadline-margin applies only with --deadline" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------ campaign.json and resume
@@ -126,7 +131,8 @@ def test_campaign_json_records_backend_warm_start_deadline_and_resume_refuses_ot
     args = meta["arguments"]
     assert (args["backend"], args["warm_start"], args["deadline"]) == ("ipm", False, 0.5)
     assert meta["controller_options"] == {"backend": "ipm", "warm_start": False, "deadline": 0.5,
-                                          "reproducible": False}
+                                          "deadline_margin": 3e-7, "reproducible": False}
+    assert args["deadline_margin"] == 3e-7
     assert (_linear(out, warm_start=False, deadline=0.5).n_skipped) == 4  # the same options resume
     with pytest.raises(ParameterError, match="warm_start: stored False vs given True"):
         _linear(out, warm_start=True, deadline=0.5)
@@ -138,6 +144,38 @@ def test_campaign_json_records_backend_warm_start_deadline_and_resume_refuses_ot
     _linear(out2)
     meta = json.loads((out2 / "campaign.json").read_text())
     assert meta["controller_options"]["reproducible"] is True and meta["arguments"]["deadline"] is None
+    assert meta["controller_options"]["deadline_margin"] is None and "deadline_margin" not in meta["arguments"]
+
+
+def test_deadline_margin_is_recorded_checked_and_reaches_the_controller(tmp_path):
+    """RCMHHC's deadline_margin as a campaign argument: its default is the controller's, bad values are refused
+    naming it, it reaches the controller, it is part of a deadline campaign's identity (a resume with another
+    margin is refused), and a campaign.json with a deadline from before it existed means 0 (no margin)."""
+    assert CampaignConfig.deadline_margin == controllers.DEADLINE_MARGIN
+    assert campaign.config.DEADLINE_MARGIN_MAX == controllers.DEADLINE_MARGIN_MAX
+    for bad in (-1e-7, float("nan"), float("inf"), 1e-3, True, "3e-7", None):
+        with pytest.raises(ParameterError, match="deadline_margin"):
+            CampaignConfig(n=2, seed=0, controller="rcmhhc", deadline=0.5, deadline_margin=bad)
+    cfg = CampaignConfig(n=2, seed=0, controller="rcmhhc", deadline=0.25, deadline_margin=0.0)
+    ev = MovingHorizonEvaluator(cfg)
+    prepared = ev.prepare(None)
+    ctrl = _moving_horizon_controller(cfg, prepared["scenario"], campaign._params(prepared["params"]))
+    assert (ctrl.deadline, ctrl.deadline_margin) == (0.25, 0.0)
+    out = tmp_path / "m"
+    cfg = CampaignConfig(n=4, seed=3, controller="rcmhhc")
+    kw = dict(controller="rcmhhc", deadline=0.5, workers=1, evaluator=LinearTestEvaluator(cfg, steps=20, batch_size=2))
+    campaign.run(out, 4, 3, deadline_margin=1e-7, **kw)
+    assert json.loads((out / "campaign.json").read_text())["arguments"]["deadline_margin"] == 1e-7
+    assert campaign.run(out, 4, 3, deadline_margin=1e-7, **kw).n_skipped == 4
+    with pytest.raises(ParameterError, match="deadline_margin: stored 1e-07 vs given 3e-07"):
+        campaign.run(out, 4, 3, **kw)
+    path = out / "campaign.json"
+    meta = json.loads(path.read_text())
+    del meta["arguments"]["deadline_margin"]  # written before the option existed: ran without a margin
+    path.write_text(json.dumps(meta))
+    assert campaign.run(out, 4, 3, deadline_margin=0.0, **kw).n_skipped == 4
+    with pytest.raises(ParameterError, match="deadline_margin: stored 0.0 vs given 3e-07"):
+        campaign.run(out, 4, 3, **kw)
 
 
 def test_campaign_json_from_before_the_options_means_cold(tmp_path):
@@ -222,6 +260,16 @@ def test_warm_and_cold_rows_agree_on_the_peaks(tmp_path, warm_rows):
     np.testing.assert_allclose(warm.lambda_max, cold.lambda_max, rtol=PEAK_ATOL)
     ident = [c for c in cold.columns if c in ("case_id", "delta1", "delta2", "amplitude_scale", "phase")]
     pd.testing.assert_frame_equal(warm[ident], cold[ident])
+
+
+def test_a_generous_deadline_without_its_margin_changes_nothing(tmp_path, warm_rows):
+    _, warm = warm_rows
+    out = tmp_path / "dl0"
+    campaign.run(out, 1, 5, workers=1, deadline=5.0, deadline_margin=0.0, **MH)
+    row = _rows(out).iloc[0]
+    assert row.truncated_steps == 0 and row.fallback_steps == warm.fallback_steps[0]
+    np.testing.assert_allclose(row[PEAKS].to_numpy(dtype=float), warm.loc[0, PEAKS].to_numpy(dtype=float),
+                               rtol=0, atol=PEAK_ATOL)
 
 
 def test_a_generous_deadline_is_recorded_and_changes_only_what_its_margin_does(tmp_path, warm_rows):

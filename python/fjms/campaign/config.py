@@ -24,9 +24,12 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from .._io import jsonable
-from .._validate import optional_seconds
+from .._validate import nonneg_scalar, optional_seconds
 from ..errors import ParameterError, ScenarioError, ShapeError
 from .lft_plan import DEFAULT_LFT_STEPS, LFT_DELTA_DESIGNS, LFTCase, draw_lft_case, system_from_spec
+
+#: Bound (exclusive) of ``CampaignConfig.deadline_margin`` = fjms.controllers.deadline.DEADLINE_MARGIN_MAX.
+DEADLINE_MARGIN_MAX = 1e-3
 
 
 CONTROLLERS = ("rchc", "rcmhhc")
@@ -120,6 +123,10 @@ class CampaignConfig:
         machine's speed and load** (which steps are truncated, and so the trajectory), so they are no
         longer a function of (arguments, seed, case id) only; with None they are.  Recorded, unused by
         RCHC.
+    deadline_margin : float
+        With a deadline: how far (relative) RCMHHC's warm solves hold the cones inside their boundary
+        (``RCMHHC(deadline_margin=...)``, default 3e-7 = :data:`fjms.controllers.deadline.DEADLINE_MARGIN`),
+        in [0, 1e-3).  Recorded only with a deadline (without one it is not used).
     system : dict or None
         None (default): a campaign over the manipulator.  Else the record
         :func:`fjms.campaign.lft_plan.system_spec` of a discrete LFT system: the cases are
@@ -154,6 +161,9 @@ class CampaignConfig:
     backend: str = "ipm"
     warm_start: bool = True
     deadline: float | None = None
+    # = fjms.controllers.deadline.DEADLINE_MARGIN (its bound: DEADLINE_MARGIN_MAX of this module), spelled
+    # out so that this module does not import the controllers (tests/test_campaign_mh.py checks they agree)
+    deadline_margin: float = 3e-7
     system: Mapping[str, Any] | None = None
     delta_switch: int = 0
     rho_f: float | None = None
@@ -209,6 +219,9 @@ class CampaignConfig:
         if not isinstance(self.warm_start, (bool, np.bool_)):
             raise ParameterError(f"warm_start must be a bool, got {self.warm_start!r}")
         deadline = optional_seconds("deadline", self.deadline)
+        deadline_margin = nonneg_scalar("deadline_margin", self.deadline_margin)
+        if not deadline_margin < DEADLINE_MARGIN_MAX:
+            raise ParameterError(f"deadline_margin must be < {DEADLINE_MARGIN_MAX:g}, got {self.deadline_margin!r}")
         if self.scenario is not None and not isinstance(self.scenario, Mapping):
             raise ParameterError(f"scenario must be a dict (Scenario.to_dict()) or None, got {self.scenario!r}")
         object.__setattr__(self, "n", n)
@@ -220,6 +233,7 @@ class CampaignConfig:
         object.__setattr__(self, "random_phase", bool(self.random_phase))
         object.__setattr__(self, "warm_start", bool(self.warm_start))
         object.__setattr__(self, "deadline", deadline)
+        object.__setattr__(self, "deadline_margin", deadline_margin)
 
     def _check_lft(self) -> None:
         """The arguments of a campaign over an LFT system (or their absence for the manipulator's)."""
@@ -279,6 +293,8 @@ class CampaignConfig:
         """
         d = dataclasses.asdict(self)
         d["scenario"] = None if self.scenario is None else dict(self.scenario)
+        if self.deadline is None:
+            del d["deadline_margin"]  # not used without a deadline: campaigns from before it resume
         if self.system is None:
             for k in ("system", "delta_switch", "rho_f", "chi1", "chi2"):
                 del d[k]

@@ -95,7 +95,11 @@ def _stored_arguments(meta: Any) -> dict[str, Any]:
     old = meta.get("arguments", {}) if isinstance(meta, dict) else {}
     if not isinstance(old, dict) or not old:
         return {}
-    return {**_ABSENT_ARGUMENTS.get(old.get("controller"), {}), **old}
+    out = {**_ABSENT_ARGUMENTS.get(old.get("controller"), {}), **old}
+    if out.get("deadline") is not None:
+        # a campaign with a deadline from before deadline_margin existed solved the problem as formulated
+        out.setdefault("deadline_margin", 0.0)
+    return out
 
 
 def _check_meta(out: Path, config: CampaignConfig) -> None:
@@ -123,7 +127,9 @@ def _check_meta(out: Path, config: CampaignConfig) -> None:
         # how RCMHHC solved its steps (also in "arguments"; unused by RCHC): with a deadline the rows depend
         # on the machine's speed, see CampaignConfig
         "controller_options": {"backend": config.backend, "warm_start": config.warm_start,
-                               "deadline": config.deadline, "reproducible": config.deadline is None},
+                               "deadline": config.deadline,
+                               "deadline_margin": None if config.deadline is None else config.deadline_margin,
+                               "reproducible": config.deadline is None},
         "versions": _versions(),
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "fault_env": FAULT_ENV,
@@ -149,6 +155,7 @@ def run(
     backend: str = "ipm",
     warm_start: bool = True,
     deadline: float | None = None,
+    deadline_margin: float = CampaignConfig.deadline_margin,
     system: Any = None,
     delta_switch: int = 0,
     rho_f: float | None = None,
@@ -199,6 +206,8 @@ def run(
         RCMHHC warm-starts each step's solve from the previous one (default True); recorded.
     deadline : float or None
         RCMHHC per-step wall-time budget [s]; None (default) keeps the rows reproducible; recorded.
+    deadline_margin : float
+        With a deadline: RCMHHC's ``deadline_margin`` (default 3e-7, see :class:`CampaignConfig`); recorded.
     system : fjms.lft.DiscreteLFTSystem, path to a TOML file, or None
         None (default): the manipulator.  Else every case is the linear closed loop
         :func:`fjms.closed_loop.run_lft` of this system (a TOML file is read by
@@ -277,6 +286,7 @@ def run(
         backend=backend,
         warm_start=warm_start,
         deadline=deadline,
+        deadline_margin=deadline_margin,
         system=spec,
         delta_switch=delta_switch,
         rho_f=rho_f,

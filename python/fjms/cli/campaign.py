@@ -142,6 +142,10 @@ def register(subparsers: Any) -> None:
                    help="RCMHHC per-step wall-time budget in seconds (> 0): a step that reaches it applies its "
                         "best verified point (truncated) or the fallback; rows then depend on the machine's "
                         "speed. Default: none, every step runs to tolerance and rows are reproducible")
+    p.add_argument("--deadline-margin", type=float, default=None, metavar="M",
+                   help="with --deadline: how far (relative) RCMHHC's warm solves hold the cones inside their "
+                        "boundary so that a step cut short can pass verification, in [0, 1e-3) (default 3e-7; "
+                        "0: the problem as formulated)")
     p.add_argument("--workers", type=_int_at_least("--workers", 1), default=None, metavar="W",
                    help="local worker processes (default: number of cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -229,6 +233,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     """Handler of ``fjms campaign``."""
     from .. import campaign
 
+    if args.deadline_margin is not None and args.deadline is None:
+        _err("campaign", "--deadline-margin applies only with --deadline (without one every step runs to tolerance)")
+        return EXIT_USAGE
     bar = _Bar("cases", "case", args.quiet)
     try:
         res = campaign.run(
@@ -236,7 +243,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             controller=args.controller, constraint_mode=args.constraint_mode, scenario=args.scenario,
             steps=args.steps, delta=args.delta, delta_scale=args.delta_scale,
             disturbance_scale=args.disturbance_scale, random_phase=args.random_phase, x0_scale=args.x0_scale,
-            backend=args.backend, warm_start=args.warm_start, deadline=args.deadline, workers=args.workers,
+            backend=args.backend, warm_start=args.warm_start, deadline=args.deadline,
+            **({} if args.deadline_margin is None else {"deadline_margin": args.deadline_margin}),
+            workers=args.workers,
             scheduler=args.scheduler, connect_timeout=args.connect_timeout, progress=bar,
             **_lft_arguments(args),
         )
