@@ -22,7 +22,7 @@ import numpy as np
 from .. import _core
 from ..errors import ParameterError
 from .._validate import shaped_array
-from .checks import X_ABS_MAX, _int_at_least, _nonneg, check_problem, check_rho_f, model_matrices
+from .checks import X_ABS_MAX, _int_at_least, _nonneg, _state_array, check_problem, check_rho_f, model_matrices
 from ._verify_common import Verification, _exact_stacks
 
 
@@ -88,15 +88,7 @@ def _state(name: str, x: Any, n: int) -> np.ndarray:
     """x (n,) (or (n, 1), (1, n)), real; finiteness and magnitude are checked in Rust."""
     if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
         return x
-    if isinstance(x, (str, bytes)) or np.iscomplexobj(x):
-        raise ParameterError(f"{name} must be a real array of shape ({n},), got {type(x).__name__}")
-    try:
-        arr = np.array(x, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a real array of shape ({n},)") from None
-    if arr.shape in ((n, 1), (1, n)):
-        arr = arr.reshape(n)
-    return arr
+    return _state_array(name, x, n)
 
 
 def _verify_rust(dmodel: Any, values: Mapping[str, Any], *, kind: str, form: str, with_56: bool,

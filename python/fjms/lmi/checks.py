@@ -172,14 +172,10 @@ def _check_x_magnitude(x: np.ndarray, name: str = "x") -> np.ndarray:
     return x
 
 
-def check_state(x: Any, name: str = "x", n: int | None = None) -> np.ndarray:
-    """Validate a state vector: shape (n,) (or (n, 1), (1, n)), real, finite; returns a float copy.
-
-    ``n`` is the system's number of states (:attr:`Dims.n`); None is the paper's manipulator
-    (:data:`PAPER_DIMS`), the default of the callers that predate issue 16.
-    """
-    if n is None:
-        n = PAPER_DIMS.n
+def _state_array(name: str, x: Any, n: int) -> np.ndarray:
+    """``x`` as a float array (a copy), a column or row of n entries reshaped to (n,); strings, complex
+    and non-numeric input raise ParameterError. Its shape and values are the caller's to check
+    (:func:`check_state`; the Rust verifier's wrapper leaves finiteness and magnitude to Rust)."""
     if isinstance(x, (str, bytes)) or np.iscomplexobj(x):
         raise ParameterError(f"{name} must be a real array of shape ({n},), got {type(x).__name__}")
     try:
@@ -188,6 +184,18 @@ def check_state(x: Any, name: str = "x", n: int | None = None) -> np.ndarray:
         raise ParameterError(f"{name} must be a real array of shape ({n},)") from None
     if arr.shape == (n, 1) or arr.shape == (1, n):
         arr = arr.reshape(n)
+    return arr
+
+
+def check_state(x: Any, name: str = "x", n: int | None = None) -> np.ndarray:
+    """Validate a state vector: shape (n,) (or (n, 1), (1, n)), real, finite; returns a float copy.
+
+    ``n`` is the system's number of states (:attr:`Dims.n`); None is the paper's manipulator
+    (:data:`PAPER_DIMS`), the default of the callers that predate issue 16.
+    """
+    if n is None:
+        n = PAPER_DIMS.n
+    arr = _state_array(name, x, n)
     if arr.shape != (n,):
         raise ShapeError(f"{name} must have shape (n,) = ({n},), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
