@@ -1,12 +1,13 @@
 """Warm-started per-step SDP (issue 10): closed loops of RCMHHC cold, warm, and warm with a deadline, one process.
 
 The five runs of ``benches/sdp_bench.py`` (the paper scenario, 150 samples, and four seeded runs of 50
-from random x0) are run in closed loop (:func:`fjms.closed_loop.run`) three times each with backend
+from random x0) are run in closed loop (:func:`fjms.closed_loop.run`) four times each with backend
 ``"ipm"``:
 
 * ``cold``: ``warm_start=False`` (part 1's solve: every step from the cold start);
 * ``warm``: ``warm_start=True`` (the default), no deadline: every solve to the tolerances;
-* ``deadline``: ``warm_start=True, deadline=0.008`` (0.8·Ts).
+* ``deadline``: ``warm_start=True, deadline=0.008`` (0.8·Ts), RCMHHC's default ``deadline_margin``;
+* ``deadline, margin 0``: the same with ``deadline_margin=0`` (the problem as formulated), right after it.
 
 Each ``RCMHHC.step`` is timed (CPU time of this process, one core, and wall time); ``reset`` is not (it
 compiles the problems, solves RCHC's gain and, warm, seeds the start points at x0). Reported per
@@ -30,7 +31,7 @@ setting and reports the solver iterations in all (the measurement behind its def
 
 Usage::
 
-    python3 benches/warm_bench.py               # the three variants on all five runs
+    python3 benches/warm_bench.py               # the four variants on all five runs
     python3 benches/warm_bench.py --quick       # the paper run only
     python3 benches/warm_bench.py --blend 0.5,0.7,0.8,0.9,0.99
     python3 benches/warm_bench.py --quick --budget 4,6
@@ -58,7 +59,8 @@ from fjms import closed_loop, conic  # noqa: E402
 from fjms.controllers.deadline import DEADLINE_MARGIN  # noqa: E402
 
 VARIANTS = {"cold": {"warm_start": False}, "warm": {"warm_start": True},
-            "deadline": {"warm_start": True, "deadline": 0.008}}
+            "deadline": {"warm_start": True, "deadline": 0.008},
+            "deadline, margin 0": {"warm_start": True, "deadline": 0.008, "deadline_margin": 0.0}}
 
 
 class _Timed:
