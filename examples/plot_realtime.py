@@ -5,12 +5,14 @@ The real-time loop: compute time against Ts, misses, truncated and fallback step
 :func:`fjms.run_realtime` runs the paper's scenario paced at Ts = 10 ms of *wall-clock* time: sample k is
 taken at t0 + k·Ts, and the moving-horizon controller gets a per-step ``deadline`` of 0.8·Ts. Inside the
 deadline RCMHHC either finishes its SDP (59), applies the last iterate if it passes the verification
-(``truncated``), or applies the previous, certified gain (``fallback``). A step whose call takes longer
+(``truncated``; so that it can pass, the warm solves hold the LMIs 3e-7 inside their boundary,
+``deadline_margin``), or applies the previous, certified gain (``fallback``). A step whose call takes longer
 than Ts is a *deadline miss*: its answer comes after the next sample was due, so the gain applied at that
 sample is the previous one.
 
 The numbers below depend on this machine and on its load when the site was built (printed first): on a
-2-core machine of about 2 GHz no warm solve of the per-step problem fits in 8 ms, and most steps fall back.
+2-core machine of about 2 GHz a warm solve of the per-step problem rarely finishes in 8 ms: the solver gets 1–5
+of the 7–10 iterations it needs, and the steps whose last iterate does not pass fall back.
 """
 
 # %%
