@@ -27,7 +27,8 @@ Statuses (Clarabel's meaning): ``optimal``; ``almost_optimal``, ``almost_primal_
    state scalings ``x = L x̃``, ``L`` diagonal with entries in 1e-3…1e3 (an exact congruence: the
    optimum is the same), on states of ``benches/data/sdp_states.csv``: no ``numerical_error``, the
    objective within 5e-6 (relative) of CVXOPT's (through cvxpy, in identity coordinates; where
-   CVXOPT fails there, the project's staged CVXOPT reference path, verified).
+   CVXOPT fails there, the project's staged CVXOPT reference path, verified); and every one of
+   them ``optimal`` with no end-game exit.
 5. The late-sample reproducer of issue 10 (``benches/campaign_bench.py``'s moving-horizon campaign,
    case 0, seed 1): no step needs the CVXOPT retry.
 
@@ -674,6 +675,38 @@ def test_step_sdp_scalings(key):
 @pytest.mark.parametrize("key", list(STEP_CASES_SLOW))
 def test_step_sdp_scalings_more(key):
     check_step(key)
+
+
+def check_step_converges(key: str) -> None:
+    """Every scaling of step ``key`` ends ``optimal`` with no end-game exit (empty ``reason``).
+    Before the factor-growth check of ``kkt.rs`` (``FACTOR_GROWTH_LIMIT``), 8 of the 18 cases
+    of ``STEP_CASES`` ended ``almost_optimal`` after "affine step length not finite" (a Cholesky
+    factor with entries of 1e130 taken as a factorisation), with objectives up to 4.4e-6 from
+    CVXOPT's — inside ``STEP_REL_TOL`` only by luck of the rounding."""
+    from fjms import lmi
+
+    case = {**STEP_CASES, **STEP_CASES_SLOW}[key]
+    bad = []
+    for name, L_diag in STATE_SCALINGS.items():
+        cd = lmi.conic_data(step_sdp(case, L_diag))
+        r = conic.solve(cd.q, cd.A, cd.b, cd.cones)
+        if r.status != "optimal" or r.reason:
+            bad.append(f"{name}: {describe(r)}")
+    assert not bad, f"step {key}:\n" + "\n".join(bad)
+
+
+@pytest.mark.parametrize("key", list(STEP_CASES))
+def test_step_sdp_scalings_converge(key):
+    """The per-step SDPs (whose dual is 1e8 in identity coordinates and 1e14 under the 1e3
+    scaling: τ falls to 1e-13) converge to ``optimal`` under every state scaling, never through
+    the reduced-accuracy exit."""
+    check_step_converges(key)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("key", list(STEP_CASES_SLOW))
+def test_step_sdp_scalings_converge_more(key):
+    check_step_converges(key)
 
 
 # --------------------------------------------------------------------------------------------

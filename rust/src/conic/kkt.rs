@@ -115,6 +115,30 @@ pub struct Kkt {
 /// Static regularisation added to the unit diagonal of `D H D` at escalation level 1.
 pub const ESCALATED_REGULARIZATION: f64 = 1e-10;
 
+/// Largest entry of a Cholesky factor `L` of `D H D` taken as a factorisation. `D H D` has a unit
+/// diagonal and is positive semidefinite, so every row of `L` has `Σ_k L_ik² = 1` (plus the
+/// regularisation) and `|L_ik| ≤ 1`; a replaced pivot (`dynamic_regularization_delta` for a pivot
+/// at or below `dynamic_regularization_eps`) keeps that. Entries far above 1 are rounding that
+/// has run away (entries of 1e130 were "factored" on a per-step SDP whose dual is 1e8 — a NaN
+/// direction the next moment, tests/test_conic_endgame.py's step scalings): the level fails and
+/// the next one is tried.
+pub const FACTOR_GROWTH_LIMIT: f64 = 1e8;
+
+/// Largest `|L_ij|`, `j < i`, of the factor in the lower triangle of `l` (`n × n`, row-major);
+/// infinity if an entry is NaN.
+fn factor_growth(n: usize, l: &[f64]) -> f64 {
+    let mut g = 0.0f64;
+    for i in 1..n {
+        for v in &l[i * n..i * n + i] {
+            if v.is_nan() {
+                return f64::INFINITY;
+            }
+            g = g.max(v.abs());
+        }
+    }
+    g
+}
+
 /// A direction is accurate when the residual of the three equations after refinement is at
 /// most this times `1 + ‖rhs‖∞`; otherwise the factorisation is escalated ([`Kkt::escalate`]).
 pub const DIRECTION_ACCEPT_TOL: f64 = 1e-9;
@@ -223,8 +247,10 @@ impl Kkt {
                 dense::cholesky_regularized(n, &mut self.h, eps, delta)
             };
             if let Some(k) = r {
-                self.dynamic_pivots = k;
-                return true;
+                if factor_growth(n, &self.h) <= FACTOR_GROWTH_LIMIT {
+                    self.dynamic_pivots = k;
+                    return true;
+                }
             }
             if self.level >= 2 {
                 return false;
@@ -412,5 +438,53 @@ impl Kkt {
         self.last_residual = nrm;
         self.last_bound = accept;
         dtau
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::conic::dense;
+
+    #[test]
+    fn factor_growth_is_at_most_one_for_a_unit_diagonal_psd_matrix() {
+        // G Gᵀ with G's rows normalised: unit diagonal, positive semidefinite, rank 3 of 6
+        let (n, r) = (6, 3);
+        let mut g = vec![0.0; n * r];
+        for (i, v) in g.iter_mut().enumerate() {
+            *v = ((i * 7 + 3) % 11) as f64 - 5.0 + 0.25 * i as f64;
+        }
+        for i in 0..n {
+            let nrm = (0..r).map(|k| g[i * r + k] * g[i * r + k]).sum::<f64>().sqrt();
+            (0..r).for_each(|k| g[i * r + k] /= nrm);
+        }
+        let mut h = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                h[i * n + j] = (0..r).map(|k| g[i * r + k] * g[j * r + k]).sum();
+            }
+        }
+        let st = Settings::default();
+        let (eps, delta) = (st.dynamic_regularization_eps, st.dynamic_regularization_delta);
+        assert!(dense::cholesky_regularized(n, &mut h, eps, delta).is_some());
+        let gr = factor_growth(n, &h);
+        assert!(gr <= 1.0 + 1e-6, "{gr}");
+    }
+
+    #[test]
+    fn factor_growth_sees_a_runaway_factor() {
+        // unit diagonal, not positive semidefinite: the pivot 1e-12 of column 1 (kept, above eps)
+        // makes the entries below it 5e5, the next pivot is replaced by delta, and the last row
+        // grows to 1e15; the regularised factorisation "succeeds"
+        let n = 4;
+        let a = 1.0 - 5e-13;
+        let mut h = vec![1.0, a, 0.5, 0.5, a, 1.0, 0.0, 0.0, 0.5, 0.0, 1.0, 0.0, 0.5, 0.0, 0.0, 1.0];
+        let st = Settings::default();
+        let ok = dense::cholesky_regularized(n, &mut h, st.dynamic_regularization_eps, st.dynamic_regularization_delta);
+        assert!(ok.is_some());
+        assert!(factor_growth(n, &h) > FACTOR_GROWTH_LIMIT, "{:?}", h);
+        let mut nan = vec![0.0; 4];
+        nan[2] = f64::NAN;
+        assert_eq!(factor_growth(2, &nan), f64::INFINITY);
     }
 }
