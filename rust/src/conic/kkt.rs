@@ -105,7 +105,8 @@ pub struct Kkt {
     /// Escalation level of this factorisation (0 at every [`Kkt::factor`]): 0 = Cholesky with the
     /// settings' regularisation, 1 = with static regularisation [`ESCALATED_REGULARIZATION`] in
     /// addition, 2 = Cholesky with diagonal pivoting ([`dense::cholesky_pivoted`]). Iterative
-    /// refinement removes the regularisation at every level.
+    /// refinement removes the regularisation at every level. A level fails on a non-finite pivot
+    /// and on a factor with an entry above [`FACTOR_GROWTH_LIMIT`].
     level: u8,
     /// Refinement residual of the last [`Kkt::solve`] and its acceptance bound.
     last_residual: f64,
