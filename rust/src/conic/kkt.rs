@@ -248,7 +248,9 @@ impl Kkt {
                 dense::cholesky_regularized(n, &mut self.h, eps, delta)
             };
             if let Some(k) = r {
-                if factor_growth(n, &self.h) <= FACTOR_GROWTH_LIMIT {
+                // without a replaced pivot every pivot is above eps, so every row's Σ_k L_ik² is
+                // below its diagonal entry of D H D (1 + the regularisation): no growth to look for
+                if k == 0 || factor_growth(n, &self.h) <= FACTOR_GROWTH_LIMIT {
                     self.dynamic_pivots = k;
                     return true;
                 }
