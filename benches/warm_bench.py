@@ -22,8 +22,8 @@ a solve that reaches its share returns its last iterate as the Rust solver does 
 (status ``max_time``, the iterate as the next step's start), and a solve called with none left gets
 none (a solver error, as under a real deadline, where the controller tries no further solve).
 The controller's own deadline is 1 s, so the clock never binds. Each N runs with RCMHHC's
-``deadline_margin`` 0 and at its default (:data:`fjms.controllers.deadline.DEADLINE_MARGIN`): the
-measurement behind that default.
+``deadline_margin`` 0 and at its default (:data:`fjms.controllers.deadline.DEADLINE_MARGIN`), or at the
+values of ``--margins``: the measurement behind that default.
 
 ``--blend`` runs the warm closed loops again for several values of the solver's ``warm_blend``
 setting and reports the solver iterations in all (the measurement behind its default,
@@ -35,6 +35,7 @@ Usage::
     python3 benches/warm_bench.py --quick       # the paper run only
     python3 benches/warm_bench.py --blend 0.5,0.7,0.8,0.9,0.99
     python3 benches/warm_bench.py --quick --budget 4,6
+    python3 benches/warm_bench.py --quick --budget 4 --margins 0,1e-7,3e-7,1e-6
 """
 
 from __future__ import annotations
@@ -165,11 +166,11 @@ class _IterationBudget:
         conic.ConicSolver.solve_data = self.orig
 
 
-def budget_runs(ns: list[int]) -> None:
-    """The paper scenario under a deadline of N solver iterations a step, deadline_margin 0 and default."""
+def budget_runs(ns: list[int], margins: list[float]) -> None:
+    """The paper scenario under a deadline of N solver iterations a step, for each deadline_margin."""
     scen = scenarios()["paper"]
     for n in ns:
-        for margin in (0.0, DEADLINE_MARGIN):
+        for margin in margins:
             with _IterationBudget(n) as budget:
                 ctrl = controller(scen, "ipm", warm_start=True, deadline=1.0, deadline_margin=margin)
                 real_step = ctrl.step
@@ -193,6 +194,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="the paper run only")
     ap.add_argument("--blend", default="", help="comma-separated warm_blend values to replay (solver only)")
     ap.add_argument("--budget", default="", help="comma-separated iteration budgets a step (paper run; see the notes)")
+    ap.add_argument("--margins", default=f"0,{DEADLINE_MARGIN:g}",
+                    help="comma-separated deadline_margin values of the --budget runs (default: 0 and RCMHHC's default)")
     args = ap.parse_args()
     names = ["paper"] if args.quick else list(scenarios())
     print(f"load {os.getloadavg()[0]:.2f} (2 cores); runs {names}; timing = whole RCMHHC.step (CPU of this process)")
@@ -200,7 +203,7 @@ def main() -> None:
         blend_sweep([float(v) for v in args.blend.split(",")], names)
         return
     if args.budget:
-        budget_runs([int(v) for v in args.budget.split(",")])
+        budget_runs([int(v) for v in args.budget.split(",")], [float(v) for v in args.margins.split(",")])
         return
     results = {k: run_variant(v, names) for k, v in VARIANTS.items()}
     for k in VARIANTS:

@@ -78,12 +78,13 @@ SEED_STEPS = 3
 #: boundary of the active LMIs, and an iterate cut short by the deadline is outside them by more
 #: than :func:`fjms.lmi.verify` allows (λ_min/‖M‖₂ ≥ −1e-7), so it is refused and the step falls
 #: back; held inside, most such iterates pass. The price is a more conservative answer: on the
-#: states of tests/test_warm.py λ is 0.04–0.14 % above the unmargined optimum at m = 1e-7,
-#: 0.1–0.4 % at 3e-7 and 0.5–1.5 % at 1e-6 (LMI (53), whose norm is set by its largest entries,
+#: six states of tests/test_warm.py (``test_generous_deadline_with_its_margin_gives_a_nearby_verified_answer``,
+#: which bounds it by 1 %) λ came out 0.14–0.42 % above the unmargined optimum at 3e-7, against
+#: 0.05–0.14 % at 1e-7 and 0.5–1.5 % at 1e-6 (LMI (53), whose norm is set by its largest entries,
 #: accounts for nearly all of it). With a deadline of N solver iterations a step on the paper
-#: scenario (``python3 benches/warm_bench.py --quick --budget 4,6``, counted, not timed, so the
-#: same on any machine): at N = 4, 150 of 150 steps fall back at m = 0, 57 at 1e-7, 45 at 3e-7 and
-#: 36 at 1e-6. Only under a deadline and only from a warm start (a cold start has no slack to scale
+#: scenario (``python3 benches/warm_bench.py --quick --budget 4 --margins 0,1e-7,3e-7,1e-6``,
+#: counted, not timed, so the same on any machine): at N = 4, 150 of 150 steps fall back at m = 0,
+#: 55 at 1e-7, 45 at 3e-7 and 36 at 1e-6. Only under a deadline and only from a warm start (a cold start has no slack to scale
 #: by); without a deadline every solve is of the problem as formulated.
 DEADLINE_MARGIN = 3e-7
 
