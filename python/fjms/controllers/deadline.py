@@ -84,8 +84,9 @@ SEED_STEPS = 3
 #: accounts for nearly all of it). With a deadline of N solver iterations a step on the paper
 #: scenario (``python3 benches/warm_bench.py --quick --budget 4 --margins 0,1e-7,3e-7,1e-6``,
 #: counted, not timed, so the same on any machine): at N = 4, 150 of 150 steps fall back at m = 0,
-#: 55 at 1e-7, 45 at 3e-7 and 36 at 1e-6. Only under a deadline and only from a warm start (a cold start has no slack to scale
-#: by); without a deadline every solve is of the problem as formulated.
+#: 55 at 1e-7, 45 at 3e-7 and 36 at 1e-6. Only under a deadline and only from a warm start (a
+#: cold start has no slack to scale by); without a deadline every solve is of the problem as
+#: formulated.
 DEADLINE_MARGIN = 3e-7
 
 #: Largest accepted ``deadline_margin`` of :class:`fjms.controllers.RCMHHC` (exclusive): a margin of
