@@ -150,12 +150,19 @@ pub(super) fn count_below4(d: &[f64], e2: &[f64], x: [f64; 4], pivmin: f64) -> [
     count
 }
 
-/// (λ_min, λ_max) of the symmetric tridiagonal matrix with diagonal `d` (n ≥ 1) and off-diagonal
-/// `e` (n − 1), by trisection on Gershgorin's interval to an absolute width of ≈ 2 ε ‖T‖: per
-/// step both intervals are cut in three by two Sturm counts each, the four counts run together
-/// ([`count_below4`]); the same bracketing as bisection (the smallest x with count_below(x) ≥ k,
-/// k = 1 and n), in log₃ instead of log₂ steps.
-pub(crate) fn extreme_eigenvalues(d: &[f64], e: &[f64]) -> (f64, f64) {
+/// Where a search for an eigenvalue of the symmetric tridiagonal matrix (diagonal `d`, off-diagonal
+/// `e`) starts: Gershgorin's interval `[lo, hi]` widened by `width` on each side, `width` =
+/// 2 ε ‖T‖ + `pivmin` (the absolute width the search stops at), the Sturm count's `pivmin`, and `e²`.
+pub(super) struct Bracket {
+    pub e2: Vec<f64>,
+    pub lo: f64,
+    pub hi: f64,
+    pub width: f64,
+    pub pivmin: f64,
+}
+
+/// The [`Bracket`] of `(d, e)` (n ≥ 1).
+pub(super) fn gershgorin_bracket(d: &[f64], e: &[f64]) -> Bracket {
     let n = d.len();
     let e2: Vec<f64> = e.iter().map(|v| v * v).collect();
     let mut glo = f64::INFINITY;
@@ -168,8 +175,17 @@ pub(crate) fn extreme_eigenvalues(d: &[f64], e: &[f64]) -> (f64, f64) {
     let tnorm = glo.abs().max(ghi.abs());
     let pivmin = f64::MIN_POSITIVE * e2.iter().fold(1.0_f64, |a, v| a.max(*v));
     let width = 2.0 * f64::EPSILON * tnorm + pivmin;
-    let glo = glo - width;
-    let ghi = ghi + width;
+    Bracket { e2, lo: glo - width, hi: ghi + width, width, pivmin }
+}
+
+/// (λ_min, λ_max) of the symmetric tridiagonal matrix with diagonal `d` (n ≥ 1) and off-diagonal
+/// `e` (n − 1), by trisection on Gershgorin's interval to an absolute width of ≈ 2 ε ‖T‖: per
+/// step both intervals are cut in three by two Sturm counts each, the four counts run together
+/// ([`count_below4`]); the same bracketing as bisection (the smallest x with count_below(x) ≥ k,
+/// k = 1 and n), in log₃ instead of log₂ steps.
+pub(crate) fn extreme_eigenvalues(d: &[f64], e: &[f64]) -> (f64, f64) {
+    let n = d.len();
+    let Bracket { e2, lo: glo, hi: ghi, width, pivmin } = gershgorin_bracket(d, e);
     // bracket [lo, hi] of the k-th smallest eigenvalue (k = 1 and n): count_below(lo) < k <= count_below(hi)
     let k = [1, n];
     let mut br = [(glo, ghi), (glo, ghi)];

@@ -28,20 +28,9 @@ fn min_eig_ratio_of_diagonal_and_rotated_matrices() {
 }
 
 /// The bisection `extreme_eigenvalues` did before the trisection: the k-th smallest eigenvalue
-/// to the same width.
+/// to the same width, from the same bracket.
 fn bisection(d: &[f64], e: &[f64], k: usize) -> f64 {
-    let n = d.len();
-    let e2: Vec<f64> = e.iter().map(|v| v * v).collect();
-    let (mut glo, mut ghi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for i in 0..n {
-        let r = if i > 0 { e[i - 1].abs() } else { 0.0 } + if i + 1 < n { e[i].abs() } else { 0.0 };
-        glo = glo.min(d[i] - r);
-        ghi = ghi.max(d[i] + r);
-    }
-    let tnorm = glo.abs().max(ghi.abs());
-    let pivmin = f64::MIN_POSITIVE * e2.iter().fold(1.0_f64, |a, v| a.max(*v));
-    let width = 2.0 * f64::EPSILON * tnorm + pivmin;
-    let (mut lo, mut hi) = (glo - width, ghi + width);
+    let Bracket { e2, mut lo, mut hi, width, pivmin } = gershgorin_bracket(d, e);
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
         if hi - lo <= width || mid <= lo || mid >= hi {
