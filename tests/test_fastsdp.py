@@ -363,3 +363,73 @@ def test_caches_see_an_array_made_writeable_and_changed():
     Mt["Bud"][0, 0] += 1.0
     sdp.set_data(Mt, **kw)
     np.testing.assert_array_equal(sdp.params["Bud"].value, Mt["Bud"])
+
+
+def _same_conic_data(a, b) -> None:
+    np.testing.assert_array_equal(a.A_data, b.A_data)
+    np.testing.assert_array_equal(a.b, b.b)
+    np.testing.assert_array_equal(a.q, b.q)
+    assert a.d == b.d
+
+
+def test_kept_parameter_vector_and_A_are_never_stale():
+    """conic_data keeps cvxpy's parameter vector and A's values between calls, rewriting only what
+    changed: after every kind of change (new state, new matrices, a frozen matrix made writeable and
+    changed in place, a value set from outside) the data equal cvxpy's own apply_parameters bit for
+    bit, and A's kept values are reused only while no parameter acting on A changed."""
+    dm = model.lft_model().discretize(0.01)
+    M = lmi.model_matrices(dm)
+    c = lmi.initial_coordinates(dm)
+    Mt = lmi.transform_matrices(M, c)
+    sdp = lmi.get_sdp("rcmhhc", "reduced", True)
+    comp = lmi.compiled(sdp)
+    kw = dict(inv_rho54=0.1, x=np.full(8, 1e-3), rho_bound=12.5, ck=7.0)
+    sdp.set_data(Mt, **kw)
+    first = comp.conic_data()
+    _same_conic_data(first, comp.conic_data_apply())
+    assert comp._map not in (None, False) and not first.A_data.flags.writeable
+    # a new state, ρ bound and c_k: b changes, A's values are the kept ones
+    sdp.set_data(Mt, **{**kw, "x": np.linspace(-0.01, 0.01, 8), "rho_bound": 3.0, "ck": 2.5, "chi1": 0.3})
+    step = comp.conic_data()
+    assert step.A_data is first.A_data and not np.array_equal(step.b, first.b)
+    _same_conic_data(step, comp.conic_data_apply())
+    np.testing.assert_array_equal(comp._param_vec_changes()[0], comp._param_vec())
+    # other matrices (another model): A is rebuilt
+    Mt2 = lmi.transform_matrices(lmi.model_matrices(model.lft_model(W=(0.3, 0.1)).discretize(0.01)), c)
+    sdp.set_data(Mt2, **kw)
+    other = comp.conic_data()
+    assert not np.array_equal(other.A_data, first.A_data)
+    _same_conic_data(other, comp.conic_data_apply())
+    # a frozen matrix made writeable and changed in place, then set again
+    own = {k: np.array(v) for k, v in Mt.items()}
+    for v in own.values():
+        v.setflags(write=False)
+    sdp.set_data(own, **kw)
+    _same_conic_data(comp.conic_data(), comp.conic_data_apply())
+    own["Ad"].setflags(write=True)
+    own["Ad"][0, 1] += 0.5
+    sdp.set_data(own, **kw)
+    changed = comp.conic_data()
+    _same_conic_data(changed, comp.conic_data_apply())
+    assert not np.array_equal(changed.A_data, first.A_data)
+    # a value set from outside set_data (cvxpy's own setter, a writeable copy)
+    sdp.params["Bud"].value = np.array(Mt["Bud"]) * 2.0
+    _same_conic_data(comp.conic_data(), comp.conic_data_apply())
+
+
+@pytest.mark.parametrize("kind, with_56", [("rcmhhc", True), ("rchc", False)])
+def test_primal_values_are_what_raw_outcome_reads_back(kind, with_56):
+    """CompiledSDP.primal_values returns, for each variable, the array raw_outcome would read back
+    from it after unpack_primal (same dtype, shape and bits, 0-d for scalars), not a view of it."""
+    import cvxpy as cp
+
+    sdp = lmi.get_sdp(kind, "reduced", with_56)
+    comp = lmi.compiled(sdp)
+    x = np.random.default_rng(7).standard_normal(comp.n)
+    got = comp.primal_values(x)
+    status, want, _ = lmi.raw_outcome(sdp, cp.OPTIMAL, "")
+    assert status == "optimal" and set(got) == set(want)
+    for k in want:
+        assert got[k].dtype == want[k].dtype and got[k].shape == want[k].shape, k
+        np.testing.assert_array_equal(got[k], want[k])
+        assert not np.shares_memory(got[k], np.asarray(sdp.vars[k].value)), k

@@ -251,13 +251,15 @@ class RCMHHC:
             values, those above ``sigma_max`` left out; ``[0.0]`` if none is left.
         """
         x = lmi._check_x_magnitude(check_state(x, "x", self.n))
+        return self._sigma_schedule(None if self.H_prev is None else _fallback_sigma(self.H_prev, x, self.rho_f))
+
+    def _sigma_schedule(self, sfb: float | None) -> list[float]:
+        """:meth:`sigma_schedule` from σ_fb (None without H_{k-1})."""
         out = [0.0]
         s = 0.0
-        if self.H_prev is not None:
-            sfb = self.fallback_sigma(x)
-            if sfb > 0.0:
-                s = sfb
-                out.append(s)
+        if sfb is not None and sfb > 0.0:
+            s = sfb
+            out.append(s)
         while len(out) < self.max_sigma_tries:
             s = 2.0 * s + 1.0
             out.append(s)
@@ -417,8 +419,10 @@ class RCMHHC:
         last_solver = self.solver
         # warm: the coordinates the kept points are in, held fixed while warm starts succeed
         coords = self._warm.coords if (self.warm_start and self._warm.coords is not None) else self.coords
-        schedule = self.sigma_schedule(x)
-        fb_next = len(schedule) > 1 and self.H_prev is not None and schedule[1] == self.fallback_sigma(x)
+        # σ_fb once a step (x was checked by step)
+        sfb = None if self.H_prev is None else _fallback_sigma(self.H_prev, x, self.rho_f)
+        schedule = self._sigma_schedule(sfb)
+        fb_next = len(schedule) > 1 and sfb is not None and schedule[1] == sfb
         # with a deadline, after a step at σ > 0: σ_fb first (the previous answer is feasible
         # there, so a warm start converges), then σ = 0 in the time left, whose verified answer
         # replaces σ_fb's; σ = 0 first would spend the budget on a certificate most of the time

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from .checks import _frozen
 from .formulation import HinfSDP
 
 __all__ = ["ConicData", "CompiledSDP", "compiled", "conic_data", "reference_conic_data"]
@@ -148,6 +149,9 @@ class CompiledSDP:
         self._map: tuple | bool | None = None
         self.workspace: dict[str, Any] = {}
         self._primal: list | bool | None = None
+        # the incremental parameter vector (_param_vec) and the values of A it last gave (conic_data)
+        self._pv: tuple | None = None
+        self._A_data: np.ndarray | None = None
         self.rebuilds = 0
         self.updates = 0
 
@@ -179,11 +183,17 @@ class CompiledSDP:
         if self._map is False:
             return self.conic_data_apply()
         TA, A_indices, A_indptr, Tb, b_rows, Tq = self._map
-        p = self._param_vec()
+        p, A_changed = self._param_vec_changes()
         b = np.zeros(self.m)
         b[b_rows] = Tb @ p
         qd = Tq @ p
-        return ConicData(qd[: self.n], float(qd[self.n]), TA @ p, A_indices, A_indptr, (self.m, self.n), b,
+        if A_changed or self._A_data is None:
+            # A's values change only with a parameter that acts on A (the model matrices); a
+            # per-step solve in fixed coordinates sets only x, ρ's bound, c_k and the weights (b, q)
+            A_data = TA @ p
+            A_data.setflags(write=False)
+            self._A_data = A_data
+        return ConicData(qd[: self.n], float(qd[self.n]), self._A_data, A_indices, A_indptr, (self.m, self.n), b,
                          self.cones)
 
     def conic_data_apply(self) -> ConicData:
@@ -215,6 +225,46 @@ class CompiledSDP:
             pp.total_param_size, pp.param_id_to_col, pp.param_id_to_size,
             lambda i: np.array(pp.id_to_param[i].value),
         )
+
+    def _param_vec_changes(self) -> tuple[np.ndarray, bool]:
+        """The parameter vector of :meth:`_param_vec`, kept and refreshed in place, and whether a
+        parameter acting on A changed since the last call.
+
+        Each parameter's entries are written as cvxpy writes them (its value flattened in
+        Fortran order), so the vector is :meth:`_param_vec`'s bit for bit. A parameter whose
+        value is the very frozen array (:func:`fjms.lmi.checks._frozen`: read-only, owning its
+        data) written last time, still read-only, is skipped (the rule of
+        :meth:`fjms.lmi.HinfSDP.set_data`, which leaves the twelve model matrices in place when
+        it is given the same frozen arrays); any other value is written again. Returns the kept
+        vector itself: read it, never change it.
+        """
+        if self._pv is None:
+            from cvxpy.lin_ops.lin_op import CONSTANT_ID
+
+            pp = self.param_prog
+            touched = np.zeros(pp.total_param_size + 1, dtype=bool)
+            TA = self._map[0]
+            touched[np.unique(TA.indices)] = True
+            layout = []
+            p = np.zeros(pp.total_param_size + 1)
+            for pid, col in pp.param_id_to_col.items():
+                if pid == CONSTANT_ID:
+                    p[col] = 1.0
+                    continue
+                size = pp.param_id_to_size[pid]
+                layout.append((pp.id_to_param[pid], col, size, bool(touched[col:col + size].any())))
+            self._pv = (p, layout, [None] * len(layout))
+        p, layout, kept = self._pv
+        A_changed = False
+        for i, (param, col, size, on_A) in enumerate(layout):
+            v = param.value
+            if v is kept[i] and not v.flags.writeable:
+                continue
+            kept[i] = None  # until written: a value that fails to convert is tried again next time
+            p[col:col + size] = np.array(v).flatten(order="F")
+            kept[i] = v if _frozen(v) else None
+            A_changed = A_changed or on_A
+        return p, A_changed
 
     def _fast_map(self) -> tuple | bool:
         """The rows of cvxpy's reduced parameter tensor, reordered once onto Clarabel's data.
@@ -248,6 +298,8 @@ class CompiledSDP:
             A_indices = rows[kA].astype(ref.A.indices.dtype)
             A_indptr = np.concatenate([[0], np.cumsum(np.bincount(cols[kA], minlength=self.n))]).astype(
                 ref.A.indptr.dtype)
+            for a in (A_indices, A_indptr):
+                a.setflags(write=False)  # the fixed pattern, the same arrays at every call
             TA = T[kA]
             TA.data = -TA.data
             Tq = sp.csr_matrix(pp.q)
@@ -324,20 +376,41 @@ class CompiledSDP:
         bool
             False (and nothing set) where that map could not be built exactly, else True.
         """
+        return self.primal_values(x) is not None
+
+    def primal_values(self, x: np.ndarray) -> dict[str, np.ndarray] | None:
+        """:meth:`unpack_primal`, and the values it set: name → a new float64 array (0-d for a scalar
+        variable), what ``np.array(var.value, dtype=float)`` reads back, without reading it back.
+
+        Parameters
+        ----------
+        x : ndarray (n,)
+            Primal solution of the conic problem.
+
+        Returns
+        -------
+        dict or None
+            The HinfSDP's variables (the ``cvxpy.Variable`` entries of ``sdp.vars``, its names) and
+            their values; None (and nothing set) where the map could not be built exactly.
+        """
         if self._primal is None:
             self._primal = self._primal_map()
         if self._primal is False:
-            return False
-        for var, T in self._primal:
-            var.save_value(T @ x)
-        return True
+            return None
+        out = {}
+        for name, var, T in self._primal:
+            v = np.asarray(T @ x, dtype=np.float64)
+            var.save_value(v.copy() if v.ndim else v[()])
+            out[name] = v
+        return out
 
     def _primal_map(self) -> list | bool:
         import cvxpy as cp
         from types import SimpleNamespace
 
         sdp = self.sdp
-        variables = [v for v in sdp.vars.values() if isinstance(v, cp.Variable)]
+        named = [(k, v) for k, v in sdp.vars.items() if isinstance(v, cp.Variable)]
+        variables = [v for _, v in named]
 
         def values(x: np.ndarray) -> list[np.ndarray] | None:
             res = SimpleNamespace(status="Solved", x=x, z=np.zeros(self.m), s=np.zeros(self.m), obj_val=0.0,
@@ -351,13 +424,13 @@ class CompiledSDP:
             zero = values(np.zeros(self.n))
             if zero is None or any(c is None for c in cols) or any(np.any(z != 0.0) for z in zero):
                 return False
-            maps = [(v, np.stack([c[i] for c in cols], axis=-1)) for i, v in enumerate(variables)]
+            maps = [(k, v, np.stack([c[i] for c in cols], axis=-1)) for i, (k, v) in enumerate(named)]
             # an exact copy map: every output entry takes one x_j with weight 1
-            if any(not np.all(np.isin(T, (0.0, 1.0))) or np.any(T.sum(axis=-1) > 1.0) for _, T in maps):
+            if any(not np.all(np.isin(T, (0.0, 1.0))) or np.any(T.sum(axis=-1) > 1.0) for _, _, T in maps):
                 return False
             xr = np.random.default_rng(0).standard_normal(self.n)
             want = values(xr)
-            if want is None or any(not np.array_equal(T @ xr, w) for (_, T), w in zip(maps, want)):
+            if want is None or any(not np.array_equal(T @ xr, w) for (_, _, T), w in zip(maps, want)):
                 return False
             return maps
         except (ValueError, TypeError, ArithmeticError):  # a cvxpy version whose inversion differs

@@ -335,13 +335,16 @@ def _store(p: Any, value: Any) -> None:
     float64 copy of the array otherwise), without its re-validation: the values were checked above
     (shapes, finiteness, ranges) and these parameters carry no attributes, and the re-validation
     cost 0.5 ms of the 1.25 ms of a per-step ``set_data`` (tests/test_fastsdp.py compares both
-    paths bit for bit)."""
+    paths bit for bit). The copy is read-only: it cannot be changed in place behind
+    :meth:`fjms.lmi.CompiledSDP.conic_data`, which writes a parameter
+    whose value is the same read-only array as at its last call only once."""
     if p.shape == ():
         p.save_value(float(value))
         return
     a = np.array(value, dtype=np.float64)
     if a.shape != p.shape:  # cannot happen after the checks above; never store a wrong shape
         raise ShapeError(f"{p.name()} must have shape {p.shape}, got {a.shape}")
+    a.setflags(write=False)
     p.save_value(a)
 
 

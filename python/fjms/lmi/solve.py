@@ -204,6 +204,15 @@ def _scale_rho_data(d: dict[str, Any], s: float) -> None:
     d["chi1"] = float(d.get("chi1", 0.1)) * s
 
 
+def _all_finite(values: Any) -> bool:
+    """Every entry of every value (arrays or numbers) is finite."""
+    for v in values:
+        a = v if type(v) is np.ndarray and v.dtype == np.float64 else np.asarray(v, dtype=float)
+        if not np.isfinite(a).all():
+            return False
+    return True
+
+
 def _one_stage(
     dmodel: Any,
     M: Mapping[str, np.ndarray],
@@ -247,7 +256,7 @@ def _one_stage(
     raw = _call_backend(backend, sdp, solver, solver_opts, warm)
     if raw.values is None:
         return raw, None, None
-    if not all(np.all(np.isfinite(np.asarray(val, dtype=float))) for val in raw.values.values()):
+    if not _all_finite(raw.values.values()):
         # a point with NaN/inf is no point: never verified, never used to build coordinates
         raw = RawSolution("unknown", raw.raw_status, raw.solver, None, raw.iterations, raw.solve_time,
                           (raw.message + "; " if raw.message else "") + "solver returned non-finite values",

@@ -83,14 +83,32 @@ def _settings(solver_opts: Mapping[str, Any] | None, kind: str = "rchc") -> dict
 
 def _workspace(comp: CompiledSDP, cd: ConicData, cones: list) -> conic.ConicSolver:
     """The kept solver of ``comp`` if ``cd.A`` has its pattern (it always has: cvxpy's map is built
-    with a fixed pattern), else a new one."""
+    with a fixed pattern), else a new one. The pattern arrays last compared equal are kept too: the
+    very same read-only arrays (the fast map's, at every call) are not compared again."""
     ws = comp.workspace.get(NAME)
+    seen = comp.workspace.get(NAME + ":pattern")
+    if ws is not None and seen is not None and seen[0] is cd.A_indptr and seen[1] is cd.A_indices \
+            and not (cd.A_indptr.flags.writeable or cd.A_indices.flags.writeable) and ws.cones == cones:
+        return ws
     if ws is None or ws.cones != cones or not (
         np.array_equal(ws.indptr, cd.A_indptr) and np.array_equal(ws.indices, cd.A_indices)
     ):
         ws = conic.ConicSolver(cd.A, cones)
         comp.workspace[NAME] = ws
+    comp.workspace[NAME + ":pattern"] = (cd.A_indptr, cd.A_indices)
     return ws
+
+
+def _cones(comp: CompiledSDP, given: list) -> list[tuple[str, int]]:
+    """:func:`fjms.conic.normalize_cones` of ``given`` (the compiled problem's cone list), kept while
+    the same list holds the same cone objects."""
+    kept = comp.workspace.get(NAME + ":cones")
+    if kept is not None and kept[0] is given and len(kept[1]) == len(given) and all(
+            a is b for a, b in zip(kept[1], given)):
+        return list(kept[2])
+    out = conic.normalize_cones(given)
+    comp.workspace[NAME + ":cones"] = (given, tuple(given), tuple(out))
+    return out
 
 
 def _repaired(A: Any, z: np.ndarray) -> np.ndarray:
@@ -163,14 +181,17 @@ def _gap(sol: conic.ConicSolution) -> float:
 
 
 def _values(comp: CompiledSDP, sdp: HinfSDP, sol: conic.ConicSolution, iters: int, detail: str) -> tuple:
-    """(status, values, message) of a point ``sol.x`` read through cvxpy's primal map."""
-    if comp.unpack_primal(sol.x):  # cvxpy's own map, read off once and checked bit for bit
-        raw = "optimal"
-    else:
-        res = SimpleNamespace(status="Solved", x=sol.x, z=sol.z, s=sol.s, obj_val=sol.pobj,
-                              solve_time=sol.solve_time, iterations=iters)
-        raw = comp.unpack(res)
-    return raw_outcome(sdp, raw, detail)
+    """(status, values, message) of a point ``sol.x`` read through cvxpy's primal map: what
+    :func:`raw_outcome` makes of cvxpy's OPTIMAL (values only if all are finite), read from the map's
+    own output instead of back from the variables."""
+    vals = comp.primal_values(sol.x)  # cvxpy's own map, read off once and checked bit for bit
+    if vals is not None:
+        if all(np.isfinite(v).all() for v in vals.values()):
+            return "optimal", vals, detail
+        return "unknown", None, "solver reported optimal without finite values"
+    res = SimpleNamespace(status="Solved", x=sol.x, z=sol.z, s=sol.s, obj_val=sol.pobj,
+                          solve_time=sol.solve_time, iterations=iters)
+    return raw_outcome(sdp, comp.unpack(res), detail)
 
 
 def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState | None) -> RawSolution:
@@ -178,7 +199,7 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
     t0 = time.perf_counter()
     cd = comp.conic_data()
     try:
-        cones = conic.normalize_cones(cd.cones)
+        cones = _cones(comp, cd.cones)
     except ParameterError as exc:  # a cone the interior-point solver does not handle
         return RawSolution("unknown", "unsupported_cone", NAME, None, -1, time.perf_counter() - t0, str(exc))
     if warm is not None:
