@@ -449,7 +449,7 @@ def test_package_import_rules():
         "checks": set(),
         "coordinates": {"checks"},
         "formulation": {"checks"},
-        "conic_form": {"formulation"},
+        "conic_form": {"checks", "formulation"},
         "backends.base": {"formulation"},
         "backends.cvxpy": {"checks", "formulation", "backends.base"},
         "backends.clarabel_direct": {"checks", "conic_form", "formulation", "backends.base", "backends.cvxpy"},

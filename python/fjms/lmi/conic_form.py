@@ -152,6 +152,7 @@ class CompiledSDP:
         # the incremental parameter vector (_param_vec) and the values of A it last gave (conic_data)
         self._pv: tuple | None = None
         self._A_data: np.ndarray | None = None
+        self._A_csc: Any = None
         self.rebuilds = 0
         self.updates = 0
 
@@ -192,9 +193,14 @@ class CompiledSDP:
             # per-step solve in fixed coordinates sets only x, ρ's bound, c_k and the weights (b, q)
             A_data = TA @ p
             A_data.setflags(write=False)
-            self._A_data = A_data
-        return ConicData(qd[: self.n], float(qd[self.n]), self._A_data, A_indices, A_indptr, (self.m, self.n), b,
-                         self.cones)
+            self._A_data, self._A_csc = A_data, None
+        cd = ConicData(qd[: self.n], float(qd[self.n]), self._A_data, A_indices, A_indptr, (self.m, self.n), b,
+                       self.cones)
+        if self._A_csc is None:
+            self._A_csc = cd.A  # built once per set of A's values; every ConicData of them shares it
+        else:
+            cd.__dict__["A"] = self._A_csc  # functools.cached_property's slot
+        return cd
 
     def conic_data_apply(self) -> ConicData:
         """The same data through cvxpy's ``ParamConeProg.apply_parameters(keep_zeros=True)``.
