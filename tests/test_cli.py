@@ -243,6 +243,39 @@ def test_paper_realtime_short_scenario_with_the_real_controllers(tmp_path):
     summary, df = check_outputs(out, ("rcmhhc",), 20, realtime=True)
     s = summary["rcmhhc"]
     assert s["deadline_s"] == pytest.approx(0.008) and s["max_sample_lag_ms"] >= 0
+    assert summary["arguments"]["deadline_margin"] is None
+
+
+def test_paper_deadline_margin_reaches_the_controller(tmp_path, monkeypatch):
+    """--deadline-margin M (with --realtime) is RCMHHC's deadline_margin, recorded in summary.json; without
+    --realtime or outside [0, 1e-3) it is a usage error (exit 2) naming the option."""
+    from fjms import closed_loop
+
+    seen = []
+    real = closed_loop.build_controller
+
+    def spy(name, scenario=None, **kw):
+        c = real(name, scenario, **kw)
+        seen.append((name, getattr(c, "deadline_margin", None)))
+        return c
+
+    monkeypatch.setattr(closed_loop, "build_controller", spy)
+    f = tmp_path / "short.toml"
+    f.write_text(SHORT)
+    out = tmp_path / "rt"
+    assert main(["paper", "--out", str(out), "--scenario", str(f), "--controller", "rcmhhc", "--realtime",
+                 "--deadline-margin", "0", "--quiet"]) == 0
+    assert seen == [("rcmhhc", 0.0)]
+    summary, _ = check_outputs(out, ("rcmhhc",), 20, realtime=True)
+    assert summary["arguments"]["deadline_margin"] == 0.0
+
+
+@pytest.mark.parametrize("extra, needle", [(["--deadline-margin", "1e-7"], "--realtime"),
+                                           (["--realtime", "--deadline-margin", "0.5"], "[0, 0.001)"),
+                                           (["--realtime", "--deadline-margin", "nan"], "--deadline-margin")])
+def test_paper_bad_deadline_margin_exits_2(tmp_path, capsys, extra, needle):
+    assert main(["paper", "--out", str(tmp_path / "o"), "--quiet", *extra]) == 2
+    assert needle in capsys.readouterr().err
 
 
 def test_single_controller_and_constraint_mode(tmp_path, cheap):

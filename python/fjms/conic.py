@@ -272,6 +272,9 @@ def check_settings(settings: Mapping[str, Any], name: str = "settings") -> list[
 
 
 def _vector(name: str, v: Any, length: int) -> np.ndarray:
+    if type(v) is np.ndarray and v.dtype == np.float64 and v.shape == (length,) and v.flags.c_contiguous \
+            and np.isfinite(v).all():
+        return v  # the common case (the backends' own arrays), without the conversions below
     try:
         a = np.asarray(v)
     except Exception as exc:  # noqa: BLE001 - any conversion failure is the caller's bad input

@@ -45,7 +45,8 @@ A summary table is printed on stdout and a progress bar over the RCMHHC samples 
 t0 + k*Ts, a controller without a deadline (RCMHHC's default) gets 0.8*Ts per step, and a step that takes longer
 than Ts is a deadline miss (the previous gain is applied at that sample). The table and summary.json then report
 the misses, the truncated and fallback steps and the worst compute time. Without --realtime the loops run as
-fast as they can (deadline_misses 0, realtime false).
+fast as they can (deadline_misses 0, realtime false). --deadline-margin M (with --realtime) sets RCMHHC's
+deadline_margin (fjms.controllers.DEADLINE_MARGIN, 3e-7, by default; 0 solves the problem as formulated).
 
 The scenario defaults are the paper's (150 samples, Ts = 0.01 s, x(0) = 0, disturbance channel "link_rate",
 rho_f = 10, chi1 = 0.1, chi2 = 1). The paper gives neither the disturbance input matrix B_omega nor x(0); see
@@ -83,6 +84,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--realtime", action="store_true",
                    help="pace the closed loops at Ts of wall-clock time, RCMHHC with a 0.8*Ts deadline per step; "
                         "count the steps that overran Ts (see above)")
+    p.add_argument("--deadline-margin", type=float, default=None, metavar="M",
+                   help="with --realtime: how far (relative) RCMHHC's warm solves hold the cones inside their "
+                        "boundary so that a step cut short by the deadline can pass verification, in [0, 1e-3) "
+                        "(default 3e-7; 0: the problem as formulated)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
     p.set_defaults(handler=_cmd_paper)
 
@@ -159,6 +164,15 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     if args.backend not in lmi.BACKENDS:
         _err(f"--backend must be one of {', '.join(lmi.BACKENDS)}, got {args.backend!r}")
         return EXIT_USAGE
+    if args.deadline_margin is not None:
+        from ..controllers.deadline import DEADLINE_MARGIN_MAX
+
+        if not args.realtime:
+            _err("--deadline-margin applies only with --realtime (without it every step runs to tolerance)")
+            return EXIT_USAGE
+        if not (math.isfinite(args.deadline_margin) and 0.0 <= args.deadline_margin < DEADLINE_MARGIN_MAX):
+            _err(f"--deadline-margin must be in [0, {DEADLINE_MARGIN_MAX:g}), got {args.deadline_margin!r}")
+            return EXIT_USAGE
 
     try:
         scenario = Scenario.from_toml(args.scenario) if args.scenario is not None else Scenario()
@@ -187,7 +201,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         try:
             # Building validates the scenario against the model (e.g. a Ts whose ZOH overflows): a bad
             # scenario (exit 2), not a failed run. No SDP is solved here.
-            controller = build_controller(name, scenario, backend=args.backend)
+            kw = {} if name != "rcmhhc" or args.deadline_margin is None else {"deadline_margin": args.deadline_margin}
+            controller = build_controller(name, scenario, backend=args.backend, **kw)
         except FjmsError as e:
             _err(f"bad scenario for the {name.upper()} controller: {type(e).__name__}: {e}")
             return EXIT_USAGE
@@ -240,6 +255,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
                 "scenario": None if args.scenario is None else str(args.scenario),
                 "backend": args.backend,
                 "realtime": bool(args.realtime),
+                "deadline_margin": args.deadline_margin,
             },
             "versions": _versions(),
             "runtime_s": time.perf_counter() - t0,
