@@ -169,7 +169,10 @@ class CompiledSDP:
 
         One sparse matrix–vector product per part onto the fixed CSC pattern (:meth:`_fast_map`);
         the same numbers as :meth:`conic_data_apply`, cvxpy's own ``apply_parameters``, which is
-        used instead where the fast map could not be built. Measured with
+        used instead where the fast map could not be built. The parameter vector is kept and only
+        the parameters that changed are written again (:meth:`_param_vec_changes`); A's values
+        (read-only, and one ``csc_matrix`` of them, shared by the ConicData it returns) are
+        recomputed only when a parameter acting on A changed. Measured with
         ``python3 benches/verify_bench.py`` (40 per-step problems of the paper scenario, one core,
         CPU time, both maps in one process): median 0.061-0.068 ms against 0.87-0.93 ms for
         apply_parameters (ratio 0.07), machine load 1.6-5 (``uptime``).
