@@ -14,7 +14,7 @@
 //! 3. RCMHHC: ρ ≤ ρ_f(1+σ) (60), x'N⁻¹x ≤ ρ (55) and ≤ c_k (56) directly;
 //! 4. Schur stability (spectral radius < [`SCHUR_TOL`]) of Ad + Bud K + E1d δ (F1d + F2d K) at the
 //!    2^nq vertices of δ (eq. 28) and of the exact-ZOH closed loops Ad(δ) + Bud(δ) K given for
-//!    the δ grid;
+//!    the δ grid ([`schur`]);
 //! 5. RCHC: the ellipsoid bound max over {xᵀN⁻¹x ≤ ρ_f} of |z∞,i| ≤ 1 + 1e-6.
 //!
 //! Numerical trouble in the candidate (NaN, ±∞, overflow, a decomposition that does not converge)
@@ -27,6 +27,7 @@
 mod blocks;
 pub mod eig;
 mod pyfmt;
+mod schur;
 
 use nalgebra::linalg::{Cholesky, SymmetricEigen};
 use nalgebra::{DMatrix, DVector};
@@ -613,31 +614,6 @@ impl Verifier {
         }
         vs.x = v.x.as_ref().map(|x| &li * x);
         Ok((ms, vs))
-    }
-
-    /// (max over the 2^nq δ vertices of ρ(Ad + Bud K + E1d δ (F1d + F2d K)), max over the exact
-    /// closed loops of ρ(Ad(δ) + Bud(δ) K)), each ≥ 0.
-    fn schur_radii(&self, k: &DMatrix<f64>) -> (f64, f64) {
-        let acl = &self.m.ad + &self.m.bud * k;
-        let fk = &self.m.f1d + &self.m.f2d * k;
-        let nq = self.dims.nq;
-        let mut r_lft = 0.0_f64;
-        for vert in 0..(1usize << nq) {
-            // the order of itertools.product((-1, 1), repeat=nq): the first channel varies slowest
-            let mut e = self.m.e1d.clone();
-            for (j, mut col) in e.column_iter_mut().enumerate() {
-                if (vert >> (nq - 1 - j)) & 1 == 0 {
-                    col.neg_mut();
-                }
-            }
-            let a = &acl + e * &fk;
-            r_lft = r_lft.max(eig::spectral_radius(a));
-        }
-        let mut r_ex = 0.0_f64;
-        for (ad, bud) in &self.exact {
-            r_ex = r_ex.max(eig::spectral_radius(ad + bud * k));
-        }
-        (r_lft, r_ex)
     }
 
     /// sqrt(ρ · c_i N c_iᵀ) with c_i = e_iᵀ(C∞d + D∞d K) (ni,); NaN and overflow give +∞.

@@ -1,54 +1,90 @@
 //! The spectral radius of a general square matrix: balancing, Hessenberg reduction and the Francis
-//! double-shift QR iteration on one work array, with nalgebra's real Schur form as the bounded fallback.
+//! double-shift QR iteration on one work array, reused from matrix to matrix ([`RadiusWork`]), with
+//! nalgebra's real Schur form as the bounded fallback.
 
 use nalgebra::linalg::Schur;
 use nalgebra::DMatrix;
 
-/// max |λ| of the square matrix `a`; `+∞` if an entry is not finite or neither the QR iteration
-/// below (30·max(10, n) iterations per eigenvalue, exceptional shifts every 10) nor nalgebra's
-/// real Schur decomposition (1000·n iterations) converges: never stable.
-///
-/// Eigenvalues only, on one row-major work array: balancing (EISPACK `balanc`), reduction to upper
-/// Hessenberg form by stabilised elementary similarity transformations (`elmhes`), then the
-/// Francis double-shift QR iteration without accumulating transformations (`hqr`).
-pub fn spectral_radius(a: DMatrix<f64>) -> f64 {
-    let n = a.nrows();
-    if n == 0 {
-        return 0.0;
+/// The work arrays of [`RadiusWork::radius`] for n × n matrices: the matrix (row-major), reduced
+/// in place, and a copy of it for the fallback; reused from one matrix to the next, so the Schur
+/// checks of a candidate allocate once.
+pub struct RadiusWork {
+    n: usize,
+    h: Vec<f64>,
+    keep: Vec<f64>,
+}
+
+impl RadiusWork {
+    /// Work arrays for n × n matrices.
+    pub fn new(n: usize) -> RadiusWork {
+        RadiusWork { n, h: vec![0.0; n * n], keep: vec![0.0; n * n] }
     }
-    if a.iter().any(|v| !v.is_finite()) {
-        return f64::INFINITY;
+
+    /// The n × n matrix (row-major, a(i, j) at i n + j) whose radius [`RadiusWork::radius`]
+    /// computes: fill it first (the reduction overwrites it).
+    pub fn matrix(&mut self) -> &mut [f64] {
+        &mut self.h
     }
-    // divided by its largest |entry| (the iteration's squares stay in range for any finite a), the
-    // radius scaled back
-    let amax = a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-    if amax == 0.0 {
-        return 0.0;
-    }
-    let mut h = vec![0.0; n * n];
-    for i in 0..n {
-        for j in 0..n {
-            h[i * n + j] = a[(i, j)] / amax;
+
+    /// max |λ| of the matrix in [`RadiusWork::matrix`] (destroyed); `+∞` if an entry is not
+    /// finite or neither the QR iteration below (30·max(10, n) iterations per eigenvalue,
+    /// exceptional shifts every 10) nor nalgebra's real Schur decomposition (1000·n iterations)
+    /// converges: never stable.
+    ///
+    /// Eigenvalues only, on the one work array: balancing (EISPACK `balanc`), reduction to upper
+    /// Hessenberg form by stabilised elementary similarity transformations (`elmhes`), then the
+    /// Francis double-shift QR iteration without accumulating transformations (`hqr`).
+    pub fn radius(&mut self) -> f64 {
+        let n = self.n;
+        if n == 0 {
+            return 0.0;
+        }
+        let h = &mut self.h[..];
+        if h.iter().any(|v| !v.is_finite()) {
+            return f64::INFINITY;
+        }
+        // divided by its largest |entry| (the iteration's squares stay in range for any finite a),
+        // the radius scaled back
+        let amax = h.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        if amax == 0.0 {
+            return 0.0;
+        }
+        for v in h.iter_mut() {
+            *v /= amax;
+        }
+        self.keep.copy_from_slice(h);
+        balance(h, n);
+        hessenberg(h, n);
+        match hqr(h, n) {
+            Some(r) if r.is_finite() => r * amax,
+            // rare slow convergence (one LFT closed loop of the benches' 350 steps): nalgebra's
+            // real Schur decomposition, itself bounded
+            _ => match Schur::try_new(DMatrix::from_row_slice(n, n, &self.keep), f64::EPSILON, 1000 * n) {
+                Some(sch) => {
+                    let r = sch.complex_eigenvalues().iter().fold(0.0_f64, |m, z| m.max(z.norm()));
+                    if r.is_finite() {
+                        r * amax
+                    } else {
+                        f64::INFINITY
+                    }
+                }
+                None => f64::INFINITY,
+            },
         }
     }
-    balance(&mut h, n);
-    hessenberg(&mut h, n);
-    match hqr(&mut h, n) {
-        Some(r) if r.is_finite() => r * amax,
-        // rare slow convergence (one LFT closed loop of the benches' 350 steps): nalgebra's real
-        // Schur decomposition, itself bounded
-        _ => match Schur::try_new(a / amax, f64::EPSILON, 1000 * n) {
-            Some(sch) => {
-                let r = sch.complex_eigenvalues().iter().fold(0.0_f64, |m, z| m.max(z.norm()));
-                if r.is_finite() {
-                    r * amax
-                } else {
-                    f64::INFINITY
-                }
-            }
-            None => f64::INFINITY,
-        },
+}
+
+/// max |λ| of the square matrix `a` by [`RadiusWork::radius`] (one matrix: its own work arrays).
+pub fn spectral_radius(a: DMatrix<f64>) -> f64 {
+    let n = a.nrows();
+    let mut w = RadiusWork::new(n);
+    let h = w.matrix();
+    for i in 0..n {
+        for j in 0..n {
+            h[i * n + j] = a[(i, j)];
+        }
     }
+    w.radius()
 }
 
 /// Diagonal similarity scaling by powers of 2 that balances row and column norms (EISPACK balanc).

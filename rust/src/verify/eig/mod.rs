@@ -13,7 +13,7 @@ mod symmetric;
 #[cfg(test)]
 mod tests;
 
-pub use general::spectral_radius;
+pub use general::{spectral_radius, RadiusWork};
 #[cfg(test)]
 pub(crate) use symmetric::extreme_eigenvalues;
 pub use symmetric::{cholesky, cholesky_solve, min_eig_ratio};

@@ -135,16 +135,19 @@ pub(super) fn count_below(d: &[f64], e2: &[f64], x: f64, pivmin: f64) -> usize {
 /// Sturm counts of `T(d, e) − x I` at the four points `x` at once (four independent recurrences in
 /// one loop: the divisions of one do not wait for those of the others); each as [`count_below`].
 pub(super) fn count_below4(d: &[f64], e2: &[f64], x: [f64; 4], pivmin: f64) -> [usize; 4] {
-    let mut count = [0usize; 4];
+    // branch-free lanes (a select for the pivot, the count added as 0/1) so the four recurrences
+    // run as packed arithmetic; the same operations in the same order as the scalar form
+    let pivot = |q: f64| if q.abs() < pivmin { -pivmin } else { q };
     let mut q = [0.0_f64; 4];
-    for i in 0..d.len() {
+    let mut count = [0usize; 4];
+    for j in 0..4 {
+        q[j] = pivot(d[0] - x[j]);
+        count[j] = usize::from(q[j] < 0.0);
+    }
+    for (di, ei) in d[1..].iter().zip(e2) {
         for j in 0..4 {
-            let mut qj = if i == 0 { d[0] - x[j] } else { d[i] - x[j] - e2[i - 1] / q[j] };
-            if qj.abs() < pivmin {
-                qj = -pivmin;
-            }
-            count[j] += usize::from(qj < 0.0);
-            q[j] = qj;
+            q[j] = pivot(di - x[j] - ei / q[j]);
+            count[j] += usize::from(q[j] < 0.0);
         }
     }
     count
