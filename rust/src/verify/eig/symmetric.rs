@@ -23,13 +23,11 @@ pub fn min_eig_ratio(m: &DMatrix<f64>) -> f64 {
     if n == 1 {
         return m[(0, 0)] / m[(0, 0)].abs();
     }
-    // the lower triangle, scaled, mirrored into a column-major work array
+    // the lower triangle, scaled, into a column-major work array
     let mut a = vec![0.0; n * n];
     for j in 0..n {
         for i in j..n {
-            let v = m[(i, j)] / amax;
-            a[j * n + i] = v;
-            a[i * n + j] = v;
+            a[j * n + i] = m[(i, j)] / amax;
         }
     }
     let (d, e) = tridiagonalize(&mut a, n);
@@ -46,10 +44,11 @@ pub fn min_eig_ratio(m: &DMatrix<f64>) -> f64 {
 }
 
 /// (diagonal, off-diagonal) of a tridiagonal matrix orthogonally similar to the symmetric `a`
-/// (n × n, column-major, both triangles; destroyed) by Householder reflections, eigenvalues only
-/// (the reflections are not kept): for column k, v = x + sign(x₀)‖x‖e₁ of its part x below the
-/// diagonal (scaled by max |x_i|), p = β A₂₂ v, w = p − (β/2)(pᵀv) v, A₂₂ ← A₂₂ − v wᵀ − w vᵀ on
-/// the whole square (the updates run down contiguous columns).
+/// (n × n, column-major, lower triangle read; destroyed) by Householder reflections, eigenvalues
+/// only (the reflections are not kept): for column k, v = x + sign(x₀)‖x‖e₁ of its part x below
+/// the diagonal (scaled by max |x_i|), p = β A₂₂ v, w = p − (β/2)(pᵀv) v, A₂₂ ← A₂₂ − v wᵀ − w vᵀ
+/// on the lower triangle only (half the work of the whole square; the product and the update
+/// still run down contiguous columns).
 pub(super) fn tridiagonalize(a: &mut [f64], n: usize) -> (Vec<f64>, Vec<f64>) {
     let mut d = vec![0.0; n];
     let mut e = vec![0.0; n.saturating_sub(1)];
@@ -80,12 +79,22 @@ pub(super) fn tridiagonalize(a: &mut [f64], n: usize) -> (Vec<f64>, Vec<f64>) {
         let beta = 2.0 / (v[0] * v[0] + tail);
         let w = &mut w[..m];
         w.fill(0.0);
+        // p = β A₂₂ v from the lower triangle: column j gives its dot with v (w_j) and, below the
+        // diagonal, the symmetric half (w_i += a_ij v_j)
         for j in 0..m {
-            let vj = beta * v[j];
-            let col = &a[(o + j) * n + o..(o + j) * n + n];
-            for (wi, aij) in w.iter_mut().zip(col) {
+            let col = &a[(o + j) * n + o + j..(o + j) * n + n];
+            let (vj, vt) = (v[j], &v[j..]);
+            let mut dot = 0.0;
+            for (aij, vi) in col.iter().zip(vt) {
+                dot += aij * vi;
+            }
+            w[j] += dot;
+            for (wi, aij) in w[j + 1..].iter_mut().zip(&col[1..]) {
                 *wi += aij * vj;
             }
+        }
+        for wi in w.iter_mut() {
+            *wi *= beta;
         }
         let kk = 0.5 * beta * w.iter().zip(v.iter()).map(|(p, q)| p * q).sum::<f64>();
         for (wi, vi) in w.iter_mut().zip(v.iter()) {
@@ -93,8 +102,8 @@ pub(super) fn tridiagonalize(a: &mut [f64], n: usize) -> (Vec<f64>, Vec<f64>) {
         }
         for j in 0..m {
             let (vj, wj) = (v[j], w[j]);
-            let col = &mut a[(o + j) * n + o..(o + j) * n + n];
-            for ((aij, vi), wi) in col.iter_mut().zip(v.iter()).zip(w.iter()) {
+            let col = &mut a[(o + j) * n + o + j..(o + j) * n + n];
+            for ((aij, vi), wi) in col.iter_mut().zip(&v[j..]).zip(&w[j..]) {
                 *aij -= vi * wj + wi * vj;
             }
         }
