@@ -8,18 +8,19 @@ use nalgebra::DMatrix;
 use super::{eig, Dims, Verifier};
 
 /// `out = a + b c` (row-major n × m), `a` (n × m), `b` (n × p), `c` (p × m) column-major; the
-/// sum over p in order, as nalgebra's product of these shapes.
-fn plus_product(out: &mut [f64], a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) {
-    let (n, m, p) = (a.nrows(), a.ncols(), b.ncols());
-    let (a, b, c) = (a.as_slice(), b.as_slice(), c.as_slice());
-    for i in 0..n {
-        let row = &mut out[i * m..(i + 1) * m];
-        for (j, o) in row.iter_mut().enumerate() {
-            let mut s = 0.0;
-            for q in 0..p {
-                s += b[q * n + i] * c[j * p + q];
+/// sum over p in order from 0, as nalgebra's product of these shapes. `s`: n entries of work.
+fn plus_product(out: &mut [f64], a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, s: &mut [f64]) {
+    let (n, m) = (a.nrows(), a.ncols());
+    let s = &mut s[..n];
+    for (j, (a_j, c_j)) in a.as_slice().chunks_exact(n).zip(c.as_slice().chunks_exact(c.nrows())).enumerate() {
+        s.fill(0.0);
+        for (b_q, c_qj) in b.as_slice().chunks_exact(n).zip(c_j) {
+            for (si, bi) in s.iter_mut().zip(b_q) {
+                *si += bi * c_qj;
             }
-            *o = a[j * n + i] + s;
+        }
+        for (i, (ai, si)) in a_j.iter().zip(s.iter()).enumerate() {
+            out[i * m + j] = ai + si;
         }
     }
 }
@@ -29,8 +30,9 @@ impl Verifier {
     /// closed loops of ρ(Ad(δ) + Bud(δ) K)), each ≥ 0.
     pub(super) fn schur_radii(&self, k: &DMatrix<f64>) -> (f64, f64) {
         let Dims { n, nq, .. } = self.dims;
+        let mut col = vec![0.0; n];
         let mut acl = vec![0.0; n * n]; // Ad + Bud K, row-major
-        plus_product(&mut acl, &self.m.ad, &self.m.bud, k);
+        plus_product(&mut acl, &self.m.ad, &self.m.bud, k, &mut col);
         let fk = &self.m.f1d + &self.m.f2d * k; // (nq, n)
         let (e1, fk) = (self.m.e1d.as_slice(), fk.as_slice());
         let mut work = eig::RadiusWork::new(n);
@@ -55,7 +57,7 @@ impl Verifier {
         }
         let mut r_ex = 0.0_f64;
         for (ad, bud) in &self.exact {
-            plus_product(work.matrix(), ad, bud, k);
+            plus_product(work.matrix(), ad, bud, k, &mut col);
             r_ex = r_ex.max(work.radius());
         }
         (r_lft, r_ex)

@@ -158,11 +158,13 @@ pub(super) fn hessenberg(a: &mut [f64], n: usize) {
                 if y != 0.0 {
                     y /= x;
                     a[i * n + m - 1] = y;
-                    for j in m..n {
-                        a[i * n + j] -= y * a[m * n + j];
+                    // row i −= y row m (columns m..n), then column m += y column i
+                    let (top, bottom) = a.split_at_mut(i * n);
+                    for (aij, amj) in bottom[m..n].iter_mut().zip(&top[m * n + m..m * n + n]) {
+                        *aij -= y * amj;
                     }
-                    for j in 0..n {
-                        a[j * n + m] += y * a[j * n + i];
+                    for row in a.chunks_exact_mut(n) {
+                        row[m] += y * row[i];
                     }
                 }
             }
