@@ -388,8 +388,10 @@ class CompiledSDP:
         return self.primal_values(x) is not None
 
     def primal_values(self, x: np.ndarray) -> dict[str, np.ndarray] | None:
-        """:meth:`unpack_primal`, and the values it set: name → a new float64 array (0-d for a scalar
-        variable), what ``np.array(var.value, dtype=float)`` reads back, without reading it back.
+        """:meth:`unpack_primal`, returning the values it sets.
+
+        Name → a new float64 array (0-d for a scalar variable): what ``np.array(var.value,
+        dtype=float)`` would read back from each variable, without reading it back.
 
         Parameters
         ----------
