@@ -271,8 +271,9 @@ def test_paper_deadline_margin_reaches_the_controller(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("extra, needle", [(["--deadline-margin", "1e-7"], "--realtime"),
-                                           (["--realtime", "--deadline-margin", "0.5"], "[0, 0.001)"),
-                                           (["--realtime", "--deadline-margin", "nan"], "--deadline-margin")])
+                                           (["--realtime", "--deadline-margin", "0.5"], "--deadline-margin must be < 0.001"),
+                                           (["--realtime", "--deadline-margin=-1e-7"], "--deadline-margin must be finite and >= 0"),
+                                           (["--realtime", "--deadline-margin", "nan"], "--deadline-margin must be finite")])
 def test_paper_bad_deadline_margin_exits_2(tmp_path, capsys, extra, needle):
     assert main(["paper", "--out", str(tmp_path / "o"), "--quiet", *extra]) == 2
     assert needle in capsys.readouterr().err

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ..errors import FjmsError, ScenarioError
+from ..errors import FjmsError, ParameterError, ScenarioError
 from ._common import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, _versions
 
 _PAPER_DESCRIPTION = """\
@@ -165,13 +165,15 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         _err(f"--backend must be one of {', '.join(lmi.BACKENDS)}, got {args.backend!r}")
         return EXIT_USAGE
     if args.deadline_margin is not None:
-        from ..controllers.deadline import DEADLINE_MARGIN_MAX
+        from ..controllers.protocol import check_deadline_margin
 
         if not args.realtime:
             _err("--deadline-margin applies only with --realtime (without it every step runs to tolerance)")
             return EXIT_USAGE
-        if not (math.isfinite(args.deadline_margin) and 0.0 <= args.deadline_margin < DEADLINE_MARGIN_MAX):
-            _err(f"--deadline-margin must be in [0, {DEADLINE_MARGIN_MAX:g}), got {args.deadline_margin!r}")
+        try:
+            check_deadline_margin(args.deadline_margin, "--deadline-margin")  # RCMHHC's own check
+        except ParameterError as e:
+            _err(str(e))
             return EXIT_USAGE
 
     try:

@@ -13,8 +13,9 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from .. import lmi
-from .._validate import optional_seconds
-from ..errors import SolverError
+from .._validate import nonneg_scalar, optional_seconds
+from ..errors import ParameterError, SolverError
+from .deadline import DEADLINE_MARGIN_MAX
 
 __all__ = ["Controller", "check_state", "check_deadline", "ACCEPTED_STATUSES"]
 
@@ -112,6 +113,33 @@ def check_deadline(deadline: Any, name: str = "deadline") -> float | None:
         A bool, a non-number, NaN, ±inf or a value <= 0.
     """
     return optional_seconds(name, deadline)
+
+
+def check_deadline_margin(margin: Any, name: str = "deadline_margin") -> float:
+    """A deadline margin (:data:`fjms.controllers.deadline.DEADLINE_MARGIN`): a finite real number in
+    [0, :data:`~fjms.controllers.deadline.DEADLINE_MARGIN_MAX`).
+
+    Parameters
+    ----------
+    margin : float
+        The relative margin to check.
+    name : str, default "deadline_margin"
+        Name of the argument in the error messages.
+
+    Returns
+    -------
+    float
+        ``margin`` as a float.
+
+    Raises
+    ------
+    ParameterError
+        Not a real number, not finite, negative, or not below ``DEADLINE_MARGIN_MAX``.
+    """
+    m = nonneg_scalar(name, margin)
+    if not m < DEADLINE_MARGIN_MAX:
+        raise ParameterError(f"{name} must be < {DEADLINE_MARGIN_MAX:g}, got {margin!r}")
+    return m
 
 
 def _check_weight(name: str, v: Any) -> float:

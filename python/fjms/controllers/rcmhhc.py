@@ -10,13 +10,13 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import lmi
-from .._validate import flag, nonneg_scalar
-from ..errors import ParameterError, SolverError, StateError
+from .._validate import flag
+from ..errors import SolverError, StateError
 from ..lmi.warm import SolvePhases
-from .deadline import DEADLINE_MARGIN, DEADLINE_MARGIN_MAX, MIN_SOLVE_FRACTION, SEED_STEPS, SIGMA0_SHARE, _Reserve
+from .deadline import DEADLINE_MARGIN, MIN_SOLVE_FRACTION, SEED_STEPS, SIGMA0_SHARE, _Reserve
 from .protocol import (_accepted_parts, _check_dmodel, _check_weight, _fallback_sigma, _frozen,
                        _inv_spd, _known_iterations, _record_status, check_deadline,
-                       check_state)
+                       check_deadline_margin, check_state)
 from .rchc import RCHC
 from .records import StepRecord
 
@@ -116,9 +116,7 @@ class RCMHHC:
         self.rho_f = lmi.check_rho_f(rho_f)
         self.warm_start = flag("warm_start", warm_start)
         self.deadline = check_deadline(deadline)
-        self.deadline_margin = nonneg_scalar("deadline_margin", deadline_margin)
-        if not self.deadline_margin < DEADLINE_MARGIN_MAX:
-            raise ParameterError(f"deadline_margin must be < {DEADLINE_MARGIN_MAX:g}, got {deadline_margin!r}")
+        self.deadline_margin = check_deadline_margin(deadline_margin)
         self.chi1, self.chi2 = lmi.check_weights(chi1, chi2)
         self.constraint_mode = lmi._check_choice("constraint_mode", constraint_mode, lmi.CONSTRAINT_MODES)
         self.form = lmi._check_choice("form", form, lmi.FORMS)
