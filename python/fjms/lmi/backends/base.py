@@ -65,7 +65,8 @@ class RawSolution:
     gap: float = float("nan")
 
 
-def raw_outcome(sdp: HinfSDP, raw: str, message: str) -> tuple[str, dict[str, np.ndarray] | None, str]:
+def raw_outcome(sdp: HinfSDP, raw: str, message: str,
+                values: dict[str, np.ndarray] | None = None) -> tuple[str, dict[str, np.ndarray] | None, str]:
     """Map a cvxpy status after a solve of ``sdp`` to (status, values, message) of :class:`RawSolution`.
 
     ``"optimal"`` only for cvxpy's OPTIMAL with finite values for every variable; ``"infeasible"``
@@ -80,6 +81,9 @@ def raw_outcome(sdp: HinfSDP, raw: str, message: str) -> tuple[str, dict[str, np
         The cvxpy status string.
     message : str
         The message to pass on; replaced when OPTIMAL comes without finite values.
+    values : dict, optional
+        The variables' values already read (name → float64 array, as read here), e.g. from the
+        primal map of :meth:`fjms.lmi.CompiledSDP.primal_values`; None reads them from ``sdp.vars``.
 
     Returns
     -------
@@ -100,8 +104,9 @@ def raw_outcome(sdp: HinfSDP, raw: str, message: str) -> tuple[str, dict[str, np
         status = "unknown"
     values = None
     if raw in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-        vals = {k: (None if var.value is None else np.array(var.value, dtype=float)) for k, var in sdp.vars.items()
-                if isinstance(var, cp.Variable)}
+        vals = values if values is not None else {
+            k: (None if var.value is None else np.array(var.value, dtype=float)) for k, var in sdp.vars.items()
+            if isinstance(var, cp.Variable)}
         if all(val is not None and np.all(np.isfinite(val)) for val in vals.values()):
             values = vals
         elif status == "optimal":

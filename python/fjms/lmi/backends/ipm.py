@@ -202,14 +202,11 @@ def _gap(sol: conic.ConicSolution) -> float:
 
 
 def _values(comp: CompiledSDP, sdp: HinfSDP, sol: conic.ConicSolution, iters: int, detail: str) -> tuple:
-    """(status, values, message) of a point ``sol.x`` read through cvxpy's primal map: what
-    :func:`raw_outcome` makes of cvxpy's OPTIMAL (values only if all are finite), read from the map's
-    own output instead of back from the variables."""
+    """(status, values, message) of a point ``sol.x`` read through cvxpy's primal map (its own
+    output, not read back from the variables), else through cvxpy's inversion chain."""
     vals = comp.primal_values(sol.x)  # cvxpy's own map, read off once and checked bit for bit
     if vals is not None:
-        if all(np.isfinite(v).all() for v in vals.values()):
-            return "optimal", vals, detail
-        return "unknown", None, "solver reported optimal without finite values"
+        return raw_outcome(sdp, "optimal", detail, values=vals)  # "optimal": cvxpy's OPTIMAL
     res = SimpleNamespace(status="Solved", x=sol.x, z=sol.z, s=sol.s, obj_val=sol.pobj,
                           solve_time=sol.solve_time, iterations=iters)
     return raw_outcome(sdp, comp.unpack(res), detail)
