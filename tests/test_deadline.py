@@ -24,6 +24,7 @@ from fjms.controllers import (MIN_SOLVE_FRACTION, RESERVE_CAP_FRACTION, RESERVE_
                               RESERVE_MARGIN, RESERVE_WINDOW, SEED_STEPS, RCMHHC)
 from fjms.errors import ParameterError
 from fjms.lmi import formulation
+from fjms.lmi.backends import feasible_start as fs
 from fjms.lmi.backends import ipm as ipm_backend
 from fjms.lmi.backends.base import RawSolution
 from fjms.model import lft_model
@@ -310,10 +311,10 @@ def test_tightened_holds_every_block_inside_by_the_margin():
     assert np.all(np.isfinite(out)) and np.array_equal(out[3:13], b[3:13])
 
 
-def _budget_run(dm, margin, n_iter):
+def _budget_run(dm, margin, n_iter, feasible_start=True):
     """XS under a deadline of ``n_iter`` solver iterations a step (benches/warm_bench.py --budget): records, history."""
     budget_cls = _warm_bench()._IterationBudget
-    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0, deadline_margin=margin)
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0, deadline_margin=margin, feasible_start=feasible_start)
     ctrl.reset(XS[0])
     recs = []
     with budget_cls(n_iter) as budget:
@@ -327,14 +328,124 @@ def test_the_deadline_margin_lets_cut_short_iterates_pass_verification(dm):
     """A deadline that leaves a few iterations a step (counted, not timed): held 3e-7 inside the cones, the
     cut-short iterates pass lmi.verify and are applied; on the problem as formulated they sit just outside
     the active LMIs and fewer (here: none) pass. Every applied answer is verified either way."""
-    plain, _ = _budget_run(dm, 0.0, 3)
-    held, history = _budget_run(dm, controllers.DEADLINE_MARGIN, 3)
+    plain, _ = _budget_run(dm, 0.0, 3, feasible_start=False)
+    held, history = _budget_run(dm, controllers.DEADLINE_MARGIN, 3, feasible_start=False)
     assert all(r.verified for r in plain + held)
     n_plain, n_held = sum(r.truncated for r in plain), sum(r.truncated for r in held)
     assert n_held > n_plain, (n_plain, n_held)
     assert sum(r.fallback for r in held) < sum(r.fallback for r in plain)
     assert any("cones held 3e-07 inside (deadline)" in h.message for h in history)
     assert all("cones held 3e-07 inside (deadline)" in r.message for r in held if r.truncated)  # the record says so
+
+
+def test_a_feasible_start_makes_cut_short_iterates_feasible_points(dm, monkeypatch):
+    """RCMHHC(feasible_start=True), the default: under a deadline each warm solve starts from a point with
+    A x0 + s0 = b exactly and s0 inside the cones (the kept point blended with the interior point that
+    reset's warm-up found, ρ moved inside its interval). Every iterate from there is a feasible point:
+    checked on the solver's own iterates after 1-4 iterations. With 2 iterations a step (counted, not
+    timed) fewer steps fall back than from the usual warm start, and every applied answer is verified."""
+    seen = []
+    real = fs.feasible_start
+
+    def spy(cd, b, cones, start, interior, blend):
+        out = real(cd, b, cones, start, interior, blend)
+        if out is not None and len(seen) < 3:
+            seen.append((cd, b, cones, out[0], blend))
+        return out
+
+    monkeypatch.setattr(fs, "feasible_start", spy)
+    plain, _ = _budget_run(dm, controllers.DEADLINE_MARGIN, 2, feasible_start=False)
+    feas, history = _budget_run(dm, controllers.DEADLINE_MARGIN, 2)
+    assert all(r.verified for r in plain + feas)
+    assert sum(r.fallback for r in feas) < sum(r.fallback for r in plain), (
+        sum(r.fallback for r in plain), sum(r.fallback for r in feas))
+    assert any(r.truncated and "feasible start (theta=" in r.message for r in feas)  # the record says so
+    assert seen, "no feasible start was made"
+    from fjms import conic
+
+    for cd, b, cones, wp, blend in seen:
+        e = fs._unit(cones, b.shape[0])
+        x0, s0 = blend * wp.x, blend * wp.s + (1.0 - blend) * e  # what the solver starts from
+        scale = 1.0 + np.abs(b).max()
+        assert np.abs(cd.A @ x0 + s0 - b).max() <= 1e-12 * scale
+        assert fs._inside(s0, cones)
+        ws = conic.ConicSolver(cd.A, cones)
+        for k in range(1, 5):
+            sol = ws.solve_data(cd.q, cd.A_data, b, warm_start=wp, max_iter=k)
+            assert sol.warm
+            slack = b - cd.A @ sol.x
+            assert np.abs(slack - sol.s).max() <= 1e-9 * scale, k  # A x + s = b, to rounding
+            # inside the cones, up to rounding: the iterate is a feasible point, not a near one
+            for kind, size, lo, hi in fs._blocks(cones):
+                v = slack[lo:hi]
+                if kind == "l":
+                    assert v.min() >= -1e-12 * scale, k
+                else:
+                    assert np.linalg.eigvalsh(fs._smat(v, size))[0] >= -1e-12 * np.linalg.norm(v), k
+
+
+def test_rho_interval_is_where_the_blocks_rho_enters_are_inside(dm, monkeypatch):
+    """_rho_interval's ends against the cones: just inside the interval every block ρ's variable enters is
+    inside, just outside its lower end (the Schur complement of (55)) one is not."""
+    seen = []
+    real = fs._rho_interval
+
+    def spy(b, x0, j, plan):
+        out = real(b, x0, j, plan)
+        if out is not None and len(seen) < 4:
+            seen.append((b, np.array(x0), j, plan, out))
+        return out
+
+    monkeypatch.setattr(fs, "_rho_interval", spy)
+    _budget_run(dm, 0.0, 3)
+    assert seen
+    for b, x0, j, plan, (lo, hi) in seen:
+        rows, Ar, _, _ = plan
+
+        def inside(v):
+            x = x0.copy()
+            x[j] = v
+            s = b[rows] - Ar @ x
+            blocks = [(kind, k) for kind, k, lo_, hi_ in _blocks_of(plan)]
+            return all(fs._block_inside(s[a:c], kind, k) for (kind, k), (a, c) in zip(blocks, _spans(plan)))
+
+        width = (hi - lo) if np.isfinite(hi) else 1.0 + abs(lo)
+        assert inside(lo + 0.5 * width if np.isfinite(hi) else lo + 0.1 * width)
+        assert not inside(lo - 1e-6 * (1.0 + abs(lo)))
+        if np.isfinite(hi):
+            assert not inside(hi + 1e-6 * (1.0 + abs(hi)))
+
+
+def _blocks_of(plan):
+    """The cone blocks of a _rho_plan in row order: ("l", 1) per non-negative row, ("s", k) per PSD block."""
+    rows, _, (pos, _), psd = plan
+    marks = sorted([(int(p), ("l", 1)) for p in pos] + [(base, ("s", k)) for base, k, _, _, _ in psd])
+    return [(kind, k, None, None) for _, (kind, k) in marks]
+
+
+def _spans(plan):
+    rows, _, (pos, _), psd = plan
+    marks = sorted([(int(p), 1) for p in pos] + [(base, k * (k + 1) // 2) for base, k, _, _, _ in psd])
+    return [(a, a + d) for a, d in marks]
+
+
+def test_the_feasible_start_is_used_only_under_a_deadline(dm):
+    ctrl = RCMHHC(dm, rho_f=RHO_F)  # no deadline: the usual warm start, and no interior point is sought
+    ctrl.reset(XS[0])
+    for x in XS[:3]:
+        ctrl.step(x)
+    assert not any("feasible start" in h.message for h in ctrl.history)
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0, feasible_start=False)
+    ctrl.reset(XS[0])
+    for x in XS[:3]:
+        ctrl.step(x)
+    assert not any("feasible start" in h.message for h in ctrl.history)
+
+
+@pytest.mark.parametrize("bad", [1, 0, "yes", None, 1.0])
+def test_bad_feasible_start_is_named(dm, bad):
+    with pytest.raises(ParameterError, match="feasible_start"):
+        RCMHHC(dm, rho_f=RHO_F, feasible_start=bad)
 
 
 def test_the_margin_is_used_only_under_a_deadline_and_from_a_warm_start(dm):

@@ -184,7 +184,7 @@ def test_warm_and_cold_controllers_agree(dm):
 
 
 def test_deadline_too_short_gives_the_recorded_fallback(dm):
-    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1e-7)
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1e-7, feasible_start=False)
     ctrl.reset(np.zeros(8))
     for x in (np.zeros(8), X1):
         K, rec = ctrl.step(x)
@@ -193,14 +193,30 @@ def test_deadline_too_short_gives_the_recorded_fallback(dm):
         assert np.isnan(rec.gap)
 
 
+def test_deadline_too_short_from_a_feasible_start_applies_only_verified_points(dm):
+    """With feasible_start (the default) even a solve given no time returns a feasible point, its start:
+    applied if verified (truncated, recorded as such), else the fallback; never an unverified gain."""
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1e-7)
+    ctrl.reset(np.zeros(8))
+    for x in (np.zeros(8), X1):
+        K, rec = ctrl.step(x)
+        assert rec.verified and rec.certified and np.all(np.isfinite(K))
+        assert rec.fallback != rec.truncated  # one or the other: no solve finished
+        if rec.truncated:
+            assert "feasible start (theta=" in rec.message and np.isfinite(rec.gap)
+        else:
+            assert "deadline" in rec.message and np.isnan(rec.gap)
+
+
 def test_generous_deadline_gives_the_exact_answer(dm):
     """Also after a step at σ > 0, where a deadline tries σ_fb before σ = 0 (the same answers). With the
-    deadline's margin off: the margin (on by default) changes the problem a deadline solves, see
+    deadline's margin and feasible start off: the margin (on by default) changes the problem a deadline
+    solves, and the feasible start the path to its optimum (K is not unique where the objective is flat), see
     test_generous_deadline_with_its_margin_gives_a_nearby_verified_answer."""
     xs = [np.zeros(8), X1, X1 * 0.9, X_SIGMA, X_SIGMA * 0.98, X_SIGMA * 0.96]
     out, order = {}, {}
     for dl in (None, 30.0):
-        ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=dl, deadline_margin=0.0)
+        ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=dl, deadline_margin=0.0, feasible_start=False)
         ctrl.reset(xs[0])
         tried, attempt = [], ctrl._attempt
 
@@ -222,7 +238,8 @@ def test_generous_deadline_gives_the_exact_answer(dm):
 
 
 def test_generous_deadline_with_its_margin_gives_a_nearby_verified_answer(dm):
-    """Under a deadline the warm solves hold the cones 3e-7 inside (RCMHHC's default deadline_margin): every
+    """Under a deadline the warm solves hold the cones 3e-7 inside (RCMHHC's default deadline_margin) and start
+    primal feasible (its default feasible_start): every
     step is solved and verified, σ > 0 at the same steps (σ_fb, read off the previous answer, moves with it),
     with λ at or above the answer without a deadline, by less than 1 % (0.4 % measured; 1.5 % at a margin of
     1e-6)."""
@@ -237,6 +254,7 @@ def test_generous_deadline_with_its_margin_gives_a_nearby_verified_answer(dm):
         assert (ra.sigma > 0) == (rb.sigma > 0) and abs(rb.sigma - ra.sigma) <= 1e-2 * max(ra.sigma, 1.0)
         assert ra.lam * (1 - 1e-8) <= rb.lam <= ra.lam * (1 + 1e-2), (ra.lam, rb.lam)
     assert any("held 3e-07 inside" in h.message for h in ctrl.history)
+    assert any("feasible start (theta=" in h.message for h in ctrl.history)  # and they start primal feasible
 
 
 def test_a_truncated_answer_is_verified_applied_and_recorded(dm, monkeypatch):

@@ -11,7 +11,7 @@ import numpy as np
 
 from .. import lmi
 from .._validate import flag
-from ..errors import SolverError, StateError
+from ..errors import ParameterError, SolverError, StateError
 from ..lmi.warm import SolvePhases
 from .deadline import DEADLINE_MARGIN, MIN_SOLVE_FRACTION, SEED_STEPS, SIGMA0_SHARE, _Reserve
 from .protocol import (_accepted_parts, _check_dmodel, _check_weight, _fallback_sigma, _frozen,
@@ -79,6 +79,13 @@ class RCMHHC:
         problem as formulated.
         In [0, :data:`~fjms.controllers.deadline.DEADLINE_MARGIN_MAX`). Without a deadline it is
         not used.
+    feasible_start : bool
+        Under a deadline (backend ``"ipm"``, warm start), start each warm solve primal feasible and
+        inside the cones: the kept point blended with an interior point of the problem that the
+        untimed warm-up of :meth:`reset` finds once (per set of the conic data's A). Every iterate
+        is then a feasible point, so one cut short by the deadline passes verification far more
+        often (the record's message says "feasible start"); a full solve takes a few iterations more.
+        Where no blend is inside the cones, the usual warm start. Without a deadline it is not used.
 
     Attributes
     ----------
@@ -109,6 +116,7 @@ class RCMHHC:
         warm_start: bool = True,
         deadline: float | None = None,
         deadline_margin: float = DEADLINE_MARGIN,
+        feasible_start: bool = True,
     ) -> None:
         self.dmodel = _check_dmodel(dmodel)
         dims = lmi.model_dims(self.dmodel)  # the sizes the LMI layer reads off the matrices (cached)
@@ -117,6 +125,10 @@ class RCMHHC:
         self.warm_start = flag("warm_start", warm_start)
         self.deadline = check_deadline(deadline)
         self.deadline_margin = check_deadline_margin(deadline_margin)
+        if not isinstance(feasible_start, (bool, np.bool_)):
+            raise ParameterError(f"feasible_start must be True or False, got {feasible_start!r}")
+        self.feasible_start = bool(feasible_start)
+        self._seed_interior = False
         self.chi1, self.chi2 = lmi.check_weights(chi1, chi2)
         self.constraint_mode = lmi._check_choice("constraint_mode", constraint_mode, lmi.CONSTRAINT_MODES)
         self.form = lmi._check_choice("form", form, lmi.FORMS)
@@ -220,6 +232,7 @@ class RCMHHC:
         deadline, self.deadline = self.deadline, None
         last: float | None = None
         self._seeding = True
+        self._seed_interior = deadline is not None and self.feasible_start
         try:
             for _ in range(SEED_STEPS):
                 self.step(x0)
@@ -313,6 +326,7 @@ class RCMHHC:
             else:
                 w = self._warm
             w.set_time_limit(None)  # a deadline set for an earlier run (run_realtime) is over
+            w.interior = self._seeding and self._seed_interior  # the warm-up finds the interior points
             return w
         left = self.deadline - (time.perf_counter() - t_start) - self.deadline_reserve
         limit = share * left
@@ -323,6 +337,7 @@ class RCMHHC:
         w = self._warm if self.warm_start else lmi.WarmState()
         w.set_time_limit(limit)
         w.margin = self.deadline_margin
+        w.interior = self.feasible_start
         return w
 
     @property
@@ -498,8 +513,9 @@ class RCMHHC:
         self._coords, self._coords_N = None, N
         self.prev = {"K": _frozen(K), "N": _frozen(N), "lam": sol.lam, "min_eig": ver.min_eig,
                      "solver": sol.solver}
-        # an answer of a problem held inside its cones (deadline_margin) says so in the step's record too
-        held = [part for part in sol.message.split("; ") if part.startswith("cones held ")]
+        # an answer of a problem held inside its cones (deadline_margin), or solved from a feasible
+        # start (feasible_start), says so in the step's record too
+        held = [part for part in sol.message.split("; ") if part.startswith(("cones held ", "feasible start "))]
         rec = StepRecord(
             backend=self.backend,
             lam=sol.lam,
@@ -518,7 +534,7 @@ class RCMHHC:
             solves=solves,
             retries=retries,
             infeasible=infeasible,
-            message="; ".join(msgs + held[:1]),
+            message="; ".join(msgs + held[:2]),
             ck=float("nan") if ck is None else float(ck),
             gap=float(sol.gap),
             truncated=sol.truncated,

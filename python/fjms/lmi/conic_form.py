@@ -415,6 +415,29 @@ class CompiledSDP:
             out[name] = v
         return out
 
+    def scalar_column(self, name: str) -> int | None:
+        """The conic variable that the scalar decision variable ``name`` is a copy of.
+
+        Parameters
+        ----------
+        name : str
+            A key of the HinfSDP's ``vars`` (e.g. ``"rho"``, ρ_k of (55)).
+
+        Returns
+        -------
+        int or None
+            j with ``value(name) = x[j]`` (cvxpy's primal map, :meth:`primal_values`); None where
+            ``name`` is no scalar variable or the map could not be built exactly.
+        """
+        if self._primal is None:
+            self._primal = self._primal_map()
+        if self._primal is False:
+            return None
+        for key, _, T in self._primal:
+            if key == name and T.ndim == 1 and T.sum() == 1.0:
+                return int(np.argmax(T))
+        return None
+
     def _primal_map(self) -> list | bool:
         import cvxpy as cp
         from types import SimpleNamespace

@@ -101,6 +101,11 @@ class WarmState:
         ``s`` the start point's slack), so that an iterate cut short by the limit can pass
         :func:`fjms.lmi.verify`; set by the controller (0: the problem as formulated). Ignored
         without a time limit or a start point.
+    interior : bool
+        Backend ``"ipm"``: under :attr:`time_limit`, start a warm solve primal feasible, inside the
+        cones, where a kept interior point of the problem allows (so that an iterate cut short is a
+        feasible point); without a time limit, find and keep that interior point (one extra solve per
+        set of A's values). Set by the controller (RCMHHC's ``feasible_start``, in its warm-up).
     budget_set_at, solve_started, solve_ended : float
         ``time.perf_counter()`` when the time limit was last set, and when the backend's last solve
         under it began and returned (NaN before any): what the controller needs to learn how much
@@ -115,6 +120,7 @@ class WarmState:
     time_limit: float | None = None
     max_iter: int = WARM_MAX_ITER
     margin: float = 0.0
+    interior: bool = False
     budget_set_at: float = math.nan
     solve_started: float = math.nan
     solve_ended: float = math.nan

@@ -23,7 +23,11 @@ not handle) → ``"unknown"``, which the controller retries with its ``retry_sol
 Under a deadline, a warm-started solve is given ``b`` with its cone constraints held
 ``warm.margin`` inside their boundary (:func:`_tightened`; the controller's ``deadline_margin``),
 so that an iterate cut short can pass the verification of the problem as formulated; the record's
-message says so. Certificates are checked, and answers verified, on the untightened data.
+message says so. Certificates are checked, and answers verified, on the untightened data. Where the
+controller asks for it (``warm.interior``, RCMHHC's ``feasible_start``), such a solve also starts primal
+feasible, inside the cones (:mod:`fjms.lmi.backends.feasible_start`), from the kept point blended with an
+interior point of the constraints that do not change with x(k) (found once per set of A's values in the
+controller's untimed warm-up), so that every iterate, and the one cut short, is a feasible point.
 
 ``solver="clarabel"`` (the controllers' default primary request) selects the interior-point
 solver, recorded as ``"ipm"``; ``solver="cvxopt"`` goes to the reference backend unchanged.
@@ -46,6 +50,7 @@ from ..conic_form import CompiledSDP, ConicData, compiled
 from ..formulation import HinfSDP
 from ..warm import WarmState
 from . import cvxpy as _reference
+from . import feasible_start as _feasible
 from .base import RawSolution, raw_outcome
 
 __all__ = ["NAME", "IPM_SETTINGS", "IPM_STEP_SETTINGS", "solve"]
@@ -240,6 +245,17 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
     if start is not None and warm.time_limit is not None and warm.margin > 0.0:
         b = _tightened(cd.b, cones, start.s, warm.margin)
         notes.append(f"cones held {warm.margin:g} inside (deadline)")
+    if warm is not None and warm.interior:
+        interior = _feasible.interior_point(comp, cd, cones, compute=warm.time_limit is None)
+        if start is not None and warm.time_limit is not None and interior is not None:
+            t_fs = time.perf_counter()
+            blend = float(opts.get("warm_blend", conic.DEFAULT_SETTINGS["warm_blend"]))
+            feasible = _feasible.feasible_start(cd, b, cones, start, interior, blend)
+            if feasible is not None:
+                start = feasible[0]
+                notes.append(f"feasible start (theta={feasible[1]:g})")
+            # the time it took is the solve's: the solver gets what is left of the limit
+            opts = {**opts, "time_limit": max(opts["time_limit"] - (time.perf_counter() - t_fs), 1e-6)}
     if start is not None:
         wopts = {**opts, "max_iter": min(int(opts.get("max_iter", conic.DEFAULT_SETTINGS["max_iter"])), warm.max_iter)}
         sol = ws.solve_data(cd.q, cd.A_data, b, warm_start=start, **wopts)

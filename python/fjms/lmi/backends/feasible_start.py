@@ -1,0 +1,262 @@
+"""The strictly feasible warm start of backend ``"ipm"`` under a deadline (issue 15): a start with
+``A x0 + s0 = b`` exactly and ``s0`` inside the cones, so that every iterate of the homogeneous method,
+and the one a deadline cuts short, is a feasible point of the per-step problem (59), not only a near one.
+
+Owns the interior point of the constraints that do not change with x(k) (:func:`interior_point`, one
+cold solve per set of A's values, in the controller's untimed warm-up), the interval that (55), (56)
+and (60) leave ρ's variable (:func:`_rho_interval`) and the start itself (:func:`feasible_start`).
+Knows the conic data and the compiled problem's primal map (:meth:`fjms.lmi.CompiledSDP.scalar_column`),
+nothing of the controller. Measured: ``python3 benches/warm_bench.py --quick --budget 2,3,4,6`` (fallbacks
+with and without it, in one process); tested in ``tests/test_deadline.py``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any
+
+import numpy as np
+
+from ... import conic
+from ..conic_form import CompiledSDP, ConicData
+
+__all__ = ["FEASIBLE_START_THETAS", "FEASIBLE_START_MIN_MARGIN", "interior_point", "feasible_start"]
+
+#: Key of the kept interior point in :attr:`fjms.lmi.CompiledSDP.workspace`.
+_KEY = "ipm:interior"
+
+#: Weights θ tried, in this order, for the strictly feasible start ``(1 − θ)·x_prev + θ·x_c`` of a
+#: warm solve under a deadline (:func:`feasible_start`). On the paper scenario's per-step problems
+#: θ = 0.02 gave a start inside every cone by about 1e-6 relative wherever x_prev was feasible to
+#: rounding; the larger weights serve the steps where it is not.
+FEASIBLE_START_THETAS = (0.02, 0.1, 0.3)
+
+#: A start counts as inside the cones if every PSD block minus this times its Frobenius norm
+#: times I has a Cholesky factor and every non-negative row is positive.
+FEASIBLE_START_MIN_MARGIN = 1e-9
+
+
+def _unit(cones: list[tuple[str, int]], m: int) -> np.ndarray:
+    """The cones' unit point e (1 on the non-negative rows and on the PSD blocks' diagonals), (m,)."""
+    e = np.zeros(m)
+    for kind, k, lo, hi in _blocks(cones):
+        if kind == "l":
+            e[lo:hi] = 1.0
+        else:
+            j = np.arange(k)
+            e[lo + j * (j + 1) // 2 + j] = 1.0  # svec: diagonal entry j at j(j+1)/2 + j
+    return e
+
+
+@functools.lru_cache(maxsize=16)
+def _smat_map(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """For :func:`_smat`: the svec index of every entry of a row-major k×k matrix and its factor
+    (1 on the diagonal, 1/√2 off it; read-only)."""
+    idx = np.zeros((k, k), dtype=np.intp)
+    r, c = np.tril_indices(k)  # svec order: the column-wise upper triangle = numpy's row-wise lower
+    idx[r, c] = np.arange(r.size)
+    idx[c, r] = np.arange(r.size)
+    scale = np.full((k, k), 1.0 / np.sqrt(2.0))
+    np.fill_diagonal(scale, 1.0)
+    idx, scale = idx.ravel(), scale.ravel()
+    idx.setflags(write=False)
+    scale.setflags(write=False)
+    return idx, scale
+
+
+def _smat(v: np.ndarray, k: int) -> np.ndarray:
+    """The symmetric k×k matrix of svec ``v`` (off-diagonals stored × √2), a new array."""
+    idx, scale = _smat_map(k)
+    return (v[idx] * scale).reshape(k, k)
+
+
+@functools.cache
+def _lapack() -> tuple:
+    """LAPACK's dpotrf and dpotrs (scipy), imported on first use."""
+    from scipy.linalg.lapack import dpotrf, dpotrs
+
+    return dpotrf, dpotrs
+
+
+def _block_inside(v: np.ndarray, kind: str, k: int) -> bool:
+    """One cone block's slack ``v`` is inside by :data:`FEASIBLE_START_MIN_MARGIN` (LAPACK's
+    Cholesky directly: numpy's wrapper costs 14 µs a call, a third of this whole check)."""
+    if kind == "l":
+        return bool(np.all(v > 0.0))
+    dpotrf, _ = _lapack()
+    S = _smat(v, k)
+    S.flat[::k + 1] -= FEASIBLE_START_MIN_MARGIN * math.sqrt(float(v @ v))
+    return dpotrf(S, lower=1, clean=0, overwrite_a=1)[1] == 0
+
+
+def _blocks(cones: list[tuple[str, int]]) -> list[tuple[str, int, int, int]]:
+    """``(kind, k, first row, end row)`` of every cone block."""
+    out, off = [], 0
+    for kind, k in cones:
+        d = k if kind == "l" else k * (k + 1) // 2
+        out.append((kind, k, off, off + d))
+        off += d
+    return out
+
+
+def _inside(s: np.ndarray, cones: list[tuple[str, int]]) -> bool:
+    """``s`` lies inside every cone (:func:`_block_inside`)."""
+    return bool(np.all(np.isfinite(s))) and all(_block_inside(s[lo:hi], kind, k) for kind, k, lo, hi in _blocks(cones))
+
+
+def interior_point(comp: CompiledSDP, cd: ConicData, cones: list[tuple[str, int]], compute: bool) -> tuple | None:
+    """``(x_c, j, plan)`` for :func:`feasible_start`: ``j`` the conic variable of ρ_k (the variable of (55),
+    (56) and (60), the constraints that change with x(k)), ``x_c`` a point with ``b − A x_c`` deep
+    inside every cone block that ρ_k does not enter, i.e. (53) and (54), which do not change with
+    x(k): found once per set of A's values (one read-only matrix per set, as backend ``"ipm"`` keeps its
+    Gram factor), where ``compute``, by one cold solve of ``max t  s.t.  A' x + t e + s = b', s ∈ K', t ≤ 1`` on those
+    blocks' rows without ρ's column (``e`` = :func:`_unit`; about 25 iterations, so only outside a
+    deadline: the controller's untimed warm-up); ``plan`` :func:`_rho_plan`'s. None where there is
+    no such ρ or plan, the solve fails or ``t <= 0``. A block that ρ does not enter but that changes
+    with x(k) (the paper form's (56) LMI) is held to the state of the warm-up: whether ``x_c`` is inside
+    it later is for :func:`feasible_start`'s check to say, at every step."""
+    import scipy.sparse as sp
+
+    kept = comp.workspace.get(_KEY)
+    A = cd.A
+    if kept is not None and kept[0] is A and not A.data.flags.writeable:
+        return kept[1]
+    if not compute:
+        return None
+    out = None
+    j = comp.scalar_column("rho")
+    if j is not None:
+        m, n = A.shape
+        touched = set(A.indices[A.indptr[j]:A.indptr[j + 1]].tolist())
+        keep_rows, keep_cones = [], []
+        for kind, k, lo, hi in _blocks(cones):
+            if not touched.intersection(range(lo, hi)):
+                keep_rows.extend(range(lo, hi))
+                keep_cones.append((kind, k))
+        cols = [c for c in range(n) if c != j]
+        Ak = A[keep_rows][:, cols].tocsc()
+        e = _unit(keep_cones, len(keep_rows))
+        Aa = sp.vstack([sp.hstack([Ak, sp.csc_matrix(e.reshape(-1, 1))]),
+                        sp.csc_matrix(([1.0], ([0], [n - 1])), shape=(1, n))]).tocsc()
+        Aa.sort_indices()
+        qa = np.zeros(n)
+        qa[-1] = -1.0
+        if keep_cones and np.all(np.diff(Ak.indptr) > 0):  # every variable left is constrained
+            sol = conic.solve(qa, Aa, np.concatenate([cd.b[keep_rows], [1.0]]), keep_cones + [("l", 1)])
+            if sol.status in ("optimal", "almost_optimal") and np.all(np.isfinite(sol.x)) and sol.x[-1] > 0.0:
+                plan = _rho_plan(A, cones, j)
+                if plan is not None:
+                    x = np.zeros(n)
+                    x[cols] = sol.x[:-1]
+                    x.setflags(write=False)
+                    out = (x, j, plan)
+    comp.workspace[_KEY] = (A, out)
+    return out
+
+
+def _rho_plan(A: Any, cones: list[tuple[str, int]], j: int) -> tuple | None:
+    """Where column j (ρ's variable) enters the constraints, for :func:`_rho_interval`: ``(rows,
+    dense rows of A, non-negative (positions, coefficients), PSD blocks [(first, k, p, −coefficient,
+    positions)])``, positions relative to ``rows`` (the rows of every block j enters); None where a
+    PSD block is entered otherwise than by one diagonal entry (p, p) with a negative coefficient
+    (the slack growing with x[j])."""
+    rows_j = A.indices[A.indptr[j]:A.indptr[j + 1]]
+    vals_j = A.data[A.indptr[j]:A.indptr[j + 1]]
+    rows: list[int] = []
+    nonneg_pos: list[int] = []
+    nonneg_coef: list[float] = []
+    psd = []
+    for kind, k, r0, r1 in _blocks(cones):
+        sel = (rows_j >= r0) & (rows_j < r1)
+        if not np.any(sel):
+            continue
+        base = len(rows)
+        rows.extend(range(r0, r1))
+        rr, aa = rows_j[sel], vals_j[sel]
+        if kind == "l":
+            nonneg_pos.extend((rr - r0 + base).tolist())
+            nonneg_coef.extend(aa.tolist())
+            continue
+        q = int(rr[0]) - r0
+        p = next((i for i in range(k) if i * (i + 1) // 2 + i == q), None)  # svec place of (p, p)
+        if len(rr) != 1 or not aa[0] < 0.0 or p is None:
+            return None
+        psd.append((base, k, p, -float(aa[0]), np.array([i for i in range(k) if i != p], dtype=np.intp)))
+    r = np.array(rows, dtype=np.intp)
+    return r, A[r].toarray(), (np.array(nonneg_pos, dtype=np.intp), np.array(nonneg_coef)), psd
+
+
+def _rho_interval(b: np.ndarray, x0: np.ndarray, j: int, plan: tuple) -> tuple[float, float] | None:
+    """The open interval of ``x[j]`` (ρ's variable, all else as in ``x0``) where every block that
+    column j enters is inside its cone (:func:`_rho_plan`); None where it is empty.
+
+    A PSD block entered at its diagonal entry (p, p) with coefficient −d (d > 0) is inside exactly
+    when the rest of the block is and x[j] exceeds the value that makes the Schur complement of the
+    rest zero; a non-negative row ``s_r = b_r − a x[j] − …`` bounds x[j] on one side."""
+    dpotrf, dpotrs = _lapack()
+    rows, Ar, (pos, coef), psd = plan
+    x = np.array(x0, dtype=float)
+    x[j] = 0.0
+    s0 = b[rows] - Ar @ x  # the slack of these rows with x[j] = 0: s = s0 − A[:, j]·x[j]
+    with np.errstate(divide="ignore"):
+        bound = s0[pos] / coef
+    up, down = bound[coef > 0.0], bound[coef < 0.0]
+    hi = float(up.min()) if up.size else np.inf
+    lo = float(down.max()) if down.size else -np.inf
+    for base, k, p, d, rest in psd:
+        S = _smat(s0[base:base + k * (k + 1) // 2], k)
+        c, info = dpotrf(S[np.ix_(rest, rest)], lower=1, clean=0, overwrite_a=1)
+        if info != 0:
+            return None
+        w, info = dpotrs(c, S[rest, p], lower=1)
+        if info != 0:
+            return None
+        lo = max(lo, (float(S[rest, p] @ w) - S[p, p]) / d)
+    if not lo < hi:
+        return None
+    return lo, hi
+
+
+def _inside_interval(lo: float, hi: float, current: float) -> float:
+    """A point well inside the open interval (lo, hi): its middle where both ends are finite, else 10 %
+    of the finite end's magnitude (at least 1e-6) inside it; ``current`` where neither end is finite."""
+    if np.isfinite(lo) and np.isfinite(hi):
+        return 0.5 * (lo + hi)
+    if np.isfinite(lo):
+        return lo + max(0.1 * abs(lo), 1e-6)
+    if np.isfinite(hi):
+        return hi - max(0.1 * abs(hi), 1e-6)
+    return current
+
+
+def feasible_start(cd: ConicData, b: np.ndarray, cones: list[tuple[str, int]], start: conic.WarmPoint,
+                    interior: tuple, blend: float) -> tuple[conic.WarmPoint, float] | None:
+    """A warm start that is primal feasible for ``A x + s = b`` with ``s`` inside the cones, and the θ
+    it took; None where no weight of :data:`FEASIBLE_START_THETAS` gives one.
+
+    ``x0 = (1 − θ)·x_prev + θ·x_c`` (``x_prev`` the kept point's ``x/τ``, ``(x_c, j, plan)`` from
+    :func:`interior_point`) with ρ's variable ``x0[j]`` moved well inside :func:`_rho_interval`
+    (:func:`_inside_interval`),
+    ``s0 = b − A x0``, τ = 1; ``z`` and κ are the kept point's. From such a start every iterate of
+    the homogeneous method has ``A x + s = b τ`` to rounding (the Newton steps keep a zero primal
+    residual zero), so an iterate cut short by the deadline is a feasible point of the problem, not
+    only a near one. The solver blends a start with its unit point by ``blend``
+    (:class:`fjms.conic.WarmPoint`); the point handed over is the one whose blend is ``(x0, s0)``."""
+    if not (start.tau > 0.0 and np.isfinite(start.tau)):
+        return None
+    x_c, j, plan = interior
+    x_prev = np.asarray(start.x) / start.tau
+    for theta in FEASIBLE_START_THETAS:
+        x0 = (1.0 - theta) * x_prev + theta * x_c
+        span = _rho_interval(b, x0, j, plan)
+        if span is None:
+            continue
+        x0[j] = _inside_interval(*span, x0[j])
+        s0 = b - cd.A @ x0
+        if not _inside(s0, cones):
+            continue
+        e = _unit(cones, b.shape[0])
+        return conic.WarmPoint(x=x0 / blend, s=(s0 - (1.0 - blend) * e) / blend, z=np.asarray(start.z),
+                               tau=1.0, kappa=start.kappa), theta
+    return None
