@@ -115,6 +115,10 @@ def test_cli_options_parse_and_bad_deadline_exits_2(capsys):
     assert p.parse_args(base).deadline_margin is None
     assert cli_campaign.cmd_campaign(p.parse_args(base + ["--deadline-margin", "1e-7"])) == 2  # needs --deadline
     assert "--deadline-margin applies only with --deadline" in capsys.readouterr().err
+    assert p.parse_args(base).feasible_start is True
+    assert p.parse_args(base + ["--deadline", "0.008", "--no-feasible-start"]).feasible_start is False
+    assert cli_campaign.cmd_campaign(p.parse_args(base + ["--no-feasible-start"])) == 2  # needs --deadline
+    assert "--no-feasible-start applies only with --deadline" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------ campaign.json and resume
@@ -131,8 +135,8 @@ def test_campaign_json_records_backend_warm_start_deadline_and_resume_refuses_ot
     args = meta["arguments"]
     assert (args["backend"], args["warm_start"], args["deadline"]) == ("ipm", False, 0.5)
     assert meta["controller_options"] == {"backend": "ipm", "warm_start": False, "deadline": 0.5,
-                                          "deadline_margin": 3e-7, "reproducible": False}
-    assert args["deadline_margin"] == 3e-7
+                                          "deadline_margin": 3e-7, "feasible_start": True, "reproducible": False}
+    assert args["deadline_margin"] == 3e-7 and args["feasible_start"] is True
     assert (_linear(out, warm_start=False, deadline=0.5).n_skipped) == 4  # the same options resume
     with pytest.raises(ParameterError, match="warm_start: stored False vs given True"):
         _linear(out, warm_start=True, deadline=0.5)
@@ -145,6 +149,7 @@ def test_campaign_json_records_backend_warm_start_deadline_and_resume_refuses_ot
     meta = json.loads((out2 / "campaign.json").read_text())
     assert meta["controller_options"]["reproducible"] is True and meta["arguments"]["deadline"] is None
     assert meta["controller_options"]["deadline_margin"] is None and "deadline_margin" not in meta["arguments"]
+    assert meta["controller_options"]["feasible_start"] is None and "feasible_start" not in meta["arguments"]
 
 
 def test_deadline_margin_is_recorded_checked_and_reaches_the_controller(tmp_path):
@@ -175,6 +180,38 @@ def test_deadline_margin_is_recorded_checked_and_reaches_the_controller(tmp_path
     path.write_text(json.dumps(meta))
     assert campaign.run(out, 4, 3, deadline_margin=0.0, **kw).n_skipped == 4
     with pytest.raises(ParameterError, match="deadline_margin: stored 0.0 vs given 3e-07"):
+        campaign.run(out, 4, 3, **kw)
+
+
+def test_feasible_start_is_recorded_checked_and_reaches_the_controller(tmp_path):
+    """RCMHHC's feasible_start as a campaign argument: default the controller's, a non-bool is refused naming it,
+    it reaches the controller, it is part of a deadline campaign's identity, and a campaign.json with a deadline
+    from before it existed means False (the usual warm start, as it ran)."""
+    import inspect
+
+    assert CampaignConfig.feasible_start is inspect.signature(controllers.RCMHHC).parameters["feasible_start"].default
+    for bad in (1, "yes", None):
+        with pytest.raises(ParameterError, match="feasible_start"):
+            CampaignConfig(n=2, seed=0, controller="rcmhhc", deadline=0.5, feasible_start=bad)
+    cfg = CampaignConfig(n=2, seed=0, controller="rcmhhc", deadline=0.25, feasible_start=False)
+    ev = MovingHorizonEvaluator(cfg)
+    prepared = ev.prepare(None)
+    ctrl = _moving_horizon_controller(cfg, prepared["scenario"], campaign._params(prepared["params"]))
+    assert (ctrl.deadline, ctrl.feasible_start) == (0.25, False)
+    out = tmp_path / "f"
+    cfg = CampaignConfig(n=4, seed=3, controller="rcmhhc")
+    kw = dict(controller="rcmhhc", deadline=0.5, workers=1, evaluator=LinearTestEvaluator(cfg, steps=20, batch_size=2))
+    campaign.run(out, 4, 3, feasible_start=False, **kw)
+    assert json.loads((out / "campaign.json").read_text())["arguments"]["feasible_start"] is False
+    assert campaign.run(out, 4, 3, feasible_start=False, **kw).n_skipped == 4
+    with pytest.raises(ParameterError, match="feasible_start: stored False vs given True"):
+        campaign.run(out, 4, 3, **kw)
+    path = out / "campaign.json"
+    meta = json.loads(path.read_text())
+    del meta["arguments"]["feasible_start"]  # written before the option existed: the usual warm start
+    path.write_text(json.dumps(meta))
+    assert campaign.run(out, 4, 3, feasible_start=False, **kw).n_skipped == 4
+    with pytest.raises(ParameterError, match="feasible_start: stored False vs given True"):
         campaign.run(out, 4, 3, **kw)
 
 

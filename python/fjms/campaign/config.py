@@ -127,6 +127,10 @@ class CampaignConfig:
         With a deadline: how far (relative) RCMHHC's warm solves hold the cones inside their boundary
         (``RCMHHC(deadline_margin=...)``, default 3e-7 = :data:`fjms.controllers.deadline.DEADLINE_MARGIN`),
         in [0, 1e-3).  Recorded only with a deadline (without one it is not used).
+    feasible_start : bool
+        With a deadline: RCMHHC's warm solves start primal feasible (``RCMHHC(feasible_start=...)``,
+        default True), so that a solve cut short is a feasible point.  Recorded only with a deadline; a
+        stored campaign with a deadline from before it existed resumes with False, as it was run.
     system : dict or None
         None (default): a campaign over the manipulator.  Else the record
         :func:`fjms.campaign.lft_plan.system_spec` of a discrete LFT system: the cases are
@@ -164,6 +168,7 @@ class CampaignConfig:
     # = fjms.controllers.deadline.DEADLINE_MARGIN (its bound: DEADLINE_MARGIN_MAX of this module), spelled
     # out so that this module does not import the controllers (tests/test_campaign_mh.py checks they agree)
     deadline_margin: float = 3e-7
+    feasible_start: bool = True
     system: Mapping[str, Any] | None = None
     delta_switch: int = 0
     rho_f: float | None = None
@@ -222,6 +227,8 @@ class CampaignConfig:
         deadline_margin = nonneg_scalar("deadline_margin", self.deadline_margin)
         if not deadline_margin < DEADLINE_MARGIN_MAX:
             raise ParameterError(f"deadline_margin must be < {DEADLINE_MARGIN_MAX:g}, got {self.deadline_margin!r}")
+        if not isinstance(self.feasible_start, (bool, np.bool_)):
+            raise ParameterError(f"feasible_start must be a bool, got {self.feasible_start!r}")
         if self.scenario is not None and not isinstance(self.scenario, Mapping):
             raise ParameterError(f"scenario must be a dict (Scenario.to_dict()) or None, got {self.scenario!r}")
         object.__setattr__(self, "n", n)
@@ -234,6 +241,7 @@ class CampaignConfig:
         object.__setattr__(self, "warm_start", bool(self.warm_start))
         object.__setattr__(self, "deadline", deadline)
         object.__setattr__(self, "deadline_margin", deadline_margin)
+        object.__setattr__(self, "feasible_start", bool(self.feasible_start))
 
     def _check_lft(self) -> None:
         """The arguments of a campaign over an LFT system (or their absence for the manipulator's)."""
@@ -295,6 +303,7 @@ class CampaignConfig:
         d["scenario"] = None if self.scenario is None else dict(self.scenario)
         if self.deadline is None:
             del d["deadline_margin"]  # not used without a deadline: campaigns from before it resume
+            del d["feasible_start"]
         if self.system is None:
             for k in ("system", "delta_switch", "rho_f", "chi1", "chi2"):
                 del d[k]

@@ -217,7 +217,7 @@ def _moving_horizon_controller(config: CampaignConfig, base: Any, params: Any) -
         return held[1]
     ctrl = closed_loop.build_controller(
         "rcmhhc", base, params=params, W=config.W, backend=config.backend, warm_start=config.warm_start,
-        deadline=config.deadline, deadline_margin=config.deadline_margin,
+        deadline=config.deadline, deadline_margin=config.deadline_margin, feasible_start=config.feasible_start,
     )
     _CONTROLLER_CACHE.held = (key, ctrl)
     return ctrl

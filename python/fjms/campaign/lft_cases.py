@@ -153,7 +153,7 @@ class LFTEvaluator:
         c = self.config
         ctrl = RCMHHC(system_from_spec(c.system), rho_f=c.rho_f, chi1=c.chi1, chi2=c.chi2,
                       constraint_mode=c.constraint_mode, backend=c.backend, warm_start=c.warm_start,
-                      deadline=c.deadline, deadline_margin=c.deadline_margin)
+                      deadline=c.deadline, deadline_margin=c.deadline_margin, feasible_start=c.feasible_start)
         _CONTROLLERS.held = (key, ctrl)
         return ctrl
 

@@ -97,8 +97,10 @@ def _stored_arguments(meta: Any) -> dict[str, Any]:
         return {}
     out = {**_ABSENT_ARGUMENTS.get(old.get("controller"), {}), **old}
     if out.get("deadline") is not None:
-        # a campaign with a deadline from before deadline_margin existed solved the problem as formulated
+        # a campaign with a deadline from before deadline_margin existed solved the problem as formulated,
+        # and one from before feasible_start existed started its warm solves as usual
         out.setdefault("deadline_margin", 0.0)
+        out.setdefault("feasible_start", False)
     return out
 
 
@@ -129,6 +131,7 @@ def _check_meta(out: Path, config: CampaignConfig) -> None:
         "controller_options": {"backend": config.backend, "warm_start": config.warm_start,
                                "deadline": config.deadline,
                                "deadline_margin": None if config.deadline is None else config.deadline_margin,
+                               "feasible_start": None if config.deadline is None else config.feasible_start,
                                "reproducible": config.deadline is None},
         "versions": _versions(),
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
@@ -156,6 +159,7 @@ def run(
     warm_start: bool = True,
     deadline: float | None = None,
     deadline_margin: float = CampaignConfig.deadline_margin,
+    feasible_start: bool = CampaignConfig.feasible_start,
     system: Any = None,
     delta_switch: int = 0,
     rho_f: float | None = None,
@@ -208,6 +212,8 @@ def run(
         RCMHHC per-step wall-time budget [s]; None (default) keeps the rows reproducible; recorded.
     deadline_margin : float
         With a deadline: RCMHHC's ``deadline_margin`` (default 3e-7, see :class:`CampaignConfig`); recorded.
+    feasible_start : bool
+        With a deadline: RCMHHC's ``feasible_start`` (default True, see :class:`CampaignConfig`); recorded.
     system : fjms.lft.DiscreteLFTSystem, path to a TOML file, or None
         None (default): the manipulator.  Else every case is the linear closed loop
         :func:`fjms.closed_loop.run_lft` of this system (a TOML file is read by
@@ -287,6 +293,7 @@ def run(
         warm_start=warm_start,
         deadline=deadline,
         deadline_margin=deadline_margin,
+        feasible_start=feasible_start,
         system=spec,
         delta_switch=delta_switch,
         rho_f=rho_f,

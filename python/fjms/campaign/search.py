@@ -243,7 +243,8 @@ def _guarantee(
     sc = _case_scenario(base, case, config.W)
     ctrl = closed_loop.build_controller(controller, sc, params=params, W=config.W,
                                         **({"backend": config.backend, "warm_start": config.warm_start,
-                                            "deadline": config.deadline, "deadline_margin": config.deadline_margin}
+                                            "deadline": config.deadline, "deadline_margin": config.deadline_margin,
+                                            "feasible_start": config.feasible_start}
                                            if controller == "rcmhhc" else {}))
     res = closed_loop.run(ctrl, sc, params=params, W=config.W)
     w = sc.disturbance_sequence()

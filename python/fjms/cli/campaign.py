@@ -146,6 +146,9 @@ def register(subparsers: Any) -> None:
                    help="with --deadline: how far (relative) RCMHHC's warm solves hold the cones inside their "
                         "boundary so that a step cut short can pass verification, in [0, 1e-3) (default 3e-7; "
                         "0: the problem as formulated)")
+    p.add_argument("--no-feasible-start", dest="feasible_start", action="store_false",
+                   help="with --deadline: RCMHHC's warm solves start as usual, not primal feasible (default: primal "
+                        "feasible, so that a step cut short is a feasible point)")
     p.add_argument("--workers", type=_int_at_least("--workers", 1), default=None, metavar="W",
                    help="local worker processes (default: number of cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -233,6 +236,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     """Handler of ``fjms campaign``."""
     from .. import campaign
 
+    if not args.feasible_start and args.deadline is None:
+        _err("campaign", "--no-feasible-start applies only with --deadline (without one every step runs to tolerance)")
+        return EXIT_USAGE
     if args.deadline_margin is not None and args.deadline is None:
         _err("campaign", "--deadline-margin applies only with --deadline (without one every step runs to tolerance)")
         return EXIT_USAGE
@@ -245,6 +251,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             disturbance_scale=args.disturbance_scale, random_phase=args.random_phase, x0_scale=args.x0_scale,
             backend=args.backend, warm_start=args.warm_start, deadline=args.deadline,
             **({} if args.deadline_margin is None else {"deadline_margin": args.deadline_margin}),
+            feasible_start=args.feasible_start,
             workers=args.workers,
             scheduler=args.scheduler, connect_timeout=args.connect_timeout, progress=bar,
             **_lft_arguments(args),

@@ -46,7 +46,8 @@ t0 + k*Ts, a controller without a deadline (RCMHHC's default) gets 0.8*Ts per st
 than Ts is a deadline miss (the previous gain is applied at that sample). The table and summary.json then report
 the misses, the truncated and fallback steps and the worst compute time. Without --realtime the loops run as
 fast as they can (deadline_misses 0, realtime false). --deadline-margin M (with --realtime) sets RCMHHC's
-deadline_margin (fjms.controllers.DEADLINE_MARGIN, 3e-7, by default; 0 solves the problem as formulated).
+deadline_margin (fjms.controllers.DEADLINE_MARGIN, 3e-7, by default; 0 solves the problem as formulated), and
+--no-feasible-start (with --realtime) starts RCMHHC's warm solves as usual instead of primal feasible.
 
 The scenario defaults are the paper's (150 samples, Ts = 0.01 s, x(0) = 0, disturbance channel "link_rate",
 rho_f = 10, chi1 = 0.1, chi2 = 1). The paper gives neither the disturbance input matrix B_omega nor x(0); see
@@ -88,6 +89,8 @@ def register(subparsers: Any) -> None:
                    help="with --realtime: how far (relative) RCMHHC's warm solves hold the cones inside their "
                         "boundary so that a step cut short by the deadline can pass verification, in [0, 1e-3) "
                         "(default 3e-7; 0: the problem as formulated)")
+    p.add_argument("--no-feasible-start", dest="feasible_start", action="store_false",
+                   help="with --realtime: RCMHHC's warm solves start as usual, not primal feasible (see above)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
     p.set_defaults(handler=_cmd_paper)
 
@@ -164,6 +167,9 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     if args.backend not in lmi.BACKENDS:
         _err(f"--backend must be one of {', '.join(lmi.BACKENDS)}, got {args.backend!r}")
         return EXIT_USAGE
+    if not args.feasible_start and not args.realtime:
+        _err("--no-feasible-start applies only with --realtime (without it every step runs to tolerance)")
+        return EXIT_USAGE
     if args.deadline_margin is not None:
         from ..controllers.protocol import check_deadline_margin
 
@@ -203,7 +209,11 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         try:
             # Building validates the scenario against the model (e.g. a Ts whose ZOH overflows): a bad
             # scenario (exit 2), not a failed run. No SDP is solved here.
-            kw = {} if name != "rcmhhc" or args.deadline_margin is None else {"deadline_margin": args.deadline_margin}
+            kw = {}
+            if name == "rcmhhc":
+                kw["feasible_start"] = args.feasible_start
+                if args.deadline_margin is not None:
+                    kw["deadline_margin"] = args.deadline_margin
             controller = build_controller(name, scenario, backend=args.backend, **kw)
         except FjmsError as e:
             _err(f"bad scenario for the {name.upper()} controller: {type(e).__name__}: {e}")
@@ -258,6 +268,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
                 "backend": args.backend,
                 "realtime": bool(args.realtime),
                 "deadline_margin": args.deadline_margin,
+                "feasible_start": bool(args.feasible_start),
             },
             "versions": _versions(),
             "runtime_s": time.perf_counter() - t0,
