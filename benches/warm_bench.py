@@ -1,13 +1,14 @@
 """Warm-started per-step SDP (issue 10): closed loops of RCMHHC cold, warm, and warm with a deadline, one process.
 
 The five runs of ``benches/sdp_bench.py`` (the paper scenario, 150 samples, and four seeded runs of 50
-from random x0) are run in closed loop (:func:`fjms.closed_loop.run`) four times each with backend
+from random x0) are run in closed loop (:func:`fjms.closed_loop.run`) five times each with backend
 ``"ipm"``:
 
 * ``cold``: ``warm_start=False`` (part 1's solve: every step from the cold start);
 * ``warm``: ``warm_start=True`` (the default), no deadline: every solve to the tolerances;
 * ``deadline``: ``warm_start=True, deadline=0.008`` (0.8·Ts), RCMHHC's default ``deadline_margin``;
-* ``deadline, margin 0``: the same with ``deadline_margin=0`` (the problem as formulated), right after it.
+* ``deadline, margin 0``: the same with ``deadline_margin=0`` (the problem as formulated), right after it;
+* ``deadline, no feasible start``: ``deadline`` with ``feasible_start=False`` (the usual warm start).
 
 Each ``RCMHHC.step`` is timed (CPU time of this process, one core, and wall time); ``reset`` is not (it
 compiles the problems, solves RCHC's gain and, warm, seeds the start points at x0). Reported per
@@ -21,9 +22,11 @@ timed run only shows the machine's noise): each step's solves together get at mo
 a solve that reaches its share returns its last iterate as the Rust solver does at its time limit
 (status ``max_time``, the iterate as the next step's start), and a solve called with none left gets
 none (a solver error, as under a real deadline, where the controller tries no further solve).
-The controller's own deadline is 1 s, so the clock never binds. Each N runs with RCMHHC's
-``deadline_margin`` 0 and at its default (:data:`fjms.controllers.deadline.DEADLINE_MARGIN`), or at the
-values of ``--margins``: the measurement behind that default.
+The controller's own deadline is 1 s, so the clock never binds; ``reset``'s untimed warm-up runs
+without the budget. Each N runs with RCMHHC's ``deadline_margin`` 0 and at its default
+(:data:`fjms.controllers.deadline.DEADLINE_MARGIN`), or at the values of ``--margins``: the
+measurement behind that default; and each of those with ``feasible_start`` on (the default) and off,
+or as ``--feasible-start`` says: the measurement behind that default.
 
 ``--blend`` runs the warm closed loops again for several values of the solver's ``warm_blend``
 setting and reports the solver iterations in all (the measurement behind its default,
@@ -31,11 +34,12 @@ setting and reports the solver iterations in all (the measurement behind its def
 
 Usage::
 
-    python3 benches/warm_bench.py               # the four variants on all five runs
+    python3 benches/warm_bench.py               # the five variants on all five runs
     python3 benches/warm_bench.py --quick       # the paper run only
     python3 benches/warm_bench.py --blend 0.5,0.7,0.8,0.9,0.99
     python3 benches/warm_bench.py --quick --budget 4,6
     python3 benches/warm_bench.py --quick --budget 4 --margins 0,1e-7,3e-7,1e-6
+    python3 benches/warm_bench.py --quick --budget 3,4,6 --margins 3e-7 --feasible-start 1,0
 """
 
 from __future__ import annotations
@@ -47,6 +51,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402
+import itertools  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -61,7 +66,8 @@ from fjms.controllers.deadline import DEADLINE_MARGIN  # noqa: E402
 
 VARIANTS = {"cold": {"warm_start": False}, "warm": {"warm_start": True},
             "deadline": {"warm_start": True, "deadline": 0.008},
-            "deadline, margin 0": {"warm_start": True, "deadline": 0.008, "deadline_margin": 0.0}}
+            "deadline, margin 0": {"warm_start": True, "deadline": 0.008, "deadline_margin": 0.0},
+            "deadline, no feasible start": {"warm_start": True, "deadline": 0.008, "feasible_start": False}}
 
 
 class _Timed:
@@ -166,27 +172,40 @@ class _IterationBudget:
         conic.ConicSolver.solve_data = self.orig
 
 
-def budget_runs(ns: list[int], margins: list[float]) -> None:
-    """The paper scenario under a deadline of N solver iterations a step, for each deadline_margin."""
+def budget_runs(ns: list[int], margins: list[float], starts: list[bool]) -> None:
+    """The paper scenario under a deadline of N solver iterations a step, for each deadline_margin and
+    feasible_start."""
     scen = scenarios()["paper"]
-    for n in ns:
-        for margin in margins:
-            with _IterationBudget(n) as budget:
-                ctrl = controller(scen, "ipm", warm_start=True, deadline=1.0, deadline_margin=margin)
-                real_step = ctrl.step
+    for n, margin, feasible in itertools.product(ns, margins, starts):
+        with _IterationBudget(n) as budget:
+            ctrl = controller(scen, "ipm", warm_start=True, deadline=1.0, deadline_margin=margin,
+                              feasible_start=feasible)
+            real_step = ctrl.step
 
-                def step(x, _real=real_step, _b=budget):
-                    _b.new_step()
-                    return _real(x)
+            def step(x, _real=real_step, _b=budget):
+                _b.new_step()
+                return _real(x)
 
-                ctrl.step = step
-                res = closed_loop.run(ctrl, scen)
-            recs = res.records
-            peaks = np.nanmax(np.abs(res.zinf), axis=0)
-            print(f"  budget {n} iterations a step, deadline_margin {margin:g}: fallback {sum(r.fallback for r in recs)}"
-                  f" of {len(recs)}, truncated (verified, applied) {sum(r.truncated for r in recs)},"
-                  f" almost_optimal {sum(r.status == 'almost_optimal' for r in recs)}, solves {len(ctrl.history)};"
-                  f" peaks |u1|/u1max {peaks[0]:.4f}, |u2|/u2max {peaks[1]:.4f}", flush=True)
+            real_reset = ctrl.reset
+
+            def reset(x0, _real=real_reset, _b=budget, _n=n):
+                # reset's warm-up is untimed: no budget there (it also finds feasible_start's interior points)
+                _b.n = 10**6
+                try:
+                    _real(x0)
+                finally:
+                    _b.n = _n
+
+            ctrl.step = step
+            ctrl.reset = reset
+            res = closed_loop.run(ctrl, scen)
+        recs = res.records
+        peaks = np.nanmax(np.abs(res.zinf), axis=0)
+        print(f"  budget {n} iterations a step, deadline_margin {margin:g}, feasible_start {feasible}:"
+              f" fallback {sum(r.fallback for r in recs)}"
+              f" of {len(recs)}, truncated (verified, applied) {sum(r.truncated for r in recs)},"
+              f" almost_optimal {sum(r.status == 'almost_optimal' for r in recs)}, solves {len(ctrl.history)};"
+              f" peaks |u1|/u1max {peaks[0]:.4f}, |u2|/u2max {peaks[1]:.4f}", flush=True)
 
 
 def main() -> None:
@@ -196,6 +215,8 @@ def main() -> None:
     ap.add_argument("--budget", default="", help="comma-separated iteration budgets a step (paper run; see the notes)")
     ap.add_argument("--margins", default=f"0,{DEADLINE_MARGIN:g}",
                     help="comma-separated deadline_margin values of the --budget runs (default: 0 and RCMHHC's default)")
+    ap.add_argument("--feasible-start", default="1,0",
+                    help="comma-separated RCMHHC feasible_start values (1/0) of the --budget runs (default: on, then off)")
     args = ap.parse_args()
     names = ["paper"] if args.quick else list(scenarios())
     print(f"load {os.getloadavg()[0]:.2f} (2 cores); runs {names}; timing = whole RCMHHC.step (CPU of this process)")
@@ -203,7 +224,8 @@ def main() -> None:
         blend_sweep([float(v) for v in args.blend.split(",")], names)
         return
     if args.budget:
-        budget_runs([int(v) for v in args.budget.split(",")], [float(v) for v in args.margins.split(",")])
+        budget_runs([int(v) for v in args.budget.split(",")], [float(v) for v in args.margins.split(",")],
+                    [v.strip() not in ("0", "false", "False") for v in args.feasible_start.split(",")])
         return
     results = {k: run_variant(v, names) for k, v in VARIANTS.items()}
     for k in VARIANTS:
