@@ -245,6 +245,7 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
     if start is not None and warm.time_limit is not None and warm.margin > 0.0:
         b = _tightened(cd.b, cones, start.s, warm.margin)
         notes.append(f"cones held {warm.margin:g} inside (deadline)")
+    started_feasible = False
     if warm is not None and warm.interior:
         interior = _feasible.interior_point(comp, cd, cones, compute=warm.time_limit is None)
         if start is not None and warm.time_limit is not None and interior is not None:
@@ -252,7 +253,7 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
             blend = float(opts.get("warm_blend", conic.DEFAULT_SETTINGS["warm_blend"]))
             feasible = _feasible.feasible_start(cd, b, cones, start, interior, blend)
             if feasible is not None:
-                start = feasible[0]
+                start, started_feasible = feasible[0], True
                 notes.append(f"feasible start (theta={feasible[1]:g})")
             # the time it took is the solve's: the solver gets what is left of the limit
             opts = {**opts, "time_limit": max(opts["time_limit"] - (time.perf_counter() - t_fs), 1e-6)}
@@ -293,8 +294,9 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
         return RawSolution(status, sol.status, NAME, None, iters, dt, chk.describe(), warm=was_warm)
     if sol.status == "max_time" and warm is not None and warm.time_limit is not None:
         # the deadline: the last iterate, for the caller to verify (it is not an optimum); the next
-        # step's solve goes on from it
-        if sol.snapshot is not None and warm.stage_coords is not None:
+        # step's solve goes on from it, except where feasible starts are asked for and this one was
+        # not: its iterate is no feasible point, and the last kept one (feasible) blends better
+        if sol.snapshot is not None and warm.stage_coords is not None and (started_feasible or not warm.interior):
             warm.keep_point(sdp, warm.stage_coords, sol.snapshot)
         _, values, message = _values(comp, sdp, sol, iters, detail)
         status = "truncated" if values is not None else "unknown"
