@@ -384,6 +384,31 @@ def test_a_feasible_start_makes_cut_short_iterates_feasible_points(dm, monkeypat
                     assert np.linalg.eigvalsh(fs._smat(v, size))[0] >= -1e-12 * np.linalg.norm(v), k
 
 
+def test_a_cut_short_solve_that_did_not_start_feasible_keeps_the_last_point(dm, monkeypatch):
+    """Where feasible starts are asked for, an iterate cut short from the usual warm start (no blend was
+    inside the cones) is not kept as the next start: it lies outside (53)-(54), so the next blend would be
+    too. The point kept before it stays; with feasible_start=False the cut-short iterate is kept, as ever."""
+    budget_cls = _warm_bench()._IterationBudget
+    for feasible in (True, False):
+        ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0, feasible_start=feasible)
+        ctrl.reset(XS[0])
+        with budget_cls(4) as budget:
+            for x in XS[:2]:
+                budget.new_step()
+                ctrl.step(x)
+            monkeypatch.setattr(fs, "feasible_start", lambda *a: None)  # no blend inside the cones
+            before = {k: v[1] for k, v in ctrl._warm.points.items()}
+            budget.new_step()
+            n0 = len(ctrl.history)
+            ctrl.step(XS[2])
+            monkeypatch.undo()
+        cut = [h for h in ctrl.history[n0:] if h.raw_status == "max_time"]
+        assert cut, "no solve was cut short"
+        after = {k: v[1] for k, v in ctrl._warm.points.items()}
+        same = all(after.get(k) is v for k, v in before.items())
+        assert same is feasible, feasible
+
+
 def test_rho_interval_is_where_the_blocks_rho_enters_are_inside(dm, monkeypatch):
     """_rho_interval's ends against the cones: just inside the interval every block ρ's variable enters is
     inside, just outside its lower end (the Schur complement of (55)) one is not."""
