@@ -203,7 +203,8 @@ def budget_runs(ns: list[int], margins: list[float], starts: list[bool]) -> None
         peaks = np.nanmax(np.abs(res.zinf), axis=0)
         print(f"  budget {n} iterations a step, deadline_margin {margin:g}, feasible_start {feasible}:"
               f" fallback {sum(r.fallback for r in recs)}"
-              f" of {len(recs)}, truncated (verified, applied) {sum(r.truncated for r in recs)},"
+              f" of {len(recs)}, truncated (verified, applied) {sum(r.truncated for r in recs)}"
+              f" (gap median {np.median([r.gap for r in recs if r.truncated] or [np.nan]):.1e}),"
               f" almost_optimal {sum(r.status == 'almost_optimal' for r in recs)}, solves {len(ctrl.history)};"
               f" peaks |u1|/u1max {peaks[0]:.4f}, |u2|/u2max {peaks[1]:.4f}", flush=True)
 

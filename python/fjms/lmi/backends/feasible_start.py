@@ -21,16 +21,26 @@ import numpy as np
 from ... import conic
 from ..conic_form import CompiledSDP, ConicData
 
-__all__ = ["FEASIBLE_START_THETAS", "FEASIBLE_START_MIN_MARGIN", "interior_point", "feasible_start"]
+__all__ = ["FEASIBLE_START_THETAS", "FEASIBLE_START_RHO_FRACTION", "FEASIBLE_START_MIN_MARGIN", "interior_point",
+           "feasible_start"]
 
 #: Key of the kept interior point in :attr:`fjms.lmi.CompiledSDP.workspace`.
 _KEY = "ipm:interior"
 
 #: Weights θ tried, in this order, for the strictly feasible start ``(1 − θ)·x_prev + θ·x_c`` of a
-#: warm solve under a deadline (:func:`feasible_start`). On the paper scenario's per-step problems
-#: θ = 0.02 gave a start inside every cone by about 1e-6 relative wherever x_prev was feasible to
-#: rounding; the larger weights serve the steps where it is not.
-FEASIBLE_START_THETAS = (0.02, 0.1, 0.3)
+#: warm solve under a deadline (:func:`feasible_start`); the larger weights serve the steps where
+#: x_prev is not feasible to rounding. The first is the measured best of 0.001, 0.005, 0.02, 0.1,
+#: 0.3, 0.5 on the paper scenario under 4 and 6 iterations a step (``benches/warm_bench.py --quick
+#: --budget 4,6``): median gap of the cut-short answers 4.1e-4 / 4.5e-5 at 0.005, 1.8e-3 / 4.1e-4 at
+#: 0.02, 2.5e-3 / 5.2e-4 at 0.001 (a start too close to the boundary is badly centred), 9.5e-2 at
+#: 0.3 alone; 3 fallbacks of 150 at 0.005 and 0.02.
+FEASIBLE_START_THETAS = (0.005, 0.02, 0.1, 0.3)
+
+#: Where ρ's variable is put in its interval (lo, hi) when both ends are finite: ``lo + this·(hi − lo)``.
+#: ρ is minimised and (55) is active at the optimum, so the start is nearer the lower end; measured
+#: as :data:`FEASIBLE_START_THETAS` (θ first 0.005): median gap 1.1e-4 / 7.0e-6 at 4 / 6 iterations
+#: a step against 4.1e-4 / 4.5e-5 at the middle (0.5); 0.02 gave 6.2e-5 / 5.4e-5.
+FEASIBLE_START_RHO_FRACTION = 0.1
 
 #: A start counts as inside the cones if every PSD block minus this times its Frobenius norm
 #: times I has a Cholesky factor and every non-negative row is positive.
@@ -219,10 +229,11 @@ def _rho_interval(b: np.ndarray, x0: np.ndarray, j: int, plan: tuple) -> tuple[f
 
 
 def _inside_interval(lo: float, hi: float, current: float) -> float:
-    """A point well inside the open interval (lo, hi): its middle where both ends are finite, else 10 %
-    of the finite end's magnitude (at least 1e-6) inside it; ``current`` where neither end is finite."""
+    """A point inside the open interval (lo, hi): ``lo + FEASIBLE_START_RHO_FRACTION·(hi − lo)`` where
+    both ends are finite, else 10 % of the finite end's magnitude (at least 1e-6) inside it;
+    ``current`` where neither end is finite."""
     if np.isfinite(lo) and np.isfinite(hi):
-        return 0.5 * (lo + hi)
+        return lo + FEASIBLE_START_RHO_FRACTION * (hi - lo)
     if np.isfinite(lo):
         return lo + max(0.1 * abs(lo), 1e-6)
     if np.isfinite(hi):
