@@ -152,66 +152,47 @@ def test_campaign_json_records_backend_warm_start_deadline_and_resume_refuses_ot
     assert meta["controller_options"]["feasible_start"] is None and "feasible_start" not in meta["arguments"]
 
 
-def test_deadline_margin_is_recorded_checked_and_reaches_the_controller(tmp_path):
-    """RCMHHC's deadline_margin as a campaign argument: its default is the controller's, bad values are refused
-    naming it, it reaches the controller, it is part of a deadline campaign's identity (a resume with another
-    margin is refused), and a campaign.json with a deadline from before it existed means 0 (no margin)."""
-    assert CampaignConfig.deadline_margin == controllers.DEADLINE_MARGIN
+#: RCMHHC's deadline options as campaign arguments: (name, bad values, a value other than the default,
+#: what a campaign.json with a deadline from before the option existed means, how the stored value prints)
+_DEADLINE_OPTIONS = [
+    ("deadline_margin", (-1e-7, float("nan"), float("inf"), 1e-3, True, "3e-7", None), 1e-7, 0.0,
+     ("1e-07", "0.0", "3e-07")),
+    ("feasible_start", (1, "yes", None), False, False, ("False", "False", "True")),
+]
+
+
+@pytest.mark.parametrize("name, bad, other, before, shown", _DEADLINE_OPTIONS, ids=[o[0] for o in _DEADLINE_OPTIONS])
+def test_deadline_option_is_recorded_checked_and_reaches_the_controller(tmp_path, name, bad, other, before, shown):
+    """RCMHHC's deadline_margin and feasible_start as campaign arguments: the default is the controller's, bad
+    values are refused naming the option, a value reaches the controller, it is part of a deadline campaign's
+    identity (a resume with another value is refused), and a campaign.json with a deadline from before the
+    option existed means what that campaign ran with (no margin; the usual warm start)."""
+    import inspect
+
+    assert getattr(CampaignConfig, name) == inspect.signature(controllers.RCMHHC).parameters[name].default
     assert campaign.config.DEADLINE_MARGIN_MAX == controllers.DEADLINE_MARGIN_MAX
-    for bad in (-1e-7, float("nan"), float("inf"), 1e-3, True, "3e-7", None):
-        with pytest.raises(ParameterError, match="deadline_margin"):
-            CampaignConfig(n=2, seed=0, controller="rcmhhc", deadline=0.5, deadline_margin=bad)
-    cfg = CampaignConfig(n=2, seed=0, controller="rcmhhc", deadline=0.25, deadline_margin=0.0)
+    for v in bad:
+        with pytest.raises(ParameterError, match=name):
+            CampaignConfig(n=2, seed=0, controller="rcmhhc", deadline=0.5, **{name: v})
+    cfg = CampaignConfig(n=2, seed=0, controller="rcmhhc", deadline=0.25, **{name: before})
     ev = MovingHorizonEvaluator(cfg)
     prepared = ev.prepare(None)
     ctrl = _moving_horizon_controller(cfg, prepared["scenario"], campaign._params(prepared["params"]))
-    assert (ctrl.deadline, ctrl.deadline_margin) == (0.25, 0.0)
+    assert (ctrl.deadline, getattr(ctrl, name)) == (0.25, before)
     out = tmp_path / "m"
     cfg = CampaignConfig(n=4, seed=3, controller="rcmhhc")
     kw = dict(controller="rcmhhc", deadline=0.5, workers=1, evaluator=LinearTestEvaluator(cfg, steps=20, batch_size=2))
-    campaign.run(out, 4, 3, deadline_margin=1e-7, **kw)
-    assert json.loads((out / "campaign.json").read_text())["arguments"]["deadline_margin"] == 1e-7
-    assert campaign.run(out, 4, 3, deadline_margin=1e-7, **kw).n_skipped == 4
-    with pytest.raises(ParameterError, match="deadline_margin: stored 1e-07 vs given 3e-07"):
+    campaign.run(out, 4, 3, **{name: other}, **kw)
+    assert json.loads((out / "campaign.json").read_text())["arguments"][name] == other
+    assert campaign.run(out, 4, 3, **{name: other}, **kw).n_skipped == 4
+    with pytest.raises(ParameterError, match=f"{name}: stored {shown[0]} vs given {shown[2]}"):
         campaign.run(out, 4, 3, **kw)
     path = out / "campaign.json"
     meta = json.loads(path.read_text())
-    del meta["arguments"]["deadline_margin"]  # written before the option existed: ran without a margin
+    del meta["arguments"][name]  # written before the option existed
     path.write_text(json.dumps(meta))
-    assert campaign.run(out, 4, 3, deadline_margin=0.0, **kw).n_skipped == 4
-    with pytest.raises(ParameterError, match="deadline_margin: stored 0.0 vs given 3e-07"):
-        campaign.run(out, 4, 3, **kw)
-
-
-def test_feasible_start_is_recorded_checked_and_reaches_the_controller(tmp_path):
-    """RCMHHC's feasible_start as a campaign argument: default the controller's, a non-bool is refused naming it,
-    it reaches the controller, it is part of a deadline campaign's identity, and a campaign.json with a deadline
-    from before it existed means False (the usual warm start, as it ran)."""
-    import inspect
-
-    assert CampaignConfig.feasible_start is inspect.signature(controllers.RCMHHC).parameters["feasible_start"].default
-    for bad in (1, "yes", None):
-        with pytest.raises(ParameterError, match="feasible_start"):
-            CampaignConfig(n=2, seed=0, controller="rcmhhc", deadline=0.5, feasible_start=bad)
-    cfg = CampaignConfig(n=2, seed=0, controller="rcmhhc", deadline=0.25, feasible_start=False)
-    ev = MovingHorizonEvaluator(cfg)
-    prepared = ev.prepare(None)
-    ctrl = _moving_horizon_controller(cfg, prepared["scenario"], campaign._params(prepared["params"]))
-    assert (ctrl.deadline, ctrl.feasible_start) == (0.25, False)
-    out = tmp_path / "f"
-    cfg = CampaignConfig(n=4, seed=3, controller="rcmhhc")
-    kw = dict(controller="rcmhhc", deadline=0.5, workers=1, evaluator=LinearTestEvaluator(cfg, steps=20, batch_size=2))
-    campaign.run(out, 4, 3, feasible_start=False, **kw)
-    assert json.loads((out / "campaign.json").read_text())["arguments"]["feasible_start"] is False
-    assert campaign.run(out, 4, 3, feasible_start=False, **kw).n_skipped == 4
-    with pytest.raises(ParameterError, match="feasible_start: stored False vs given True"):
-        campaign.run(out, 4, 3, **kw)
-    path = out / "campaign.json"
-    meta = json.loads(path.read_text())
-    del meta["arguments"]["feasible_start"]  # written before the option existed: the usual warm start
-    path.write_text(json.dumps(meta))
-    assert campaign.run(out, 4, 3, feasible_start=False, **kw).n_skipped == 4
-    with pytest.raises(ParameterError, match="feasible_start: stored False vs given True"):
+    assert campaign.run(out, 4, 3, **{name: before}, **kw).n_skipped == 4
+    with pytest.raises(ParameterError, match=f"{name}: stored {shown[1]} vs given {shown[2]}"):
         campaign.run(out, 4, 3, **kw)
 
 
