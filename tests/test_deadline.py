@@ -385,9 +385,10 @@ def test_a_feasible_start_makes_cut_short_iterates_feasible_points(dm, monkeypat
 
 
 def test_a_cut_short_solve_that_did_not_start_feasible_keeps_the_last_point(dm, monkeypatch):
-    """Where feasible starts are asked for, an iterate cut short from the usual warm start (no blend was
-    inside the cones) is not kept as the next start: it lies outside (53)-(54), so the next blend would be
-    too. The point kept before it stays; with feasible_start=False the cut-short iterate is kept, as ever."""
+    """Where a feasible start could be made (an interior point is kept), an iterate cut short from the usual
+    warm start (no blend was inside the cones) is not kept as the next start: it lies outside (53)-(54), so
+    the next blend would be too. The point kept before it stays; with feasible_start=False the cut-short
+    iterate is kept, as ever."""
     budget_cls = _warm_bench()._IterationBudget
     for feasible in (True, False):
         ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0, feasible_start=feasible)

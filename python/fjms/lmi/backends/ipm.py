@@ -245,7 +245,7 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
     if start is not None and warm.time_limit is not None and warm.margin > 0.0:
         b = _tightened(cd.b, cones, start.s, warm.margin)
         notes.append(f"cones held {warm.margin:g} inside (deadline)")
-    started_feasible = False
+    started_feasible, interior = False, None
     if warm is not None and warm.interior:
         interior = _feasible.interior_point(comp, cd, cones, compute=warm.time_limit is None)
         if start is not None and warm.time_limit is not None and interior is not None:
@@ -294,9 +294,10 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
         return RawSolution(status, sol.status, NAME, None, iters, dt, chk.describe(), warm=was_warm)
     if sol.status == "max_time" and warm is not None and warm.time_limit is not None:
         # the deadline: the last iterate, for the caller to verify (it is not an optimum); the next
-        # step's solve goes on from it, except where feasible starts are asked for and this one was
-        # not: its iterate is no feasible point, and the last kept one (feasible) blends better
-        if sol.snapshot is not None and warm.stage_coords is not None and (started_feasible or not warm.interior):
+        # step's solve goes on from it, except where a feasible start could be made (an interior
+        # point is kept) and this one was not: its iterate is no feasible point, and the last kept
+        # one blends better (a cut-short iterate outside (53)-(54) made the next blend fail too)
+        if sol.snapshot is not None and warm.stage_coords is not None and (started_feasible or interior is None):
             warm.keep_point(sdp, warm.stage_coords, sol.snapshot)
         _, values, message = _values(comp, sdp, sol, iters, detail)
         status = "truncated" if values is not None else "unknown"
