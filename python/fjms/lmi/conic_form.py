@@ -426,8 +426,8 @@ class CompiledSDP:
         Returns
         -------
         int or None
-            j with ``value(name) = x[j]`` (cvxpy's primal map, :meth:`primal_values`); None where
-            ``name`` is no scalar variable or the map could not be built exactly.
+            The index j with ``value(name) = x[j]`` (cvxpy's primal map, :meth:`primal_values`); None
+            where ``name`` is no scalar variable or the map could not be built exactly.
         """
         if self._primal is None:
             self._primal = self._primal_map()
