@@ -5,14 +5,16 @@ The real-time loop: compute time against Ts, misses, truncated and fallback step
 :func:`fjms.run_realtime` runs the paper's scenario paced at Ts = 10 ms of *wall-clock* time: sample k is
 taken at t0 + k·Ts, and the moving-horizon controller gets a per-step ``deadline`` of 0.8·Ts. Inside the
 deadline RCMHHC either finishes its SDP (59), applies the last iterate if it passes the verification
-(``truncated``; so that it can pass, the warm solves hold the LMIs 3e-7 inside their boundary,
-``deadline_margin``), or applies the previous, certified gain (``fallback``). A step whose call takes longer
+(``truncated``), or applies the previous, certified gain (``fallback``). So that a cut-short iterate can pass,
+the warm solves start primal feasible (``feasible_start``: every iterate is then a feasible point) and hold the
+LMIs 3e-7 inside their boundary (``deadline_margin``). A step whose call takes longer
 than Ts is a *deadline miss*: its answer comes after the next sample was due, so the gain applied at that
 sample is the previous one.
 
 The numbers below depend on this machine and on its load when the site was built (printed first): on a
 2-core machine of about 2 GHz a warm solve of the per-step problem rarely finishes in 8 ms: the solver gets 1–5
-of the 7–10 iterations it needs, and the steps whose last iterate does not pass fall back.
+of the 7–10 iterations it needs, so most steps are truncated; the few that fall back are those whose last
+iterate does not pass (README "Speed": 3–7 of 150 on such a machine).
 """
 
 # %%
@@ -36,6 +38,7 @@ print(f"deadline per step: {1e3 * res.deadline:.1f} ms of Ts = {1e3 * scenario.T
 print(f"compute time median / p95 / max: {np.median(ms):.1f} / {np.percentile(ms, 95):.1f} / {ms.max():.1f} ms")
 print(f"deadline misses: {res.deadline_misses} of {res.steps_run}; truncated steps: {int(res.truncated.sum())}; "
       f"fallback steps: {int(fallback.sum())}")
+print("steps solved from a feasible start:", sum("feasible start" in r.message for r in res.records))
 print("constraints violated at:", {c: ks for c, ks in res.violations().items() if ks} or "none")
 
 # %%
