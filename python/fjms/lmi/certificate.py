@@ -45,21 +45,27 @@ class CertificateCheck:
 
 
 @functools.lru_cache(maxsize=64)
-def _triangle(k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _triangle(k: int) -> tuple[np.ndarray, np.ndarray]:
     """For Clarabel's triangle of order k (upper triangle column by column = numpy's lower triangle
-    row by row, transposed): the (row, col) of each entry in the upper triangle and its scale."""
+    row by row): the triangle index of every entry of a row-major k×k matrix and its scale (1 on
+    the diagonal, 1/√2 off it), read-only."""
     rows, cols = np.tril_indices(k)
-    scale = np.where(rows == cols, 1.0, 1.0 / np.sqrt(2.0))
-    return cols, rows, scale
+    idx = np.zeros((k, k), dtype=np.intp)
+    idx[rows, cols] = np.arange(rows.size)
+    idx[cols, rows] = np.arange(rows.size)
+    scale = np.full((k, k), 1.0 / np.sqrt(2.0))
+    np.fill_diagonal(scale, 1.0)
+    idx, scale = idx.ravel(), scale.ravel()
+    idx.setflags(write=False)
+    scale.setflags(write=False)
+    return idx, scale
 
 
 def _smat(v: np.ndarray, k: int) -> np.ndarray:
-    """Clarabel's triangle (upper triangle column by column, off-diagonals × √2) → symmetric k×k."""
-    i, j, scale = _triangle(k)
-    M = np.zeros((k, k))
-    M[i, j] = v * scale
-    M[j, i] = v * scale
-    return M
+    """Clarabel's triangle (upper triangle column by column, off-diagonals × √2) → symmetric k×k (a
+    new array; one gather, as the ipm backend's feasible start checks a start with it at every step)."""
+    idx, scale = _triangle(k)
+    return (v[idx] * scale).reshape(k, k)
 
 
 def _cone_sizes(cones: Sequence[Any]) -> list[tuple[str, int]]:

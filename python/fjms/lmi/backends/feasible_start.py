@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ... import conic
+from ..certificate import _smat
 from ..conic_form import CompiledSDP, ConicData
 
 __all__ = ["FEASIBLE_START_THETAS", "FEASIBLE_START_RHO_FRACTION", "FEASIBLE_START_MIN_MARGIN", "interior_point",
@@ -48,37 +49,22 @@ FEASIBLE_START_MIN_MARGIN = 1e-9
 
 
 def _unit(cones: list[tuple[str, int]], m: int) -> np.ndarray:
-    """The cones' unit point e (1 on the non-negative rows and on the PSD blocks' diagonals), (m,)."""
+    """The cones' unit point e (1 on the non-negative rows and on the PSD blocks' diagonals), (m,),
+    read-only and kept per cone list (it is needed at every feasible start)."""
+    return _unit_of(tuple(cones), m)
+
+
+@functools.lru_cache(maxsize=16)
+def _unit_of(cones: tuple[tuple[str, int], ...], m: int) -> np.ndarray:
     e = np.zeros(m)
-    for kind, k, lo, hi in _blocks(cones):
+    for kind, k, lo, hi in _blocks(list(cones)):
         if kind == "l":
             e[lo:hi] = 1.0
         else:
             j = np.arange(k)
             e[lo + j * (j + 1) // 2 + j] = 1.0  # svec: diagonal entry j at j(j+1)/2 + j
+    e.setflags(write=False)
     return e
-
-
-@functools.lru_cache(maxsize=16)
-def _smat_map(k: int) -> tuple[np.ndarray, np.ndarray]:
-    """For :func:`_smat`: the svec index of every entry of a row-major k×k matrix and its factor
-    (1 on the diagonal, 1/√2 off it; read-only)."""
-    idx = np.zeros((k, k), dtype=np.intp)
-    r, c = np.tril_indices(k)  # svec order: the column-wise upper triangle = numpy's row-wise lower
-    idx[r, c] = np.arange(r.size)
-    idx[c, r] = np.arange(r.size)
-    scale = np.full((k, k), 1.0 / np.sqrt(2.0))
-    np.fill_diagonal(scale, 1.0)
-    idx, scale = idx.ravel(), scale.ravel()
-    idx.setflags(write=False)
-    scale.setflags(write=False)
-    return idx, scale
-
-
-def _smat(v: np.ndarray, k: int) -> np.ndarray:
-    """The symmetric k×k matrix of svec ``v`` (off-diagonals stored × √2), a new array."""
-    idx, scale = _smat_map(k)
-    return (v[idx] * scale).reshape(k, k)
 
 
 @functools.cache
