@@ -24,7 +24,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from .._io import jsonable
-from .._validate import nonneg_scalar, optional_seconds
+from .._validate import flag, nonneg_scalar, optional_seconds
 from ..errors import ParameterError, ScenarioError, ShapeError
 from .lft_plan import DEFAULT_LFT_STEPS, LFT_DELTA_DESIGNS, LFTCase, draw_lft_case, system_from_spec
 
@@ -227,8 +227,7 @@ class CampaignConfig:
         deadline_margin = nonneg_scalar("deadline_margin", self.deadline_margin)
         if not deadline_margin < DEADLINE_MARGIN_MAX:
             raise ParameterError(f"deadline_margin must be < {DEADLINE_MARGIN_MAX:g}, got {self.deadline_margin!r}")
-        if not isinstance(self.feasible_start, (bool, np.bool_)):
-            raise ParameterError(f"feasible_start must be a bool, got {self.feasible_start!r}")
+        feasible_start = flag("feasible_start", self.feasible_start)
         if self.scenario is not None and not isinstance(self.scenario, Mapping):
             raise ParameterError(f"scenario must be a dict (Scenario.to_dict()) or None, got {self.scenario!r}")
         object.__setattr__(self, "n", n)
@@ -241,7 +240,7 @@ class CampaignConfig:
         object.__setattr__(self, "warm_start", bool(self.warm_start))
         object.__setattr__(self, "deadline", deadline)
         object.__setattr__(self, "deadline_margin", deadline_margin)
-        object.__setattr__(self, "feasible_start", bool(self.feasible_start))
+        object.__setattr__(self, "feasible_start", feasible_start)
 
     def _check_lft(self) -> None:
         """The arguments of a campaign over an LFT system (or their absence for the manipulator's)."""

@@ -11,7 +11,7 @@ import numpy as np
 
 from .. import lmi
 from .._validate import flag
-from ..errors import ParameterError, SolverError, StateError
+from ..errors import SolverError, StateError
 from ..lmi.warm import SolvePhases
 from .deadline import DEADLINE_MARGIN, MIN_SOLVE_FRACTION, SEED_STEPS, SIGMA0_SHARE, _Reserve
 from .protocol import (_accepted_parts, _check_dmodel, _check_weight, _fallback_sigma, _frozen,
@@ -125,9 +125,7 @@ class RCMHHC:
         self.warm_start = flag("warm_start", warm_start)
         self.deadline = check_deadline(deadline)
         self.deadline_margin = check_deadline_margin(deadline_margin)
-        if not isinstance(feasible_start, (bool, np.bool_)):
-            raise ParameterError(f"feasible_start must be True or False, got {feasible_start!r}")
-        self.feasible_start = bool(feasible_start)
+        self.feasible_start = flag("feasible_start", feasible_start)
         self._seed_interior = False
         self.chi1, self.chi2 = lmi.check_weights(chi1, chi2)
         self.constraint_mode = lmi._check_choice("constraint_mode", constraint_mode, lmi.CONSTRAINT_MODES)
