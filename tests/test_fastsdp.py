@@ -433,3 +433,19 @@ def test_primal_values_are_what_raw_outcome_reads_back(kind, with_56):
         assert got[k].dtype == want[k].dtype and got[k].shape == want[k].shape, k
         np.testing.assert_array_equal(got[k], want[k])
         assert not np.shares_memory(got[k], np.asarray(sdp.vars[k].value)), k
+
+
+def test_raw_outcome_returns_the_values_it_is_given():
+    """raw_outcome(..., values=v) hands back v itself for OPTIMAL (it does not read the variables again), None
+    with status "unknown" where one of them is not finite, and None for a status without values."""
+    import cvxpy as cp
+
+    sdp = lmi.get_sdp("rcmhhc", "reduced", True)
+    comp = lmi.compiled(sdp)
+    vals = comp.primal_values(np.random.default_rng(3).standard_normal(comp.n))
+    status, out, _ = lmi.raw_outcome(sdp, cp.OPTIMAL, "", values=vals)
+    assert status == "optimal" and out is vals
+    bad = dict(vals, rho=np.array(np.nan))
+    status, out, msg = lmi.raw_outcome(sdp, cp.OPTIMAL, "", values=bad)
+    assert status == "unknown" and out is None and "finite" in msg
+    assert lmi.raw_outcome(sdp, cp.INFEASIBLE, "m", values=vals) == ("infeasible", None, "m")

@@ -102,17 +102,17 @@ def raw_outcome(sdp: HinfSDP, raw: str, message: str,
         status = "infeasible"
     else:
         status = "unknown"
-    values = None
+    out = None
     if raw in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
         vals = values if values is not None else {
             k: (None if var.value is None else np.array(var.value, dtype=float)) for k, var in sdp.vars.items()
             if isinstance(var, cp.Variable)}
-        if all(val is not None and np.all(np.isfinite(val)) for val in vals.values()):
-            values = vals
+        if all(val is not None and np.isfinite(val).all() for val in vals.values()):
+            out = vals
         elif status == "optimal":
             status = "unknown"
             message = "solver reported optimal without finite values"
-    return status, values, message
+    return status, out, message
 
 
 #: The type of a backend: ``solve(sdp, solver, solver_opts) -> RawSolution``.
