@@ -4,6 +4,15 @@ use super::general::*;
 use super::symmetric::*;
 use nalgebra::DMatrix;
 
+/// Uniform numbers in [-1, 1) from a 64-bit linear congruential generator seeded with `seed`
+/// (Knuth's MMIX constants): the tests' own reproducible source, no dependency.
+fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
 #[test]
 fn min_eig_ratio_of_diagonal_and_rotated_matrices() {
     let m = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![3.0, -0.5, 2.0, 7.0]));
@@ -47,11 +56,7 @@ fn bisection(d: &[f64], e: &[f64], k: usize) -> f64 {
 
 #[test]
 fn min_eig_ratio_agrees_with_nalgebra_eigenvalues() {
-    let mut seed = 4242u64;
-    let mut rnd = || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    };
+    let mut rnd = uniform(4242);
     for n in 2..=26 {
         for scale in [1e-5, 1.0, 1e5] {
             let b = DMatrix::from_fn(n, n, |_, _| rnd() * scale);
@@ -76,11 +81,7 @@ fn min_eig_ratio_agrees_with_nalgebra_eigenvalues() {
 fn min_eig_ratios_are_min_eig_ratio_bit_for_bit() {
     // matrices of several orders in mixed order (pairs of one order are searched together, an odd
     // one alone), with the ones that need no search between them
-    let mut seed = 99u64;
-    let mut rnd = || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    };
+    let mut rnd = uniform(99);
     let mut ms = Vec::new();
     for i in 0..23 {
         let n = [9, 24, 9, 3, 9, 1, 24, 2][i % 8];
@@ -106,11 +107,7 @@ fn min_eig_ratios_are_min_eig_ratio_bit_for_bit() {
 
 #[test]
 fn trisection_agrees_with_bisection() {
-    let mut seed = 777u64;
-    let mut rnd = || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    };
+    let mut rnd = uniform(777);
     for n in 1..=30 {
         for scale in [1e-6, 1.0, 1e6] {
             let d: Vec<f64> = (0..n).map(|_| rnd() * scale).collect();
@@ -153,11 +150,7 @@ fn spectral_radius_of_rotations_and_bad_input() {
 
 #[test]
 fn spectral_radius_agrees_with_nalgebra_schur_on_many_matrices() {
-    let mut seed = 12345u64;
-    let mut rnd = || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    };
+    let mut rnd = uniform(12345);
     for n in 1..=12 {
         for scale in [1e-3, 1.0, 1e3] {
             let a = DMatrix::from_fn(n, n, |_, _| rnd() * scale);
