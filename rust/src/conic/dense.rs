@@ -135,36 +135,53 @@ pub fn cholesky(n: usize, a: &mut [f64]) -> bool {
     cholesky_regularized(n, a, 0.0, 0.0).is_some()
 }
 
+/// `Σ xᵢyᵢ` in four interleaved partial sums (lanes the compiler can vectorise; one serial
+/// chain of `v -= x·y` waits a full multiply-add latency per entry), then the tail.
+#[inline(always)]
+fn dot_lanes(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len().min(y.len());
+    let (xs, ys) = (&x[..n], &y[..n]);
+    let mut acc = [0.0f64; 4];
+    let (xc, yc) = (xs.chunks_exact(4), ys.chunks_exact(4));
+    let (xr, yr) = (xc.remainder(), yc.remainder());
+    for (a, b) in xc.zip(yc) {
+        for l in 0..4 {
+            acc[l] += a[l] * b[l];
+        }
+    }
+    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+    for (a, b) in xr.iter().zip(yr) {
+        s += a * b;
+    }
+    s
+}
+
 /// Cholesky with dynamic regularisation: a pivot `d ≤ eps` is replaced by `delta`.
 /// Returns the number of replaced pivots, or `None` if a pivot is not finite (or `≤ 0` with
 /// `delta == 0`).
 pub fn cholesky_regularized(n: usize, a: &mut [f64], eps: f64, delta: f64) -> Option<usize> {
     let mut bumped = 0;
     for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= a[j * n + k] * a[j * n + k];
-        }
+        let rj = &a[j * n..j * n + j];
+        let d = a[j * n + j] - dot_lanes(rj, rj);
         if !d.is_finite() {
             return None;
         }
-        if d <= eps {
+        let d = if d <= eps {
             if delta > 0.0 {
-                d = delta;
                 bumped += 1;
+                delta
             } else {
                 return None;
             }
-        }
+        } else {
+            d
+        };
         let ljj = d.sqrt();
         a[j * n + j] = ljj;
         let inv = 1.0 / ljj;
         for i in (j + 1)..n {
-            let mut v = a[i * n + j];
-            let (ri, rj) = (&a[i * n..i * n + j], &a[j * n..j * n + j]);
-            for (x, y) in ri.iter().zip(rj) {
-                v -= x * y;
-            }
+            let v = a[i * n + j] - dot_lanes(&a[i * n..i * n + j], &a[j * n..j * n + j]);
             a[i * n + j] = v * inv;
         }
         for k in (j + 1)..n {
@@ -257,11 +274,7 @@ pub fn cholesky_solve(n: usize, l: &[f64], x: &mut [f64]) {
     let (l, x) = (&l[..n * n], &mut x[..n]);
     for i in 0..n {
         let (head, tail) = x.split_at_mut(i);
-        let mut v = tail[0];
-        for (lik, xk) in l[i * n..i * n + i].iter().zip(head.iter()) {
-            v -= lik * xk;
-        }
-        tail[0] = v / l[i * n + i];
+        tail[0] = (tail[0] - dot_lanes(&l[i * n..i * n + i], head)) / l[i * n + i];
     }
     for i in (0..n).rev() {
         let (head, tail) = x.split_at_mut(i + 1);
