@@ -13,8 +13,9 @@ sample is the previous one.
 
 The numbers below depend on this machine and on its load when the site was built (printed first): on a
 2-core machine of about 2 GHz a warm solve of the per-step problem rarely finishes in 8 ms: the solver gets 1–5
-of the 7–10 iterations it needs, so most steps are truncated; the few that fall back are those whose last
-iterate does not pass (README "Speed": 3–7 of 150 on such a machine).
+of the 7–10 iterations it needs, so most steps are truncated (their ρ put at xᵀN⁻¹x, the least value (55)
+allows for the N found); the few that fall back are those whose last iterate does not pass (README "Speed":
+0–2 of 150 on such a machine).
 """
 
 # %%

@@ -435,6 +435,99 @@ def test_a_cut_short_solve_that_did_not_start_feasible_keeps_the_last_point(dm, 
         assert same is feasible, feasible
 
 
+# ------------------------------------------------------------------- ρ of a cut-short answer at xᵀN⁻¹x
+def _step_data(x, ck):
+    """The data dict solve_rcmhhc builds for (59) at σ = 0 (paper constraint mode, reduced form)."""
+    d = {"x": np.asarray(x, dtype=float), "rho_bound": RHO_F, "inv_rho54": 1.0 / RHO_F,
+         "chi1": 0.1, "chi2": 1.0}
+    if ck is not None:
+        d["ck"] = float(ck)
+    return d
+
+
+def _values(sol, rho):
+    return {"N": sol.N, "R": sol.R, "lam2": np.array(sol.lam2), "tc": sol.tc, "rho": np.array(rho)}
+
+
+def _verified(dm, vals, data):
+    return lmi.verify(dm, vals, kind="rcmhhc", form="reduced", with_56="ck" in data, data=data, rho_f=RHO_F)
+
+
+def test_least_rho_puts_rho_at_xNx_where_56_and_60_allow_it(dm):
+    """lsolve._least_rho: for the N of an answer, ρ = xᵀN⁻¹x·(1 + LEAST_RHO_REL) (xᵀN⁻¹x by numpy's inverse
+    here), whether the iterate's ρ was above it (a larger objective) or below it ((55) not met); unchanged
+    where c_k (56) or ρ_f(1+σ) (60) is below xᵀN⁻¹x, where N is not positive definite, or at that value."""
+    x = 0.1 * X1
+    sol = lmi.solve_rcmhhc(dm, x, rho_f=RHO_F, ck=1e3, backend="ipm")
+    assert sol.accepted
+    xNx = float(x @ np.linalg.inv(sol.N) @ x)
+    assert 1.5 * xNx < RHO_F  # (60) is not active: ρ may be moved both ways
+    data = _step_data(x, 1e3)
+    for rho, passes_before in ((1.5 * xNx, True), (xNx * (1.0 - 1e-3), False)):
+        vals = _values(sol, rho)
+        assert _verified(dm, vals, data).passed is passes_before
+        out, note = lsolve._least_rho(vals, data, form="reduced", with_56=True)
+        assert note is not None and "rho set to" in note
+        assert float(out["rho"]) == pytest.approx(xNx * (1.0 + lsolve.LEAST_RHO_REL), rel=1e-12)
+        assert float(vals["rho"]) == rho  # the given dict is not changed
+        assert _verified(dm, out, data).passed
+    vals = _values(sol, 1.5 * xNx)
+    below_60 = dict(_step_data(x, None), rho_bound=0.5 * xNx)
+    for tight in (_step_data(x, 0.5 * xNx), below_60):
+        out, note = lsolve._least_rho(vals, tight, form="reduced", with_56="ck" in tight)
+        assert note is None and out is vals
+    bad = dict(vals, N=-np.eye(8))
+    assert lsolve._least_rho(bad, data, form="reduced", with_56=True) == (bad, None)
+    done, _ = lsolve._least_rho(vals, data, form="reduced", with_56=True)
+    assert lsolve._least_rho(done, data, form="reduced", with_56=True) == (done, None)  # already there
+    # in the paper form (56) is [[c_k, xᵀ], [x, N]] ⪰ 0: c_k does not bound ρ
+    out, note = lsolve._least_rho(vals, _step_data(x, 0.5 * xNx), form="paper", with_56=True)
+    assert note is not None and float(out["rho"]) == pytest.approx(xNx, rel=1e-8)
+
+
+def test_at_x_zero_with_ck_zero_rho_becomes_zero_and_the_answer_passes(dm):
+    """x(k) = 0 and c_k = 0 (the paper run's k = 1): (55) and (56) force ρ = 0, the problem has no interior,
+    and an iterate with ρ > 0 fails (56) however close it is. With ρ = 0 exactly it passes."""
+    sol = lmi.solve_rcmhhc(dm, np.zeros(8), rho_f=RHO_F, backend="ipm")  # k = 0: no (56)
+    assert sol.accepted
+    data = _step_data(np.zeros(8), 0.0)
+    vals = _values(sol, 2e-5)
+    ver = _verified(dm, vals, data)
+    assert not ver.passed and any("(56)" in r for r in ver.reasons)
+    out, note = lsolve._least_rho(vals, data, form="reduced", with_56=True)
+    assert note is not None and float(out["rho"]) == 0.0
+    assert _verified(dm, out, data).passed
+
+
+def test_a_cut_short_step_at_x_zero_is_applied_not_a_fallback(dm, monkeypatch):
+    """RCMHHC under a deadline of 4 solver iterations a step (counted, not timed), from rest: x(0) = x(1) = 0.
+    At k = 1 the cut-short answer's ρ is put at 0 and the step is applied ("rho set to" in its record,
+    verified, truncated); with the iterate's own ρ it falls back. Every cut-short step gets ρ at xᵀN⁻¹x."""
+    xs = [np.zeros(8), np.zeros(8)] + XS[:4]
+    budget_cls = _warm_bench()._IterationBudget
+
+    def run():
+        ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0)
+        ctrl.reset(xs[0])
+        recs = []
+        with budget_cls(4) as budget:
+            for x in xs:
+                budget.new_step()
+                recs.append(ctrl.step(x)[1])
+        return recs
+
+    recs = run()
+    assert all(r.verified for r in recs)
+    assert not recs[1].fallback and recs[1].truncated and recs[1].rho == 0.0
+    assert "rho set to 0, the least (55) allows" in recs[1].message and "the iterate's" in recs[1].message
+    for r, x in zip(recs, xs):
+        if r.truncated:
+            assert "rho set to" in r.message
+    monkeypatch.setattr(lsolve, "_least_rho", lambda vals, data, **kw: (vals, None))
+    plain = run()
+    assert plain[1].fallback and all(r.verified for r in plain)
+
+
 def test_the_blend_places_rho_at_a_tenth_of_its_interval_and_is_inside_every_cone(dm, monkeypatch):
     """ConicSolver.feasible_blend (Rust) on the per-step problems of a run, against numpy: the point is
     the blend (1 − θ) x_prev + θ x_c but for ρ's variable, its slack is b − A x and inside every cone

@@ -18,8 +18,9 @@ RCMHHC failure policy (per sample k)
    solution is feasible in the paper's mode; omitted when <= 0 or at k = 0 where the growth starts
    from 0), values above ``sigma_max`` are not tried.
    With a ``deadline``, wherever σ_fb > 0 follows σ = 0, σ_fb is tried first (the previous answer
-   is feasible there) and then σ = 0 in the time left, whose verified answer replaces σ_fb's. An answer cut short by the
-   deadline is applied if it passes :func:`fjms.lmi.verify` (``truncated``); no time left → step 4.
+   is feasible there) and then σ = 0 in the time left, whose verified answer replaces σ_fb's. An
+   answer cut short by the deadline is applied if it passes :func:`fjms.lmi.verify` (``truncated``;
+   its ρ first put at xᵀN⁻¹x, the least value (55) allows); no time left → step 4.
    The first attempt of a step is always made, with at least :data:`MIN_SOLVE_FRACTION` of the
    deadline; the time kept back for the work around a solve is measured and bounded
    (:data:`RESERVE_CAP_FRACTION` and the constants after it). A warm-started solve under a

@@ -509,9 +509,11 @@ class RCMHHC:
         self._coords, self._coords_N = None, N
         self.prev = {"K": _frozen(K), "N": _frozen(N), "lam": sol.lam, "min_eig": ver.min_eig,
                      "solver": sol.solver}
-        # an answer of a problem held inside its cones (deadline_margin), or solved from a feasible
-        # start (feasible_start), says so in the step's record too
-        held = [part for part in sol.message.split("; ") if part.startswith(("cones held ", "feasible start "))]
+        # an answer of a problem held inside its cones (deadline_margin), solved from a feasible start
+        # (feasible_start) or with ρ put at its least value for N (a truncated one), says so in the
+        # step's record too
+        held = [part for part in sol.message.split("; ")
+                if part.startswith(("cones held ", "feasible start ", "rho set to "))]
         rec = StepRecord(
             backend=self.backend,
             lam=sol.lam,
@@ -530,7 +532,7 @@ class RCMHHC:
             solves=solves,
             retries=retries,
             infeasible=infeasible,
-            message="; ".join(msgs + held[:2]),
+            message="; ".join(msgs + held[:3]),
             ck=float("nan") if ck is None else float(ck),
             gap=float(sol.gap),
             truncated=sol.truncated,

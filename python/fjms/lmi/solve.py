@@ -12,7 +12,7 @@ import functools
 import inspect
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Mapping
 
 import numpy as np
@@ -204,6 +204,49 @@ def _scale_rho_data(d: dict[str, Any], s: float) -> None:
     d["chi1"] = float(d.get("chi1", 0.1)) * s
 
 
+#: A deadline-truncated answer of (59) gets ρ_k = xᵀN⁻¹x·(1 + this) (:func:`_least_rho`): (55) held this far
+#: (relative, in ρ) inside its boundary, far above the rounding of the check (1e-16) and far below its tolerance.
+LEAST_RHO_REL = 1e-9
+
+
+def _least_rho(vals: dict[str, Any], data: Mapping[str, Any], *, form: str,
+               with_56: bool) -> tuple[dict[str, Any], str | None]:
+    """A deadline-truncated answer of (59) with ρ_k at the least value (55) allows for its N: xᵀN⁻¹x.
+
+    ρ_k enters only (55) ``[[ρ, xᵀ], [x, N]] ⪰ 0`` (ρ >= xᵀN⁻¹x), (56) in the reduced form (ρ <= c_k),
+    (60) (ρ <= ρ_f(1+σ)) and the objective χ1ρ + χ2λ² (χ1 >= 0). For the same N, R, λ², T_c, V_c,
+    ρ = xᵀN⁻¹x·(1 + :data:`LEAST_RHO_REL`) therefore satisfies every constraint that the iterate's ρ
+    satisfies, and its objective is no larger (up to that factor), wherever it is within (56) and (60)
+    (at their bound where xᵀN⁻¹x·(1 + LEAST_RHO_REL) is beyond it). An iterate cut short by the deadline
+    often has ρ off by a little (above: a larger objective; below: (55) not met; or, at x(k) = 0 with
+    c_k = 0, where (55) and (56) force ρ = 0 and the problem has no interior, ρ > 0 fails (56)), so the
+    answer verified is this one. The record's gap stays the iterate's (pobj − dobj), an upper bound for
+    the answer applied. ``vals``: back-transformed values (physical coordinates);
+    ``data``: the step's data as given to :func:`solve_rcmhhc`. Returns the values (a new dict if ρ
+    changed) and a note for the record, or the same values and None where N is not positive
+    definite, xᵀN⁻¹x is beyond the bounds or ρ is already that value."""
+    N = np.asarray(vals["N"], dtype=float)
+    x = np.asarray(data["x"], dtype=float)
+    try:
+        y = np.linalg.solve(np.linalg.cholesky(0.5 * (N + N.T)), x)
+    except np.linalg.LinAlgError:
+        return vals, None
+    with np.errstate(over="ignore"):
+        xNx = float(y @ y)
+    bound = math.inf if data.get("rho_bound") is None else float(data["rho_bound"])
+    if form == "reduced" and with_56 and data.get("ck") is not None:
+        bound = min(bound, float(data["ck"]))
+    rho = float(vals["rho"])
+    if not (math.isfinite(xNx) and xNx <= bound):
+        return vals, None
+    new = min(xNx * (1.0 + LEAST_RHO_REL), bound)
+    if new == rho:
+        return vals, None
+    out = dict(vals)
+    out["rho"] = np.array(new)
+    return out, f"rho set to {new:.6g}, the least (55) allows (x'N^-1 x = {xNx:.6g}, the iterate's {rho:.6g})"
+
+
 def _all_finite(values: Any) -> bool:
     """Every entry of every value (arrays or numbers) is finite."""
     for v in values:
@@ -271,6 +314,10 @@ def _one_stage(
         vals["K"] = np.linalg.solve(vals["N"], vals["R"].T).T
     except np.linalg.LinAlgError:
         vals["K"] = np.full((d_sizes.m, d_sizes.n), np.nan)
+    if kind == "rcmhhc" and raw.status == "truncated":
+        vals, note = _least_rho(vals, data, form=form, with_56=with_56)
+        if note is not None:
+            raw = replace(raw, message="; ".join(p for p in (raw.message, note) if p))
     ver = verify(dmodel, vals, kind=kind, form=form, with_56=with_56, data=data, rho_f=rho_f)
     return raw, vals, ver
 
