@@ -395,3 +395,77 @@ def test_unusable_paths_exit_2(tmp_path, capsys):
     assert "scenario file" in capsys.readouterr().err
     assert main(["paper", "--out", str(tmp_path / "o"), "--scenario", "a\x00b.toml", "--quiet"]) == 2
     assert "cannot read scenario file" in capsys.readouterr().err
+
+
+def test_outputs_written_by_workers_and_by_this_process_are_the_same(tmp_path, cheap, monkeypatch):
+    # --jobs 2: worker interpreters write the parquet file and draw the figures; --jobs 1: this process
+    from fjms.cli import _outputs
+
+    here = []  # what this process wrote itself
+    do = _outputs._do
+    monkeypatch.setattr(_outputs, "_do", lambda share, *a: (here.extend(share), do(share, *a)))
+    outs = {}
+    for jobs in ("1", "2"):
+        here.clear()
+        outs[jobs] = tmp_path / f"o{jobs}"
+        assert main(["paper", "--out", str(outs[jobs]), "--quiet", "--jobs", jobs]) == 0
+        assert json.loads((outs[jobs] / "summary.json").read_text())["arguments"]["jobs"] == int(jobs)
+        assert len(here) == (8 if jobs == "1" else 0), here
+    for f in FIGS:
+        assert (outs["1"] / f).read_bytes() == (outs["2"] / f).read_bytes(), f
+    timed = ["compute_time", "solve_time"]  # wall-clock times of each run's own steps
+    a, b = (pd.read_parquet(outs[j] / "trajectories.parquet") for j in ("1", "2"))
+    assert list(a.columns) == list(b.columns) and (a.dtypes == b.dtypes).all()
+    pd.testing.assert_frame_equal(a.drop(columns=timed), b.drop(columns=timed))
+
+
+def test_a_failing_worker_leaves_its_share_to_this_process(tmp_path, cheap, monkeypatch):
+    from fjms.cli import _outputs
+
+    class Dead(_outputs._Worker):
+        def __init__(self):  # an interpreter that exits at once, as a worker killed before its job would
+            self.err = open(tmp_path / "err", "wb")  # closed by stop()
+            self.proc = subprocess.Popen([sys.executable, "-c", "raise SystemExit(1)"], stdin=subprocess.PIPE,
+                                         stdout=subprocess.DEVNULL, stderr=self.err)
+
+    alive = _outputs._Worker
+    monkeypatch.setattr(_outputs, "_Worker", Dead)
+    out = tmp_path / "o"
+    assert main(["paper", "--out", str(out), "--quiet", "--jobs", "2"]) == 0
+    check = tmp_path / "ref"
+    monkeypatch.setattr(_outputs, "_Worker", alive)
+    assert main(["paper", "--out", str(check), "--quiet", "--jobs", "1"]) == 0
+    for f in ["trajectories.parquet", *FIGS]:
+        assert (out / f).is_file(), f
+    for f in FIGS:
+        assert (out / f).read_bytes() == (check / f).read_bytes(), f
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_an_output_that_cannot_be_written_exits_3(tmp_path, capsys, cheap, jobs):
+    out = tmp_path / "o"
+    (out / "fig09.png").mkdir(parents=True)  # a directory where a figure goes: not writable, even as root
+    assert main(["paper", "--out", str(out), "--quiet", "--jobs", jobs]) == 3
+    err = capsys.readouterr().err
+    assert "cannot write the outputs" in err and "Traceback" not in err
+
+
+def test_jobs_below_one_exits_2(tmp_path, capsys):
+    assert main(["paper", "--out", str(tmp_path / "o"), "--quiet", "--jobs", "0"]) == 2
+    assert "--jobs must be >= 1, got 0" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()  # refused before anything is made
+
+
+@pytest.mark.parametrize(("cores", "load", "want"), [(2, 0.2, 2), (2, 0.5, 2), (2, 0.6, 1), (2, 1.9, 1),
+                                                     (1, 0.0, 1), (8, 3.0, 2), (8, None, 1)])
+def test_default_jobs_start_workers_only_beside_an_idle_core(monkeypatch, cores, load, want):
+    from fjms.cli import _outputs
+
+    def loadavg():
+        if load is None:
+            raise OSError("no load average")
+        return (load, load, load)
+
+    monkeypatch.setattr(_outputs.os, "sched_getaffinity", lambda pid: set(range(cores)))
+    monkeypatch.setattr(_outputs.os, "getloadavg", loadavg)
+    assert _outputs.default_jobs() == want
