@@ -273,6 +273,34 @@ def test_unpack_primal_equals_cvxpys_unpack(kind, with_56):
                 assert np.array_equal(fast[k], np.array(v.value)), k
 
 
+@pytest.mark.parametrize("change", ["scale", "sum", "offset"])
+def test_primal_map_refuses_an_inversion_that_is_not_an_exact_copy(change):
+    """The map x -> variables is read off cvxpy's inversion only where that inversion copies entries of
+    x; an inversion that scales one (2 x_j), adds two (x_a + x_b) or shifts one (x_j + 1) gives no map
+    (primal_values None, so the backend takes cvxpy's own inversion), never a wrong one."""
+    sdp = lmi.get_sdp("rcmhhc", "reduced", True)
+    comp = lmi.compiled(sdp)
+    unpack = comp.unpack
+
+    def altered(result):
+        status = unpack(result)
+        lam2 = sdp.vars["lam2"]
+        x = np.asarray(result.x, dtype=float)
+        v = float(np.asarray(lam2.value))
+        lam2.save_value({"scale": 2.0 * v, "sum": v + x[0], "offset": v + 1.0}[change])
+        return status
+
+    comp.unpack = altered
+    comp._primal = None
+    try:
+        assert comp.primal_values(np.random.default_rng(0).standard_normal(comp.n)) is None
+        assert comp.scalar_column("rho") is None
+    finally:
+        del comp.unpack
+        comp._primal = None
+    assert comp.primal_values(np.zeros(comp.n)) is not None
+
+
 def test_transform_matrices_cache_is_exact_and_never_stale():
     """transform_matrices keeps the last transform on the Coordinates for a model of frozen arrays: a
     repeated call returns the same numbers (a fresh dict, read-only arrays); another model, or a

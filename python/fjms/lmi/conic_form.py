@@ -371,8 +371,9 @@ class CompiledSDP:
         result with primal solution ``x``.
 
         cvxpy's inversion maps ``x`` to the variables linearly, by copying entries (slices, reshapes,
-        the triangle of a symmetric variable); the map is read off once from unit vectors and kept
-        only if it reproduces :meth:`unpack` on a random ``x`` bit for bit. It skips the dual
+        the triangle of a symmetric variable); the map is read off once from one inversion of
+        ``x_j = j + 1`` (each output entry then names the x_j it copies) and kept only if it
+        reproduces :meth:`unpack` on a random ``x`` bit for bit (three inversions, not n + 2). It skips the dual
         recovery and the re-validation of every value that cost ≈ 1.7 ms of a per-step solve.
 
         Parameters
@@ -454,14 +455,23 @@ class CompiledSDP:
             return None if any(o is None for o in out) else out
 
         try:
-            cols = [values(np.eye(self.n)[j]) for j in range(self.n)]
+            # x_j = j + 1 (exact in float64): in a copy map every output entry is 0 or the 1-based index of
+            # the one x_j it copies, so one inversion reads the whole map off
+            label = values(np.arange(1.0, self.n + 1.0))
             zero = values(np.zeros(self.n))
-            if zero is None or any(c is None for c in cols) or any(np.any(z != 0.0) for z in zero):
+            if zero is None or label is None or any(np.any(z != 0.0) for z in zero):
                 return False
-            maps = [(k, v, np.stack([c[i] for c in cols], axis=-1)) for i, (k, v) in enumerate(named)]
-            # an exact copy map: every output entry takes one x_j with weight 1
-            if any(not np.all(np.isin(T, (0.0, 1.0))) or np.any(T.sum(axis=-1) > 1.0) for _, _, T in maps):
-                return False
+            maps = []
+            for (k, v), lab in zip(named, label):
+                idx = np.rint(lab)
+                if not (np.array_equal(idx, lab) and np.all((idx >= 0) & (idx <= self.n))):
+                    return False  # not an exact copy map (weights other than 1, or sums)
+                T = np.zeros(lab.shape + (self.n,))
+                hit = idx > 0
+                T[hit, idx[hit].astype(np.intp) - 1] = 1.0
+                maps.append((k, v, T))
+            # the map read off must reproduce the inversion on a random x bit for bit (a sum or a scaling
+            # that happened to give an integer label would not)
             xr = np.random.default_rng(0).standard_normal(self.n)
             want = values(xr)
             if want is None or any(not np.array_equal(T @ xr, w) for (_, _, T), w in zip(maps, want)):
