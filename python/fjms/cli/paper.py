@@ -1,8 +1,7 @@
 """The ``paper`` subcommand of the ``fjms`` console script: section 6 of the paper, Figures 6–12.
 
-:func:`register` adds it to the subparsers of :mod:`fjms.cli`.  Imports ``fjms.closed_loop`` lazily inside the
-handler; pandas and ``fjms.plots`` are imported by :mod:`fjms.cli._outputs` (in its worker processes, or here
-with ``--jobs 1``); must not import the campaign layer.
+:func:`register` adds it to the subparsers of :mod:`fjms.cli`.  Imports ``fjms.closed_loop``, ``fjms.plots``
+and pandas lazily inside the handler; must not import the campaign layer.
 """
 
 from __future__ import annotations
@@ -18,7 +17,6 @@ from typing import Any
 
 from ..errors import FjmsError, ParameterError, ScenarioError
 from ._common import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, _versions
-from ._outputs import OutputWriter, default_jobs
 
 _PAPER_DESCRIPTION = """\
 Reproduce the simulation study of section 6 of Li et al. (Mathematics 2023, 11, 3593): the fixed-gain robust
@@ -93,11 +91,6 @@ def register(subparsers: Any) -> None:
                         "(default 3e-7; 0: the problem as formulated)")
     p.add_argument("--no-feasible-start", dest="feasible_start", action="store_false",
                    help="with --realtime: RCMHHC's warm solves start as usual, not primal feasible (see above)")
-    p.add_argument("--jobs", type=int, default=None, metavar="N",
-                   help="processes that write trajectories.parquet and the figures: N >= 2 starts N workers "
-                        "before the runs (they import pandas and matplotlib meanwhile), 1 writes them in this "
-                        "process (default: 2 where a core is idle beside the runs, by the load average, else 1; "
-                        "1 with --realtime, so that nothing competes with the paced loops)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
     p.set_defaults(handler=_cmd_paper)
 
@@ -169,13 +162,10 @@ def _table(summaries: dict[str, dict[str, Any]]) -> str:
 def _cmd_paper(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     from .. import lmi
-    from ..closed_loop import Scenario
+    from ..closed_loop import Scenario, build_controller, run, run_realtime
 
     if args.backend not in lmi.BACKENDS:
         _err(f"--backend must be one of {', '.join(lmi.BACKENDS)}, got {args.backend!r}")
-        return EXIT_USAGE
-    if args.jobs is not None and args.jobs < 1:
-        _err(f"--jobs must be >= 1, got {args.jobs}")
         return EXIT_USAGE
     if not args.feasible_start and not args.realtime:
         _err("--no-feasible-start applies only with --realtime (without it every step runs to tolerance)")
@@ -211,15 +201,6 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     except ValueError as e:  # e.g. an embedded NUL byte in the path
         _err(f"bad output directory {str(out)!r}: {e}")
         return EXIT_USAGE
-
-    jobs = args.jobs if args.jobs is not None else (1 if args.realtime else default_jobs())
-    with OutputWriter(jobs) as writer:
-        return _run_and_write(args, scenario, out, writer, t0)
-
-
-def _run_and_write(args: argparse.Namespace, scenario: Any, out: Path, writer: OutputWriter, t0: float) -> int:
-    """The runs, then the outputs (``writer``'s workers, if any, start importing while the loops run)."""
-    from ..closed_loop import build_controller, run, run_realtime
 
     names = ("rchc", "rcmhhc") if args.controller == "both" else (args.controller,)
     loop = run_realtime if args.realtime else run
@@ -266,7 +247,15 @@ def _run_and_write(args: argparse.Namespace, scenario: Any, out: Path, writer: O
         summaries[name] = s
 
     try:
-        writer.write(results, out)
+        import pandas as pd
+
+        frame = pd.concat([res.to_frame(n) for n, res in results.items()], ignore_index=True)
+        frame["controller"] = frame["controller"].astype(str)
+        frame.to_parquet(out / "trajectories.parquet", index=False)
+
+        from ..plots import paper_figures
+
+        paper_figures(results, out)
 
         doc = {
             **summaries,
@@ -280,7 +269,6 @@ def _run_and_write(args: argparse.Namespace, scenario: Any, out: Path, writer: O
                 "realtime": bool(args.realtime),
                 "deadline_margin": args.deadline_margin,
                 "feasible_start": bool(args.feasible_start),
-                "jobs": writer.jobs,
             },
             "versions": _versions(),
             "runtime_s": time.perf_counter() - t0,

@@ -13,7 +13,7 @@ z_inf_1 … z_inf_ni. Every size is read from the arrays (n from ``x``, m from `
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,7 +21,7 @@ import numpy as np
 
 from ..scenario import Scenario
 
-__all__ = ["ClosedLoopResult", "SOLVED_STATUSES", "MANIPULATOR_CONSTRAINTS", "frame_from_columns"]
+__all__ = ["ClosedLoopResult", "SOLVED_STATUSES", "MANIPULATOR_CONSTRAINTS"]
 
 #: Names of the manipulator's four constrained outputs (eq. 16), in the order of z∞.
 MANIPULATOR_CONSTRAINTS = ("u1", "u2", "q1", "q2")
@@ -318,18 +318,12 @@ class ClosedLoopResult:
             certified, truncated, compute_time [s], deadline_met.  The final state x(S) is not a row (it has
             no input); it is ``self.x[-1]``.
         """
-        return frame_from_columns(self.frame_columns(controller_name))
+        import pandas as pd
 
-    def frame_columns(self, controller_name: str) -> dict[str, Any]:
-        """The columns of :meth:`to_frame` as plain data (numpy arrays and lists; no pandas import).
-
-        ``"controller"`` is a list of S copies of ``controller_name``; :func:`frame_from_columns` makes the
-        table (``fjms paper`` hands these to a worker process that writes the parquet file).
-        """
         S = self.steps
         n, m = self.x.shape[1], self.u.shape[1]
         cols: dict[str, Any] = {
-            "controller": [str(controller_name)] * S,
+            "controller": pd.Categorical([controller_name] * S),
             "k": np.arange(S, dtype=np.int64),
             "t": self.t,
         }
@@ -365,14 +359,4 @@ class ClosedLoopResult:
         cols["truncated"] = self.truncated
         cols["compute_time"] = self.compute_time
         cols["deadline_met"] = self.deadline_met
-        return cols
-
-
-def frame_from_columns(cols: Mapping[str, Any]):
-    """The pandas.DataFrame of :meth:`ClosedLoopResult.to_frame` from its
-    :meth:`~ClosedLoopResult.frame_columns` (the ``controller`` column categorical)."""
-    import pandas as pd
-
-    out = dict(cols)
-    out["controller"] = pd.Categorical(out["controller"])
-    return pd.DataFrame(out)
+        return pd.DataFrame(cols)
