@@ -395,3 +395,11 @@ def test_unusable_paths_exit_2(tmp_path, capsys):
     assert "scenario file" in capsys.readouterr().err
     assert main(["paper", "--out", str(tmp_path / "o"), "--scenario", "a\x00b.toml", "--quiet"]) == 2
     assert "cannot read scenario file" in capsys.readouterr().err
+
+
+def test_an_output_that_cannot_be_written_exits_3(tmp_path, capsys, cheap):
+    out = tmp_path / "o"
+    (out / "fig09.png").mkdir(parents=True)  # a directory where a figure goes: not writable, even as root
+    assert main(["paper", "--out", str(out), "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert "cannot write the outputs" in err and "Traceback" not in err
