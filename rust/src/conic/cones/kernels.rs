@@ -309,6 +309,14 @@ pub const JACOBI_MAX_SWEEPS: usize = 40;
 /// `B ← B J`), row `i` of the result is `σ_i u_iᵀ`: `u_i` a left singular vector of `B`, `σ_i` its
 /// singular value (`‖row i‖`, in no particular order; `σ_i²` is written to `norm2`). `V` is not
 /// formed. Rows are rotated in place (contiguous, AVX2 when available); nothing is allocated.
+///
+/// The rows are first sorted by decreasing norm (de Rijk: fewer sweeps), and a sweep visits the
+/// pairs in the round-robin (tournament) order: `k − 1` rounds (`k` for odd `k`) of disjoint
+/// pairs. The pairs of a round do not depend on each other, so they are taken in batches (up to
+/// [`JACOBI_BATCH`], a whole round of the 24×24 block): the Gram triples of the batch, its
+/// rotations four at a time (vector divisions and square roots in the AVX2 path), then the
+/// rotations applied. The cyclic order waited for each rotation's chain of divisions and square
+/// roots before the next pair's dot products.
 /// Returns false if it did not converge in [`JACOBI_MAX_SWEEPS`] sweeps or met a non-finite value.
 pub fn jacobi_rows(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
     assert!(c.len() >= k * k && norm2.len() >= k, "jacobi_rows: buffers too short");
@@ -323,18 +331,96 @@ pub fn jacobi_rows(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
     jacobi_rows_portable(k, c, norm2)
 }
 
+/// Most pairs taken at once (a round of a block of order up to 32 in one batch).
+const JACOBI_BATCH: usize = 16;
+
+/// Pairs `*i, *i + 1, …` (at most [`JACOBI_BATCH`]) of round `r` (of `m − 1`) of the
+/// round-robin ordering of `m` (even) rows, `p < q`, written to `ps`, `qs`; pairs with the dummy
+/// row `m − 1 = k` of an odd `k` are left out. Returns how many; `*i` moves past them. Pair 0 of
+/// a round is `(r, m − 1)`, pair `i ≥ 1` is `((r + i) mod (m − 1), (r − i) mod (m − 1))`: each pair
+/// of rows once in the `m − 1` rounds, the pairs of one round disjoint.
+#[inline(always)]
+fn next_pairs(k: usize, m: usize, r: usize, i: &mut usize, ps: &mut [usize; JACOBI_BATCH], qs: &mut [usize; JACOBI_BATCH]) -> usize {
+    let n = m - 1;
+    let mut nb = 0;
+    if *i == 0 {
+        *i = 1;
+        if n < k {
+            ps[0] = r;
+            qs[0] = n;
+            nb = 1;
+        }
+    }
+    // (r + i) mod n and (r − i) mod n without a division: both stay in [0, n) by one correction
+    let (mut p, mut q) = (r + *i, r + n - *i);
+    if p >= n {
+        p -= n;
+    }
+    if q >= n {
+        q -= n;
+    }
+    while nb < JACOBI_BATCH && *i < m / 2 {
+        let (lo, hi) = if p < q { (p, q) } else { (q, p) };
+        ps[nb] = lo;
+        qs[nb] = hi;
+        nb += 1;
+        *i += 1;
+        p = if p + 1 == n { 0 } else { p + 1 };
+        q = if q == 0 { n - 1 } else { q - 1 };
+    }
+    nb
+}
+
+/// Sorts the rows of `c` by decreasing squared norm, given in `norm2` (sorted alongside).
+#[inline(always)]
+fn sort_rows_by_norm(k: usize, c: &mut [f64], norm2: &mut [f64]) {
+    for i in 0..k {
+        let mut best = i;
+        for r in (i + 1)..k {
+            if norm2[r] > norm2[best] {
+                best = r;
+            }
+        }
+        if best != i {
+            norm2.swap(i, best);
+            let (head, tail) = c.split_at_mut(best * k);
+            head[i * k..(i + 1) * k].swap_with_slice(&mut tail[..k]);
+        }
+    }
+}
+
 fn jacobi_rows_portable(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
     let tol2 = k as f64 * f64::EPSILON * f64::EPSILON;
+    if k < 2 {
+        for i in 0..k {
+            norm2[i] = c[i * k] * c[i * k];
+        }
+        return c[..k * k].iter().all(|x| x.is_finite());
+    }
+    for i in 0..k {
+        norm2[i] = dot3_portable(k, &c[i * k..], &c[i * k..]).0;
+    }
+    sort_rows_by_norm(k, c, norm2);
+    let m = k + (k & 1);
+    let (mut ps, mut qs) = ([0usize; JACOBI_BATCH], [0usize; JACOBI_BATCH]);
     for _ in 0..JACOBI_MAX_SWEEPS {
         let mut rotated = false;
-        for p in 0..k {
-            for q in (p + 1)..k {
-                let (head, tail) = c.split_at_mut(q * k);
-                let (x, y) = (&mut head[p * k..(p + 1) * k], &mut tail[..k]);
-                let (a, b, g) = dot3_portable(k, x, y);
-                if let Some((cs, sn)) = jacobi_rotation(a, b, g, tol2) {
-                    rotated = true;
-                    rotate_portable(k, x, y, cs, sn);
+        for r in 0..m - 1 {
+            let mut i = 0;
+            loop {
+                let nb = next_pairs(k, m, r, &mut i, &mut ps, &mut qs);
+                if nb == 0 {
+                    break;
+                }
+                for l in 0..nb {
+                    let (p, q) = (ps[l], qs[l]);
+                    let (head, tail) = c.split_at_mut(q * k);
+                    let (x, y) = (&mut head[p * k..(p + 1) * k], &mut tail[..k]);
+                    let (a, b, g) = dot3_portable(k, x, y);
+                    if let Some((cs, sn)) = jacobi_rotation(a, b, g, tol2) {
+                        rotated = true;
+                        rotate_portable(k, x, y, cs, sn);
+                    }
                 }
             }
         }
@@ -351,38 +437,84 @@ fn jacobi_rows_portable(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
     false
 }
 
+/// [`jacobi_rotation`] of four pairs at once (the first four entries of each slice): cosines to
+/// `c4`, sines to `s4`, and a bit mask of the lanes to rotate (clear where the pair is already
+/// orthogonal; its cosine and sine are then not used). The same
+/// correctly rounded operations as the scalar function, lane by lane, so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn jacobi_rotations4(a: &[f64], b: &[f64], g: &[f64], tol2: f64, c4: &mut [f64], s4: &mut [f64]) -> i32 {
+    use std::arch::x86_64::*;
+    assert!(a.len() >= 4 && b.len() >= 4 && g.len() >= 4 && c4.len() >= 4 && s4.len() >= 4);
+    let (av, bv, gv) = (_mm256_loadu_pd(a.as_ptr()), _mm256_loadu_pd(b.as_ptr()), _mm256_loadu_pd(g.as_ptr()));
+    let one = _mm256_set1_pd(1.0);
+    let sign = _mm256_set1_pd(-0.0);
+    // skip where g² ≤ tol²·(a b) or g = 0 (ordered compares: a NaN lane rotates, as in the
+    // scalar test, and the caller's finiteness check sees it)
+    let gg = _mm256_mul_pd(gv, gv);
+    let skip = _mm256_or_pd(
+        _mm256_cmp_pd(gg, _mm256_mul_pd(_mm256_set1_pd(tol2), _mm256_mul_pd(av, bv)), _CMP_LE_OQ),
+        _mm256_cmp_pd(gv, _mm256_setzero_pd(), _CMP_EQ_OQ),
+    );
+    let rot = !_mm256_movemask_pd(skip) & 0xf;
+    let zeta = _mm256_div_pd(_mm256_sub_pd(bv, av), _mm256_mul_pd(_mm256_set1_pd(2.0), gv));
+    // signum: ±1 with the sign of zeta (NaN stays NaN through the division below)
+    let sg = _mm256_or_pd(_mm256_and_pd(zeta, sign), one);
+    let az = _mm256_andnot_pd(sign, zeta);
+    let t = _mm256_div_pd(sg, _mm256_add_pd(az, _mm256_sqrt_pd(_mm256_add_pd(one, _mm256_mul_pd(zeta, zeta)))));
+    let cs = _mm256_div_pd(one, _mm256_sqrt_pd(_mm256_add_pd(one, _mm256_mul_pd(t, t))));
+    let sn = _mm256_mul_pd(cs, t);
+    _mm256_storeu_pd(c4.as_mut_ptr(), cs);
+    _mm256_storeu_pd(s4.as_mut_ptr(), sn);
+    rot
+}
+
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn jacobi_rows_avx2(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
     let tol2 = k as f64 * f64::EPSILON * f64::EPSILON;
     let cp = c.as_mut_ptr();
-    // rows by decreasing norm first (de Rijk): fewer sweeps (the portable path keeps the given
-    // order); the order of the rows is free
     for i in 0..k {
         let r = cp.add(i * k);
         norm2[i] = dot3_avx2(k, r, r).0;
     }
-    for i in 0..k {
-        let mut best = i;
-        for r in (i + 1)..k {
-            if norm2[r] > norm2[best] {
-                best = r;
-            }
-        }
-        if best != i {
-            norm2.swap(i, best);
-            std::ptr::swap_nonoverlapping(cp.add(i * k), cp.add(best * k), k);
-        }
+    if k < 2 {
+        return c[..k * k].iter().all(|x| x.is_finite());
     }
+    sort_rows_by_norm(k, c, norm2);
+    let cp = c.as_mut_ptr();
+    let m = k + (k & 1);
+    let (mut ps, mut qs) = ([0usize; JACOBI_BATCH], [0usize; JACOBI_BATCH]);
     for _ in 0..JACOBI_MAX_SWEEPS {
         let mut rotated = false;
-        for p in 0..k {
-            for q in (p + 1)..k {
-                let (x, y) = (cp.add(p * k), cp.add(q * k));
-                let (a, b, g) = dot3_avx2(k, x, y);
-                if let Some((cs, sn)) = jacobi_rotation(a, b, g, tol2) {
-                    rotated = true;
-                    rotate_avx2(k, x, y, cs, sn);
+        for r in 0..m - 1 {
+            let mut i = 0;
+            loop {
+                let nb = next_pairs(k, m, r, &mut i, &mut ps, &mut qs);
+                if nb == 0 {
+                    break;
+                }
+                // the Gram triples of the batch, then its rotations four at a time, then the
+                // rotations applied: the pairs are disjoint, so nothing waits on a rotation;
+                // unused lanes hold an orthogonal pair of unit rows (skipped)
+                let (mut a, mut b, mut g) = ([1.0; JACOBI_BATCH], [1.0; JACOBI_BATCH], [0.0; JACOBI_BATCH]);
+                for l in 0..nb {
+                    (a[l], b[l], g[l]) = dot3_avx2(k, cp.add(ps[l] * k), cp.add(qs[l] * k));
+                }
+                let (mut cs, mut sn) = ([0.0; JACOBI_BATCH], [0.0; JACOBI_BATCH]);
+                let mut rot = 0u32;
+                for blk in 0..nb.div_ceil(4) {
+                    let o = 4 * blk;
+                    rot |= (jacobi_rotations4(&a[o..o + 4], &b[o..o + 4], &g[o..o + 4], tol2, &mut cs[o..o + 4], &mut sn[o..o + 4])
+                        as u32)
+                        << o;
+                }
+                rotated |= rot != 0;
+                for l in 0..nb {
+                    if rot & (1 << l) != 0 {
+                        rotate_avx2(k, cp.add(ps[l] * k), cp.add(qs[l] * k), cs[l], sn[l]);
+                    }
                 }
             }
         }
@@ -521,7 +653,10 @@ mod tests {
 
     #[test]
     fn jacobi_gives_the_singular_values_and_left_vectors() {
-        for k in [1usize, 2, 5, 9, 24] {
+        type Jacobi = fn(usize, &mut [f64], &mut [f64]) -> bool;
+        let paths: [(&str, Jacobi); 2] =
+            [("dispatch", jacobi_rows), ("portable", jacobi_rows_portable)];
+        for (k, (path, jacobi)) in [1usize, 2, 3, 5, 9, 24, 33].into_iter().flat_map(|k| paths.into_iter().map(move |p| (k, p))) {
             // B with a wide spread of singular values (graded rows)
             let b: Vec<f64> = (0..k * k)
                 .map(|q| ((((q * 2654435761usize) % 1000) as f64) / 500.0 - 1.0) * 10f64.powi(-((q / k) as i32 % 6)))
@@ -533,13 +668,13 @@ mod tests {
                 }
             }
             let mut n2 = vec![0.0; k];
-            assert!(jacobi_rows(k, &mut c, &mut n2));
+            assert!(jacobi(k, &mut c, &mut n2), "{path}");
             let mut want: Vec<f64> = nalgebra::DMatrix::from_row_slice(k, k, &b).singular_values().iter().copied().collect();
             let mut got: Vec<f64> = n2.iter().map(|x| x.sqrt()).collect();
             want.sort_by(f64::total_cmp);
             got.sort_by(f64::total_cmp);
             for (g, w) in got.iter().zip(&want) {
-                assert!((g - w).abs() <= 1e-12 * want[k - 1], "k {k}: {got:?} vs {want:?}");
+                assert!((g - w).abs() <= 1e-12 * want[k - 1], "{path} k {k}: {got:?} vs {want:?}");
             }
             // rows orthogonal; u_i = row_i / σ_i satisfies Bᵀ u_i = σ_i v_i, i.e. B Bᵀ u_i = σ_i² u_i
             for p in 0..k {
