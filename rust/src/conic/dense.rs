@@ -55,7 +55,77 @@ unsafe fn matmul_avx2(m: usize, k: usize, n: usize, a: &[f64], b: &[f64], c: &mu
     let (ap, bp, cp) = (a.as_ptr(), b.as_ptr(), c.as_mut_ptr());
     let n8 = n - n % 8;
     let n4 = n - n % 4;
-    for i in 0..m {
+    // four rows of c at a time: eight independent accumulator chains per 8-column block (one
+    // row's two chains waited on the multiply-add latency at every l); every entry is still the
+    // chain of fused multiply-adds over l = 0, 1, … of the one-row loop below, so the same bits
+    let m4 = m - m % 4;
+    let mut i = 0;
+    while i < m4 {
+        let (a0, a1, a2, a3) = (ap.add(i * k), ap.add((i + 1) * k), ap.add((i + 2) * k), ap.add((i + 3) * k));
+        let (r0, r1, r2, r3) = (cp.add(i * n), cp.add((i + 1) * n), cp.add((i + 2) * n), cp.add((i + 3) * n));
+        let mut j = 0;
+        while j < n8 {
+            let (mut c00, mut c01, mut c10, mut c11) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
+            let (mut c20, mut c21, mut c30, mut c31) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
+            for l in 0..k {
+                let brow = bp.add(l * n + j);
+                let (b0, b1) = (_mm256_loadu_pd(brow), _mm256_loadu_pd(brow.add(4)));
+                let v = _mm256_set1_pd(*a0.add(l));
+                c00 = _mm256_fmadd_pd(v, b0, c00);
+                c01 = _mm256_fmadd_pd(v, b1, c01);
+                let v = _mm256_set1_pd(*a1.add(l));
+                c10 = _mm256_fmadd_pd(v, b0, c10);
+                c11 = _mm256_fmadd_pd(v, b1, c11);
+                let v = _mm256_set1_pd(*a2.add(l));
+                c20 = _mm256_fmadd_pd(v, b0, c20);
+                c21 = _mm256_fmadd_pd(v, b1, c21);
+                let v = _mm256_set1_pd(*a3.add(l));
+                c30 = _mm256_fmadd_pd(v, b0, c30);
+                c31 = _mm256_fmadd_pd(v, b1, c31);
+            }
+            _mm256_storeu_pd(r0.add(j), c00);
+            _mm256_storeu_pd(r0.add(j + 4), c01);
+            _mm256_storeu_pd(r1.add(j), c10);
+            _mm256_storeu_pd(r1.add(j + 4), c11);
+            _mm256_storeu_pd(r2.add(j), c20);
+            _mm256_storeu_pd(r2.add(j + 4), c21);
+            _mm256_storeu_pd(r3.add(j), c30);
+            _mm256_storeu_pd(r3.add(j + 4), c31);
+            j += 8;
+        }
+        if j < n4 {
+            let (mut c0, mut c1, mut c2, mut c3) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
+            for l in 0..k {
+                let b0 = _mm256_loadu_pd(bp.add(l * n + j));
+                c0 = _mm256_fmadd_pd(_mm256_set1_pd(*a0.add(l)), b0, c0);
+                c1 = _mm256_fmadd_pd(_mm256_set1_pd(*a1.add(l)), b0, c1);
+                c2 = _mm256_fmadd_pd(_mm256_set1_pd(*a2.add(l)), b0, c2);
+                c3 = _mm256_fmadd_pd(_mm256_set1_pd(*a3.add(l)), b0, c3);
+            }
+            _mm256_storeu_pd(r0.add(j), c0);
+            _mm256_storeu_pd(r1.add(j), c1);
+            _mm256_storeu_pd(r2.add(j), c2);
+            _mm256_storeu_pd(r3.add(j), c3);
+            j += 4;
+        }
+        while j < n {
+            let (mut s0, mut s1, mut s2, mut s3) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+            for l in 0..k {
+                let bl = *bp.add(l * n + j);
+                s0 = (*a0.add(l)).mul_add(bl, s0);
+                s1 = (*a1.add(l)).mul_add(bl, s1);
+                s2 = (*a2.add(l)).mul_add(bl, s2);
+                s3 = (*a3.add(l)).mul_add(bl, s3);
+            }
+            *r0.add(j) = s0;
+            *r1.add(j) = s1;
+            *r2.add(j) = s2;
+            *r3.add(j) = s3;
+            j += 1;
+        }
+        i += 4;
+    }
+    for i in m4..m {
         let arow = ap.add(i * k);
         let crow = cp.add(i * n);
         let mut j = 0;
@@ -550,6 +620,23 @@ mod tests {
             matmul_plain(n, &a, &b, &mut d);
             for q in 0..n * n {
                 assert!((c[q] - d[q]).abs() <= 1e-12 * (1.0 + d[q].abs()));
+            }
+        }
+    }
+
+    #[test]
+    fn matmul_rect_matches_plain_loops_on_every_tail() {
+        // row counts around the 4-row tiles, column counts around the 8- and 4-column blocks
+        for (m, k, n) in [(1, 3, 1), (3, 5, 7), (4, 2, 8), (5, 9, 9), (7, 4, 12), (8, 24, 24), (9, 9, 13), (13, 6, 3)] {
+            let a: Vec<f64> = (0..m * k).map(|q| ((q * 13) % 7) as f64 - 3.0 + 0.01 * q as f64).collect();
+            let b: Vec<f64> = (0..k * n).map(|q| ((q * 5) % 11) as f64 * 0.25 - 1.0).collect();
+            let mut c = vec![7.0; m * n];
+            matmul_rect(m, k, n, &a, &b, &mut c);
+            for i in 0..m {
+                for j in 0..n {
+                    let want: f64 = (0..k).map(|l| a[i * k + l] * b[l * n + j]).sum();
+                    assert!((c[i * n + j] - want).abs() <= 1e-12 * (1.0 + want.abs()), "({m}, {k}, {n}) at ({i}, {j})");
+                }
             }
         }
     }
