@@ -74,7 +74,79 @@ pub fn upper_gathered_product(k: usize, p: &[f64], row_off: &[usize], t: &[f64],
 unsafe fn upper_gathered_product_avx2(k: usize, p: &[f64], row_off: &[usize], t: &[f64], y: &mut [f64]) {
     use std::arch::x86_64::*;
     let (pp, tp, yp, op, nr) = (p.as_ptr(), t.as_ptr(), y.as_mut_ptr(), row_off.as_ptr(), row_off.len());
-    for i in 0..k {
+    // rows i = 4a … 4a + 3 together (they start at the same column 4a): eight independent
+    // accumulator chains per 8-column block instead of two; each entry is the same chain of
+    // fused multiply-adds over l as in the one-row loop below, so the same bits
+    let k4 = k - k % 4;
+    let mut i = 0;
+    while i < k4 {
+        let (y0, y1, y2, y3) = (yp.add(i * k), yp.add((i + 1) * k), yp.add((i + 2) * k), yp.add((i + 3) * k));
+        let mut j = i;
+        while j + 8 <= k {
+            let (mut c00, mut c01, mut c10, mut c11) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
+            let (mut c20, mut c21, mut c30, mut c31) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
+            for l in 0..nr {
+                let pr = pp.add(*op.add(l) + i);
+                let trow = tp.add(l * k + j);
+                let (t0, t1) = (_mm256_loadu_pd(trow), _mm256_loadu_pd(trow.add(4)));
+                let v = _mm256_set1_pd(*pr);
+                c00 = _mm256_fmadd_pd(v, t0, c00);
+                c01 = _mm256_fmadd_pd(v, t1, c01);
+                let v = _mm256_set1_pd(*pr.add(1));
+                c10 = _mm256_fmadd_pd(v, t0, c10);
+                c11 = _mm256_fmadd_pd(v, t1, c11);
+                let v = _mm256_set1_pd(*pr.add(2));
+                c20 = _mm256_fmadd_pd(v, t0, c20);
+                c21 = _mm256_fmadd_pd(v, t1, c21);
+                let v = _mm256_set1_pd(*pr.add(3));
+                c30 = _mm256_fmadd_pd(v, t0, c30);
+                c31 = _mm256_fmadd_pd(v, t1, c31);
+            }
+            _mm256_storeu_pd(y0.add(j), c00);
+            _mm256_storeu_pd(y0.add(j + 4), c01);
+            _mm256_storeu_pd(y1.add(j), c10);
+            _mm256_storeu_pd(y1.add(j + 4), c11);
+            _mm256_storeu_pd(y2.add(j), c20);
+            _mm256_storeu_pd(y2.add(j + 4), c21);
+            _mm256_storeu_pd(y3.add(j), c30);
+            _mm256_storeu_pd(y3.add(j + 4), c31);
+            j += 8;
+        }
+        if j + 4 <= k {
+            let (mut c0, mut c1, mut c2, mut c3) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
+            for l in 0..nr {
+                let pr = pp.add(*op.add(l) + i);
+                let t0 = _mm256_loadu_pd(tp.add(l * k + j));
+                c0 = _mm256_fmadd_pd(_mm256_set1_pd(*pr), t0, c0);
+                c1 = _mm256_fmadd_pd(_mm256_set1_pd(*pr.add(1)), t0, c1);
+                c2 = _mm256_fmadd_pd(_mm256_set1_pd(*pr.add(2)), t0, c2);
+                c3 = _mm256_fmadd_pd(_mm256_set1_pd(*pr.add(3)), t0, c3);
+            }
+            _mm256_storeu_pd(y0.add(j), c0);
+            _mm256_storeu_pd(y1.add(j), c1);
+            _mm256_storeu_pd(y2.add(j), c2);
+            _mm256_storeu_pd(y3.add(j), c3);
+            j += 4;
+        }
+        while j < k {
+            let (mut s0, mut s1, mut s2, mut s3) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+            for l in 0..nr {
+                let pr = pp.add(*op.add(l) + i);
+                let tl = *tp.add(l * k + j);
+                s0 = (*pr).mul_add(tl, s0);
+                s1 = (*pr.add(1)).mul_add(tl, s1);
+                s2 = (*pr.add(2)).mul_add(tl, s2);
+                s3 = (*pr.add(3)).mul_add(tl, s3);
+            }
+            *y0.add(j) = s0;
+            *y1.add(j) = s1;
+            *y2.add(j) = s2;
+            *y3.add(j) = s3;
+            j += 1;
+        }
+        i += 4;
+    }
+    for i in k4..k {
         let yrow = yp.add(i * k);
         let mut j = i & !3;
         while j + 8 <= k {
@@ -716,6 +788,25 @@ mod tests {
                     assert_eq!(got, f64::INFINITY, "k {k} seed {seed}");
                 } else {
                     assert!(got <= exact + 1e-14 && exact - got <= 2e-7 * exact.abs() + 1e-14, "k {k}: {got} vs {exact}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn upper_gathered_product_matches_plain_loops() {
+        for k in [1usize, 3, 4, 5, 8, 9, 13, 24] {
+            let mut p: Vec<f64> = (0..k * k).map(|q| ((q * 13) % 7) as f64 - 3.0 + 0.01 * q as f64).collect();
+            crate::conic::dense::symmetrize(k, &mut p);
+            let rows: Vec<usize> = (0..k).filter(|r| r % 3 != 1).collect();
+            let row_off: Vec<usize> = rows.iter().map(|r| r * k).collect();
+            let t: Vec<f64> = (0..rows.len() * k).map(|q| ((q * 5) % 11) as f64 * 0.25 - 1.0).collect();
+            let mut y = vec![f64::NAN; k * k];
+            upper_gathered_product(k, &p, &row_off, &t, &mut y);
+            for i in 0..k {
+                for j in (i & !3)..k {
+                    let want: f64 = rows.iter().enumerate().map(|(l, &r)| p[r * k + i] * t[l * k + j]).sum();
+                    assert!((y[i * k + j] - want).abs() <= 1e-12 * (1.0 + want.abs()), "k {k} ({i}, {j})");
                 }
             }
         }
