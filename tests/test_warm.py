@@ -18,7 +18,7 @@ import pytest
 
 from fjms import closed_loop, conic, lmi
 from fjms.closed_loop import Scenario
-from fjms.controllers import RCMHHC
+from fjms.controllers import ANYTIME_SIGMA_SLACK, RCMHHC
 from fjms.errors import ParameterError
 from fjms.lmi.backends import ipm as ipm_backend
 from fjms.lmi.backends.base import RawSolution
@@ -248,7 +248,8 @@ def test_generous_deadline_gives_the_answers_of_no_deadline(dm):
 def test_generous_deadline_with_its_margin_gives_a_nearby_verified_answer(dm):
     """Under a deadline the warm solves hold the cones 3e-7 inside (RCMHHC's default deadline_margin) and start
     primal feasible (its default feasible_start): every
-    step is solved and verified, σ > 0 at the same steps (σ_fb, read off the previous answer, moves with it),
+    step is solved and verified, σ > 0 at the same steps (σ_fb, read off the previous answer, moves with it, and
+    is tried a little above itself, ANYTIME_SIGMA_SLACK),
     with λ at or above the answer without a deadline, by less than 1 % (0.4 % measured; 1.5 % at a margin of
     1e-6)."""
     xs = [np.zeros(8), X1, X1 * 0.9, X_SIGMA, X_SIGMA * 0.98, X_SIGMA * 0.96]
@@ -259,7 +260,11 @@ def test_generous_deadline_with_its_margin_gives_a_nearby_verified_answer(dm):
         out[dl] = [ctrl.step(x)[1] for x in xs]
     for ra, rb in zip(out[None], out[30.0]):
         assert rb.verified and not rb.truncated and not rb.fallback
-        assert (ra.sigma > 0) == (rb.sigma > 0) and abs(rb.sigma - ra.sigma) <= 1e-2 * max(ra.sigma, 1.0)
+        # σ_fb is tried at (1 + σ_fb)(1 + ANYTIME_SIGMA_SLACK) − 1 under a deadline, from a feasible start,
+        # and that compounds over the three σ > 0 steps (the answer's ρ, above ρ_f(1 + σ_fb), raises the
+        # next σ_fb): 2.5 % after two of them, measured
+        slack = 3 * ANYTIME_SIGMA_SLACK * (1.0 + ra.sigma) if ra.sigma > 0 else 0.0
+        assert (ra.sigma > 0) == (rb.sigma > 0) and abs(rb.sigma - ra.sigma) <= 1e-2 * max(ra.sigma, 1.0) + slack
         assert ra.lam * (1 - 1e-8) <= rb.lam <= ra.lam * (1 + 1e-2), (ra.lam, rb.lam)
     assert any("held 3e-07 inside" in h.message for h in ctrl.history)
     assert any("feasible start (theta=" in h.message for h in ctrl.history)  # and they start primal feasible
@@ -296,6 +301,68 @@ def test_a_truncated_answer_is_verified_applied_and_recorded(dm, monkeypatch):
     monkeypatch.setitem(lmi.BACKENDS, "ipm", cut_badly)
     K2, rec2 = ctrl.step(X1 * 0.9)
     assert rec2.fallback and not rec2.truncated and np.array_equal(K2, K)
+
+
+@pytest.mark.parametrize("passes", [True, False])
+def test_a_pending_point_is_kept_only_when_its_answer_verifies(dm, monkeypatch, passes):
+    """The last iterate of a cut-short solve that did not start primal feasible is the next start only
+    once its answer passes verification (WarmState.pending): a stale older point kept instead blended
+    outside the cones step after step (runs of fallbacks, issue 15); an unverified one spoils the blend."""
+    real = lmi.BACKENDS["ipm"]
+    marker = object()
+
+    def cut_short(sdp, solver, solver_opts, warm=None):
+        raw = real(sdp, solver, solver_opts)
+        if raw.status != "optimal":
+            return raw
+        if warm is not None:
+            warm.pending = (sdp, warm.stage_coords, marker)
+        vals = dict(raw.values)
+        if not passes:
+            vals["N"] = -vals["N"]  # not positive definite: verification refuses it
+        return RawSolution("truncated", "max_time", raw.solver, vals, raw.iterations, raw.solve_time, "cut")
+
+    monkeypatch.setitem(lmi.BACKENDS, "ipm", cut_short)
+    w = lmi.WarmState()
+    sol = lmi.solve_rcmhhc(dm, X1, rho_f=RHO_F, sigma=0.0, max_stages=1, warm=w)
+    assert sol.accepted == passes and sol.status == ("truncated" if passes else "unverified")
+    assert w.pending is None
+    kept = [p for _, p in w.points.values()]
+    assert (marker in kept) == passes
+
+
+def test_warm_state_keep_pending_and_clear():
+    w = lmi.WarmState()
+    assert not w.keep_pending()
+    sdp, coords = object(), object()
+    w.pending = (sdp, coords, "p")
+    assert w.keep_pending() and w.pending is None and w.point(sdp, coords) == "p"
+    w.pending = (sdp, coords, "q")
+    w.clear()
+    assert w.pending is None and w.point(sdp, coords) is None
+
+
+def test_anytime_sigma_fb_is_tried_a_little_inside_60_from_a_feasible_start(dm):
+    """Under a deadline, at a σ > 0 step (σ_fb > 0 after σ = 0), the first attempt is at
+    (1 + σ_fb)(1 + ANYTIME_SIGMA_SLACK) − 1 with feasible_start on, at σ_fb itself with it off."""
+    xs = [np.zeros(8), X1, X1 * 0.9, X_SIGMA]
+    for fs in (True, False):
+        ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=30.0, feasible_start=fs, deadline_margin=0.0)
+        ctrl.reset(xs[0])
+        for x in xs[:-1]:
+            ctrl.step(x)
+        sfb = ctrl.fallback_sigma(xs[-1])
+        assert sfb > 0
+        tried, attempt = [], ctrl._attempt
+
+        def logged(x, sigma, *args, _a=attempt, _t=tried, **kw):
+            _t.append(sigma)
+            return _a(x, sigma, *args, **kw)
+
+        ctrl._attempt = logged
+        ctrl.step(xs[-1])
+        want = (1.0 + sfb) * (1.0 + ANYTIME_SIGMA_SLACK) - 1.0 if fs else sfb
+        assert tried[0] == want and tried[1] == 0.0, (fs, tried, sfb)
 
 
 @pytest.mark.parametrize("bad", [0, 0.0, -1e-3, float("nan"), float("inf"), True, np.bool_(False), "0.01", [0.01]])

@@ -11,7 +11,7 @@ import math
 
 __all__ = ["RESERVE_CAP_FRACTION", "RESERVE_FLOOR_FRACTION", "RESERVE_MARGIN", "RESERVE_WINDOW",
            "RESERVE_DECAY", "MIN_SOLVE_FRACTION", "SEED_STEPS", "DEADLINE_MARGIN",
-           "DEADLINE_MARGIN_MAX"]
+           "DEADLINE_MARGIN_MAX", "ANYTIME_SIGMA_SLACK"]
 
 
 # -- the deadline's time budget ---------------------------------------------------------------
@@ -122,3 +122,15 @@ class _Reserve:
         if not self.kept:
             return cap
         return min(cap, max(RESERVE_FLOOR_FRACTION * deadline, RESERVE_MARGIN * max(self.kept)))
+
+
+#: Under a deadline, where σ_fb > 0 follows σ = 0, the anytime order's first attempt is at
+#: ``(1 + σ_fb)(1 + this) − 1``, not at σ_fb itself. σ_fb = xᵀH_{k−1}x/ρ_f − 1 puts the previous answer
+#: exactly on the boundary of (60), ρ ≤ ρ_f(1 + σ), so no blend of it with the interior point that
+#: moves xᵀN⁻¹x up is inside the cones: the feasible start failed, the cut-short iterate was no feasible
+#: point and fell back, and the next step's σ_fb (from the same H_{k−1}) put it on the boundary again
+#: (runs of 14–26 fallbacks in the first σ > 0 phase of the paced paper run, issue 15). With this
+#: slack the previous answer is strictly inside (60), by ρ_f(1 + σ_fb)·this. A σ above σ_fb is a
+#: relaxation (60) allows like any other; the fallback of policy step 4 stays at σ_fb. Only with
+#: RCMHHC's ``feasible_start`` (the default), whose blend it serves.
+ANYTIME_SIGMA_SLACK = 0.01

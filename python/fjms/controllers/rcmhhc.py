@@ -13,7 +13,7 @@ from .. import lmi
 from .._validate import flag
 from ..errors import SolverError, StateError
 from ..lmi.warm import SolvePhases
-from .deadline import DEADLINE_MARGIN, MIN_SOLVE_FRACTION, SEED_STEPS, _Reserve
+from .deadline import ANYTIME_SIGMA_SLACK, DEADLINE_MARGIN, MIN_SOLVE_FRACTION, SEED_STEPS, _Reserve
 from .protocol import (_accepted_parts, _check_dmodel, _check_weight, _fallback_sigma, _frozen,
                        _inv_spd, _known_iterations, _record_status, check_deadline,
                        check_deadline_margin, check_state)
@@ -440,7 +440,9 @@ class RCMHHC:
         # (benches/warm_bench.py --quick --budget 3,4) 4 fallbacks of 150 against 1 in this order
         anytime = self.deadline is not None and fb_next
         if anytime:
-            schedule = [schedule[1], schedule[0]] + schedule[2:]
+            # from a feasible start, σ_fb a little inside (60)'s boundary (ANYTIME_SIGMA_SLACK)
+            first = (1.0 + schedule[1]) * (1.0 + ANYTIME_SIGMA_SLACK) - 1.0 if self.feasible_start else schedule[1]
+            schedule = [first, schedule[0]] + schedule[2:]
         for i, sigma in enumerate(schedule):
             warm = self._budget(t_start, first=(i == 0))
             if warm is False:

@@ -319,6 +319,11 @@ def _one_stage(
         if note is not None:
             raw = replace(raw, message="; ".join(p for p in (raw.message, note) if p))
     ver = verify(dmodel, vals, kind=kind, form=form, with_56=with_56, data=data, rho_f=rho_f)
+    if warm is not None and raw.status == "truncated":
+        if ver.passed:
+            warm.keep_pending()  # a verified cut-short iterate is the next blend's point (WarmState.pending)
+        else:
+            warm.pending = None
     return raw, vals, ver
 
 

@@ -106,6 +106,13 @@ class WarmState:
         cones, where a kept interior point of the problem allows (so that an iterate cut short is a
         feasible point); without a time limit, find and keep that interior point (one extra solve per
         set of A's values). Set by the controller (RCMHHC's ``feasible_start``, in its warm-up).
+    pending : tuple or None
+        ``(sdp, coords, point)``: the last iterate of a solve cut short by :attr:`time_limit` that did not
+        start primal feasible, kept only once its answer passes verification (:meth:`keep_pending`).
+        The solve keeps the older point instead (an unverified iterate outside (53)–(54) spoils the next
+        blend), but an older point kept for good went stale as x(k) moved: its blends left the cones
+        step after step, every later iterate was held back in turn, and a σ > 0 phase fell back for 20
+        steps and more (issue 15). A verified iterate is inside the cones to the checks' tolerance.
     budget_set_at, solve_started, solve_ended : float
         ``time.perf_counter()`` when the time limit was last set, and when the backend's last solve
         under it began and returned (NaN before any): what the controller needs to learn how much
@@ -121,6 +128,7 @@ class WarmState:
     max_iter: int = WARM_MAX_ITER
     margin: float = 0.0
     interior: bool = False
+    pending: tuple[Any, Any, Any] | None = None
     budget_set_at: float = math.nan
     solve_started: float = math.nan
     solve_ended: float = math.nan
@@ -133,6 +141,7 @@ class WarmState:
         self.certificates.clear()
         self.tag = None
         self.time_limit = None
+        self.pending = None
 
     def point(self, sdp: Any, coords: Coordinates) -> Any | None:
         """The kept start point of ``sdp`` if it is in ``coords``, else None.
@@ -170,6 +179,15 @@ class WarmState:
             self.points.clear()
             self.coords = coords
         self.points[id(sdp)] = (sdp, point)
+
+    def keep_pending(self) -> bool:
+        """Keep the :attr:`pending` point (its answer was verified) as :meth:`keep_point` would; False if
+        there was none. The pending point is dropped either way."""
+        pending, self.pending = self.pending, None
+        if pending is None:
+            return False
+        self.keep_point(*pending)
+        return True
 
     def certificate(self, sdp: Any) -> np.ndarray | None:
         """The last certificate met on ``sdp`` under the current tag.

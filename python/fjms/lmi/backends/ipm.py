@@ -220,6 +220,8 @@ def _values(comp: CompiledSDP, sdp: HinfSDP, sol: conic.ConicSolution, iters: in
 def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState | None) -> RawSolution:
     sdp = comp.sdp
     t0 = time.perf_counter()
+    if warm is not None:
+        warm.pending = None  # a previous solve's point is never this one's
     cd = comp.conic_data()
     try:
         cones = _cones(comp, cd.cones)
@@ -297,8 +299,11 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
         # step's solve goes on from it, except where a feasible start could be made (an interior
         # point is kept) and this one was not: its iterate is no feasible point, and the last kept
         # one blends better (a cut-short iterate outside (53)-(54) made the next blend fail too)
-        if sol.snapshot is not None and warm.stage_coords is not None and (started_feasible or interior is None):
-            warm.keep_point(sdp, warm.stage_coords, sol.snapshot)
+        if sol.snapshot is not None and warm.stage_coords is not None:
+            if started_feasible or interior is None:
+                warm.keep_point(sdp, warm.stage_coords, sol.snapshot)
+            else:  # kept only if the caller's verification passes (WarmState.pending)
+                warm.pending = (sdp, warm.stage_coords, sol.snapshot)
         _, values, message = _values(comp, sdp, sol, iters, detail)
         status = "truncated" if values is not None else "unknown"
         return RawSolution(status, sol.status, NAME, values, iters, dt, message, warm=was_warm, gap=_gap(sol))
