@@ -129,7 +129,7 @@ class _Reserve:
 #: exactly on the boundary of (60), ρ ≤ ρ_f(1 + σ), so no blend of it with the interior point that
 #: moves xᵀN⁻¹x up is inside the cones: the feasible start failed, the cut-short iterate was no feasible
 #: point and fell back, and the next step's σ_fb (from the same H_{k−1}) put it on the boundary again
-#: (runs of 14–26 fallbacks in the first σ > 0 phase of the paced paper run, issue 15). With this
+#: (runs of 14–39 fallbacks in the first σ > 0 phase of the paced paper run, issue 15). With this
 #: slack the previous answer is strictly inside (60), by ρ_f(1 + σ_fb)·this. A σ above σ_fb is a
 #: relaxation (60) allows like any other; the fallback of policy step 4 stays at σ_fb. Only with
 #: RCMHHC's ``feasible_start`` (the default), whose blend it serves.

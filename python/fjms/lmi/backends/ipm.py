@@ -298,7 +298,9 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
         # the deadline: the last iterate, for the caller to verify (it is not an optimum); the next
         # step's solve goes on from it, except where a feasible start could be made (an interior
         # point is kept) and this one was not: its iterate is no feasible point, and the last kept
-        # one blends better (a cut-short iterate outside (53)-(54) made the next blend fail too)
+        # one blends better (a cut-short iterate outside (53)-(54) made the next blend fail too),
+        # until the caller has verified its answer (WarmState.pending: kept for good, the older
+        # point went stale)
         if sol.snapshot is not None and warm.stage_coords is not None:
             if started_feasible or interior is None:
                 warm.keep_point(sdp, warm.stage_coords, sol.snapshot)
