@@ -622,7 +622,9 @@ def cvxopt_reference(key: str) -> float:
             sdp.problem.solve(solver=cp.CVXOPT, kktsolver="robust")
             if sdp.problem.status == cp.OPTIMAL:
                 return float(sdp.problem.value)
-        except cp.error.SolverError:
+        except (cp.error.SolverError, ArithmeticError):
+            # CVXOPT's own failure: a SolverError, or a ZeroDivisionError from inside its scaling
+            # update (cvxopt/misc.py update_scaling: seed0-10 with cvxpy 1.9.4 / cvxopt 1.3.3)
             pass
     run, k, sigma, ck = case
     dm, _ = step_model()
