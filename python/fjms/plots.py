@@ -104,7 +104,16 @@ def figure_data(results: Mapping[str, ClosedLoopResult]) -> dict[str, Any]:
 
 
 def draw_figure(stem: str, data: Mapping[str, Any], out_dir: str | Path) -> Path:
-    """Draw one of Figures 6–12 (``stem`` a file stem of :data:`FIGURES`) from :func:`figure_data`'s output.
+    """Draw one of Figures 6–12 from :func:`figure_data`'s output and write it as a PNG.
+
+    Parameters
+    ----------
+    stem : str
+        A file stem of :data:`FIGURES` (``"fig06"`` … ``"fig12"``).
+    data : mapping
+        :func:`figure_data` of the results to draw.
+    out_dir : path
+        Existing directory.
 
     Returns
     -------

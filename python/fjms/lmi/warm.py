@@ -181,8 +181,13 @@ class WarmState:
         self.points[id(sdp)] = (sdp, point)
 
     def keep_pending(self) -> bool:
-        """Keep the :attr:`pending` point (its answer was verified) as :meth:`keep_point` would; False if
-        there was none. The pending point is dropped either way."""
+        """Keep the :attr:`pending` point (its answer was verified) as :meth:`keep_point` would.
+
+        Returns
+        -------
+        bool
+            False if there was no pending point. The pending point is dropped either way.
+        """
         pending, self.pending = self.pending, None
         if pending is None:
             return False
