@@ -77,8 +77,8 @@ def _series(res: ClosedLoopResult, key: str, col: int | None) -> np.ndarray:
 def figure_data(results: Mapping[str, ClosedLoopResult]) -> dict[str, Any]:
     """What :func:`draw_figure` needs of ``results``, as plain data (numpy arrays, lists, floats).
 
-    Small and picklable (a few hundred kB for the paper's run), so the figures can be drawn in other
-    processes (``fjms paper`` does).
+    Small and picklable (a few hundred kB for the paper's run): a figure can be drawn again, or
+    elsewhere, without the results.
 
     Parameters
     ----------
@@ -89,8 +89,9 @@ def figure_data(results: Mapping[str, ClosedLoopResult]) -> dict[str, Any]:
     -------
     dict
         ``"series"``: {figure stem: [(controller name, values, shape (S,)), …]}; ``"w_windows"``: the
-        first result's disturbance windows [(k_start, k_end, sign), …] (eq. 64); ``"switches"``: the sample
-        indices of its stiffness switches (eq. 63); ``"Ts"``: the last result's sample time [s] or None.
+        first result's disturbance windows [(k_start, k_end), …] (eq. 64, without their signs);
+        ``"switches"``: the sample indices of its stiffness switches (eq. 63); ``"Ts"``: the last
+        result's sample time [s] or None.
     """
     series = {stem: [(name, _series(res, key, col)) for name, res in results.items()]
               for stem, _num, _cap, _ylab, key, col, _c in FIGURES}
