@@ -272,3 +272,118 @@ def test_load_wraps_a_command_and_passes_its_exit_code():
 def test_load_refuses_bad_arguments(args, word):
     r = _load(*args)
     assert r.returncode == 2 and word in r.stderr and "load average" not in r.stderr
+
+
+# ---------------------------------------------------------------------------- garbage collection between steps
+class CyclicGarbage(Stub):
+    """A Stub whose every step leaves ``per_step`` reference cycles behind (only the collector frees them), and
+    which records whether a collection started while a step ran."""
+
+    def __init__(self, per_step: int, **kw):
+        super().__init__(**kw)
+        self.per_step = per_step
+        self.inside = False
+        self.collections_inside = 0
+        self.probe = None
+
+    def step(self, x):
+        self.inside = True
+        try:
+            for _ in range(self.per_step):
+                a: list = []
+                a.append(a)
+            if self.k == 0:
+                import weakref
+
+                class Node:
+                    pass
+
+                n = Node()
+                n.self = n
+                self.probe = weakref.ref(n)  # cyclic garbage made in the first timed step
+                del n
+            return super().step(x)
+        finally:
+            self.inside = False
+
+
+def _watch(ctrl: CyclicGarbage):
+    import gc
+
+    def cb(phase, info):
+        if phase == "start" and ctrl.inside:
+            ctrl.collections_inside += 1
+
+    gc.callbacks.append(cb)
+    return cb
+
+
+def test_run_realtime_collects_garbage_between_steps_only_and_restores_the_collector():
+    import gc
+
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    th0 = gc.get_threshold()[0]
+    # each step leaves more cycles than CPython's first threshold: automatic collections would start in steps
+    ctrl = CyclicGarbage(per_step=2 * th0)
+    cb = _watch(ctrl)
+    try:
+        res = run_realtime(ctrl, SHORT)
+    finally:
+        gc.callbacks.remove(cb)
+    assert res.deadline_misses == 0
+    assert ctrl.collections_inside == 0  # none started inside a step
+    assert ctrl.probe is not None and ctrl.probe() is None  # the first step's cycle was collected (between steps)
+    assert gc.isenabled() and gc.get_freeze_count() == 0  # the collector as it was
+
+
+def test_run_realtime_keeps_the_programs_own_collector_settings_also_when_the_step_raises():
+    import gc
+
+    keep = [[] for _ in range(10)]
+    gc.freeze()  # the program froze objects of its own: run_realtime must not unfreeze them
+    frozen = gc.get_freeze_count()
+    gc.disable()
+    try:
+        with pytest.raises(SolverError):
+            run_realtime(Stub(fail_at=3), SHORT)
+        # still frozen (a frozen object may be freed meanwhile, so the count may drop a little, not to 0)
+        assert not gc.isenabled()
+        assert gc.get_freeze_count() > frozen // 2
+        run_realtime(Stub(), SHORT)
+        assert not gc.isenabled() and gc.get_freeze_count() > frozen // 2
+    finally:
+        gc.enable()
+        gc.unfreeze()
+    del keep
+    with pytest.raises(SolverError):
+        run_realtime(Stub(fail_at=2), SHORT)
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+
+
+def test_idle_collector_collects_only_in_time_it_measured_or_when_garbage_piles_up():
+    import gc
+
+    from fjms.closed_loop.realtime import _IdleCollector
+
+    th0 = gc.get_threshold()[0]
+    with _IdleCollector() as col:
+        assert not gc.isenabled()
+        col.collect_if_idle(1.0, TS)
+        assert col.collections == 0  # nothing due: fewer than half a threshold of allocations wait
+        hold = [[] for _ in range(th0)]
+        col.cost = [0.5, 0.5, 0.5]  # a collection measured at 0.5 s: 0.9 s left (after decay 0.45 s) is enough
+        col.collect_if_idle(0.9, TS)
+        assert col.collections == 1 and gc.get_count()[0] < th0 // 2
+        hold += [[] for _ in range(th0)]
+        col.cost = [0.5, 0.5, 0.5]
+        col.collect_if_idle(0.5, TS)  # 0.5 s < 2 × 0.45 s: no time for it
+        col.collect_if_idle(0.1 * TS, TS)
+        assert col.collections == 1
+        col.collect_if_idle(0.01 * TS, TS)  # under MIN_IDLE_FRACTION of Ts, whatever the cost
+        assert col.collections == 1
+        hold += [[] for _ in range(_IdleCollector.FORCE_FACTOR * th0)]
+        col.cost = [10.0, 10.0, 10.0]
+        col.collect_if_idle(0.0, TS)  # piled up: generation 0 without idle time
+        assert col.collections == 2 and gc.get_count()[0] < th0 // 2
+        del hold
+    assert gc.isenabled() and gc.get_freeze_count() == 0

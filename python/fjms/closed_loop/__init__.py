@@ -45,6 +45,11 @@ Real time (:func:`run_realtime`)
 * A controller with a ``deadline`` attribute that is None gets ``deadline = deadline_fraction · Ts`` (default
   0.8·Ts) for the run and None again afterwards, also when the run raises; a controller with a deadline keeps
   it; a controller without the attribute just runs.
+* While the paced loop runs, Python's automatic garbage collection is off and the objects alive after ``reset``
+  are frozen; the collection runs in the time before a sample is due, at CPython's own rate, when that time
+  is at least twice the longest recent collection (``realtime._IdleCollector``).  Without it, an automatic
+  full collection fell inside a step of a 3,000-sample RCMHHC run and took 84 ms.  The collector's settings
+  are restored afterwards.
 * :func:`run` is not paced: ``deadline_met`` is all True, ``deadline_misses`` 0, ``realtime`` False,
   ``sample_lag`` NaN; ``compute_time`` is still measured.
 

@@ -1,10 +1,12 @@
-"""The closed loop paced at Ts of wall-clock time: :func:`run_realtime`, its :class:`_Clock` and the deadline it
-gives a controller for the run (the package's notes, "Real time").
+"""The closed loop paced at Ts of wall-clock time: :func:`run_realtime`, its :class:`_Clock`, the deadline it
+gives a controller for the run and :class:`_IdleCollector`, which moves Python's garbage collection into the
+time between steps (the package's notes, "Real time").
 """
 
 from __future__ import annotations
 
 import contextlib
+import gc
 import time
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -72,6 +74,16 @@ def run_realtime(
         ``scenario`` is not a :class:`Scenario`.
     fjms.errors.StateError
         Whatever the controller raises propagates, with a note naming the sample k.
+
+    Notes
+    -----
+    While the paced loop runs, Python's automatic garbage collection is off and the objects that exist after
+    ``reset`` are frozen (``gc.freeze``).  Collections run in the time left before a sample is due, at
+    CPython's own rate, when that time is at least twice the longest recent collection
+    (:class:`_IdleCollector`).  Without this, a full collection of the ~90,000 objects alive after a
+    moving-horizon controller's ``reset`` takes 28–44 ms, and in a 3,000-sample run of the paper's RCMHHC one
+    fell inside a step and took 84 ms, eight sampling periods.  The collector's settings are restored
+    afterwards, also when the run raises.
     """
     scenario, params = _check_run_arguments(controller, scenario, params, progress, None)
     fraction = real_scalar("deadline_fraction", deadline_fraction, " in (0, 1]")
@@ -79,8 +91,9 @@ def run_realtime(
         raise ParameterError(f"deadline_fraction must be in (0, 1] (a share of Ts), got {deadline_fraction!r}")
     with _deadline_for_run(controller, fraction * scenario.Ts) as deadline:
         t_start, setup, samples = _start(controller, scenario, params, W, "run_realtime")
-        diverged_at = _loop_per_step(controller, scenario, params, setup, samples, progress,
-                                     clock=_Clock(scenario.Ts))
+        with _IdleCollector() as collector:
+            diverged_at = _loop_per_step(controller, scenario, params, setup, samples, progress,
+                                         clock=_Clock(scenario.Ts, collector))
     res = _assemble(scenario, params, setup, samples, diverged_at, t_start)
     res.realtime, res.deadline = True, deadline
     return res
@@ -108,22 +121,108 @@ def _deadline_for_run(controller: Any, default: float) -> Iterator[float | None]
         controller.deadline = None
 
 
+class _IdleCollector:
+    """Python's cyclic garbage collector during a paced loop: off inside the steps, run between them.
+
+    Entered after the controller's ``reset``: one full collection (outside the timed steps), then the objects
+    alive are frozen (``gc.freeze``, unless the program has frozen some itself: it then manages them) and the
+    automatic collection is disabled.  :meth:`collect_if_idle` is given the seconds left before the next sample
+    is due.  It collects at CPython's own rate, in that time instead of inside a step: once half the first
+    threshold of ``gc.get_threshold()`` of net allocations wait, the generation CPython would choose (the
+    oldest whose count in ``gc.get_count()`` has reached its threshold), or a younger one, when the time left
+    is at least twice the longest recent collection of that generation measured here (each measurement decays
+    by :data:`COST_DECAY` a call, so one slow collection does not stop them for the run) and at least
+    :data:`MIN_IDLE_FRACTION` of Ts.  What survives a full collection is frozen as well.  After
+    :data:`FORCE_FACTOR` thresholds of allocations without idle time, the youngest generation is collected
+    regardless, so that memory stays bounded.  Leaving restores the collector: unfrozen (if frozen here) and
+    enabled (if it was).
+    """
+
+    #: Per-call decay of the measured cost of a collection.
+    COST_DECAY = 0.9
+    #: The least time before the due sample, as a share of Ts, in which a collection is started.
+    MIN_IDLE_FRACTION = 0.05
+    #: Waiting allocations, in first thresholds, after which generation 0 is collected without idle time.
+    FORCE_FACTOR = 50
+
+    def __init__(self) -> None:
+        self.cost = [0.0, 0.0, 0.0]
+        self.collections = 0
+        self._was_enabled = False
+        self._froze = False
+
+    def __enter__(self) -> _IdleCollector:
+        self._was_enabled = gc.isenabled()
+        gc.collect()
+        self._froze = gc.get_freeze_count() == 0
+        if self._froze:
+            gc.freeze()
+        gc.disable()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._froze:
+            gc.unfreeze()
+        if self._was_enabled:
+            gc.enable()
+
+    def collect_if_idle(self, left: float, Ts: float) -> None:
+        """Collect if the time before the next sample allows it (see the class notes).
+
+        Parameters
+        ----------
+        left : float
+            Seconds before the next sample is due (negative when it is late).
+        Ts : float
+            Sampling period [s].
+        """
+        self.cost = [c * self.COST_DECAY for c in self.cost]
+        pending, gen0_runs, gen1_runs = gc.get_count()
+        th0, th1, th2 = gc.get_threshold()
+        if th0 <= 0 or 2 * pending < th0:  # thresholds off (the program's choice), or nothing due yet
+            return
+        gen = 0
+        if gen0_runs >= th1:
+            gen = 2 if gen1_runs >= th2 else 1
+        floor = self.MIN_IDLE_FRACTION * Ts
+        while gen >= 0 and left < max(2.0 * self.cost[gen], floor):
+            gen -= 1
+        if gen < 0:
+            if pending <= self.FORCE_FACTOR * th0:
+                return
+            gen = 0
+        t = time.perf_counter()
+        gc.collect(gen)
+        if gen == 2 and self._froze:
+            # what survived a full collection is frozen too, as after reset: each full collection then
+            # scans only what was made since the last one (over a run of 3,000 steps the history of the
+            # steps grows, and the full collections with it, to 6 ms)
+            gc.freeze()
+        self.cost[gen] = max(self.cost[gen], time.perf_counter() - t)
+        self.collections += 1
+
+
 class _Clock:
     """The wall-clock schedule of :func:`run_realtime`: sample k is due at t0 + k·Ts (``time.perf_counter``).
 
     ``wait(k)`` sleeps until the due instant (at once if it is past: the schedule is never shifted) and returns
-    how late the sample is taken [s]; the first call fixes t0.
+    how late the sample is taken [s]; the first call fixes t0.  With a ``collector``
+    (:class:`_IdleCollector`) the garbage collection runs first, in the time before the due instant.
     """
 
-    def __init__(self, Ts: float) -> None:
+    def __init__(self, Ts: float, collector: _IdleCollector | None = None) -> None:
         self.Ts = Ts
         self.t0: float | None = None
+        self.collector = collector
 
     def wait(self, k: int) -> float:
         now = time.perf_counter()
         if self.t0 is None:
             self.t0 = now - k * self.Ts
         due = self.t0 + k * self.Ts
+        if self.collector is not None:
+            self.collector.collect_if_idle(due - now, self.Ts)
+            now = time.perf_counter()
         while now < due:  # sleep() may wake a little early
             time.sleep(due - now)
             now = time.perf_counter()
