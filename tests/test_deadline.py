@@ -389,7 +389,7 @@ def test_a_feasible_start_makes_cut_short_iterates_feasible_points(dm, monkeypat
     from fjms import conic
 
     for cd, b, cones, wp, blend in seen:
-        e = fs._unit(cones, b.shape[0])
+        e = fs._blend_unit_s(cones, b)
         x0, s0 = blend * wp.x, blend * wp.s + (1.0 - blend) * e  # what the solver starts from
         scale = 1.0 + np.abs(b).max()
         assert np.abs(cd.A @ x0 + s0 - b).max() <= 1e-12 * scale

@@ -89,9 +89,11 @@ class WarmPoint:
     -----
     :attr:`ConicSolution.snapshot` of an optimal solve is one (its final iterate divided by τ,
     so ``tau = 1``). The solve
-    starts from ``λ·point + (1 − λ)·(0, e, e, 1, 1)``, ``λ`` = the ``warm_blend`` setting (0.8),
+    starts from ``λ·point + (1 − λ)·(0, e_s, e_z, 1, 1)``, ``λ`` = the ``warm_blend`` setting (0.8),
     which is interior whenever ``s`` and ``z`` are in the closed cones; otherwise the cold start
-    is used (``ConicSolution.warm = False``).
+    is used (``ConicSolution.warm = False``). ``(e_s, e_z)`` is the identity on a PSD block and
+    ``(max(1, |b_i|), 1/max(1, |b_i|))`` on a non-negative row ``i``: a loose bound (``b_i`` = 7.5e6
+    near rest) with ``(1, 1)`` there started with a dual objective of −1.7e6.
     """
 
     x: np.ndarray

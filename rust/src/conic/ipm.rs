@@ -96,10 +96,11 @@ impl Status {
 }
 
 /// A point of the embedding `(x, s, z, τ, κ)` to start a solve from (a warm start), as kept in
-/// [`Solution::snapshot`]. The solve starts from `λ·(x, s, z, τ, κ) + (1 − λ)·(0, e, e, 1, 1)`
+/// [`Solution::snapshot`]. The solve starts from `λ·(x, s, z, τ, κ) + (1 − λ)·(0, e_s, e_z, 1, 1)`
 /// with `λ = Settings::warm_blend` (Skajaa, Andersen & Ye's warm start of the homogeneous method),
 /// which is interior for any `s, z` in the closed cone; the point need not be feasible for the new
-/// data (the embedding absorbs the residuals).
+/// data (the embedding absorbs the residuals). `(e_s, e_z)` is the identity on a PSD block and
+/// `(max(1, |b_i|), 1/max(1, |b_i|))` on a non-negative row (`Ipm::add_unit_point`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Start {
     pub x: Vec<f64>,
@@ -276,6 +277,31 @@ impl Ipm {
         }
     }
 
+    /// Adds `a` times the warm start's unit point to `(s, z)` (given units): `(e, e)` on a PSD
+    /// block; on a non-negative row `i`, `(d_i, 1/d_i)` with `d_i = max(1, |b_i|)`, the unit point
+    /// of the row scaled to `|b_i| <= 1` (also central: `s_i z_i = 1`). With `(1, 1)` there, a
+    /// loose bound row (`b_i` = 7.5e6 at a state near rest, its previous `z_i` ≈ 1e-16) started
+    /// with a dual objective of −1.7e6 against an optimum of 90.7, and the warm solve took 31
+    /// iterations against 23 cold.
+    fn add_unit_point(cones: &[Cone], b: &[f64], s: &mut [f64], z: &mut [f64], a: f64) {
+        for c in cones {
+            let (o, d) = (c.offset(), c.dim());
+            match c {
+                Cone::Nonneg(_) => {
+                    for i in o..o + d {
+                        let di = if b[i].is_finite() { b[i].abs().max(1.0) } else { 1.0 };
+                        s[i] += a * di;
+                        z[i] += a / di;
+                    }
+                }
+                Cone::Psd(_) => {
+                    c.add_e(&mut s[o..o + d], a);
+                    c.add_e(&mut z[o..o + d], a);
+                }
+            }
+        }
+    }
+
     fn initial_point(&mut self, d: &Data<'_>, st: &Settings) -> bool {
         for c in self.cones.iter_mut() {
             c.identity_scaling();
@@ -438,8 +464,7 @@ impl Ipm {
             let bx: Vec<f64> = p.x.iter().map(|v| l * v).collect();
             let (mut bs, mut bz): (Vec<f64>, Vec<f64>) =
                 (p.s.iter().map(|v| l * v).collect(), p.z.iter().map(|v| l * v).collect());
-            Self::add_e(&self.cones, &mut bs, e);
-            Self::add_e(&self.cones, &mut bz, e);
+            Self::add_unit_point(&self.cones, b, &mut bs, &mut bz, e);
             let (mut x, mut s, mut z) = (vec![0.0; p.x.len()], vec![0.0; p.s.len()], vec![0.0; p.z.len()]);
             eq.x_in(&bx, &mut x);
             eq.s_in(&bs, &mut s);

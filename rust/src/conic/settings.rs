@@ -83,8 +83,9 @@ pub struct Settings {
     /// Wall-clock limit in seconds (default infinity); reached → `MaxTime`. An iteration is not
     /// begun when the time so far plus the mean time of the iterations so far would exceed it.
     pub time_limit: f64,
-    /// Weight `λ` of the given point in a warm start, `λ·start + (1 − λ)·(0, e, e, 1, 1)` (default
-    /// 0.8, in [0, 1); 0 is the unit point). Measured on the warm closed loops of
+    /// Weight `λ` of the given point in a warm start, `λ·start + (1 − λ)·(0, e_s, e_z, 1, 1)`
+    /// (default 0.8, in [0, 1); 0 is the unit point; `e_s, e_z` scaled on the non-negative rows by
+    /// `max(1, |b_i|)`, see `ipm::Start`; the measurements below are from before that scaling). Measured on the warm closed loops of
     /// `benches/warm_bench.py --blend` (five runs, 350 steps, 512 solves): solver iterations in all
     /// 6277 / 5865 / 5679 / 5624 / 6253 for λ = 0.5 / 0.7 / 0.8 / 0.9 / 0.99 (cold: 11488); 0.8 and
     /// 0.9 are within 1 % of each other (0.9 the fewer here, 0.8 at `tol_gap_rel` 1e-9).

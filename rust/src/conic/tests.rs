@@ -249,6 +249,30 @@ fn warm_start_reaches_the_cold_optimum_in_fewer_iterations() {
 }
 
 #[test]
+fn warm_start_is_not_slowed_by_a_loose_bound() {
+    // min x1 + 2 x2 s.t. x1 + x2 >= 1 (then 1.01), x <= big (loose), x >= 0: the warm start's unit
+    // point on a row is (max(1, |b_i|), 1/max(1, |b_i|)), so a bound of 1e7 costs the warm solve
+    // nothing against one of 100 (with (1, 1) there: 8 iterations against 5)
+    let a = [-1.0, -1.0, 1.0, 0.0, 0.0, 1.0, -1.0, 0.0, 0.0, -1.0];
+    let (p, data) = csc(5, 2, &a);
+    let st = Settings::default();
+    let mut warm_its = vec![];
+    for big in [1e2, 1e7] {
+        let mut s = ConicSolver::new(p.clone(), &[ConeSpec::Nonneg(5)]).unwrap();
+        let b0 = [-1.0, big, big, 0.0, 0.0];
+        let snap = s.solve(&[1.0, 2.0], &data, &b0, &st).unwrap().snapshot.unwrap();
+        let b1 = [-1.01, big, big, 0.0, 0.0];
+        let cold = s.solve(&[1.0, 2.0], &data, &b1, &st).unwrap();
+        let warm = s.solve_from(&[1.0, 2.0], &data, &b1, &st, &snap).unwrap();
+        assert_eq!((cold.status, warm.status), (Status::Optimal, Status::Optimal));
+        assert!(warm.warm && (warm.x[0] - 1.01).abs() < 1e-7 && warm.x[1].abs() < 1e-7, "{:?}", warm.x);
+        assert!(warm.iterations < cold.iterations, "big {big}: warm {} cold {}", warm.iterations, cold.iterations);
+        warm_its.push(warm.iterations);
+    }
+    assert!(warm_its[1] <= warm_its[0], "{warm_its:?}");
+}
+
+#[test]
 fn warm_start_checks_its_point_and_falls_back_to_cold() {
     let k = 3;
     let mm = [2.0, -1.0, 0.0, -1.0, 2.0, -1.0, 0.0, -1.0, 2.0];

@@ -66,6 +66,19 @@ def _unit_of(cones: tuple[tuple[str, int], ...], m: int) -> np.ndarray:
     return e
 
 
+def _blend_unit_s(cones: list[tuple[str, int]], b: np.ndarray) -> np.ndarray:
+    """The slack part of the unit point the solver blends a warm start with, for the right-hand side
+    ``b`` it is given: the identity on the PSD blocks and ``max(1, |b_i|)`` on the non-negative rows
+    (1 where ``b_i`` is not finite), as ``Ipm::add_unit_point`` in rust/src/conic/ipm.rs makes it. A new
+    array, (m,)."""
+    e = np.array(_unit_of(tuple(cones), b.shape[0]))
+    for kind, _k, lo, hi in _blocks(cones):
+        if kind == "l":
+            d = np.abs(b[lo:hi])
+            e[lo:hi] = np.where(np.isfinite(d), np.maximum(d, 1.0), 1.0)
+    return e
+
+
 def _blocks(cones: list[tuple[str, int]]) -> list[tuple[str, int, int, int]]:
     """``(kind, k, first row, end row)`` of every cone block."""
     out, off = [], 0
@@ -139,8 +152,8 @@ def feasible_start(ws: conic.ConicSolver, cd: ConicData, b: np.ndarray, cones: l
     work space ``ws``), τ = 1; ``z`` and κ are the kept point's. From such a start every iterate of the
     homogeneous method has ``A x + s = b τ`` to rounding (the Newton steps keep a zero primal residual
     zero), so an iterate cut short by the deadline is a feasible point of the problem, not only a near
-    one. The solver blends a start with its unit point by ``blend`` (:class:`fjms.conic.WarmPoint`);
-    the point handed over is the one whose blend is ``(x0, s0)``."""
+    one. The solver blends a start with its unit point by ``blend`` (:class:`fjms.conic.WarmPoint`;
+    :func:`_blend_unit_s`); the point handed over is the one whose blend is ``(x0, s0)``."""
     if not (start.tau > 0.0 and np.isfinite(start.tau)):
         return None
     x_c, j = interior
@@ -152,6 +165,6 @@ def feasible_start(ws: conic.ConicSolver, cd: ConicData, b: np.ndarray, cones: l
     if out is None:
         return None
     x0, s0, theta = out
-    e = _unit(cones, b.shape[0])
+    e = _blend_unit_s(cones, b)
     return conic.WarmPoint(x=x0 / blend, s=(s0 - (1.0 - blend) * e) / blend, z=np.asarray(start.z), tau=1.0,
                            kappa=start.kappa), theta
