@@ -13,7 +13,8 @@
 //!   with `x_j`): the block `S⁰ + d x_j e_p e_pᵀ` is inside exactly when the rest `S⁰_rr` is and
 //!   `x_j > (S⁰_rpᵀ S⁰_rr⁻¹ S⁰_rp − S⁰_pp)/d` (its Schur complement), `S⁰` the block at `x_j = 0`.
 //!
-//! `x_j` goes to `lo + fraction·(hi − lo)` of that open interval (where both ends are finite),
+//! `x_j` goes to `lo + fraction·w` of that open interval (where both ends are finite; `w` its
+//! width, at most the variable's scale near `lo`, see `inside_interval`),
 //! then every block of `s0` is checked: orthant rows `> 0`, a PSD block `S` with
 //! `S − margin·‖svec S‖₂ I` Cholesky-factorable.
 
@@ -110,11 +111,17 @@ fn interval(entries: &[Entry], s0: &[f64], work: &mut Vec<f64>, rest: &mut Vec<f
     (lo < hi).then_some((lo, hi))
 }
 
-/// A point inside the open interval: `lo + fraction·(hi − lo)` where both ends are finite, else
-/// 10 % of the finite end's magnitude (at least 1e-6) inside it; `current` where neither is.
+/// A point inside the open interval: `lo + fraction·w` where both ends are finite, `w` the width
+/// `hi − lo` but at most `max(|lo|, |current − lo|, 1e-6)` (the scale of the variable near its
+/// lower end, where the previous answer is: a loose upper bound, `hi` = 1e6 against `lo` ≈ 1e3
+/// near rest, put ρ at 1e5 and the solve never converged in the deadline), else 10 % of the
+/// finite end's magnitude (at least 1e-6) inside it; `current` where neither is.
 fn inside_interval(lo: f64, hi: f64, fraction: f64, current: f64) -> f64 {
     match (lo.is_finite(), hi.is_finite()) {
-        (true, true) => lo + fraction * (hi - lo),
+        (true, true) => {
+            let scale = lo.abs().max((current - lo).abs()).max(1e-6);
+            lo + fraction * (hi - lo).min(scale)
+        }
         (true, false) => lo + (0.1 * lo.abs()).max(1e-6),
         (false, true) => hi - (0.1 * hi.abs()).max(1e-6),
         (false, false) => current,
@@ -221,10 +228,15 @@ mod tests {
     /// Variables (ρ, y); rows: 5 − ρ ≥ 0, 1 − y ≥ 0, then [[ρ, c], [c, 1]] ⪰ 0 as svec (ρ enters the
     /// block's (0, 0) entry with coefficient −1). The interval of ρ is (c², 5).
     fn problem(c: f64) -> (ConicSolver, Vec<f64>, Vec<f64>) {
+        problem_with_bound(c, 5.0)
+    }
+
+    /// [`problem`] with the row `hi − ρ ≥ 0` instead of `5 − ρ ≥ 0`.
+    fn problem_with_bound(c: f64, hi: f64) -> (ConicSolver, Vec<f64>, Vec<f64>) {
         // CSC: column ρ: rows 0 (+1), 2 (−1); column y: row 1 (+1)
         let p = CscPattern::new(5, 2, vec![0, 2, 3], vec![0, 2, 1]).unwrap();
         let a = vec![1.0, -1.0, 1.0];
-        let b = vec![5.0, 1.0, 0.0, R2 * c, 1.0];
+        let b = vec![hi, 1.0, 0.0, R2 * c, 1.0];
         (ConicSolver::new(p, &[ConeSpec::Nonneg(2), ConeSpec::Psd(2)]).unwrap(), a, b)
     }
 
@@ -233,18 +245,34 @@ mod tests {
     }
 
     #[test]
-    fn rho_goes_to_a_tenth_of_the_interval_the_schur_complement_and_the_row_leave() {
+    fn rho_goes_a_tenth_into_the_interval_the_schur_complement_and_the_row_leave() {
+        // interval (2.25, 5), the blend's ρ 3.5: the width used is min(5 − 2.25, max(2.25, 1.25))
         let (ws, a, b) = problem(1.5);
         let f = ws.feasible_blend(&a, &b, &blend(&[7.0, 0.5], &[0.0, 0.0], &[0.5])).unwrap().unwrap();
         let lo = 1.5f64 * 1.5;
         assert_eq!(f.theta, 0.5);
-        assert!((f.x[0] - (lo + 0.1 * (5.0 - lo))).abs() < 1e-14, "{:?}", f.x);
+        assert!((f.x[0] - (lo + 0.1 * lo)).abs() < 1e-14, "{:?}", f.x);
         assert!((f.x[1] - 0.25).abs() < 1e-15);
         // s = b − A x
         let want = [5.0 - f.x[0], 1.0 - f.x[1], f.x[0], R2 * 1.5, 1.0];
         for (s, w) in f.s.iter().zip(want) {
             assert!((s - w).abs() < 1e-14, "{:?}", f.s);
         }
+    }
+
+    #[test]
+    fn a_loose_upper_bound_does_not_pull_rho_away_from_its_scale() {
+        // interval (2.25, 1e6): ρ goes a tenth of max(lo, |ρ_blend − lo|) in, not 1e5; and where the
+        // interval is narrower than that scale, a tenth of the interval
+        let (ws, a, b) = problem_with_bound(1.5, 1e6);
+        let lo: f64 = 2.25;
+        for (rho_prev, want) in [(7.0, lo + 0.1 * (3.5f64 - lo).max(lo)), (30.0, lo + 0.1 * (15.0 - lo))] {
+            let f = ws.feasible_blend(&a, &b, &blend(&[rho_prev, 0.5], &[0.0, 0.0], &[0.5])).unwrap().unwrap();
+            assert!((f.x[0] - want).abs() < 1e-12, "{rho_prev}: {:?} against {want}", f.x);
+        }
+        let (ws, a, b) = problem_with_bound(1.5, 2.5);
+        let f = ws.feasible_blend(&a, &b, &blend(&[7.0, 0.5], &[0.0, 0.0], &[0.5])).unwrap().unwrap();
+        assert!((f.x[0] - (lo + 0.1 * 0.25)).abs() < 1e-14, "{:?}", f.x);
     }
 
     #[test]

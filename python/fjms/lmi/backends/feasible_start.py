@@ -36,7 +36,9 @@ _KEY = "ipm:interior"
 #: 0.3 alone; 3 fallbacks of 150 at 0.005 and 0.02.
 FEASIBLE_START_THETAS = (0.005, 0.02, 0.1, 0.3)
 
-#: Where ρ's variable is put in its interval (lo, hi) when both ends are finite: ``lo + this·(hi − lo)``.
+#: Where ρ's variable is put in its interval (lo, hi) when both ends are finite: ``lo + this·w``, ``w`` the
+#: width ``hi − lo`` but at most ``max(|lo|, |ρ_blend − lo|)``, ρ's scale near its lower end
+#: (``inside_interval`` in rust/src/conic/start.rs; a loose bound ``hi`` = 1e6 near rest had put ρ at 1e5).
 #: ρ is minimised and (55) is active at the optimum, so the start is nearer the lower end; measured
 #: as :data:`FEASIBLE_START_THETAS` (θ first 0.005): median gap 1.1e-4 / 7.0e-6 at 4 / 6 iterations
 #: a step against 4.1e-4 / 4.5e-5 at the middle (0.5); 0.02 gave 6.2e-5 / 5.4e-5.
