@@ -26,9 +26,9 @@ from .coordinates import Coordinates
 __all__ = ["WarmState", "WARM_MAX_ITER", "SPENT_BUDGET", "SolvePhases"]
 
 #: Iterations a warm-started solve may take before it is abandoned for the cold start (its
-#: iterations still count). On the five closed loops of ``benches/warm_bench.py`` a warm solve
-#: takes a median of 12 iterations (a cold one 24–28, at most about 50); one still running at 40
-#: has stalled.
+#: iterations still count). On the paper run of ``benches/warm_bench.py --quick`` a warm solve
+#: takes a median of 6 iterations (12 before session 13's unit point; a cold one 24–28, at most
+#: about 50); one still running at 40 has stalled.
 WARM_MAX_ITER = 40
 
 #: Seconds a spent (<= 0) budget becomes: a positive limit the solver reaches at its first check,
