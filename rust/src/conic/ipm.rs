@@ -794,15 +794,14 @@ impl Ipm {
         let rhs_t = -eta * rt - dkappa_rhs / tau;
         let dtau =
             self.kkt.solve(d, &mut self.cones, st, (&self.rhsx, &self.rhsz, rhs_t, kt), &mut self.dx, &mut self.dzt);
-        // Δz = W⁻¹ dz̃ and A Δx: the refinement's last residual evaluation formed both at this
-        // very point (the same bits), else they are formed here
-        if let Some((wv, adx)) = self.kkt.products() {
+        // Δz = W⁻¹ dz̃: the refinement's last residual evaluation formed it at this very point
+        // (the same bits), else it is formed here; then A Δx
+        if let Some(wv) = self.kkt.products() {
             self.dz.copy_from_slice(wv);
-            self.ds.copy_from_slice(adx);
         } else {
             kkt::scale(&mut self.cones, false, &self.dzt, &mut self.dz);
-            kkt::a_mul(d.pattern, d.a, &self.dx, &mut self.ds);
         }
+        kkt::a_mul(d.pattern, d.a, &self.dx, &mut self.ds);
         // Δs = −η r_z − A Δx + b Δτ (the update) and its scaled image ds̃ = W⁻ᵀΔs for the step
         // length. (u − dz̃ equals ds̃ only to the refined residual of the scaled equation; near
         // convergence that difference alone cut steps to 1e-8 on a random problem of test_conic.)

@@ -15,6 +15,16 @@
 //! of an iteration) and iterative refinement on these three equations. Only `W⁻ᵀ` and its adjoint
 //! `W⁻¹` appear (both from the same `R⁻¹`), so the refinement converges to working accuracy; it
 //! also removes the static and dynamic regularisation of the Cholesky factorisation.
+//!
+//! The second equation holds by construction: every solve sets `v = Â Δx − r̂` from the product
+//! `Â Δx` it formed, so the refinement keeps `Â Δx` as the sum of the products of its pieces
+//! (`Â Δx₀ + Δτ Â x₁ + Σ Â c_x`) instead of forming `W⁻ᵀ A Δx` again at every residual. A fresh
+//! product would differ from that sum by its own rounding only (`ε ‖R⁻¹‖² ‖A Δx‖`), which no
+//! refinement step can remove; the residual of the second equation is measured from the kept
+//! sum (it is then rounding of vector sums), and a correction takes it into `v` (`c_v = Â c_x − e₂`)
+//! without the `W⁻¹ e₂` term in its `Δx` (it comes back through `e₁` at the next step). A
+//! residual thus costs one `W⁻¹` and one `Aᵀ` product, a correction one `W⁻ᵀ` and one `A`
+//! product (instead of two and two each).
 
 use super::cones::Cone;
 use super::dense;
@@ -83,17 +93,20 @@ pub struct Kkt {
     v1: Vec<f64>,
     mq: Vec<f64>,
     tm: Vec<f64>,
-    tm2: Vec<f64>,
     tx: Vec<f64>,
     e1: Vec<f64>,
     e2: Vec<f64>,
     cx: Vec<f64>,
     cv: Vec<f64>,
-    /// `W⁻¹ v` and `A Δx` at the point of the last residual evaluation ([`Kkt::residual`]);
-    /// `products_current` says they belong to the direction [`Kkt::solve`] returned (false
-    /// when refinement undid its last step), so that the caller reuses them.
-    wv: Vec<f64>,
+    /// `Â x₁` of the `Δτ` column, `Â Δx` of the current direction (kept as the sum of the
+    /// products of its pieces, see the module docs) and `Â c_x` of the last correction.
+    ax1: Vec<f64>,
     adx: Vec<f64>,
+    acx: Vec<f64>,
+    /// `W⁻¹ v` at the point of the last residual evaluation ([`Kkt::residual`]);
+    /// `products_current` says it belongs to the direction [`Kkt::solve`] returned (false
+    /// when refinement undid its last step), so that the caller reuses it.
+    wv: Vec<f64>,
     products_current: bool,
     /// Pivots replaced by dynamic regularisation in the last factorisation.
     pub dynamic_pivots: usize,
@@ -168,14 +181,15 @@ impl Kkt {
             v1: v(m),
             mq: v(n),
             tm: v(m),
-            tm2: v(m),
             tx: v(n),
             e1: v(n),
             e2: v(m),
             cx: v(n),
             cv: v(m),
-            wv: v(m),
+            ax1: v(m),
             adx: v(m),
+            acx: v(m),
+            wv: v(m),
             products_current: false,
             dynamic_pivots: 0,
             hsave: v(n * n),
@@ -310,26 +324,46 @@ impl Kkt {
             *o = -qi;
         }
         let (mq, bhat) = (std::mem::take(&mut self.mq), std::mem::take(&mut self.bhat));
-        let (mut x1, mut v1) = (std::mem::take(&mut self.x1), std::mem::take(&mut self.v1));
-        self.solve_reduced(d, cones, &mq, &bhat, &mut x1, &mut v1);
-        (self.mq, self.bhat, self.x1, self.v1) = (mq, bhat, x1, v1);
+        let (mut x1, mut v1, mut ax1) =
+            (std::mem::take(&mut self.x1), std::mem::take(&mut self.v1), std::mem::take(&mut self.ax1));
+        self.solve_reduced(d, cones, &mq, &bhat, true, &mut x1, &mut v1, &mut ax1);
+        (self.mq, self.bhat, self.x1, self.v1, self.ax1) = (mq, bhat, x1, v1, ax1);
     }
 
-    /// `[0 Âᵀ; Â −I] (dx, v) = (p, r̂)` through `H`: `dx = H⁻¹(p + Âᵀr̂)`, `v = Â dx − r̂`.
-    fn solve_reduced(&mut self, d: &Data<'_>, cones: &mut [Cone], p: &[f64], r: &[f64], dx: &mut [f64], v: &mut [f64]) {
-        scale(cones, false, r, &mut self.tm);
-        at_mul(d.pattern, d.a, &self.tm, &mut self.tx);
-        for i in 0..self.n {
-            dx[i] = (p[i] + self.tx[i]) * self.dscale[i];
+    /// `[0 Âᵀ; Â −I] (dx, v) = (p, r̂)` through `H`: `dx = H⁻¹(p + Âᵀr̂)`, `v = Â dx − r̂`, with
+    /// `Â dx` left in `adx`. Without `r_in_dx` the `Âᵀr̂` term is left out (`dx = H⁻¹p`, one `W⁻¹`
+    /// product fewer) and `v = Â dx − r̂` still: a refinement correction (see the module docs).
+    #[allow(clippy::too_many_arguments)]
+    fn solve_reduced(
+        &mut self,
+        d: &Data<'_>,
+        cones: &mut [Cone],
+        p: &[f64],
+        r: &[f64],
+        r_in_dx: bool,
+        dx: &mut [f64],
+        v: &mut [f64],
+        adx: &mut [f64],
+    ) {
+        if r_in_dx {
+            scale(cones, false, r, &mut self.tm);
+            at_mul(d.pattern, d.a, &self.tm, &mut self.tx);
+            for i in 0..self.n {
+                dx[i] = (p[i] + self.tx[i]) * self.dscale[i];
+            }
+        } else {
+            for i in 0..self.n {
+                dx[i] = p[i] * self.dscale[i];
+            }
         }
         self.chol_solve(dx);
         for (x, d) in dx.iter_mut().zip(&self.dscale) {
             *x *= d;
         }
         a_mul(d.pattern, d.a, dx, &mut self.tm);
-        scale(cones, true, &self.tm, v);
-        for (vi, ri) in v.iter_mut().zip(r) {
-            *vi -= ri;
+        scale(cones, true, &self.tm, adx);
+        for ((vi, ai), ri) in v.iter_mut().zip(adx.iter()).zip(r) {
+            *vi = ai - ri;
         }
     }
 
@@ -348,7 +382,18 @@ impl Kkt {
         dtau
     }
 
-    /// Residual of the three equations at `(dx, v, dtau)` into `e1`, `e2`; returns `(e3, ‖e‖∞)`.
+    /// [`Kkt::combine`] for the kept product `Â dx` (`+= Δτ Â x₁`).
+    fn combine_product(&mut self, dtau: f64, kt: f64, adx: &mut [f64]) {
+        if kt.is_nan() {
+            return;
+        }
+        for (a, a1) in adx.iter_mut().zip(&self.ax1) {
+            *a += dtau * a1;
+        }
+    }
+
+    /// Residual of the three equations at `(dx, v, dtau)` into `e1`, `e2`, with the kept product
+    /// `Â dx` in `self.adx` (see the module docs); returns `(e3, ‖e‖∞)`.
     fn residual(
         &mut self,
         d: &Data<'_>,
@@ -365,23 +410,20 @@ impl Kkt {
         for i in 0..self.n {
             self.e1[i] = rx[i] - self.e1[i] - d.q[i] * dtau;
         }
-        a_mul(d.pattern, d.a, dx, &mut self.adx);
-        scale(cones, true, &self.adx, &mut self.tm2);
         for i in 0..self.e2.len() {
             let bt = if bhat_on { self.bhat[i] * dtau } else { 0.0 };
-            self.e2[i] = rhat[i] - (self.tm2[i] - v[i] - bt);
+            self.e2[i] = rhat[i] - (self.adx[i] - v[i] - bt);
         }
         let e3 = if bhat_on { rt - (dot(d.q, dx) + dot(&self.bhat, v) - kt * dtau) } else { 0.0 };
         let nrm = norm_inf(&self.e1).max(norm_inf(&self.e2)).max(e3.abs());
         (e3, if nrm.is_finite() { nrm } else { f64::INFINITY })
     }
 
-    /// `(W⁻¹ v, A Δx)` of the direction the last [`Kkt::solve`] returned, computed by its last
-    /// residual evaluation (the same bits a new product gives), or None when they are not at
-    /// hand.
-    pub fn products(&self) -> Option<(&[f64], &[f64])> {
+    /// `W⁻¹ v` of the direction the last [`Kkt::solve`] returned, computed by its last residual
+    /// evaluation (the same bits a new product gives), or None when it is not at hand.
+    pub fn products(&self) -> Option<&[f64]> {
         if self.products_current {
-            Some((&self.wv, &self.adx))
+            Some(&self.wv)
         } else {
             None
         }
@@ -398,8 +440,11 @@ impl Kkt {
         v: &mut [f64],
     ) -> f64 {
         let (rx, rhat, rt, kt) = rhs;
-        self.solve_reduced(d, cones, rx, rhat, dx, v);
+        let mut adx = std::mem::take(&mut self.adx);
+        self.solve_reduced(d, cones, rx, rhat, true, dx, v, &mut adx);
         let mut dtau = self.combine(d, rt, kt, dx, v);
+        self.combine_product(dtau, kt, &mut adx);
+        self.adx = adx;
         let bound = st.iterative_refinement_reltol * (1.0 + norm_inf(rx).max(norm_inf(rhat)).max(rt.abs()));
         let (mut e3, mut nrm) = self.residual(d, cones, rhs, dx, v, dtau);
         self.products_current = true;
@@ -411,26 +456,33 @@ impl Kkt {
             }
             let (e1, e2) = (std::mem::take(&mut self.e1), std::mem::take(&mut self.e2));
             let (mut cx, mut cv) = (std::mem::take(&mut self.cx), std::mem::take(&mut self.cv));
-            self.solve_reduced(d, cones, &e1, &e2, &mut cx, &mut cv);
+            let mut acx = std::mem::take(&mut self.acx);
+            self.solve_reduced(d, cones, &e1, &e2, false, &mut cx, &mut cv, &mut acx);
             let ct = self.combine(d, e3, kt, &mut cx, &mut cv);
+            self.combine_product(ct, kt, &mut acx);
             (self.e1, self.e2) = (e1, e2);
-            let apply = |dx: &mut [f64], v: &mut [f64], sign: f64| {
+            let apply = |dx: &mut [f64], v: &mut [f64], adx: &mut [f64], sign: f64| {
                 dx.iter_mut().zip(&cx).for_each(|(x, c)| *x += sign * c);
                 v.iter_mut().zip(&cv).for_each(|(x, c)| *x += sign * c);
+                adx.iter_mut().zip(&acx).for_each(|(x, c)| *x += sign * c);
             };
-            apply(dx, v, 1.0);
+            let mut adx = std::mem::take(&mut self.adx);
+            apply(dx, v, &mut adx, 1.0);
+            self.adx = adx;
             dtau += ct;
             let (ne3, nn) = self.residual(d, cones, rhs, dx, v, dtau);
             if nn >= nrm {
-                apply(dx, v, -1.0); // no improvement: undo and stop
+                let mut adx = std::mem::take(&mut self.adx);
+                apply(dx, v, &mut adx, -1.0); // no improvement: undo and stop
+                self.adx = adx;
                 dtau -= ct;
-                (self.cx, self.cv) = (cx, cv);
+                (self.cx, self.cv, self.acx) = (cx, cv, acx);
                 self.products_current = false;
                 break;
             }
             let ratio = nrm / nn;
             (e3, nrm) = (ne3, nn);
-            (self.cx, self.cv) = (cx, cv);
+            (self.cx, self.cv, self.acx) = (cx, cv, acx);
             if ratio < st.iterative_refinement_stop_ratio && nrm <= accept {
                 break;
             }
