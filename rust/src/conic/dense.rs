@@ -226,10 +226,45 @@ fn dot_lanes(x: &[f64], y: &[f64]) -> f64 {
     s
 }
 
+/// AVX2 present (detected at run time, cached by the standard library)?
+#[inline]
+fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// Cholesky with dynamic regularisation: a pivot `d ≤ eps` is replaced by `delta`.
 /// Returns the number of replaced pivots, or `None` if a pivot is not finite (or `≤ 0` with
 /// `delta == 0`).
+///
+/// With AVX2 the same code is compiled for it (the four lanes of [`dot_lanes`] in one 256-bit
+/// register instead of two 128-bit ones); FMA is not enabled, so every product and sum is
+/// rounded as in the portable build: the same bits.
 pub fn cholesky_regularized(n: usize, a: &mut [f64], eps: f64, delta: f64) -> Option<usize> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if avx2() {
+            // SAFETY: AVX2 is present (checked); the body is the safe code below.
+            return unsafe { cholesky_regularized_avx2(n, a, eps, delta) };
+        }
+    }
+    cholesky_regularized_body(n, a, eps, delta)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn cholesky_regularized_avx2(n: usize, a: &mut [f64], eps: f64, delta: f64) -> Option<usize> {
+    cholesky_regularized_body(n, a, eps, delta)
+}
+
+#[inline(always)]
+fn cholesky_regularized_body(n: usize, a: &mut [f64], eps: f64, delta: f64) -> Option<usize> {
     let mut bumped = 0;
     for j in 0..n {
         let rj = &a[j * n..j * n + j];
@@ -339,8 +374,28 @@ pub fn cholesky_pivoted_solve(n: usize, l: &[f64], perm: &[usize], x: &mut [f64]
 /// Solves `L Lᵀ x = b` in place (`l` from [`cholesky`]).
 ///
 /// The sums run over zipped slices (row `i` of `L`, then its column `i` by steps of `n`) in the
-/// order of the plain loops, without a bounds check per term.
+/// order of the plain loops, without a bounds check per term. Compiled for AVX2 when present,
+/// without FMA (the same bits, as [`cholesky_regularized`]).
 pub fn cholesky_solve(n: usize, l: &[f64], x: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if avx2() {
+            // SAFETY: AVX2 is present (checked); the body is the safe code below.
+            unsafe { cholesky_solve_avx2(n, l, x) };
+            return;
+        }
+    }
+    cholesky_solve_body(n, l, x)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn cholesky_solve_avx2(n: usize, l: &[f64], x: &mut [f64]) {
+    cholesky_solve_body(n, l, x)
+}
+
+#[inline(always)]
+fn cholesky_solve_body(n: usize, l: &[f64], x: &mut [f64]) {
     let (l, x) = (&l[..n * n], &mut x[..n]);
     for i in 0..n {
         let (head, tail) = x.split_at_mut(i);
