@@ -38,51 +38,80 @@ fn avx2() -> bool {
     }
 }
 
-/// The upper triangle of `Y = P[:, rows] · T` for a symmetric `k × k` row-major `P` and a
-/// compact `nr × k` row-major `T`, the rows given by where they start in `P` (`row_off[l] =
-/// rows[l]·k`, `nr = row_off.len()`): `y[i k + j] = Σ_l P[rows[l], i] T[l, j]`
-/// for `j ≥ i` rounded down to a multiple of 4 (the entries below that are not written). The
-/// columns of `P` are read as its rows (`P` is exactly symmetric), so no gathered copy is made;
-/// each entry is the same fused multiply-add chain over `l` as `dense::matmul_rect` forms (AVX2),
-/// so the entries it writes are bit for bit those of the full product.
-pub fn upper_gathered_product(k: usize, p: &[f64], row_off: &[usize], t: &[f64], y: &mut [f64]) {
+/// Number of row groups of [`upper_gathered_product`] for order `k`: blocks of four rows
+/// `4g … 4g + 3`, then each of the last `k mod 4` rows alone.
+pub fn row_groups(k: usize) -> usize {
+    k / 4 + k % 4
+}
+
+/// First row of row group `g` (see [`row_groups`]).
+pub fn group_start(k: usize, g: usize) -> usize {
+    if g < k / 4 {
+        4 * g
+    } else {
+        4 * (k / 4) + (g - k / 4)
+    }
+}
+
+/// Entries of `Y = P[:, rows] · T` for a symmetric `k × k` row-major `P` and a compact `nr × k`
+/// row-major `T`, the rows given by where they start in `P` (`row_off[l] = rows[l]·k`,
+/// `nr = row_off.len()`): `y[i k + j] = Σ_l P[rows[l], i] T[l, j]` for the rows `i` of row group
+/// `g` ([`row_groups`]) and the columns `ranges[g].0 ≤ j < ranges[g].1` (the entries the caller
+/// reads; the others are not written). The columns of `P` are read as its rows (`P` is exactly
+/// symmetric), so no gathered copy is made; each entry is the same fused multiply-add chain over
+/// `l` as `dense::matmul_rect` forms (AVX2), so the entries it writes are bit for bit those of the
+/// full product, whatever the ranges.
+pub fn upper_gathered_product(k: usize, p: &[f64], row_off: &[usize], t: &[f64], ranges: &[(usize, usize)], y: &mut [f64]) {
     let nr = row_off.len();
     assert!(p.len() >= k * k && t.len() >= nr * k && y.len() >= k * k, "upper_gathered_product: buffers too short");
     assert!(row_off.iter().all(|&r| r + k <= k * k), "upper_gathered_product: row out of range");
+    assert!(ranges.len() >= row_groups(k) && ranges.iter().all(|&(_, hi)| hi <= k), "upper_gathered_product: bad ranges");
     #[cfg(target_arch = "x86_64")]
     {
         if avx2() {
-            // SAFETY: AVX2 and FMA are present (checked); the lengths and the rows are checked
-            // above: the kernel reads p[..k²], t[..nr·k] and writes y[..k²] only.
-            unsafe { upper_gathered_product_avx2(k, p, row_off, t, y) };
+            // SAFETY: AVX2 and FMA are present (checked); the lengths, the rows and the column
+            // ranges are checked above: the kernel reads p[..k²], t[..nr·k] and writes y[..k²] only.
+            unsafe { upper_gathered_product_avx2(k, p, row_off, t, ranges, y) };
             return;
         }
     }
-    for i in 0..k {
-        for j in (i & !3)..k {
-            let mut acc = 0.0;
-            for (l, &r) in row_off.iter().enumerate() {
-                acc += p[r + i] * t[l * k + j];
+    for g in 0..row_groups(k) {
+        let (i0, i1) = (group_start(k, g), if g < k / 4 { group_start(k, g) + 4 } else { group_start(k, g) + 1 });
+        let (lo, hi) = ranges[g];
+        for i in i0..i1 {
+            for j in lo..hi {
+                let mut acc = 0.0;
+                for (l, &r) in row_off.iter().enumerate() {
+                    acc += p[r + i] * t[l * k + j];
+                }
+                y[i * k + j] = acc;
             }
-            y[i * k + j] = acc;
         }
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn upper_gathered_product_avx2(k: usize, p: &[f64], row_off: &[usize], t: &[f64], y: &mut [f64]) {
+unsafe fn upper_gathered_product_avx2(
+    k: usize,
+    p: &[f64],
+    row_off: &[usize],
+    t: &[f64],
+    ranges: &[(usize, usize)],
+    y: &mut [f64],
+) {
     use std::arch::x86_64::*;
     let (pp, tp, yp, op, nr) = (p.as_ptr(), t.as_ptr(), y.as_mut_ptr(), row_off.as_ptr(), row_off.len());
-    // rows i = 4a … 4a + 3 together (they start at the same column 4a): eight independent
-    // accumulator chains per 8-column block instead of two; each entry is the same chain of
-    // fused multiply-adds over l as in the one-row loop below, so the same bits
+    // rows i = 4a … 4a + 3 together: eight independent accumulator chains per 8-column block
+    // instead of two; each entry is the same chain of fused multiply-adds over l as in the
+    // one-row loop below, so the same bits
     let k4 = k - k % 4;
     let mut i = 0;
     while i < k4 {
+        let (lo, hi) = ranges[i / 4];
         let (y0, y1, y2, y3) = (yp.add(i * k), yp.add((i + 1) * k), yp.add((i + 2) * k), yp.add((i + 3) * k));
-        let mut j = i;
-        while j + 8 <= k {
+        let mut j = lo;
+        while j + 8 <= hi {
             let (mut c00, mut c01, mut c10, mut c11) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
             let (mut c20, mut c21, mut c30, mut c31) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
             for l in 0..nr {
@@ -112,7 +141,7 @@ unsafe fn upper_gathered_product_avx2(k: usize, p: &[f64], row_off: &[usize], t:
             _mm256_storeu_pd(y3.add(j + 4), c31);
             j += 8;
         }
-        if j + 4 <= k {
+        if j + 4 <= hi {
             let (mut c0, mut c1, mut c2, mut c3) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
             for l in 0..nr {
                 let pr = pp.add(*op.add(l) + i);
@@ -128,7 +157,7 @@ unsafe fn upper_gathered_product_avx2(k: usize, p: &[f64], row_off: &[usize], t:
             _mm256_storeu_pd(y3.add(j), c3);
             j += 4;
         }
-        while j < k {
+        while j < hi {
             let (mut s0, mut s1, mut s2, mut s3) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
             for l in 0..nr {
                 let pr = pp.add(*op.add(l) + i);
@@ -147,9 +176,10 @@ unsafe fn upper_gathered_product_avx2(k: usize, p: &[f64], row_off: &[usize], t:
         i += 4;
     }
     for i in k4..k {
+        let (lo, hi) = ranges[k / 4 + (i - k4)];
         let yrow = yp.add(i * k);
-        let mut j = i & !3;
-        while j + 8 <= k {
+        let mut j = lo;
+        while j + 8 <= hi {
             let (mut c0, mut c1) = (_mm256_setzero_pd(), _mm256_setzero_pd());
             for l in 0..nr {
                 let av = _mm256_set1_pd(*pp.add(*op.add(l) + i));
@@ -161,7 +191,7 @@ unsafe fn upper_gathered_product_avx2(k: usize, p: &[f64], row_off: &[usize], t:
             _mm256_storeu_pd(yrow.add(j + 4), c1);
             j += 8;
         }
-        if j + 4 <= k {
+        if j + 4 <= hi {
             let mut c0 = _mm256_setzero_pd();
             for l in 0..nr {
                 let av = _mm256_set1_pd(*pp.add(*op.add(l) + i));
@@ -170,7 +200,7 @@ unsafe fn upper_gathered_product_avx2(k: usize, p: &[f64], row_off: &[usize], t:
             _mm256_storeu_pd(yrow.add(j), c0);
             j += 4;
         }
-        while j < k {
+        while j < hi {
             let mut acc = 0.0f64;
             for l in 0..nr {
                 acc = (*pp.add(*op.add(l) + i)).mul_add(*tp.add(l * k + j), acc);
@@ -802,9 +832,17 @@ mod tests {
             let row_off: Vec<usize> = rows.iter().map(|r| r * k).collect();
             let t: Vec<f64> = (0..rows.len() * k).map(|q| ((q * 5) % 11) as f64 * 0.25 - 1.0).collect();
             let mut y = vec![f64::NAN; k * k];
-            upper_gathered_product(k, &p, &row_off, &t, &mut y);
+            // every group from its first row to the end, but the first group from column 1
+            let ranges: Vec<(usize, usize)> =
+                (0..row_groups(k)).map(|g| (if g == 0 { 1.min(k) } else { group_start(k, g) }, k)).collect();
+            upper_gathered_product(k, &p, &row_off, &t, &ranges, &mut y);
             for i in 0..k {
-                for j in (i & !3)..k {
+                let g = (0..row_groups(k)).rev().find(|&g| group_start(k, g) <= i).unwrap();
+                for j in 0..k {
+                    if j < ranges[g].0 {
+                        assert!(y[i * k + j].is_nan(), "k {k} ({i}, {j}) written");
+                        continue;
+                    }
                     let want: f64 = rows.iter().enumerate().map(|(l, &r)| p[r * k + i] * t[l * k + j]).sum();
                     assert!((y[i * k + j] - want).abs() <= 1e-12 * (1.0 + want.abs()), "k {k} ({i}, {j})");
                 }

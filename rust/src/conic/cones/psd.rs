@@ -114,6 +114,10 @@ pub struct PsdCone {
     /// `⟨G_i, Y⟩` (`g` on the diagonal, `2g` off it; refreshed from A's values per build).
     yidx: Vec<usize>,
     weight: Vec<f64>,
+    /// Per column `jj` and row group `g` of [`kernels::upper_gathered_product`], the columns of
+    /// `Y` read for the rows of the group by the columns `ii ≤ jj` (`[lo, hi)`; `(0, 0)` if none):
+    /// the only entries of `Y` formed (on the 24×24 block 160 of the 300 of the upper triangle).
+    yrange: Vec<(usize, usize)>,
 }
 
 impl PsdCone {
@@ -181,6 +185,17 @@ impl PsdCone {
                 row_start.push(rows.len());
             }
         }
+        let ng = kernels::row_groups(k);
+        let group_of = |a: usize| if a < 4 * (k / 4) { a / 4 } else { k / 4 + (a - 4 * (k / 4)) };
+        let mut cur = vec![(usize::MAX, 0usize); ng];
+        let mut yrange = Vec::with_capacity(cols.len() * ng);
+        for jj in 0..cols.len() {
+            for e in &entries[col_start[jj]..col_start[jj + 1]] {
+                let g = group_of(e.a);
+                cur[g] = (cur[g].0.min(e.b), cur[g].1.max(e.b + 1));
+            }
+            yrange.extend(cur.iter().map(|&(lo, hi)| if lo < hi { (lo, hi) } else { (0, 0) }));
+        }
         let kk = k * k;
         let mut eye = vec![0.0; kk];
         for i in 0..k {
@@ -202,6 +217,7 @@ impl PsdCone {
             eig_work: vec![0.0; kk + 3 * k],
             yidx: entries.iter().map(|e| e.a * k + e.b).collect(),
             weight: vec![0.0; entries.len()],
+            yrange,
             cols,
             col_start,
             entries,
@@ -441,9 +457,12 @@ impl PsdCone {
                     }
                 }
             }
-            // Y = P[:, rows] · T, its upper triangle only (the entries read below have a ≤ b),
-            // without a gathered copy of P[:, rows] (SDPA's F2 on the rows of G_j)
-            kernels::upper_gathered_product(k, p, &self.row_off[self.row_start[jj]..self.row_start[jj + 1]], t, y);
+            // Y = P[:, rows] · T on the entries read below only (`yrange`: within the upper
+            // triangle, the entries have a ≤ b), without a gathered copy of P[:, rows] (SDPA's F2
+            // on the rows of G_j)
+            let ng = kernels::row_groups(k);
+            let rows = &self.row_off[self.row_start[jj]..self.row_start[jj + 1]];
+            kernels::upper_gathered_product(k, p, rows, t, &self.yrange[jj * ng..(jj + 1) * ng], y);
             // H_ij += ⟨G_i, Y⟩ for the columns i ≤ j of the block (entries have a ≤ b; Y is
             // symmetric, so an off-diagonal entry counts 2 Y[a, b]); two accumulators: the
             // columns of the 24×24 block have ~26 entries
