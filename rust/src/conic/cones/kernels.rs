@@ -402,6 +402,17 @@ fn jacobi_rotation(a: f64, b: f64, g: f64, tol2: f64) -> Option<(f64, f64)> {
     Some((cs, cs * t))
 }
 
+/// Are all entries of `v` finite? Branch-free on the bits, so that it vectorises (`iter().all`
+/// stops at the first non-finite entry and runs one entry at a time): an entry is not finite
+/// iff its exponent field is all ones, i.e. iff adding one unit of the exponent to the field
+/// carries into the sign bit.
+#[inline(always)]
+fn all_finite(v: &[f64]) -> bool {
+    const EXP: u64 = 0x7ff << 52;
+    let m = v.iter().fold(0u64, |m, x| m | ((x.to_bits() & EXP) + (1 << 52)));
+    m >> 63 == 0
+}
+
 /// Maximum number of sweeps of [`jacobi_rows`].
 pub const JACOBI_MAX_SWEEPS: usize = 40;
 
@@ -497,7 +508,7 @@ fn jacobi_rows_portable(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
         for i in 0..k {
             norm2[i] = c[i * k] * c[i * k];
         }
-        return c[..k * k].iter().all(|x| x.is_finite());
+        return all_finite(&c[..k * k]);
     }
     for i in 0..k {
         norm2[i] = dot3_portable(k, &c[i * k..], &c[i * k..]).0;
@@ -526,7 +537,7 @@ fn jacobi_rows_portable(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
                 }
             }
         }
-        if !c[..k * k].iter().all(|x| x.is_finite()) {
+        if !all_finite(&c[..k * k]) {
             return false;
         }
         if !rotated {
@@ -582,7 +593,7 @@ unsafe fn jacobi_rows_avx2(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
         norm2[i] = dot3_avx2(k, r, r).0;
     }
     if k < 2 {
-        return c[..k * k].iter().all(|x| x.is_finite());
+        return all_finite(&c[..k * k]);
     }
     sort_rows_by_norm(k, c, norm2);
     let cp = c.as_mut_ptr();
@@ -620,7 +631,7 @@ unsafe fn jacobi_rows_avx2(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
                 }
             }
         }
-        if !c[..k * k].iter().all(|x| x.is_finite()) {
+        if !all_finite(&c[..k * k]) {
             return false;
         }
         if !rotated {
@@ -752,6 +763,21 @@ pub fn negative_min_eigenvalue_lower_bound(k: usize, a: &[f64], rel: f64, work: 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn all_finite_sees_every_non_finite_value() {
+        let mut v: Vec<f64> = (0..37).map(|q| (q as f64 - 18.0) * 1e300).collect();
+        v.extend([f64::MAX, -f64::MAX, f64::MIN_POSITIVE, 5e-324, -0.0, 0.0]);
+        assert!(all_finite(&v));
+        assert!(all_finite(&[]));
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN] {
+            for at in [0, 5, v.len() - 1] {
+                let mut w = v.clone();
+                w[at] = bad;
+                assert!(!all_finite(&w), "{bad} at {at}");
+            }
+        }
+    }
 
     #[test]
     fn jacobi_gives_the_singular_values_and_left_vectors() {
