@@ -426,12 +426,7 @@ impl Ipm {
 
     /// NT scaling of every block at the current `(s, z)`; false if an iterate is not interior.
     fn update_scaling(&mut self) -> bool {
-        let mut ok = true;
-        for c in self.cones.iter_mut() {
-            let (o, dim) = (c.offset(), c.dim());
-            ok &= c.update_scaling(&self.s[o..o + dim], &self.z[o..o + dim]);
-        }
-        ok
+        super::cones::update_scalings(&mut self.cones, &self.s, &self.z)
     }
 
     /// `u = λ \ v` block by block.

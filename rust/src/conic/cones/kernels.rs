@@ -645,6 +645,133 @@ unsafe fn jacobi_rows_avx2(k: usize, c: &mut [f64], norm2: &mut [f64]) -> bool {
     false
 }
 
+/// Most blocks [`jacobi_rows_multi`] takes together.
+pub const JACOBI_MULTI: usize = 8;
+
+/// Largest order [`jacobi_rows_multi`] takes (at most 8 pairs a round per block).
+pub const JACOBI_MULTI_MAX_ORDER: usize = 16;
+
+/// [`jacobi_rows`] on several blocks of the same order `k` (`2 ≤ k ≤`
+/// [`JACOBI_MULTI_MAX_ORDER`], at most [`JACOBI_MULTI`] blocks) side by side: round by round,
+/// the Gram triples of every block's pairs, their rotations four at a time across the blocks,
+/// then the rotations applied. A round of a small block has few pairs (four for `k = 9`), so on
+/// its own it waits for its one vector of divisions and square roots; five blocks fill five.
+/// Each block goes through exactly the operations of [`jacobi_rows`] (the same pairs in the same
+/// order, the same rotations, sweeps until one rotates nothing: a converged block is left out of
+/// the later sweeps), so the same bits. `ok[b]` is what [`jacobi_rows`] returns for block `b`.
+pub fn jacobi_rows_multi(k: usize, c: &mut [&mut [f64]], norm2: &mut [&mut [f64]], ok: &mut [bool]) {
+    let nb = c.len();
+    assert!(
+        nb <= JACOBI_MULTI && norm2.len() >= nb && ok.len() >= nb && (2..=JACOBI_MULTI_MAX_ORDER).contains(&k),
+        "jacobi_rows_multi: too many blocks or order out of range"
+    );
+    assert!(
+        c.iter().all(|b| b.len() >= k * k) && norm2.iter().all(|b| b.len() >= k),
+        "jacobi_rows_multi: buffers too short"
+    );
+    #[cfg(target_arch = "x86_64")]
+    {
+        if avx2() {
+            // SAFETY: AVX2 and FMA are present (checked); lengths checked above; the kernel
+            // touches c[b][..k²] and norm2[b][..k] only.
+            unsafe { jacobi_rows_multi_avx2(k, c, norm2, ok) };
+            return;
+        }
+    }
+    for b in 0..nb {
+        ok[b] = jacobi_rows_portable(k, c[b], norm2[b]);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn jacobi_rows_multi_avx2(k: usize, c: &mut [&mut [f64]], norm2: &mut [&mut [f64]], ok: &mut [bool]) {
+    const LANES: usize = JACOBI_MULTI * JACOBI_MULTI_MAX_ORDER / 2;
+    let nblk = c.len();
+    let tol2 = k as f64 * f64::EPSILON * f64::EPSILON;
+    let mut active = [false; JACOBI_MULTI];
+    for b in 0..nblk {
+        let cp = c[b].as_mut_ptr();
+        for i in 0..k {
+            let r = cp.add(i * k);
+            norm2[b][i] = dot3_avx2(k, r, r).0;
+        }
+        sort_rows_by_norm(k, c[b], norm2[b]);
+        active[b] = true;
+        ok[b] = false;
+    }
+    let m = k + (k & 1);
+    let (mut ps, mut qs) = ([0usize; JACOBI_BATCH], [0usize; JACOBI_BATCH]);
+    for _ in 0..JACOBI_MAX_SWEEPS {
+        let mut rotated = [false; JACOBI_MULTI];
+        for r in 0..m - 1 {
+            let mut i = 0;
+            loop {
+                let np = next_pairs(k, m, r, &mut i, &mut ps, &mut qs);
+                if np == 0 {
+                    break;
+                }
+                // lanes slot·np + l: pair l of the slot-th active block; unused lanes hold an
+                // orthogonal pair of unit rows (skipped)
+                let (mut a, mut bb, mut g) = ([1.0; LANES], [1.0; LANES], [0.0; LANES]);
+                let mut blk = [0usize; JACOBI_MULTI];
+                let mut ns = 0;
+                for b in 0..nblk {
+                    if !active[b] {
+                        continue;
+                    }
+                    let cp = c[b].as_mut_ptr();
+                    for l in 0..np {
+                        (a[ns * np + l], bb[ns * np + l], g[ns * np + l]) = dot3_avx2(k, cp.add(ps[l] * k), cp.add(qs[l] * k));
+                    }
+                    blk[ns] = b;
+                    ns += 1;
+                }
+                let lanes = ns * np;
+                let (mut cs, mut sn) = ([0.0; LANES], [0.0; LANES]);
+                let mut rot = 0u64;
+                for v in 0..lanes.div_ceil(4) {
+                    let o = 4 * v;
+                    rot |= (jacobi_rotations4(&a[o..o + 4], &bb[o..o + 4], &g[o..o + 4], tol2, &mut cs[o..o + 4], &mut sn[o..o + 4])
+                        as u64)
+                        << o;
+                }
+                for (slot, &b) in blk[..ns].iter().enumerate() {
+                    let cp = c[b].as_mut_ptr();
+                    for l in 0..np {
+                        let lane = slot * np + l;
+                        if rot & (1 << lane) != 0 {
+                            rotated[b] = true;
+                            rotate_avx2(k, cp.add(ps[l] * k), cp.add(qs[l] * k), cs[lane], sn[lane]);
+                        }
+                    }
+                }
+            }
+        }
+        let mut any = false;
+        for b in 0..nblk {
+            if !active[b] {
+                continue;
+            }
+            if !all_finite(&c[b][..k * k]) {
+                active[b] = false;
+            } else if !rotated[b] {
+                let cp = c[b].as_mut_ptr();
+                for i in 0..k {
+                    let r = cp.add(i * k);
+                    norm2[b][i] = dot3_avx2(k, r, r).0;
+                }
+                ok[b] = true;
+                active[b] = false;
+            }
+            any |= active[b];
+        }
+        if !any {
+            return;
+        }
+    }
+}
+
 /// `x·y` over `n` entries (AVX2 + FMA, four lanes, then the tail).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
@@ -820,6 +947,38 @@ mod tests {
                         assert!((bbtu[i] - s2 * u[i]).abs() <= 1e-12 * want[k - 1] * want[k - 1]);
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn jacobi_multi_is_jacobi_block_by_block() {
+        for k in [2usize, 3, 5, 9, 16] {
+            // blocks converging after different numbers of sweeps, one not finite
+            let nb = 6;
+            let mut blocks: Vec<Vec<f64>> = (0..nb)
+                .map(|b| {
+                    (0..k * k)
+                        .map(|q| ((((q + 31 * b) * 2654435761usize) % 1000) as f64 / 500.0 - 1.0) * 10f64.powi(-((q / k + b) as i32 % 5)))
+                        .collect()
+                })
+                .collect();
+            blocks[4][k + 1] = f64::NAN;
+            let mut want = blocks.clone();
+            let mut want_n2 = vec![vec![0.0; k]; nb];
+            let want_ok: Vec<bool> = (0..nb).map(|b| jacobi_rows(k, &mut want[b], &mut want_n2[b])).collect();
+            let mut n2 = vec![vec![0.0; k]; nb];
+            let mut ok = vec![true; nb];
+            {
+                let mut cs: Vec<&mut [f64]> = blocks.iter_mut().map(|b| b.as_mut_slice()).collect();
+                let mut ns: Vec<&mut [f64]> = n2.iter_mut().map(|b| b.as_mut_slice()).collect();
+                jacobi_rows_multi(k, &mut cs, &mut ns, &mut ok);
+            }
+            assert_eq!(ok, want_ok, "k {k}");
+            assert!(!ok[4]);
+            for b in (0..nb).filter(|&b| want_ok[b]) {
+                assert_eq!(blocks[b], want[b], "k {k} block {b}");
+                assert_eq!(n2[b], want_n2[b], "k {k} block {b}");
             }
         }
     }

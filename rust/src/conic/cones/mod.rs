@@ -8,6 +8,63 @@ pub mod psd;
 pub use nonneg::NonnegCone;
 pub use psd::PsdCone;
 
+/// NT scaling of every block at `(s, z)` (the whole vectors; each block reads its own rows),
+/// as [`Cone::update_scaling`] block by block, except that the Jacobi SVDs of the small PSD blocks
+/// of one order (the five 9×9 blocks of the per-step problem; up to
+/// [`kernels::JACOBI_MULTI`], order at most [`kernels::JACOBI_MULTI_MAX_ORDER`]) run side by
+/// side ([`kernels::jacobi_rows_multi`], the same bits as one at a time). Every block is updated
+/// even if another fails; false if any failed.
+pub fn update_scalings(cones: &mut [Cone], s: &[f64], z: &[f64]) -> bool {
+    // the order of the batch: that of the first small block of order ≥ 2
+    let batch_k = cones.iter().find_map(|c| match c {
+        Cone::Psd(p) if (2..=kernels::JACOBI_MULTI_MAX_ORDER).contains(&p.order) => Some(p.order),
+        _ => None,
+    });
+    let mut ok = true;
+    let mut in_batch = [false; 64];
+    let mut count = 0;
+    for (ci, c) in cones.iter_mut().enumerate() {
+        let (o, d) = (c.offset(), c.dim());
+        let (sc, zc) = (&s[o..o + d], &z[o..o + d]);
+        match c {
+            Cone::Psd(p) if Some(p.order) == batch_k && count < kernels::JACOBI_MULTI && ci < in_batch.len() => {
+                // a block that does not factor is not scaled (as update_scaling)
+                in_batch[ci] = p.scaling_begin(sc, zc);
+                ok &= in_batch[ci];
+                count += usize::from(in_batch[ci]);
+            }
+            _ => ok &= c.update_scaling(sc, zc),
+        }
+    }
+    if count == 0 {
+        return ok;
+    }
+    let k = batch_k.unwrap_or(0);
+    let mut bufs: [&mut [f64]; kernels::JACOBI_MULTI] = Default::default();
+    let mut sigs: [&mut [f64]; kernels::JACOBI_MULTI] = Default::default();
+    let mut converged = [false; kernels::JACOBI_MULTI];
+    let mut nb = 0;
+    for (ci, c) in cones.iter_mut().enumerate() {
+        if let Cone::Psd(p) = c {
+            if ci < in_batch.len() && in_batch[ci] {
+                (bufs[nb], sigs[nb]) = p.jacobi_buffers();
+                nb += 1;
+            }
+        }
+    }
+    kernels::jacobi_rows_multi(k, &mut bufs[..nb], &mut sigs[..nb], &mut converged[..nb]);
+    let mut b = 0;
+    for (ci, c) in cones.iter_mut().enumerate() {
+        if let Cone::Psd(p) = c {
+            if ci < in_batch.len() && in_batch[ci] {
+                ok &= p.scaling_end(converged[b]);
+                b += 1;
+            }
+        }
+    }
+    ok
+}
+
 /// One block of the cone product `K`.
 #[derive(Debug, Clone)]
 pub enum Cone {

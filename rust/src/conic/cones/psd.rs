@@ -248,6 +248,18 @@ impl PsdCone {
     /// `R⁻¹ = Λ^{-1/2} Uᵀ L_zᵀ = Λ^{-3/2} C L_zᵀ` without `V` or any allocation. If Jacobi does not
     /// converge (never seen), nalgebra's Golub–Kahan SVD is used as before.
     pub fn update_scaling(&mut self, s: &[f64], z: &[f64]) -> bool {
+        if !self.scaling_begin(s, z) {
+            return false;
+        }
+        let converged = kernels::jacobi_rows(self.order, &mut self.m3, &mut self.sig);
+        self.scaling_end(converged)
+    }
+
+    /// [`PsdCone::update_scaling`] up to its Jacobi SVD: the Cholesky factors and `C = Lₛᵀ L_z`
+    /// (in the buffers of [`PsdCone::jacobi_buffers`]); false if `s` or `z` is not positive
+    /// definite (the scaling is then not updated). [`super::update_scalings`] runs the SVDs of
+    /// several small blocks side by side between this and [`PsdCone::scaling_end`].
+    pub fn scaling_begin(&mut self, s: &[f64], z: &[f64]) -> bool {
         let k = self.order;
         // m1 = Ls, m2 = Lz
         smat(k, s, &mut self.m1);
@@ -259,7 +271,20 @@ impl PsdCone {
         dense::transpose(k, &self.m1, &mut self.m4);
         dense::matmul(k, &self.m4, &self.m2, &mut self.m3);
         dense::transpose(k, &self.m2, &mut self.m4);
-        if kernels::jacobi_rows(k, &mut self.m3, &mut self.sig) {
+        true
+    }
+
+    /// `(C, σ²)`: the buffers [`kernels::jacobi_rows`] works on between
+    /// [`PsdCone::scaling_begin`] and [`PsdCone::scaling_end`].
+    pub fn jacobi_buffers(&mut self) -> (&mut [f64], &mut [f64]) {
+        (&mut self.m3, &mut self.sig)
+    }
+
+    /// The rest of [`PsdCone::update_scaling`] after the Jacobi SVD (`converged`: what
+    /// [`kernels::jacobi_rows`] returned); false if the scaling failed.
+    pub fn scaling_end(&mut self, converged: bool) -> bool {
+        let k = self.order;
+        if converged {
             for i in 0..k {
                 self.sig[i] = self.sig[i].sqrt();
             }
