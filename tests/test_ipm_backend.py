@@ -107,6 +107,9 @@ def test_a_certificate_that_fails_the_check_is_unknown():
     assert not chk(A, b, np.array([1.0, 0.5]), [("l", 2)]).passed  # A'z = -0.5
     assert not chk(A, b, np.array([-1.0, -1.0]), [("l", 2)]).passed  # b'z > 0
     assert not chk(A, -b, good, [("l", 2)]).passed
+    # a record says why without undefined residuals (nothing is normalised when b'z >= 0)
+    assert chk(A, -b, good, [("l", 2)]).describe() == "certificate failed: b'z >= 0 (b'z = 1)"
+    assert "nan" not in chk(A, b, np.array([np.nan, 1.0]), [("l", 2)]).describe()
     # PSD block: z = diag(1, -1) is not in the cone
     Ap = sp.csc_matrix(np.zeros((3, 1)))
     assert not chk(Ap, np.array([-1.0, 0.0, 0.0]), np.array([1.0, 0.0, -1.0]), [("s", 2)]).passed

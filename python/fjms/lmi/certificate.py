@@ -40,6 +40,11 @@ class CertificateCheck:
     reason: str = ""
 
     def describe(self) -> str:
+        """One line for a record: passed or failed, the normalised residuals, and why it failed."""
+        if not self.passed and self.reason == "b'z >= 0":  # nothing was normalised: no residuals
+            return f"certificate failed: b'z >= 0 (b'z = {self.bz:.3g})"
+        if not self.passed and self.reason == "z not finite or of the wrong length":
+            return "certificate failed: z not finite or of the wrong length"
         return (f"certificate {'passed' if self.passed else 'failed'}: |A'z|={self.atz:.2e} "
                 f"|z|={self.z_norm:.2e} min_eig={self.min_eig:.2e} {self.reason}").strip()
 

@@ -293,7 +293,12 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
         if chk.passed and warm is not None:
             warm.keep_certificate(sdp, sol.z)
         status = "infeasible" if chk.passed else "unknown"
-        return RawSolution(status, sol.status, NAME, None, iters, dt, chk.describe(), warm=was_warm)
+        message = chk.describe()
+        if not chk.passed and b is not cd.b and check_infeasibility_certificate(cd.A, b, sol.z, cones).passed:
+            # e.g. x(k) ≈ 0 with c_k = 0, where the problem has no interior: held inside its cones it is empty
+            message = ("the problem held inside its cones (deadline margin) is infeasible, the problem as "
+                       "formulated is not certified: " + message)
+        return RawSolution(status, sol.status, NAME, None, iters, dt, message, warm=was_warm)
     if sol.status == "max_time" and warm is not None and warm.time_limit is not None:
         # the deadline: the last iterate, for the caller to verify (it is not an optimum); the next
         # step's solve goes on from it, except where a feasible start could be made (an interior
