@@ -40,7 +40,13 @@ class CertificateCheck:
     reason: str = ""
 
     def describe(self) -> str:
-        """One line for a record: passed or failed, the normalised residuals, and why it failed."""
+        """One line for a record: passed or failed, the normalised residuals, and why it failed.
+
+        Returns
+        -------
+        str
+            E.g. ``"certificate passed: |A'z|=1.00e-12 |z|=2.00e+00 min_eig=0.00e+00"``.
+        """
         if not self.passed and self.reason == "b'z >= 0":  # nothing was normalised: no residuals
             return f"certificate failed: b'z >= 0 (b'z = {self.bz:.3g})"
         if not self.passed and self.reason == "z not finite or of the wrong length":
