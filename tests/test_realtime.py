@@ -371,12 +371,12 @@ def test_idle_collector_collects_only_in_time_it_measured_or_when_garbage_piles_
         col.collect_if_idle(1.0, TS)
         assert col.collections == 0  # nothing due: fewer than half a threshold of allocations wait
         hold = [[] for _ in range(th0)]
-        col.cost = [0.5, 0.5, 0.5]  # a collection measured at 0.5 s: 0.9 s left (after decay 0.45 s) is enough
-        col.collect_if_idle(0.9, TS)
+        col.cost = [0.5, 0.5, 0.5]  # a collection measured at 0.5 s (0.495 s after decay): 1 s left is enough
+        col.collect_if_idle(1.0, TS)
         assert col.collections == 1 and gc.get_count()[0] < th0 // 2
         hold += [[] for _ in range(th0)]
         col.cost = [0.5, 0.5, 0.5]
-        col.collect_if_idle(0.5, TS)  # 0.5 s < 2 × 0.45 s: no time for it
+        col.collect_if_idle(0.5, TS)  # 0.5 s < 2 × 0.495 s: no time for it
         col.collect_if_idle(0.1 * TS, TS)
         assert col.collections == 1
         col.collect_if_idle(0.01 * TS, TS)  # under MIN_IDLE_FRACTION of Ts, whatever the cost

@@ -130,16 +130,18 @@ class _IdleCollector:
     is due.  It collects at CPython's own rate, in that time instead of inside a step: once half the first
     threshold of ``gc.get_threshold()`` of net allocations wait, the generation CPython would choose (the
     oldest whose count in ``gc.get_count()`` has reached its threshold), or a younger one, when the time left
-    is at least twice the longest recent collection of that generation measured here (each measurement decays
-    by :data:`COST_DECAY` a call, so one slow collection does not stop them for the run) and at least
+    is at least twice the longest recent collection of that generation measured here (first on entering;
+    each measurement decays by :data:`COST_DECAY` a call, so one slow collection does not stop them for the
+    run) and at least
     :data:`MIN_IDLE_FRACTION` of Ts.  What survives a full collection is frozen as well.  After
     :data:`FORCE_FACTOR` thresholds of allocations without idle time, the youngest generation is collected
     regardless, so that memory stays bounded.  Leaving restores the collector: unfrozen (if frozen here) and
     enabled (if it was).
     """
 
-    #: Per-call decay of the measured cost of a collection.
-    COST_DECAY = 0.9
+    #: Per-call decay of the measured cost of a collection: a collection that measured slow (preempted, or a
+    #: large unfrozen heap) is tried again after about 70 calls at half its cost.
+    COST_DECAY = 0.99
     #: The least time before the due sample, as a share of Ts, in which a collection is started.
     MIN_IDLE_FRACTION = 0.05
     #: Waiting allocations, in first thresholds, after which generation 0 is collected without idle time.
@@ -153,11 +155,22 @@ class _IdleCollector:
 
     def __enter__(self) -> _IdleCollector:
         self._was_enabled = gc.isenabled()
+        t = time.perf_counter()
         gc.collect()
+        full = time.perf_counter() - t
         self._froze = gc.get_freeze_count() == 0
         if self._froze:
             gc.freeze()
         gc.disable()
+        # the first estimates, measured here, before the timed steps: each generation once (after the freeze,
+        # microseconds); a program that froze objects itself keeps the rest unfrozen, and a full collection
+        # then scans all of it: the one just made
+        for g in range(3):
+            t = time.perf_counter()
+            gc.collect(g)
+            self.cost[g] = time.perf_counter() - t
+        if not self._froze:
+            self.cost[2] = max(self.cost[2], full)
         return self
 
     def __exit__(self, *exc: object) -> None:
