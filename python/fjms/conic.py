@@ -412,9 +412,9 @@ class ConicSolver:
         the value that makes the Schur complement of the rest zero. ``x[j]`` goes to
         ``lo + fraction·min(hi − lo, max(|lo|, |x_b − lo|, 1e-6))`` where both ends are finite
         (``x_b`` the blend's ``x[j]``: a loose upper bound does not pull ``x[j]`` far from its scale),
-        else 10 % of the finite end's magnitude (at least 1e-6) inside it. "Strictly inside": every non-negative row positive,
-        every PSD block ``S`` with ``S − margin·‖svec S‖₂·I`` Cholesky-factorable
-        (rust/src/conic/start.rs).
+        else 10 % of the finite end's magnitude (at least 1e-6) inside it. "Strictly inside": every
+        non-negative row positive, every PSD block ``S`` with ``S − margin·‖svec S‖₂·I``
+        Cholesky-factorable (rust/src/conic/start.rs).
 
         Parameters
         ----------

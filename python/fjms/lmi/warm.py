@@ -27,7 +27,7 @@ __all__ = ["WarmState", "WARM_MAX_ITER", "SPENT_BUDGET", "SolvePhases"]
 
 #: Iterations a warm-started solve may take before it is abandoned for the cold start (its
 #: iterations still count). On the paper run of ``benches/warm_bench.py --quick`` a warm solve
-#: takes a median of 6 iterations (12 before session 13's unit point; a cold one 24–28, at most
+#: takes a median of 6 iterations (9 before session 13's unit point; a cold one 24–28, at most
 #: about 50); one still running at 40 has stalled.
 WARM_MAX_ITER = 40
 
