@@ -51,112 +51,92 @@ fn matmul_portable(m: usize, k: usize, n: usize, a: &[f64], b: &[f64], c: &mut [
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn matmul_avx2(m: usize, k: usize, n: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
-    use std::arch::x86_64::*;
     let (ap, bp, cp) = (a.as_ptr(), b.as_ptr(), c.as_mut_ptr());
-    let n8 = n - n % 8;
-    let n4 = n - n % 4;
-    // four rows of c at a time: eight independent accumulator chains per 8-column block (one
-    // row's two chains waited on the multiply-add latency at every l); every entry is still the
-    // chain of fused multiply-adds over l = 0, 1, … of the one-row loop below, so the same bits
-    let m4 = m - m % 4;
+    // four rows of c at a time (one row's two chains waited on the multiply-add latency at every
+    // l), then the rows left one at a time
+    let b_row = |l: usize| bp.add(l * n);
     let mut i = 0;
-    while i < m4 {
-        let (a0, a1, a2, a3) = (ap.add(i * k), ap.add((i + 1) * k), ap.add((i + 2) * k), ap.add((i + 3) * k));
-        let (r0, r1, r2, r3) = (cp.add(i * n), cp.add((i + 1) * n), cp.add((i + 2) * n), cp.add((i + 3) * n));
-        let mut j = 0;
-        while j < n8 {
-            let (mut c00, mut c01, mut c10, mut c11) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
-            let (mut c20, mut c21, mut c30, mut c31) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
-            for l in 0..k {
-                let brow = bp.add(l * n + j);
-                let (b0, b1) = (_mm256_loadu_pd(brow), _mm256_loadu_pd(brow.add(4)));
-                let v = _mm256_set1_pd(*a0.add(l));
-                c00 = _mm256_fmadd_pd(v, b0, c00);
-                c01 = _mm256_fmadd_pd(v, b1, c01);
-                let v = _mm256_set1_pd(*a1.add(l));
-                c10 = _mm256_fmadd_pd(v, b0, c10);
-                c11 = _mm256_fmadd_pd(v, b1, c11);
-                let v = _mm256_set1_pd(*a2.add(l));
-                c20 = _mm256_fmadd_pd(v, b0, c20);
-                c21 = _mm256_fmadd_pd(v, b1, c21);
-                let v = _mm256_set1_pd(*a3.add(l));
-                c30 = _mm256_fmadd_pd(v, b0, c30);
-                c31 = _mm256_fmadd_pd(v, b1, c31);
-            }
-            _mm256_storeu_pd(r0.add(j), c00);
-            _mm256_storeu_pd(r0.add(j + 4), c01);
-            _mm256_storeu_pd(r1.add(j), c10);
-            _mm256_storeu_pd(r1.add(j + 4), c11);
-            _mm256_storeu_pd(r2.add(j), c20);
-            _mm256_storeu_pd(r2.add(j + 4), c21);
-            _mm256_storeu_pd(r3.add(j), c30);
-            _mm256_storeu_pd(r3.add(j + 4), c31);
-            j += 8;
-        }
-        if j < n4 {
-            let (mut c0, mut c1, mut c2, mut c3) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
-            for l in 0..k {
-                let b0 = _mm256_loadu_pd(bp.add(l * n + j));
-                c0 = _mm256_fmadd_pd(_mm256_set1_pd(*a0.add(l)), b0, c0);
-                c1 = _mm256_fmadd_pd(_mm256_set1_pd(*a1.add(l)), b0, c1);
-                c2 = _mm256_fmadd_pd(_mm256_set1_pd(*a2.add(l)), b0, c2);
-                c3 = _mm256_fmadd_pd(_mm256_set1_pd(*a3.add(l)), b0, c3);
-            }
-            _mm256_storeu_pd(r0.add(j), c0);
-            _mm256_storeu_pd(r1.add(j), c1);
-            _mm256_storeu_pd(r2.add(j), c2);
-            _mm256_storeu_pd(r3.add(j), c3);
-            j += 4;
-        }
-        while j < n {
-            let (mut s0, mut s1, mut s2, mut s3) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-            for l in 0..k {
-                let bl = *bp.add(l * n + j);
-                s0 = (*a0.add(l)).mul_add(bl, s0);
-                s1 = (*a1.add(l)).mul_add(bl, s1);
-                s2 = (*a2.add(l)).mul_add(bl, s2);
-                s3 = (*a3.add(l)).mul_add(bl, s3);
-            }
-            *r0.add(j) = s0;
-            *r1.add(j) = s1;
-            *r2.add(j) = s2;
-            *r3.add(j) = s3;
-            j += 1;
-        }
+    while i + 4 <= m {
+        let out = [cp.add(i * n), cp.add((i + 1) * n), cp.add((i + 2) * n), cp.add((i + 3) * n)];
+        rows_times_rows_avx2(k, |l| (ap.add(i * k + l), k), b_row, out, 0, n);
         i += 4;
     }
-    for i in m4..m {
-        let arow = ap.add(i * k);
-        let crow = cp.add(i * n);
-        let mut j = 0;
-        while j < n8 {
-            let (mut c0, mut c1) = (_mm256_setzero_pd(), _mm256_setzero_pd());
-            for l in 0..k {
-                let av = _mm256_set1_pd(*arow.add(l));
-                let brow = bp.add(l * n + j);
-                c0 = _mm256_fmadd_pd(av, _mm256_loadu_pd(brow), c0);
-                c1 = _mm256_fmadd_pd(av, _mm256_loadu_pd(brow.add(4)), c1);
+    while i < m {
+        rows_times_rows_avx2(k, |l| (ap.add(i * k + l), k), b_row, [cp.add(i * n)], 0, n);
+        i += 1;
+    }
+}
+
+/// `out[r][j] = Σ_{l < len} a_lr·B_l[j]` for the `R` output rows (`R` = 1 or 4) and the columns
+/// `lo ≤ j < hi`, with `(p, d) = s(l)` and `a_lr = p[r·d]`, `B_l` the row at `b_row(l)`: the
+/// register tile of [`matmul_rect`] and of `cones::kernels::upper_gathered_product`, which differ
+/// only in where the scalars `a_lr` (a row of `a`: `d = k`; a gathered column: `d = 1`) and the
+/// rows `B_l` are. Columns go eight at a time (2R accumulator chains), then four, then
+/// one; every entry is the chain of fused multiply-adds over `l = 0, 1, …` in that order, so the
+/// same bits in every tail and for every `R`.
+///
+/// # Safety
+/// AVX2 and FMA must be present; for every `l < len` and `r < R`, `s(l).0 + r·s(l).1` must be
+/// readable and `b_row(l)` valid for reads of `hi` entries; each `out[r]` valid for writes at
+/// `lo..hi`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+pub(crate) unsafe fn rows_times_rows_avx2<const R: usize>(
+    len: usize,
+    s: impl Fn(usize) -> (*const f64, usize),
+    b_row: impl Fn(usize) -> *const f64,
+    out: [*mut f64; R],
+    lo: usize,
+    hi: usize,
+) {
+    use std::arch::x86_64::*;
+    let mut j = lo;
+    while j + 8 <= hi {
+        let mut acc = [[_mm256_setzero_pd(); 2]; R];
+        for l in 0..len {
+            let row = b_row(l).add(j);
+            let (b0, b1) = (_mm256_loadu_pd(row), _mm256_loadu_pd(row.add(4)));
+            let (sp, stride) = s(l);
+            for (r, ar) in acc.iter_mut().enumerate() {
+                let v = _mm256_set1_pd(*sp.add(r * stride));
+                ar[0] = _mm256_fmadd_pd(v, b0, ar[0]);
+                ar[1] = _mm256_fmadd_pd(v, b1, ar[1]);
             }
-            _mm256_storeu_pd(crow.add(j), c0);
-            _mm256_storeu_pd(crow.add(j + 4), c1);
-            j += 8;
         }
-        if j < n4 {
-            let mut c0 = _mm256_setzero_pd();
-            for l in 0..k {
-                c0 = _mm256_fmadd_pd(_mm256_set1_pd(*arow.add(l)), _mm256_loadu_pd(bp.add(l * n + j)), c0);
+        for (o, ar) in out.iter().zip(&acc) {
+            _mm256_storeu_pd(o.add(j), ar[0]);
+            _mm256_storeu_pd(o.add(j + 4), ar[1]);
+        }
+        j += 8;
+    }
+    if j + 4 <= hi {
+        let mut acc = [_mm256_setzero_pd(); R];
+        for l in 0..len {
+            let b0 = _mm256_loadu_pd(b_row(l).add(j));
+            let (sp, stride) = s(l);
+            for (r, ar) in acc.iter_mut().enumerate() {
+                *ar = _mm256_fmadd_pd(_mm256_set1_pd(*sp.add(r * stride)), b0, *ar);
             }
-            _mm256_storeu_pd(crow.add(j), c0);
-            j += 4;
         }
-        while j < n {
-            let mut acc = 0.0;
-            for l in 0..k {
-                acc = (*arow.add(l)).mul_add(*bp.add(l * n + j), acc);
+        for (o, ar) in out.iter().zip(&acc) {
+            _mm256_storeu_pd(o.add(j), *ar);
+        }
+        j += 4;
+    }
+    while j < hi {
+        let mut acc = [0.0f64; R];
+        for l in 0..len {
+            let bl = *b_row(l).add(j);
+            let (sp, stride) = s(l);
+            for (r, ar) in acc.iter_mut().enumerate() {
+                *ar = (*sp.add(r * stride)).mul_add(bl, *ar);
             }
-            *crow.add(j) = acc;
-            j += 1;
         }
+        for (o, ar) in out.iter().zip(&acc) {
+            *o.add(j) = *ar;
+        }
+        j += 1;
     }
 }
 

@@ -100,114 +100,23 @@ unsafe fn upper_gathered_product_avx2(
     ranges: &[(usize, usize)],
     y: &mut [f64],
 ) {
-    use std::arch::x86_64::*;
+    use crate::conic::dense::rows_times_rows_avx2;
     let (pp, tp, yp, op, nr) = (p.as_ptr(), t.as_ptr(), y.as_mut_ptr(), row_off.as_ptr(), row_off.len());
-    // rows i = 4a … 4a + 3 together: eight independent accumulator chains per 8-column block
-    // instead of two; each entry is the same chain of fused multiply-adds over l as in the
-    // one-row loop below, so the same bits
+    // rows i = 4a … 4a + 3 together (dense::matmul_rect's register tile: the same chains of fused
+    // multiply-adds over l, so the same bits), then the rows left one at a time, each group over
+    // its own column range
+    let t_row = |l: usize| tp.add(l * k);
     let k4 = k - k % 4;
     let mut i = 0;
     while i < k4 {
         let (lo, hi) = ranges[i / 4];
-        let (y0, y1, y2, y3) = (yp.add(i * k), yp.add((i + 1) * k), yp.add((i + 2) * k), yp.add((i + 3) * k));
-        let mut j = lo;
-        while j + 8 <= hi {
-            let (mut c00, mut c01, mut c10, mut c11) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
-            let (mut c20, mut c21, mut c30, mut c31) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
-            for l in 0..nr {
-                let pr = pp.add(*op.add(l) + i);
-                let trow = tp.add(l * k + j);
-                let (t0, t1) = (_mm256_loadu_pd(trow), _mm256_loadu_pd(trow.add(4)));
-                let v = _mm256_set1_pd(*pr);
-                c00 = _mm256_fmadd_pd(v, t0, c00);
-                c01 = _mm256_fmadd_pd(v, t1, c01);
-                let v = _mm256_set1_pd(*pr.add(1));
-                c10 = _mm256_fmadd_pd(v, t0, c10);
-                c11 = _mm256_fmadd_pd(v, t1, c11);
-                let v = _mm256_set1_pd(*pr.add(2));
-                c20 = _mm256_fmadd_pd(v, t0, c20);
-                c21 = _mm256_fmadd_pd(v, t1, c21);
-                let v = _mm256_set1_pd(*pr.add(3));
-                c30 = _mm256_fmadd_pd(v, t0, c30);
-                c31 = _mm256_fmadd_pd(v, t1, c31);
-            }
-            _mm256_storeu_pd(y0.add(j), c00);
-            _mm256_storeu_pd(y0.add(j + 4), c01);
-            _mm256_storeu_pd(y1.add(j), c10);
-            _mm256_storeu_pd(y1.add(j + 4), c11);
-            _mm256_storeu_pd(y2.add(j), c20);
-            _mm256_storeu_pd(y2.add(j + 4), c21);
-            _mm256_storeu_pd(y3.add(j), c30);
-            _mm256_storeu_pd(y3.add(j + 4), c31);
-            j += 8;
-        }
-        if j + 4 <= hi {
-            let (mut c0, mut c1, mut c2, mut c3) = (_mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd(), _mm256_setzero_pd());
-            for l in 0..nr {
-                let pr = pp.add(*op.add(l) + i);
-                let t0 = _mm256_loadu_pd(tp.add(l * k + j));
-                c0 = _mm256_fmadd_pd(_mm256_set1_pd(*pr), t0, c0);
-                c1 = _mm256_fmadd_pd(_mm256_set1_pd(*pr.add(1)), t0, c1);
-                c2 = _mm256_fmadd_pd(_mm256_set1_pd(*pr.add(2)), t0, c2);
-                c3 = _mm256_fmadd_pd(_mm256_set1_pd(*pr.add(3)), t0, c3);
-            }
-            _mm256_storeu_pd(y0.add(j), c0);
-            _mm256_storeu_pd(y1.add(j), c1);
-            _mm256_storeu_pd(y2.add(j), c2);
-            _mm256_storeu_pd(y3.add(j), c3);
-            j += 4;
-        }
-        while j < hi {
-            let (mut s0, mut s1, mut s2, mut s3) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-            for l in 0..nr {
-                let pr = pp.add(*op.add(l) + i);
-                let tl = *tp.add(l * k + j);
-                s0 = (*pr).mul_add(tl, s0);
-                s1 = (*pr.add(1)).mul_add(tl, s1);
-                s2 = (*pr.add(2)).mul_add(tl, s2);
-                s3 = (*pr.add(3)).mul_add(tl, s3);
-            }
-            *y0.add(j) = s0;
-            *y1.add(j) = s1;
-            *y2.add(j) = s2;
-            *y3.add(j) = s3;
-            j += 1;
-        }
+        let out = [yp.add(i * k), yp.add((i + 1) * k), yp.add((i + 2) * k), yp.add((i + 3) * k)];
+        rows_times_rows_avx2(nr, |l| (pp.add(*op.add(l) + i), 1), t_row, out, lo, hi);
         i += 4;
     }
     for i in k4..k {
         let (lo, hi) = ranges[k / 4 + (i - k4)];
-        let yrow = yp.add(i * k);
-        let mut j = lo;
-        while j + 8 <= hi {
-            let (mut c0, mut c1) = (_mm256_setzero_pd(), _mm256_setzero_pd());
-            for l in 0..nr {
-                let av = _mm256_set1_pd(*pp.add(*op.add(l) + i));
-                let trow = tp.add(l * k + j);
-                c0 = _mm256_fmadd_pd(av, _mm256_loadu_pd(trow), c0);
-                c1 = _mm256_fmadd_pd(av, _mm256_loadu_pd(trow.add(4)), c1);
-            }
-            _mm256_storeu_pd(yrow.add(j), c0);
-            _mm256_storeu_pd(yrow.add(j + 4), c1);
-            j += 8;
-        }
-        if j + 4 <= hi {
-            let mut c0 = _mm256_setzero_pd();
-            for l in 0..nr {
-                let av = _mm256_set1_pd(*pp.add(*op.add(l) + i));
-                c0 = _mm256_fmadd_pd(av, _mm256_loadu_pd(tp.add(l * k + j)), c0);
-            }
-            _mm256_storeu_pd(yrow.add(j), c0);
-            j += 4;
-        }
-        while j < hi {
-            let mut acc = 0.0f64;
-            for l in 0..nr {
-                acc = (*pp.add(*op.add(l) + i)).mul_add(*tp.add(l * k + j), acc);
-            }
-            *yrow.add(j) = acc;
-            j += 1;
-        }
+        rows_times_rows_avx2(nr, |l| (pp.add(*op.add(l) + i), 1), t_row, [yp.add(i * k)], lo, hi);
     }
 }
 
