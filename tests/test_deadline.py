@@ -338,6 +338,20 @@ def test_the_deadline_margin_lets_cut_short_iterates_pass_verification(dm):
     assert all("cones held 3e-07 inside (deadline)" in r.message for r in held if r.truncated)  # the record says so
 
 
+@pytest.mark.parametrize("feasible_start, n_iter", [(True, 6), (False, 100)])
+def test_a_margin_that_empties_the_problem_does_not_lock_the_run_into_fallbacks(dm, feasible_start, n_iter):
+    """Held 1e-5 inside its cones (an allowed margin) the per-step problems of XS's states have no point
+    (from k = 0 or k = 3 on): (56) leaves ρ less room than the margin of (55) asks. A fallback keeps H_{k-1} and h_{k-1},
+    so that repeated at every later step (a paced paper run at the default margin once fell back at
+    147 of 150 steps that way; before this fix this test's runs fell back at 9 and 12 of 12). Now a
+    feasible start of the problem as formulated is made where none inside the held cones exists, and a
+    problem certified empty only as held is solved as formulated in the time left; either says so."""
+    recs, _ = _budget_run(dm, 1e-5, n_iter, feasible_start=feasible_start)
+    assert all(r.verified for r in recs) and not any(r.fallback for r in recs), [r.k for r in recs if r.fallback]
+    note = "cones not held inside (deadline)" if feasible_start else "held inside, empty after"
+    assert sum(note in r.message for r in recs) >= 3
+
+
 def _smat(v, k):
     """The symmetric k x k matrix of an svec (upper triangle by columns, off-diagonals x sqrt(2)): the
     test's own map, not the package's."""
@@ -499,32 +513,52 @@ def test_at_x_zero_with_ck_zero_rho_becomes_zero_and_the_answer_passes(dm):
     assert _verified(dm, out, data).passed
 
 
-def test_a_cut_short_step_at_x_zero_is_applied_not_a_fallback(dm, monkeypatch):
-    """RCMHHC under a deadline of 4 solver iterations a step (counted, not timed), from rest: x(0) = x(1) = 0.
-    At k = 1 the cut-short answer's ρ is put at 0 and the step is applied ("rho set to" in its record,
-    verified, truncated); with the iterate's own ρ it falls back. Every cut-short step gets ρ at xᵀN⁻¹x."""
+def _rest_run(dm, n_iter):
+    """RCMHHC under a deadline of ``n_iter`` solver iterations a step (counted, not timed) from rest,
+    x(0) = x(1) = 0 (the paper run's start), then four states of XS: the records."""
     xs = [np.zeros(8), np.zeros(8)] + XS[:4]
-    budget_cls = _warm_bench()._IterationBudget
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0)
+    ctrl.reset(xs[0])
+    recs = []
+    with _warm_bench()._IterationBudget(n_iter) as budget:
+        for x in xs:
+            budget.new_step()
+            recs.append(ctrl.step(x)[1])
+    return recs
 
-    def run():
-        ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0)
-        ctrl.reset(xs[0])
-        recs = []
-        with budget_cls(4) as budget:
-            for x in xs:
-                budget.new_step()
-                recs.append(ctrl.step(x)[1])
-        return recs
 
-    recs = run()
+@pytest.mark.parametrize("n_iter", [4, 19])
+def test_a_cut_short_step_at_x_zero_is_applied_not_a_fallback(dm, n_iter):
+    """At k = 1 of a run from rest, x(1) = 0 and c_k = 0: (55) and (56) pin ρ to 0, their blocks have no
+    inside, and the deadline margin holds only the other blocks inside (the record says so). Cut short
+    after 4 iterations the answer is verified and applied (truncated), ρ put at 0; with 19 the solve
+    ends within them. Every cut-short step gets ρ at xᵀN⁻¹x."""
+    recs = _rest_run(dm, n_iter)
     assert all(r.verified for r in recs)
-    assert not recs[1].fallback and recs[1].truncated and recs[1].rho == 0.0
-    assert "rho set to 0, the least (55) allows" in recs[1].message and "the iterate's" in recs[1].message
-    for r, x in zip(recs, xs):
+    assert not recs[1].fallback and recs[1].truncated == (n_iter == 4)
+    assert abs(recs[1].rho) <= 1e-9 and (recs[1].rho == 0.0 or not recs[1].truncated)
+    assert "but for those rho enters" in recs[1].message and recs[1].ck == 0.0
+    assert all("but for those rho enters" not in r.message for r in recs[2:])  # c_k > 0 there
+    for r in recs:
         if r.truncated:
             assert "rho set to" in r.message
+
+
+def test_held_inside_in_full_at_x_zero_the_problem_is_empty(dm, monkeypatch):
+    """What the step above avoids: with the blocks of ρ held inside too, the problem at k = 1 is empty.
+    Cut short after 19 iterations the iterate has drifted out of (53) while the solver certifies that, and
+    the step falls back; given 30, the certificate holds only for the problem held inside (it proves
+    nothing of the problem as formulated), so that problem is solved in the time left and applied.
+    With the iterate's own ρ (no ρ put at 0) a cut-short step falls back even after 4 iterations."""
+    real = ipm_backend._tightened
+    monkeypatch.setattr(ipm_backend, "_tightened", lambda b, cones, s, margin, held=None: real(b, cones, s, margin))
+    short = _rest_run(dm, 19)
+    assert short[1].fallback and "LMI (53)" in short[1].message
+    longer = _rest_run(dm, 30)
+    assert not longer[1].fallback and longer[1].verified
+    assert "held inside, empty after" in longer[1].message and "solved as formulated" in longer[1].message
     monkeypatch.setattr(lsolve, "_least_rho", lambda vals, data, **kw: (vals, None))
-    plain = run()
+    plain = _rest_run(dm, 4)
     assert plain[1].fallback and all(r.verified for r in plain)
 
 

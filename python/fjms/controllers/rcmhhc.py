@@ -308,13 +308,16 @@ class RCMHHC:
             max_stages=2, retry_seeds=retry_seeds, warm=warm,
         )
 
-    def _budget(self, t_start: float, first: bool = False) -> lmi.WarmState | None | bool:
+    def _budget(self, t_start: float, first: bool = False, ck: float | None = None) -> lmi.WarmState | None | bool:
         """The WarmState of the next attempt: the run's memory (warm start) or a fresh one carrying
         only the time budget (cold with a deadline), None (cold, no deadline); False when the
         deadline leaves no time for another solve. The attempt may use the time left; the step's
         ``first`` attempt gets at least :data:`MIN_SOLVE_FRACTION` of the deadline, even
         with no time left. Its time stamps (:meth:`fjms.lmi.WarmState.phases`) are restarted, with
-        or without a deadline, so that the phases of the attempt can be measured."""
+        or without a deadline, so that the phases of the attempt can be measured. With c_k = 0
+        (``ck``; x(k) = 0 after a step at rest, the paper run's k = 1) (55) and (56) pin ρ to 0, so
+        their blocks have no inside: the margin holds only the others inside (held inside too, the
+        problem is empty; a solve of 19 iterations then ended outside (53), issue 15)."""
         if self.deadline is None:
             if not self.warm_start:
                 if not self._seeding:
@@ -334,6 +337,7 @@ class RCMHHC:
         w = self._warm if self.warm_start else lmi.WarmState()
         w.set_time_limit(limit)
         w.margin = self.deadline_margin
+        w.hold_rho_blocks = ck != 0.0
         w.interior = self.feasible_start
         return w
 
@@ -444,7 +448,7 @@ class RCMHHC:
             first = (1.0 + schedule[1]) * (1.0 + ANYTIME_SIGMA_SLACK) - 1.0 if self.feasible_start else schedule[1]
             schedule = [first, schedule[0]] + schedule[2:]
         for i, sigma in enumerate(schedule):
-            warm = self._budget(t_start, first=(i == 0))
+            warm = self._budget(t_start, first=(i == 0), ck=ck)
             if warm is False:
                 msgs.append(f"deadline {self.deadline:g} s reached before sigma={sigma:g}")
                 break
@@ -515,7 +519,8 @@ class RCMHHC:
         # (feasible_start) or with ρ put at its least value for N (a truncated one), says so in the
         # step's record too
         held = [part for part in sol.message.split("; ")
-                if part.startswith(("cones held ", "feasible start ", "rho set to "))]
+                if part.startswith(("cones held ", "cones not held ", "held inside, empty ", "feasible start ",
+                                    "rho set to "))]
         rec = StepRecord(
             backend=self.backend,
             lam=sol.lam,

@@ -101,6 +101,11 @@ class WarmState:
         ``s`` the start point's slack), so that an iterate cut short by the limit can pass
         :func:`fjms.lmi.verify`; set by the controller (0: the problem as formulated). Ignored
         without a time limit or a start point.
+    hold_rho_blocks : bool
+        With :attr:`margin`: also hold the cone blocks that ρ_k's variable enters ((55), (56), (60)) inside
+        (default True). The controller sets False where they have no inside (c_k = 0, x(k) = 0: ρ = 0 is
+        forced); held inside, the problem would then be empty, and its iterates drift out of the other
+        blocks while the solver certifies that.
     interior : bool
         Backend ``"ipm"``: under :attr:`time_limit`, start a warm solve primal feasible, inside the
         cones, where a kept interior point of the problem allows (so that an iterate cut short is a
@@ -127,6 +132,7 @@ class WarmState:
     time_limit: float | None = None
     max_iter: int = WARM_MAX_ITER
     margin: float = 0.0
+    hold_rho_blocks: bool = True
     interior: bool = False
     pending: tuple[Any, Any, Any] | None = None
     budget_set_at: float = math.nan

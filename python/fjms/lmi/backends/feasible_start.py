@@ -21,8 +21,8 @@ import numpy as np
 from ... import conic
 from ..conic_form import CompiledSDP, ConicData
 
-__all__ = ["FEASIBLE_START_THETAS", "FEASIBLE_START_RHO_FRACTION", "FEASIBLE_START_MIN_MARGIN", "interior_point",
-           "feasible_start"]
+__all__ = ["FEASIBLE_START_THETAS", "FEASIBLE_START_RHO_FRACTION", "FEASIBLE_START_MIN_MARGIN", "rho_blocks",
+           "interior_point", "feasible_start"]
 
 #: Key of the kept interior point in :attr:`fjms.lmi.CompiledSDP.workspace`.
 _KEY = "ipm:interior"
@@ -91,6 +91,25 @@ def _blocks(cones: list[tuple[str, int]]) -> list[tuple[str, int, int, int]]:
     return out
 
 
+def rho_blocks(comp: CompiledSDP, cd: ConicData, cones: list[tuple[str, int]]) -> np.ndarray | None:
+    """Per cone block, whether ρ_k's conic variable enters it ((55), (56), (60); read-only bool array,
+    one entry per block of ``cones``); None where the compiled problem has no scalar ρ. Kept per
+    pattern of ``A`` (:meth:`fjms.lmi.CompiledSDP.conic_data` hands out read-only pattern arrays)."""
+    key = _KEY + ":rho_blocks"
+    kept = comp.workspace.get(key)
+    if kept is not None and kept[0] is cd.A_indptr and kept[1] is cd.A_indices and kept[2] == cones \
+            and not (cd.A_indptr.flags.writeable or cd.A_indices.flags.writeable):
+        return kept[3]
+    j = comp.scalar_column("rho")
+    out = None
+    if j is not None:
+        rows = np.sort(cd.A_indices[cd.A_indptr[j]:cd.A_indptr[j + 1]])
+        out = np.array([bool(np.any((rows >= lo) & (rows < hi))) for _kind, _k, lo, hi in _blocks(cones)])
+        out.setflags(write=False)
+    comp.workspace[key] = (cd.A_indptr, cd.A_indices, list(cones), out)
+    return out
+
+
 def interior_point(comp: CompiledSDP, cd: ConicData, cones: list[tuple[str, int]], compute: bool,
                    ws: conic.ConicSolver) -> tuple | None:
     """``(x_c, j)`` for :func:`feasible_start`: ``j`` the conic variable of ρ_k (the variable of (55),
@@ -114,12 +133,12 @@ def interior_point(comp: CompiledSDP, cd: ConicData, cones: list[tuple[str, int]
         return None
     out = None
     j = comp.scalar_column("rho")
-    if j is not None:
+    entered = rho_blocks(comp, cd, cones)
+    if j is not None and entered is not None:
         m, n = A.shape
-        touched = set(A.indices[A.indptr[j]:A.indptr[j + 1]].tolist())
         keep_rows, keep_cones = [], []
-        for kind, k, lo, hi in _blocks(cones):
-            if not touched.intersection(range(lo, hi)):
+        for (kind, k, lo, hi), inside in zip(_blocks(cones), entered):
+            if not inside:
                 keep_rows.extend(range(lo, hi))
                 keep_cones.append((kind, k))
         cols = [c for c in range(n) if c != j]

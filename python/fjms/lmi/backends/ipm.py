@@ -160,43 +160,50 @@ def _repaired(A: Any, z: np.ndarray, gram: tuple | None = None) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=64)
-def _cone_layout(cones: tuple[tuple[str, int], ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _cone_layout(cones: tuple[tuple[str, int], ...]) -> tuple[np.ndarray, ...]:
     """For :func:`_tightened`: the first row of every cone block, the rows of the non-negative blocks,
     the diagonal rows of the PSD blocks (svec: column-wise upper triangle, as the solver and Clarabel
-    order it, diagonal entry j at ``j(j+1)/2 + j``) and the block of each of those (read-only)."""
-    starts, nonneg, diag, block = [], [], [], []
+    order it, diagonal entry j at ``j(j+1)/2 + j``), the block of each diagonal row and the block of
+    each non-negative row (read-only)."""
+    starts, nonneg, diag, block, nonneg_block = [], [], [], [], []
     off = 0
     for i, (kind, k) in enumerate(cones):
         starts.append(off)
         if kind == "l":
             nonneg.extend(range(off, off + k))
+            nonneg_block.extend([i] * k)
             off += k
         else:
             j = np.arange(k)
             diag.extend(off + j * (j + 1) // 2 + j)
             block.extend([i] * k)
             off += k * (k + 1) // 2
-    out = tuple(np.array(v, dtype=np.intp) for v in (starts, nonneg, diag, block))
+    out = tuple(np.array(v, dtype=np.intp) for v in (starts, nonneg, diag, block, nonneg_block))
     for a in out:
         a.setflags(write=False)
     return out
 
 
-def _tightened(b: np.ndarray, cones: list[tuple[str, int]], s: np.ndarray, margin: float) -> np.ndarray:
+def _tightened(b: np.ndarray, cones: list[tuple[str, int]], s: np.ndarray, margin: float,
+               held: np.ndarray | None = None) -> np.ndarray:
     """``b`` with every cone constraint held ``margin`` inside its boundary, relative to the slack
     ``s`` of the start point (:data:`fjms.controllers.deadline.DEADLINE_MARGIN`): a PSD block i
     gets ``b_i − margin·‖S_i‖_F·svec(I)`` (the block ``⪰ margin‖S_i‖_F I``, ``S_i = smat(s_i)``;
     ``‖S_i‖_F = ‖s_i‖₂`` is at least the spectral norm that :func:`fjms.lmi.verify` normalises
     λ_min by, and equal to it within 1 % on the per-step problems' LMI (53), where one eigenvalue
     dominates; an eigenvalue solve per block cost 0.1–1 ms a call), a non-negative row j
-    ``b_j − margin·|s_j|``. A new array; ``b`` is not changed."""
-    starts, nonneg, diag, block = _cone_layout(tuple(cones))
+    ``b_j − margin·|s_j|``; with ``held`` (a bool per block) only the blocks marked True. A new array;
+    ``b`` is not changed."""
+    starts, nonneg, diag, block, nonneg_block = _cone_layout(tuple(cones))
     out = np.array(b, dtype=float)
     with np.errstate(over="ignore"):  # a slack too large to square: that block is not tightened
         norms = np.sqrt(np.add.reduceat(s * s, starts))  # one sum per block, each over its own rows only
     norms[~np.isfinite(norms)] = 0.0
-    out[diag] -= margin * norms[block]
-    out[nonneg] -= margin * np.abs(s[nonneg])
+    row_margin = np.full(len(starts), margin)
+    if held is not None:
+        row_margin[~np.asarray(held, dtype=bool)] = 0.0
+    out[diag] -= row_margin[block] * norms[block]
+    out[nonneg] -= row_margin[nonneg_block] * np.abs(s[nonneg])
     return out
 
 
@@ -245,8 +252,12 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
     sol = None
     b = cd.b  # what the solver is given; certificates and verification use cd.b, the problem as formulated
     if start is not None and warm.time_limit is not None and warm.margin > 0.0:
-        b = _tightened(cd.b, cones, start.s, warm.margin)
-        notes.append(f"cones held {warm.margin:g} inside (deadline)")
+        held = None if warm.hold_rho_blocks else _feasible.rho_blocks(comp, cd, cones)
+        if held is not None:
+            held = ~held
+        b = _tightened(cd.b, cones, start.s, warm.margin, held)
+        notes.append(f"cones held {warm.margin:g} inside (deadline)"
+                     + ("" if held is None else ", but for those rho enters"))
     started_feasible, interior = False, None
     if warm is not None and warm.interior:
         interior = _feasible.interior_point(comp, cd, cones, warm.time_limit is None, ws)
@@ -254,6 +265,14 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
             t_fs = time.perf_counter()
             blend = float(opts.get("warm_blend", conic.DEFAULT_SETTINGS["warm_blend"]))
             feasible = _feasible.feasible_start(ws, cd, b, cones, start, interior, blend)
+            if feasible is None and b is not cd.b:
+                # no blend inside the cones held inside: the problem as formulated, if a blend is inside
+                # its cones (its iterates are feasible points then; held inside, the problem may be empty,
+                # and a certificate of that proves nothing: it had locked a run into fallbacks, issue 15)
+                feasible = _feasible.feasible_start(ws, cd, cd.b, cones, start, interior, blend)
+                if feasible is not None:
+                    b = cd.b
+                    notes[-1] = f"cones not held inside (deadline): no start inside them by {warm.margin:g}"
             if feasible is not None:
                 start, started_feasible = feasible[0], True
                 notes.append(f"feasible start (theta={feasible[1]:g})")
@@ -264,6 +283,18 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
         sol = ws.solve_data(cd.q, cd.A_data, b, warm_start=start, **wopts)
         iters += sol.iterations
         was_warm = sol.warm
+        if b is not cd.b and sol.status in ("primal_infeasible", "almost_primal_infeasible") and not \
+                check_infeasibility_certificate(cd.A, cd.b, sol.z, cones).passed:
+            # held inside its cones the problem is empty (x(k) ≈ 0 with c_k = 0; (56) with no room left
+            # after a cut-short answer), which proves nothing of the problem as formulated and, kept
+            # so, repeats at every step until the run ends (issue 15): that problem, in the time left
+            left = warm.time_limit - (time.perf_counter() - t0)
+            if left > 0.0:
+                notes.append(f"held inside, empty after {sol.iterations} iterations: solved as formulated")
+                b = cd.b
+                sol = ws.solve_data(cd.q, cd.A_data, b, warm_start=start, **{**wopts, "time_limit": left})
+                iters += sol.iterations
+                was_warm = sol.warm
         if sol.status not in ("optimal", "almost_optimal", "primal_infeasible", "almost_primal_infeasible",
                               "max_time"):
             # stalled (or the start was not interior): the cold start, in the time that is left
