@@ -402,3 +402,30 @@ def test_cached_rchc_gain_cannot_be_edited_in_place(dm):
     K[0, 0] = 123.0  # the caller's copy
     K2, _ = c.step(np.zeros(8))
     np.testing.assert_array_equal(K2, res.K)
+
+
+def test_history_keeps_the_latest_solves_and_is_bounded(dm, monkeypatch):
+    """RCMHHC.history of a long run: at least HISTORY_LIMIT of the latest solves, at most twice as many,
+    in order (here with a limit of 3 over 12 steps, some of them two solves or more)."""
+    from fjms.controllers import rcmhhc
+
+    monkeypatch.setattr(rcmhhc, "HISTORY_LIMIT", 3)
+    ctrl = RCMHHC(dm, rho_f=10.0)
+    x0 = np.array([0.004, 0.03, -0.002, 0.01, 0.004, 0.03, -0.002, 0.01])
+    ctrl.reset(x0)
+    seen = []
+    real = ctrl._attempt
+
+    def attempt(*a, **kw):
+        sol = real(*a, **kw)
+        seen.append(sol)
+        return sol
+
+    monkeypatch.setattr(ctrl, "_attempt", attempt)
+    for j in range(12):
+        ctrl.step(x0 * 0.9**j)
+        assert 3 <= len(ctrl.history) <= 6 or len(ctrl.history) == len(seen)
+    assert len(seen) > 6 and 3 <= len(ctrl.history) <= 6
+    assert all(a is b for a, b in zip(ctrl.history, seen[-len(ctrl.history):]))
+    ctrl.reset(x0)
+    assert ctrl.history == []

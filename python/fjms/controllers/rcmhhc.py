@@ -20,7 +20,13 @@ from .protocol import (_accepted_parts, _check_dmodel, _check_weight, _fallback_
 from .rchc import RCHC
 from .records import StepRecord
 
-__all__ = ["RCMHHC"]
+__all__ = ["RCMHHC", "HISTORY_LIMIT"]
+
+#: :attr:`RCMHHC.history` keeps at least this many of the latest solves and at most twice as many
+#: (the oldest are dropped in blocks of this size, so that appending stays O(1)). A solve's record is
+#: about 3.2 kB (tracemalloc, the paper scenario): a paced run at 100 Hz kept over 1 GB an hour of them
+#: without the bound, and every full garbage collection walked all of them.
+HISTORY_LIMIT = 5000
 
 
 class RCMHHC:
@@ -96,6 +102,10 @@ class RCMHHC:
     last_phases : tuple of (float, fjms.lmi.warm.SolvePhases)
         σ and phases of each attempt of the last step that had a WarmState (warm start, or any
         attempt under a deadline); what the reserve is measured from.
+    history : list of fjms.lmi.LMISolution
+        The solves since :meth:`reset`, in order: the latest :data:`HISTORY_LIMIT` at least and
+        2 · :data:`HISTORY_LIMIT` at most (a long run drops the oldest). Each step's
+        :class:`StepRecord` says what was applied.
     """
 
     def __init__(
@@ -473,6 +483,8 @@ class RCMHHC:
                 solves += s.stages
                 last_solver = s.solver
                 self.history.append(s)
+                if len(self.history) > 2 * HISTORY_LIMIT:
+                    del self.history[:-HISTORY_LIMIT]
                 if s.status == "infeasible":
                     infeasible += 1
                 elif not s.accepted:
