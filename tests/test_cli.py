@@ -244,7 +244,7 @@ def test_paper_realtime_short_scenario_with_the_real_controllers(tmp_path):
     s = summary["rcmhhc"]
     assert s["deadline_s"] == pytest.approx(0.008) and s["max_sample_lag_ms"] >= 0
     assert summary["arguments"]["deadline_margin"] is None
-    assert summary["arguments"]["feasible_start"] is True
+    assert summary["arguments"]["feasible_start"] is True and summary["arguments"]["wait"] == "spin"
 
 
 def test_paper_deadline_margin_reaches_the_controller(tmp_path, monkeypatch):
@@ -265,15 +265,16 @@ def test_paper_deadline_margin_reaches_the_controller(tmp_path, monkeypatch):
     f.write_text(SHORT)
     out = tmp_path / "rt"
     assert main(["paper", "--out", str(out), "--scenario", str(f), "--controller", "rcmhhc", "--realtime",
-                 "--deadline-margin", "0", "--no-feasible-start", "--quiet"]) == 0
+                 "--deadline-margin", "0", "--no-feasible-start", "--wait", "sleep", "--quiet"]) == 0
     assert seen == [("rcmhhc", 0.0, False)]
     summary, _ = check_outputs(out, ("rcmhhc",), 20, realtime=True)
     assert summary["arguments"]["deadline_margin"] == 0.0
-    assert summary["arguments"]["feasible_start"] is False
+    assert summary["arguments"]["feasible_start"] is False and summary["arguments"]["wait"] == "sleep"
 
 
 @pytest.mark.parametrize("extra, needle", [(["--deadline-margin", "1e-7"], "--realtime"),
                                            (["--no-feasible-start"], "--no-feasible-start applies only with --realtime"),
+                                           (["--wait", "sleep"], "--wait applies only with --realtime"),
                                            (["--realtime", "--deadline-margin", "0.5"], "--deadline-margin must be < 0.001"),
                                            (["--realtime", "--deadline-margin=-1e-7"], "--deadline-margin must be finite and >= 0"),
                                            (["--realtime", "--deadline-margin", "nan"], "--deadline-margin must be finite")])

@@ -76,9 +76,10 @@ class NoDeadline(Stub):
 
 
 # ------------------------------------------------------------------------------------------- deadline misses
-def test_misses_are_counted_exactly_and_the_previous_gain_is_applied():
+@pytest.mark.parametrize("wait", closed_loop.WAITS)
+def test_misses_are_counted_exactly_and_the_previous_gain_is_applied(wait):
     ctrl = Stub(late=(2, 5))
-    r = run_realtime(ctrl, SHORT)
+    r = run_realtime(ctrl, SHORT, wait=wait)
     assert r.realtime and r.diverged_at == -1
     assert r.deadline_misses == 2 and list(np.flatnonzero(~r.deadline_met)) == [2, 5]
     assert np.all(r.compute_time[[2, 5]] > TS)
@@ -103,15 +104,40 @@ def test_plant_run_matches_run_on_the_same_gains():
     np.testing.assert_array_equal(a.K, b.K)
 
 
-def test_a_miss_at_k0_applies_the_late_gain_and_counts():
+@pytest.mark.parametrize("wait", closed_loop.WAITS)
+def test_a_miss_at_k0_applies_the_late_gain_and_counts(wait):
     ctrl = Stub(late=(0,))
-    r = run_realtime(ctrl, SHORT)
+    r = run_realtime(ctrl, SHORT, wait=wait)
     assert list(np.flatnonzero(~r.deadline_met)) == [0]
     np.testing.assert_array_equal(r.K[0], ctrl.gain(0))
     np.testing.assert_array_equal(r.K[1], ctrl.gain(1))
     # the schedule is not shifted: the samples after the overrun were taken late, on the original grid
     assert np.all(np.isfinite(r.sample_lag)) and np.all(r.sample_lag >= 0)
     assert r.sample_lag[1] > TS  # taken at once, four periods after it was due
+
+
+@pytest.mark.parametrize("wait", closed_loop.WAITS)
+def test_both_waits_keep_the_schedule_and_only_sleep_sleeps(wait, monkeypatch):
+    """A step that returns at once: every sample is taken on or after its instant t0 + k·Ts, so the run
+    lasts at least 7 periods; "spin" never calls time.sleep, "sleep" does."""
+    from fjms.closed_loop import realtime
+
+    calls = []
+    real_sleep = time.sleep
+    monkeypatch.setattr(realtime.time, "sleep", lambda d: (calls.append(d), real_sleep(d)))
+    t = time.perf_counter()
+    r = run_realtime(Stub(), SHORT, wait=wait)
+    assert time.perf_counter() - t >= 7 * TS
+    assert r.deadline_misses == 0 and np.all(r.sample_lag >= 0) and np.all(np.isfinite(r.sample_lag))
+    assert (len(calls) >= 7) == (wait == "sleep") and (calls == []) == (wait == "spin")
+
+
+@pytest.mark.parametrize("bad", ["busy", "", None, 1, ("spin",), "SPIN"])
+def test_bad_wait_is_a_ParameterError_naming_it(bad):
+    ctrl = Stub()
+    with pytest.raises(ParameterError, match="wait must be one of"):
+        run_realtime(ctrl, SHORT, wait=bad)
+    assert ctrl.seen_deadline == []  # refused before anything ran
 
 
 def test_compute_time_is_measured_by_both_loops():

@@ -47,7 +47,9 @@ than Ts is a deadline miss (the previous gain is applied at that sample). The ta
 the misses, the truncated and fallback steps and the worst compute time. Without --realtime the loops run as
 fast as they can (deadline_misses 0, realtime false). --deadline-margin M (with --realtime) sets RCMHHC's
 deadline_margin (fjms.controllers.DEADLINE_MARGIN, 3e-7, by default; 0 solves the problem as formulated), and
---no-feasible-start (with --realtime) starts RCMHHC's warm solves as usual instead of primal feasible.
+--no-feasible-start (with --realtime) starts RCMHHC's warm solves as usual instead of primal feasible. The paced
+loop waits for a sample with its core kept busy; --wait sleep (with --realtime) gives the core away instead, at
+the price of slower steps (fjms.closed_loop.WAITS says what was measured).
 
 The scenario defaults are the paper's (150 samples, Ts = 0.01 s, x(0) = 0, disturbance channel "link_rate",
 rho_f = 10, chi1 = 0.1, chi2 = 1). The paper gives neither the disturbance input matrix B_omega nor x(0); see
@@ -91,6 +93,8 @@ def register(subparsers: Any) -> None:
                         "(default 3e-7; 0: the problem as formulated)")
     p.add_argument("--no-feasible-start", dest="feasible_start", action="store_false",
                    help="with --realtime: RCMHHC's warm solves start as usual, not primal feasible (see above)")
+    p.add_argument("--wait", choices=("spin", "sleep"), default=None,
+                   help="with --realtime: wait for a sample with the core kept busy (spin, default) or sleeping")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
     p.set_defaults(handler=_cmd_paper)
 
@@ -170,6 +174,9 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     if not args.feasible_start and not args.realtime:
         _err("--no-feasible-start applies only with --realtime (without it every step runs to tolerance)")
         return EXIT_USAGE
+    if args.wait is not None and not args.realtime:
+        _err("--wait applies only with --realtime (without it the loops do not wait)")
+        return EXIT_USAGE
     if args.deadline_margin is not None:
         from ..controllers.protocol import check_deadline_margin
 
@@ -203,7 +210,11 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         return EXIT_USAGE
 
     names = ("rchc", "rcmhhc") if args.controller == "both" else (args.controller,)
-    loop = run_realtime if args.realtime else run
+    if args.realtime:
+        def loop(controller: Any, scenario: Any, **kw: Any) -> Any:
+            return run_realtime(controller, scenario, wait=args.wait or "spin", **kw)
+    else:
+        loop = run
     results = {}
     for name in names:
         try:
@@ -269,6 +280,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
                 "realtime": bool(args.realtime),
                 "deadline_margin": args.deadline_margin,
                 "feasible_start": bool(args.feasible_start),
+                "wait": (args.wait or "spin") if args.realtime else None,
             },
             "versions": _versions(),
             "runtime_s": time.perf_counter() - t0,

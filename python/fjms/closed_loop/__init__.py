@@ -32,7 +32,9 @@ Conventions
 Real time (:func:`run_realtime`)
 --------------------------------
 * Sample k is due at t0 + k·Ts, t0 being the wall-clock instant of sample 0 (taken after ``reset``, so a solve
-  done in ``reset`` is not timed).  The loop sleeps until the due instant; if it is already past (the previous
+  done in ``reset`` is not timed).  The loop waits until the due instant, by default polling the clock with its
+  core kept busy (``wait="spin"``; ``"sleep"`` gives the core away, and the steps after a sleep ran slower on
+  the project's 2-core machines: ``realtime.WAITS``); if it is already past (the previous
   sample overran Ts), sample k is taken at once.  **The schedule is not shifted**: after an overrun the loop
   catches up (samples back to back) until it is on the grid t0 + k·Ts again; ``sample_lag[k]`` = start of the
   step call − due instant [s] records how late each sample was taken.
@@ -63,7 +65,7 @@ from __future__ import annotations
 from ..scenario import CONSTRAINT_MODES, MAX_STEPS, Scenario
 from .linear import run_lft
 from .nonlinear import CONTROLLER_NAMES, build_controller, run
-from .realtime import DEFAULT_DEADLINE_FRACTION, run_realtime
+from .realtime import DEFAULT_DEADLINE_FRACTION, WAITS, run_realtime
 from .result import ClosedLoopResult
 
 __all__ = [
@@ -76,5 +78,6 @@ __all__ = [
     "CONSTRAINT_MODES",
     "CONTROLLER_NAMES",
     "DEFAULT_DEADLINE_FRACTION",
+    "WAITS",
     "MAX_STEPS",
 ]

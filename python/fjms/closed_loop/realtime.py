@@ -18,10 +18,19 @@ from ..scenario import Scenario
 from .nonlinear import _assemble, _check_run_arguments, _loop_per_step, _start
 from .result import ClosedLoopResult
 
-__all__ = ["run_realtime", "DEFAULT_DEADLINE_FRACTION"]
+__all__ = ["run_realtime", "DEFAULT_DEADLINE_FRACTION", "WAITS"]
 
 #: run_realtime: a controller without a deadline gets this fraction of Ts as its per-step budget.
 DEFAULT_DEADLINE_FRACTION = 0.8
+
+#: run_realtime's ways to wait for a sample: ``"spin"`` (the default) polls ``time.perf_counter`` until the
+#: sample is due, keeping its core busy; ``"sleep"`` gives the core away with ``time.sleep``. Measured on a
+#: 2-core machine of the project's kind (the paper's RCMHHC, ``fjms paper --realtime``'s run, load 0.7–1.1,
+#: alternated, 17 and 14 runs): after sleeping, the steps ran slower in most runs (step median 7.0–7.5 ms
+#: against 5.3–5.9, 30–100 steps cut short by the deadline in 12 runs of 17); spinning, in 2 runs of 14.
+#: Spinning only the last 0.5 or 1 ms of the wait was no better than sleeping; under benches/load.py
+#: (one core busy) spinning kept its gain (10 and 10 steps cut short, against 91 and 15).
+WAITS = ("spin", "sleep")
 
 
 def run_realtime(
@@ -32,11 +41,12 @@ def run_realtime(
     W: tuple[float, float] = (0.2, 0.2),
     progress: Callable[[int, int], None] | None = None,
     deadline_fraction: float = DEFAULT_DEADLINE_FRACTION,
+    wait: str = "spin",
 ) -> ClosedLoopResult:
     """:func:`run` paced at ``scenario.Ts`` of wall-clock time, with a per-step deadline and deadline misses.
 
     The plant, the disturbance, the stiffness schedule and the result are those of :func:`run` (always the
-    per-step loop, never the batched one).  Sample k is taken at t0 + k·Ts (sleeping until then), the
+    per-step loop, never the batched one).  Sample k is taken at t0 + k·Ts (waiting until then), the
     ``controller.step(x(k))`` call is timed (``compute_time[k]``), and a step that took longer than Ts is a
     miss: the previous sample's gain is applied at k (k = 0: the late gain, the miss still counted) and
     ``deadline_met[k] = False``.  The schedule is not shifted after an overrun (see the module notes, "Real
@@ -58,6 +68,9 @@ def run_realtime(
         As for :func:`run`; it is called inside the paced loop: keep it cheap.
     deadline_fraction : float
         Share of Ts given to a controller without a deadline, 0 < deadline_fraction <= 1 (default 0.8).
+    wait : {"spin", "sleep"}
+        How the loop waits for a sample that is not yet due (:data:`WAITS`): ``"spin"`` keeps the core
+        busy until then (the default: the steps run faster after it), ``"sleep"`` gives the core away.
 
     Returns
     -------
@@ -68,8 +81,8 @@ def run_realtime(
     Raises
     ------
     fjms.errors.ParameterError
-        As :func:`run`; ``deadline_fraction`` not a real number in (0, 1]; a controller ``deadline`` that is
-        neither None nor a number, or that cannot be set.
+        As :func:`run`; ``deadline_fraction`` not a real number in (0, 1]; ``wait`` not one of :data:`WAITS`;
+        a controller ``deadline`` that is neither None nor a number, or that cannot be set.
     fjms.errors.ScenarioError
         ``scenario`` is not a :class:`Scenario`.
     fjms.errors.StateError
@@ -89,11 +102,13 @@ def run_realtime(
     fraction = real_scalar("deadline_fraction", deadline_fraction, " in (0, 1]")
     if not 0.0 < fraction <= 1.0:  # NaN fails too
         raise ParameterError(f"deadline_fraction must be in (0, 1] (a share of Ts), got {deadline_fraction!r}")
+    if not isinstance(wait, str) or wait not in WAITS:
+        raise ParameterError(f"wait must be one of {WAITS}, got {wait!r}")
     with _deadline_for_run(controller, fraction * scenario.Ts) as deadline:
         t_start, setup, samples = _start(controller, scenario, params, W, "run_realtime")
         with _IdleCollector() as collector:
             diverged_at = _loop_per_step(controller, scenario, params, setup, samples, progress,
-                                         clock=_Clock(scenario.Ts, collector))
+                                         clock=_Clock(scenario.Ts, collector, spin=wait == "spin"))
     res = _assemble(scenario, params, setup, samples, diverged_at, t_start)
     res.realtime, res.deadline = True, deadline
     return res
@@ -218,15 +233,17 @@ class _IdleCollector:
 class _Clock:
     """The wall-clock schedule of :func:`run_realtime`: sample k is due at t0 + k·Ts (``time.perf_counter``).
 
-    ``wait(k)`` sleeps until the due instant (at once if it is past: the schedule is never shifted) and returns
-    how late the sample is taken [s]; the first call fixes t0.  With a ``collector``
-    (:class:`_IdleCollector`) the garbage collection runs first, in the time before the due instant.
+    ``wait(k)`` waits until the due instant (at once if it is past: the schedule is never shifted), polling the
+    clock with ``spin`` (see :data:`WAITS`), else sleeping, and returns how late the sample is taken [s]; the
+    first call fixes t0.  With a ``collector`` (:class:`_IdleCollector`) the garbage collection runs first, in
+    the time before the due instant.
     """
 
-    def __init__(self, Ts: float, collector: _IdleCollector | None = None) -> None:
+    def __init__(self, Ts: float, collector: _IdleCollector | None = None, spin: bool = False) -> None:
         self.Ts = Ts
         self.t0: float | None = None
         self.collector = collector
+        self.spin = spin
 
     def wait(self, k: int) -> float:
         now = time.perf_counter()
@@ -236,6 +253,10 @@ class _Clock:
         if self.collector is not None:
             self.collector.collect_if_idle(due - now, self.Ts)
             now = time.perf_counter()
+        if self.spin:
+            while now < due:
+                now = time.perf_counter()
+            return now - due
         while now < due:  # sleep() may wake a little early
             time.sleep(due - now)
             now = time.perf_counter()
