@@ -26,7 +26,9 @@ The controller's own deadline is 1 s, so the clock never binds; ``reset``'s unti
 without the budget. Each N runs with RCMHHC's ``deadline_margin`` 0 and at its default
 (:data:`fjms.controllers.deadline.DEADLINE_MARGIN`), or at the values of ``--margins``: the
 measurement behind that default; and each of those with ``feasible_start`` on (the default) and off,
-or as ``--feasible-start`` says: the measurement behind that default.
+or as ``--feasible-start`` says: the measurement behind that default. With it on, the controller uses
+the feasible start where it expects fewer than :data:`fjms.controllers.deadline.FEASIBLE_START_BELOW`
+iterations; here that is read off N (the runs with N at or above it start as usual).
 
 ``--blend`` runs the warm closed loops again for several values of the solver's ``warm_blend``
 setting and reports the solver iterations in all (the measurement behind its default,
@@ -50,8 +52,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import contextlib  # noqa: E402
 import dataclasses  # noqa: E402
 import itertools  # noqa: E402
+import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -172,12 +176,27 @@ class _IterationBudget:
         conic.ConicSolver.solve_data = self.orig
 
 
+@contextlib.contextmanager
+def _counted_choice(n: int):
+    """While active, RCMHHC chooses its feasible start from the counted budget ``n`` (below
+    :data:`fjms.controllers.deadline.FEASIBLE_START_BELOW` iterations: on) as it chooses it under a clock
+    from its measured time per iteration (a counted run's time limit, 1 s, would always say "plenty")."""
+    from fjms.controllers import rcmhhc
+
+    old = rcmhhc.FEASIBLE_START_BELOW
+    rcmhhc.FEASIBLE_START_BELOW = math.inf if n < old else 0.0
+    try:
+        yield
+    finally:
+        rcmhhc.FEASIBLE_START_BELOW = old
+
+
 def budget_runs(ns: list[int], margins: list[float], starts: list[bool]) -> None:
     """The paper scenario under a deadline of N solver iterations a step, for each deadline_margin and
     feasible_start."""
     scen = scenarios()["paper"]
     for n, margin, feasible in itertools.product(ns, margins, starts):
-        with _IterationBudget(n) as budget:
+        with _IterationBudget(n) as budget, _counted_choice(n):
             ctrl = controller(scen, "ipm", warm_start=True, deadline=1.0, deadline_margin=margin,
                               feasible_start=feasible)
             real_step = ctrl.step

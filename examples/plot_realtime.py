@@ -6,16 +6,16 @@ The real-time loop: compute time against Ts, misses, truncated and fallback step
 taken at t0 + k·Ts, and the moving-horizon controller gets a per-step ``deadline`` of 0.8·Ts. Inside the
 deadline RCMHHC either finishes its SDP (59), applies the last iterate if it passes the verification
 (``truncated``), or applies the previous, certified gain (``fallback``). So that a cut-short iterate can pass,
-the warm solves start primal feasible (``feasible_start``: every iterate is then a feasible point) and hold the
-LMIs 3e-7 inside their boundary (``deadline_margin``). A step whose call takes longer
+the warm solves hold the LMIs 3e-7 inside their boundary (``deadline_margin``) and, where the deadline leaves
+fewer than 10 solver iterations by the controller's own measure, start primal feasible (``feasible_start``:
+every iterate is then a feasible point). A step whose call takes longer
 than Ts is a *deadline miss*: its answer comes after the next sample was due, so the gain applied at that
-sample is the previous one.
+sample is the previous one. The loop waits for each sample with its core kept busy (``wait="spin"``).
 
 The numbers below depend on this machine and on its load when the site was built (printed first): on a
-2-core machine of about 2 GHz a warm solve of the per-step problem rarely finishes in 8 ms: the solver gets 1–5
-of the 7–10 iterations it needs, so most steps are truncated (their ρ put at xᵀN⁻¹x, the least value (55)
-allows for the N found); the few that fall back are those whose last iterate does not pass (README "Speed":
-0–2 of 150 on such a machine).
+2-core machine of the project's kind a warm solve of the per-step problem takes 7–10 iterations of about
+0.4 ms; the steps where the deadline leaves fewer are truncated (their ρ put at xᵀN⁻¹x, the least value (55)
+allows for the N found), and those whose last iterate does not pass fall back (README "Speed").
 """
 
 # %%

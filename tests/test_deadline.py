@@ -312,12 +312,13 @@ def test_tightened_holds_every_block_inside_by_the_margin():
 
 
 def _budget_run(dm, margin, n_iter, feasible_start=True):
-    """XS under a deadline of ``n_iter`` solver iterations a step (benches/warm_bench.py --budget): records, history."""
-    budget_cls = _warm_bench()._IterationBudget
+    """XS under a deadline of ``n_iter`` solver iterations a step (benches/warm_bench.py --budget): records, history.
+    The feasible start is chosen from ``n_iter`` as the controller chooses it from its time per iteration."""
+    bench = _warm_bench()
     ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0, deadline_margin=margin, feasible_start=feasible_start)
     ctrl.reset(XS[0])
     recs = []
-    with budget_cls(n_iter) as budget:
+    with bench._IterationBudget(n_iter) as budget, bench._counted_choice(n_iter):
         for x in XS:
             budget.new_step()
             recs.append(ctrl.step(x)[1])
@@ -428,11 +429,11 @@ def test_a_cut_short_solve_that_did_not_start_feasible_keeps_the_last_point(dm, 
     warm start (no blend was inside the cones) is not kept as the next start: it lies outside (53)-(54), so
     the next blend would be too. The point kept before it stays; with feasible_start=False the cut-short
     iterate is kept, as ever."""
-    budget_cls = _warm_bench()._IterationBudget
+    bench = _warm_bench()
     for feasible in (True, False):
         ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0, feasible_start=feasible)
         ctrl.reset(XS[0])
-        with budget_cls(4) as budget:
+        with bench._IterationBudget(4) as budget, bench._counted_choice(4):
             for x in XS[:2]:
                 budget.new_step()
                 ctrl.step(x)
@@ -520,7 +521,8 @@ def _rest_run(dm, n_iter):
     ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0)
     ctrl.reset(xs[0])
     recs = []
-    with _warm_bench()._IterationBudget(n_iter) as budget:
+    bench = _warm_bench()
+    with bench._IterationBudget(n_iter) as budget, bench._counted_choice(n_iter):
         for x in xs:
             budget.new_step()
             recs.append(ctrl.step(x)[1])
@@ -649,6 +651,32 @@ def test_feasible_blend_refuses_bad_arguments_by_name():
     ws2 = conic.ConicSolver(A2, [("s", 2)])
     assert not ws2.supports_feasible_blend(A2.data, 0)
     assert ws2.feasible_blend(A2.data, np.array([1.0, 0.0, 1.0]), np.zeros(1), np.zeros(1), 0, [0.5], 0.1, 0.0) is None
+
+
+def test_the_feasible_start_is_used_where_the_deadline_leaves_few_iterations(dm):
+    """Under a deadline the feasible start is used where the step's first solve is expected to get fewer than
+    FEASIBLE_START_BELOW iterations, by the time per iteration the controller measured on its last timed
+    solves: with none measured (the first timed step) it is used; with 1 s for ~2,500 iterations of this
+    machine the usual warm start follows; with a measured 0.2 s an iteration (a slow machine) it is used
+    again; reset forgets the measurements. Without feasible_start it is never used."""
+    from fjms.controllers.deadline import FEASIBLE_START_BELOW, ITERATION_WINDOW
+
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0)
+    ctrl.reset(XS[0])
+    assert ctrl._iteration_times == []
+    recs = [ctrl.step(x)[1] for x in XS[:4]]
+    assert "feasible start (theta=" in recs[0].message
+    assert all("feasible start" not in r.message for r in recs[1:]), [r.message for r in recs]
+    assert 1 <= len(ctrl._iteration_times) <= ITERATION_WINDOW
+    assert 1.0 > FEASIBLE_START_BELOW * max(ctrl._iteration_times)  # this machine: plenty of iterations
+    ctrl._iteration_times = [0.2]  # 0.2 s an iteration: under 1 s, fewer than FEASIBLE_START_BELOW of them
+    rec = ctrl.step(XS[4])[1]
+    assert "feasible start (theta=" in rec.message and rec.verified
+    ctrl.reset(XS[0])
+    assert ctrl._iteration_times == []
+    off = RCMHHC(dm, rho_f=RHO_F, deadline=1.0, feasible_start=False)
+    off.reset(XS[0])
+    assert all("feasible start" not in off.step(x)[1].message for x in XS[:3])
 
 
 def test_the_feasible_start_is_used_only_under_a_deadline(dm):

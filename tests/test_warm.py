@@ -13,6 +13,8 @@ than the solver's default 1e-8.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -346,9 +348,12 @@ def test_warm_state_keep_pending_and_clear():
     assert w.pending is None and w.point(sdp, coords) is None
 
 
-def test_anytime_sigma_fb_is_tried_a_little_inside_60_from_a_feasible_start(dm):
+def test_anytime_sigma_fb_is_tried_a_little_inside_60_from_a_feasible_start(dm, monkeypatch):
     """Under a deadline, at a σ > 0 step (σ_fb > 0 after σ = 0), the first attempt is at
     (1 + σ_fb)(1 + ANYTIME_SIGMA_SLACK) − 1 with feasible_start on, at σ_fb itself with it off."""
+    from fjms.controllers import rcmhhc
+
+    monkeypatch.setattr(rcmhhc, "FEASIBLE_START_BELOW", math.inf)  # used whatever the time per iteration
     xs = [np.zeros(8), X1, X1 * 0.9, X_SIGMA]
     for fs in (True, False):
         ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=30.0, feasible_start=fs, deadline_margin=0.0)

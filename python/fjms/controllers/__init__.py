@@ -18,7 +18,8 @@ RCMHHC failure policy (per sample k)
    solution is feasible in the paper's mode; omitted when <= 0 or at k = 0 where the growth starts
    from 0), values above ``sigma_max`` are not tried.
    With a ``deadline``, wherever σ_fb > 0 follows σ = 0, σ_fb is tried first (the previous answer
-   is feasible there; from a feasible start at (1 + σ_fb)(1 + :data:`ANYTIME_SIGMA_SLACK`) − 1, so
+   is feasible there; from a feasible start, used where the deadline leaves fewer than
+   :data:`FEASIBLE_START_BELOW` iterations, at (1 + σ_fb)(1 + :data:`ANYTIME_SIGMA_SLACK`) − 1, so
    that it is strictly inside (60)) and then σ = 0 in the time left, whose verified answer replaces
    σ_fb's. An
    answer cut short by the deadline is applied if it passes :func:`fjms.lmi.verify` (``truncated``;
@@ -40,9 +41,9 @@ Modules: :mod:`.protocol` (the ``reset``/``step`` protocol, argument checks, acc
 
 from __future__ import annotations
 
-from .deadline import (ANYTIME_SIGMA_SLACK, DEADLINE_MARGIN, DEADLINE_MARGIN_MAX, MIN_SOLVE_FRACTION,
-                       RESERVE_CAP_FRACTION, RESERVE_DECAY, RESERVE_FLOOR_FRACTION, RESERVE_MARGIN, RESERVE_WINDOW,
-                       SEED_STEPS, _Reserve)  # noqa: F401
+from .deadline import (ANYTIME_SIGMA_SLACK, DEADLINE_MARGIN, DEADLINE_MARGIN_MAX, FEASIBLE_START_BELOW,
+                       ITERATION_WINDOW, MIN_SOLVE_FRACTION, RESERVE_CAP_FRACTION, RESERVE_DECAY,
+                       RESERVE_FLOOR_FRACTION, RESERVE_MARGIN, RESERVE_WINDOW, SEED_STEPS, _Reserve)  # noqa: F401
 from .protocol import ACCEPTED_STATUSES, Controller, check_deadline, check_state
 from .rchc import RCHC
 from .rcmhhc import RCMHHC
@@ -51,4 +52,5 @@ from .records import RCHCResult, StepRecord
 __all__ = ["StepRecord", "RCHCResult", "RCHC", "RCMHHC", "Controller", "check_deadline", "check_state",
            "ACCEPTED_STATUSES", "RESERVE_CAP_FRACTION", "RESERVE_FLOOR_FRACTION", "RESERVE_MARGIN",
            "RESERVE_WINDOW", "RESERVE_DECAY", "MIN_SOLVE_FRACTION", "SEED_STEPS",
-           "DEADLINE_MARGIN", "DEADLINE_MARGIN_MAX", "ANYTIME_SIGMA_SLACK"]
+           "DEADLINE_MARGIN", "DEADLINE_MARGIN_MAX", "ANYTIME_SIGMA_SLACK", "FEASIBLE_START_BELOW",
+           "ITERATION_WINDOW"]

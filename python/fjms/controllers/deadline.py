@@ -11,7 +11,7 @@ import math
 
 __all__ = ["RESERVE_CAP_FRACTION", "RESERVE_FLOOR_FRACTION", "RESERVE_MARGIN", "RESERVE_WINDOW",
            "RESERVE_DECAY", "MIN_SOLVE_FRACTION", "SEED_STEPS", "DEADLINE_MARGIN",
-           "DEADLINE_MARGIN_MAX", "ANYTIME_SIGMA_SLACK"]
+           "DEADLINE_MARGIN_MAX", "ANYTIME_SIGMA_SLACK", "FEASIBLE_START_BELOW", "ITERATION_WINDOW"]
 
 
 # -- the deadline's time budget ---------------------------------------------------------------
@@ -134,3 +134,20 @@ class _Reserve:
 #: relaxation (60) allows like any other; the fallback of policy step 4 stays at σ_fb. Only with
 #: RCMHHC's ``feasible_start`` (the default), whose blend it serves.
 ANYTIME_SIGMA_SLACK = 0.01
+
+
+#: Under a deadline, RCMHHC's ``feasible_start`` is used only where the step's first solve is expected
+#: to get fewer solver iterations than this (its time limit over the time of an iteration measured on
+#: the last :data:`ITERATION_WINDOW` solves, the largest of them; none measured yet: used). From the
+#: feasible start a solve to tolerance takes 9–10 iterations, from the usual warm start 7 (the
+#: interior blend moves the start off the optimum), while a cut-short iterate of the usual start is no
+#: feasible point. With a deadline of N iterations a step on the paper scenario (counted, not timed,
+#: ``_IterationBudget`` of benches/warm_bench.py): the usual warm start fell back at 34 / 16 / 5 / 0 / 0
+#: steps of 150 for N = 4 / 6 / 8 / 10 / 14, with 116 / 110 / 46 / 38 / 5 cut short; the feasible start
+#: at 0 / 0 / 0 / 0 / 0, with 150 / 141 / 103 / 80 / 14 cut short. Below 12 the feasible start, from 12
+#: on the usual one: a machine fast enough for 12 iterations gets more answers to tolerance, a slower
+#: one keeps the feasible start that never falls back.
+FEASIBLE_START_BELOW = 10
+
+#: Solves whose time per iteration :data:`FEASIBLE_START_BELOW` is judged by.
+ITERATION_WINDOW = 4

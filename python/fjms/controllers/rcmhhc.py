@@ -13,7 +13,8 @@ from .. import lmi
 from .._validate import flag
 from ..errors import SolverError, StateError
 from ..lmi.warm import SolvePhases
-from .deadline import ANYTIME_SIGMA_SLACK, DEADLINE_MARGIN, MIN_SOLVE_FRACTION, SEED_STEPS, _Reserve
+from .deadline import (ANYTIME_SIGMA_SLACK, DEADLINE_MARGIN, FEASIBLE_START_BELOW, ITERATION_WINDOW,
+                       MIN_SOLVE_FRACTION, SEED_STEPS, _Reserve)
 from .protocol import (_accepted_parts, _check_dmodel, _check_weight, _fallback_sigma, _frozen,
                        _inv_spd, _known_iterations, _record_status, check_deadline,
                        check_deadline_margin, check_state)
@@ -91,7 +92,11 @@ class RCMHHC:
         untimed warm-up of :meth:`reset` finds once (per set of the conic data's A). Every iterate
         is then a feasible point, so one cut short by the deadline passes verification far more
         often (the record's message says "feasible start"); a full solve takes a few iterations more.
-        Where no blend is inside the cones, the usual warm start. Without a deadline it is not used.
+        Used where the step's first solve is expected to get fewer than
+        :data:`~fjms.controllers.deadline.FEASIBLE_START_BELOW` iterations (by the time per iteration of
+        the last timed solves; before any, always): a faster machine solves to tolerance from the usual
+        warm start instead. Where no blend is inside the cones, the usual warm start. Without a deadline
+        it is not used.
 
     Attributes
     ----------
@@ -156,6 +161,8 @@ class RCMHHC:
         self._phases: list[tuple[float, SolvePhases, float]] = []
         self._last_around: float | None = None  # this step's time around its last solve [s]
         self._seeding = False  # inside reset's warm-up (_seed)
+        self._iteration_times: list[float] = []  # seconds per solver iteration of the latest timed solves
+        self._interior_now = False  # this step's warm solves start primal feasible (_use_feasible_start)
         self.last_step_time = math.nan
         self.last_phases: tuple[tuple[float, SolvePhases], ...] = ()
         self._reset_state()
@@ -221,6 +228,7 @@ class RCMHHC:
         """
         x0 = check_state(x0, "x0", self.n)
         self._reset_state()
+        self._iteration_times = []  # measured again in this run's timed steps
         try:
             self._rchc_gain().solve()
         except SolverError:
@@ -348,8 +356,20 @@ class RCMHHC:
         w.set_time_limit(limit)
         w.margin = self.deadline_margin
         w.hold_rho_blocks = ck != 0.0
-        w.interior = self.feasible_start
+        w.interior = self._interior_now
         return w
+
+    def _use_feasible_start(self, t_start: float) -> bool:
+        """Whether this step's warm solves start primal feasible: ``feasible_start``, and the first solve's
+        time limit expected to hold fewer than :data:`FEASIBLE_START_BELOW` iterations at the largest time
+        per iteration of the last :data:`ITERATION_WINDOW` solves (none measured: True)."""
+        if not self.feasible_start or self.deadline is None:
+            return False
+        if not self._iteration_times:
+            return True
+        limit = self.deadline - (time.perf_counter() - t_start) - self.deadline_reserve
+        limit = max(limit, MIN_SOLVE_FRACTION * self.deadline)
+        return limit < FEASIBLE_START_BELOW * max(self._iteration_times)
 
     @property
     def deadline_reserve(self) -> float:
@@ -453,9 +473,10 @@ class RCMHHC:
         # also at the first step of a σ > 0 phase: with a deadline of 3-4 solver iterations a step
         # (benches/warm_bench.py --quick --budget 3,4) 4 fallbacks of 150 against 1 in this order
         anytime = self.deadline is not None and fb_next
+        self._interior_now = self._use_feasible_start(t_start)
         if anytime:
             # from a feasible start, σ_fb a little inside (60)'s boundary (ANYTIME_SIGMA_SLACK)
-            first = (1.0 + schedule[1]) * (1.0 + ANYTIME_SIGMA_SLACK) - 1.0 if self.feasible_start else schedule[1]
+            first = (1.0 + schedule[1]) * (1.0 + ANYTIME_SIGMA_SLACK) - 1.0 if self._interior_now else schedule[1]
             schedule = [first, schedule[0]] + schedule[2:]
         for i, sigma in enumerate(schedule):
             warm = self._budget(t_start, first=(i == 0), ck=ck)
@@ -470,6 +491,9 @@ class RCMHHC:
                 ph = warm.phases(t_done)
                 if ph is not None:
                     self._phases.append((float(sigma), ph, t_done))
+                    if ph.solved and sol.iterations > 0 and self.deadline is not None:
+                        # the solver's time per iteration on this machine now (FEASIBLE_START_BELOW)
+                        self._iteration_times = (self._iteration_times + [ph.solve / sol.iterations])[-ITERATION_WINDOW:]
             tries = [sol]
             if not sol.accepted and sol.status != "infeasible" and self.deadline is None:
                 retries += 1
