@@ -144,9 +144,11 @@ ANYTIME_SIGMA_SLACK = 0.01
 #: feasible point. With a deadline of N iterations a step on the paper scenario (counted, not timed,
 #: ``_IterationBudget`` of benches/warm_bench.py): the usual warm start fell back at 34 / 16 / 5 / 0 / 0
 #: steps of 150 for N = 4 / 6 / 8 / 10 / 14, with 116 / 110 / 46 / 38 / 5 cut short; the feasible start
-#: at 0 / 0 / 0 / 0 / 0, with 150 / 141 / 103 / 80 / 14 cut short. Below 12 the feasible start, from 12
-#: on the usual one: a machine fast enough for 12 iterations gets more answers to tolerance, a slower
-#: one keeps the feasible start that never falls back.
+#: at 0 / 0 / 0 / 0 / 0, with 150 / 141 / 103 / 80 / 14 cut short. Below 10 the feasible start, from 10
+#: on the usual one: a machine fast enough for 10 iterations gets more answers to tolerance, a slower
+#: one keeps the feasible start that never falls back. The paced paper loop (five runs alternated with
+#: the feasible start at every step, load 0.6–0.9): 4–26 steps cut short against 10–27, step median
+#: 4.0–4.8 ms against 5.3–6.0, no fallback either way.
 FEASIBLE_START_BELOW = 10
 
 #: Solves whose time per iteration :data:`FEASIBLE_START_BELOW` is judged by.
