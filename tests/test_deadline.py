@@ -339,18 +339,25 @@ def test_the_deadline_margin_lets_cut_short_iterates_pass_verification(dm):
     assert all("cones held 3e-07 inside (deadline)" in r.message for r in held if r.truncated)  # the record says so
 
 
-@pytest.mark.parametrize("feasible_start, n_iter", [(True, 6), (False, 100)])
+@pytest.mark.parametrize("feasible_start, n_iter", [(True, 6), (False, 100), (True, 100)])
 def test_a_margin_that_empties_the_problem_does_not_lock_the_run_into_fallbacks(dm, feasible_start, n_iter):
     """Held 1e-5 inside its cones (an allowed margin) the per-step problems of XS's states have no point
     (from k = 0 or k = 3 on): (56) leaves ρ less room than the margin of (55) asks. A fallback keeps H_{k-1} and h_{k-1},
     so that repeated at every later step (a paced paper run at the default margin once fell back at
     147 of 150 steps that way; before this fix this test's runs fell back at 9 and 12 of 12). Now a
     feasible start of the problem as formulated is made where none inside the held cones exists, and a
-    problem certified empty only as held is solved as formulated in the time left; either says so."""
+    problem certified empty only as held is solved as formulated in the time left; either says so. With 100
+    iterations the controller starts as usual (FEASIBLE_START_BELOW) until a held problem is found empty, and
+    feasibly for FEASIBLE_START_AFTER steps after it, which find it out without a solve."""
     recs, _ = _budget_run(dm, 1e-5, n_iter, feasible_start=feasible_start)
     assert all(r.verified for r in recs) and not any(r.fallback for r in recs), [r.k for r in recs if r.fallback]
-    note = "cones not held inside (deadline)" if feasible_start else "held inside, empty after"
-    assert sum(note in r.message for r in recs) >= 3
+    plain = not feasible_start or n_iter >= controllers.FEASIBLE_START_BELOW
+    note = "held inside, empty after" if plain else "cones not held inside (deadline)"
+    assert sum(note in r.message for r in recs) >= (1 if feasible_start else 3)
+    if feasible_start and plain:
+        k = next(r.k for r in recs if note in r.message)
+        after = recs[k + 1:k + 1 + controllers.FEASIBLE_START_AFTER]
+        assert after and all("cones not held inside (deadline)" in r.message for r in after), [r.message for r in after]
 
 
 def _smat(v, k):
@@ -677,6 +684,26 @@ def test_the_feasible_start_is_used_where_the_deadline_leaves_few_iterations(dm)
     off = RCMHHC(dm, rho_f=RHO_F, deadline=1.0, feasible_start=False)
     off.reset(XS[0])
     assert all("feasible start" not in off.step(x)[1].message for x in XS[:3])
+
+
+def test_after_a_fallback_the_next_steps_start_feasible(dm, monkeypatch):
+    """A step that falls back under a deadline (here: its answers refused) makes the next FEASIBLE_START_AFTER
+    steps start primal feasible, however many iterations the deadline leaves; then the usual start again."""
+    ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0)
+    ctrl.reset(XS[0])
+    real = ctrl._attempt
+
+    def refused_at_2(x, sigma, ck, solver, coords, retry, warm=None):
+        sol = real(x, sigma, ck, solver, coords, retry, warm)
+        return dataclasses.replace(sol, status="unknown", message="refused") if ctrl.k == 2 else sol
+
+    monkeypatch.setattr(ctrl, "_attempt", refused_at_2)
+    n = controllers.FEASIBLE_START_AFTER
+    recs = [ctrl.step(x)[1] for x in XS[:4 + n]]
+    assert [r.fallback for r in recs[:3]] == [False, False, True]
+    assert "feasible start" not in recs[1].message
+    assert all("feasible start (theta=" in r.message for r in recs[3:3 + n]), [r.message for r in recs]
+    assert "feasible start" not in recs[3 + n].message and all(r.verified for r in recs)
 
 
 def test_the_feasible_start_is_used_only_under_a_deadline(dm):

@@ -18,9 +18,10 @@ RCMHHC failure policy (per sample k)
    solution is feasible in the paper's mode; omitted when <= 0 or at k = 0 where the growth starts
    from 0), values above ``sigma_max`` are not tried.
    With a ``deadline``, wherever σ_fb > 0 follows σ = 0, σ_fb is tried first (the previous answer
-   is feasible there; from a feasible start, used where the deadline leaves fewer than
-   :data:`FEASIBLE_START_BELOW` iterations, at (1 + σ_fb)(1 + :data:`ANYTIME_SIGMA_SLACK`) − 1, so
-   that it is strictly inside (60)) and then σ = 0 in the time left, whose verified answer replaces
+   is feasible there; held inside its cones or from a feasible start, at
+   (1 + σ_fb)(1 + :data:`ANYTIME_SIGMA_SLACK`) − 1, so that it is strictly inside (60); the feasible
+   start is used where the deadline leaves fewer than :data:`FEASIBLE_START_BELOW` iterations and for
+   :data:`FEASIBLE_START_AFTER` steps after a fallback) and then σ = 0 in the time left, whose verified answer replaces
    σ_fb's. An
    answer cut short by the deadline is applied if it passes :func:`fjms.lmi.verify` (``truncated``;
    its ρ first put at xᵀN⁻¹x, the least value (55) allows); no time left → step 4.
@@ -41,8 +42,8 @@ Modules: :mod:`.protocol` (the ``reset``/``step`` protocol, argument checks, acc
 
 from __future__ import annotations
 
-from .deadline import (ANYTIME_SIGMA_SLACK, DEADLINE_MARGIN, DEADLINE_MARGIN_MAX, FEASIBLE_START_BELOW,
-                       ITERATION_WINDOW, MIN_SOLVE_FRACTION, RESERVE_CAP_FRACTION, RESERVE_DECAY,
+from .deadline import (ANYTIME_SIGMA_SLACK, DEADLINE_MARGIN, DEADLINE_MARGIN_MAX, FEASIBLE_START_AFTER,
+                       FEASIBLE_START_BELOW, ITERATION_WINDOW, MIN_SOLVE_FRACTION, RESERVE_CAP_FRACTION, RESERVE_DECAY,
                        RESERVE_FLOOR_FRACTION, RESERVE_MARGIN, RESERVE_WINDOW, SEED_STEPS, _Reserve)  # noqa: F401
 from .protocol import ACCEPTED_STATUSES, Controller, check_deadline, check_state
 from .rchc import RCHC
@@ -53,4 +54,4 @@ __all__ = ["StepRecord", "RCHCResult", "RCHC", "RCMHHC", "Controller", "check_de
            "ACCEPTED_STATUSES", "RESERVE_CAP_FRACTION", "RESERVE_FLOOR_FRACTION", "RESERVE_MARGIN",
            "RESERVE_WINDOW", "RESERVE_DECAY", "MIN_SOLVE_FRACTION", "SEED_STEPS",
            "DEADLINE_MARGIN", "DEADLINE_MARGIN_MAX", "ANYTIME_SIGMA_SLACK", "FEASIBLE_START_BELOW",
-           "ITERATION_WINDOW"]
+           "ITERATION_WINDOW", "FEASIBLE_START_AFTER"]

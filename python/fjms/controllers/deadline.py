@@ -11,7 +11,8 @@ import math
 
 __all__ = ["RESERVE_CAP_FRACTION", "RESERVE_FLOOR_FRACTION", "RESERVE_MARGIN", "RESERVE_WINDOW",
            "RESERVE_DECAY", "MIN_SOLVE_FRACTION", "SEED_STEPS", "DEADLINE_MARGIN",
-           "DEADLINE_MARGIN_MAX", "ANYTIME_SIGMA_SLACK", "FEASIBLE_START_BELOW", "ITERATION_WINDOW"]
+           "DEADLINE_MARGIN_MAX", "ANYTIME_SIGMA_SLACK", "FEASIBLE_START_BELOW", "ITERATION_WINDOW",
+           "FEASIBLE_START_AFTER"]
 
 
 # -- the deadline's time budget ---------------------------------------------------------------
@@ -131,8 +132,10 @@ class _Reserve:
 #: point and fell back, and the next step's σ_fb (from the same H_{k−1}) put it on the boundary again
 #: (runs of 14–39 fallbacks in the first σ > 0 phase of the paced paper run, issue 15). With this
 #: slack the previous answer is strictly inside (60), by ρ_f(1 + σ_fb)·this. A σ above σ_fb is a
-#: relaxation (60) allows like any other; the fallback of policy step 4 stays at σ_fb. Only with
-#: RCMHHC's ``feasible_start`` (the default), whose blend it serves.
+#: relaxation (60) allows like any other; the fallback of policy step 4 stays at σ_fb. Used where the
+#: solve starts feasible or holds its cones inside (``deadline_margin`` > 0): held inside at σ_fb itself,
+#: the problem was often empty, and from the usual warm start the solver spent the deadline certifying
+#: that (3 fallbacks in a row at k = 9–11 of a paced paper run).
 ANYTIME_SIGMA_SLACK = 0.01
 
 
@@ -153,3 +156,10 @@ FEASIBLE_START_BELOW = 10
 
 #: Solves whose time per iteration :data:`FEASIBLE_START_BELOW` is judged by.
 ITERATION_WINDOW = 4
+
+#: Steps after a fallback, or after a solve whose problem held inside its cones was certified empty
+#: (:attr:`fjms.lmi.WarmState.held_empty`), that start feasible whatever :data:`FEASIBLE_START_BELOW`
+#: says: the feasible start finds such a problem out without a solve (no blend is inside the held cones,
+#: and it solves the problem as formulated), where the usual warm start spends the deadline on a
+#: certificate, and the next step, with the same H_{k−1} and h_{k−1}, would do the same.
+FEASIBLE_START_AFTER = 4

@@ -13,8 +13,8 @@ from .. import lmi
 from .._validate import flag
 from ..errors import SolverError, StateError
 from ..lmi.warm import SolvePhases
-from .deadline import (ANYTIME_SIGMA_SLACK, DEADLINE_MARGIN, FEASIBLE_START_BELOW, ITERATION_WINDOW,
-                       MIN_SOLVE_FRACTION, SEED_STEPS, _Reserve)
+from .deadline import (ANYTIME_SIGMA_SLACK, DEADLINE_MARGIN, FEASIBLE_START_AFTER, FEASIBLE_START_BELOW,
+                       ITERATION_WINDOW, MIN_SOLVE_FRACTION, SEED_STEPS, _Reserve)
 from .protocol import (_accepted_parts, _check_dmodel, _check_weight, _fallback_sigma, _frozen,
                        _inv_spd, _known_iterations, _record_status, check_deadline,
                        check_deadline_margin, check_state)
@@ -163,6 +163,7 @@ class RCMHHC:
         self._seeding = False  # inside reset's warm-up (_seed)
         self._iteration_times: list[float] = []  # seconds per solver iteration of the latest timed solves
         self._interior_now = False  # this step's warm solves start primal feasible (_use_feasible_start)
+        self._feasible_until = 0  # steps k below this start feasible (FEASIBLE_START_AFTER)
         self.last_step_time = math.nan
         self.last_phases: tuple[tuple[float, SolvePhases], ...] = ()
         self._reset_state()
@@ -229,6 +230,7 @@ class RCMHHC:
         x0 = check_state(x0, "x0", self.n)
         self._reset_state()
         self._iteration_times = []  # measured again in this run's timed steps
+        self._feasible_until = 0
         try:
             self._rchc_gain().solve()
         except SolverError:
@@ -362,10 +364,11 @@ class RCMHHC:
     def _use_feasible_start(self, t_start: float) -> bool:
         """Whether this step's warm solves start primal feasible: ``feasible_start``, and the first solve's
         time limit expected to hold fewer than :data:`FEASIBLE_START_BELOW` iterations at the largest time
-        per iteration of the last :data:`ITERATION_WINDOW` solves (none measured: True)."""
+        per iteration of the last :data:`ITERATION_WINDOW` solves (none measured: True), or one of the
+        :data:`FEASIBLE_START_AFTER` steps after a fallback or an empty held problem."""
         if not self.feasible_start or self.deadline is None:
             return False
-        if not self._iteration_times:
+        if not self._iteration_times or self.k < self._feasible_until:
             return True
         limit = self.deadline - (time.perf_counter() - t_start) - self.deadline_reserve
         limit = max(limit, MIN_SOLVE_FRACTION * self.deadline)
@@ -476,7 +479,8 @@ class RCMHHC:
         self._interior_now = self._use_feasible_start(t_start)
         if anytime:
             # from a feasible start, σ_fb a little inside (60)'s boundary (ANYTIME_SIGMA_SLACK)
-            first = (1.0 + schedule[1]) * (1.0 + ANYTIME_SIGMA_SLACK) - 1.0 if self._interior_now else schedule[1]
+            inside = self._interior_now or self.deadline_margin > 0.0
+            first = (1.0 + schedule[1]) * (1.0 + ANYTIME_SIGMA_SLACK) - 1.0 if inside else schedule[1]
             schedule = [first, schedule[0]] + schedule[2:]
         for i, sigma in enumerate(schedule):
             warm = self._budget(t_start, first=(i == 0), ck=ck)
@@ -489,6 +493,8 @@ class RCMHHC:
             if warm is not None:
                 t_done = time.perf_counter()
                 ph = warm.phases(t_done)
+                if warm.held_empty:
+                    self._feasible_until = self.k + 1 + FEASIBLE_START_AFTER
                 if ph is not None:
                     self._phases.append((float(sigma), ph, t_done))
                     if ph.solved and sol.iterations > 0 and self.deadline is not None:
@@ -531,6 +537,7 @@ class RCMHHC:
             return self._apply(x, chosen, sigma_used, ck, iters, t, solves, retries, infeasible, msgs)
         if self.deadline is not None:
             msgs.append(self._time_note(t_start, time.perf_counter()))
+            self._feasible_until = self.k + 1 + FEASIBLE_START_AFTER
         return self._fallback(x, iters, t, solves, retries, infeasible, msgs, last_solver)
 
     def _apply(self, x: np.ndarray, sol: lmi.LMISolution, sigma: float, ck: float | None, iters: int, t: float,

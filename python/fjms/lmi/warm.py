@@ -106,6 +106,11 @@ class WarmState:
         (default True). The controller sets False where they have no inside (c_k = 0, x(k) = 0: ρ = 0 is
         forced); held inside, the problem would then be empty, and its iterates drift out of the other
         blocks while the solver certifies that.
+    held_empty : bool
+        Set by backend ``"ipm"`` when the last solve certified the problem held inside its cones
+        (:attr:`margin`) empty while the problem as formulated was not certified so; cleared by
+        :meth:`set_time_limit`. RCMHHC then starts its next steps primal feasible (:attr:`interior`), which
+        finds that out without a solve.
     interior : bool
         Backend ``"ipm"``: under :attr:`time_limit`, start a warm solve primal feasible, inside the
         cones, where a kept interior point of the problem allows (so that an iterate cut short is a
@@ -133,6 +138,7 @@ class WarmState:
     max_iter: int = WARM_MAX_ITER
     margin: float = 0.0
     hold_rho_blocks: bool = True
+    held_empty: bool = False
     interior: bool = False
     pending: tuple[Any, Any, Any] | None = None
     budget_set_at: float = math.nan
@@ -264,6 +270,7 @@ class WarmState:
                 raise ParameterError(f"time_limit must be None or a finite number of seconds, got {v}")
         self.budget_set_at, self.solve_started, self.solve_ended = time.perf_counter(), math.nan, math.nan
         self.time_limit = None if seconds is None else max(v, SPENT_BUDGET)
+        self.held_empty = False
 
     def phases(self, now: float | None = None) -> SolvePhases | None:
         """The phases of the attempt since the last :meth:`set_time_limit`, up to ``now``.

@@ -288,6 +288,7 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
             # held inside its cones the problem is empty (x(k) ≈ 0 with c_k = 0; (56) with no room left
             # after a cut-short answer), which proves nothing of the problem as formulated and, kept
             # so, repeats at every step until the run ends (issue 15): that problem, in the time left
+            warm.held_empty = True
             left = warm.time_limit - (time.perf_counter() - t0)
             if left > 0.0:
                 notes.append(f"held inside, empty after {sol.iterations} iterations: solved as formulated")
@@ -326,6 +327,8 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
         status = "infeasible" if chk.passed else "unknown"
         message = chk.describe()
         if not chk.passed and b is not cd.b and check_infeasibility_certificate(cd.A, b, sol.z, cones).passed:
+            if warm is not None:
+                warm.held_empty = True
             # e.g. x(k) ≈ 0 with c_k = 0, where the problem has no interior: held inside its cones it is empty
             message = ("the problem held inside its cones (deadline margin) is infeasible, the problem as "
                        "formulated is not certified: " + message)
