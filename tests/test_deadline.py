@@ -662,25 +662,24 @@ def test_feasible_blend_refuses_bad_arguments_by_name():
 
 def test_the_feasible_start_is_used_where_the_deadline_leaves_few_iterations(dm):
     """Under a deadline the feasible start is used where the step's first solve is expected to get fewer than
-    FEASIBLE_START_BELOW iterations, by the time per iteration the controller measured on its last timed
-    solves: with none measured (the first timed step) it is used; with 1 s for ~2,500 iterations of this
-    machine the usual warm start follows; with a measured 0.2 s an iteration (a slow machine) it is used
-    again; reset forgets the measurements. Without feasible_start it is never used."""
+    FEASIBLE_START_BELOW iterations, by the time per iteration the controller measured on its last solves
+    (after reset: the last solve of its warm-up). With 1 s for ~2,500 iterations of this machine the usual
+    warm start is used; with none measured it is used; with a measured 0.2 s an iteration (a slow machine)
+    too. Without feasible_start it is never used."""
     from fjms.controllers.deadline import FEASIBLE_START_BELOW, ITERATION_WINDOW
 
     ctrl = RCMHHC(dm, rho_f=RHO_F, deadline=1.0)
     ctrl.reset(XS[0])
-    assert ctrl._iteration_times == []
-    recs = [ctrl.step(x)[1] for x in XS[:4]]
-    assert "feasible start (theta=" in recs[0].message
-    assert all("feasible start" not in r.message for r in recs[1:]), [r.message for r in recs]
+    assert len(ctrl._iteration_times) == 1  # the warm-up's last solve
+    recs = [ctrl.step(x)[1] for x in XS[:3]]
+    assert all("feasible start" not in r.message for r in recs), [r.message for r in recs]
     assert 1 <= len(ctrl._iteration_times) <= ITERATION_WINDOW
     assert 1.0 > FEASIBLE_START_BELOW * max(ctrl._iteration_times)  # this machine: plenty of iterations
+    ctrl._iteration_times = []  # nothing measured
+    assert "feasible start (theta=" in ctrl.step(XS[3])[1].message
     ctrl._iteration_times = [0.2]  # 0.2 s an iteration: under 1 s, fewer than FEASIBLE_START_BELOW of them
     rec = ctrl.step(XS[4])[1]
     assert "feasible start (theta=" in rec.message and rec.verified
-    ctrl.reset(XS[0])
-    assert ctrl._iteration_times == []
     off = RCMHHC(dm, rho_f=RHO_F, deadline=1.0, feasible_start=False)
     off.reset(XS[0])
     assert all("feasible start" not in off.step(x)[1].message for x in XS[:3])

@@ -251,13 +251,19 @@ def test_generous_deadline_gives_the_answers_of_no_deadline(dm):
         assert np.abs(Ka - Kb).max() <= 1e-3 * np.abs(Ka).max()  # 1.04e-4 measured: K is not unique
 
 
-def test_generous_deadline_with_its_margin_gives_a_nearby_verified_answer(dm):
-    """Under a deadline the warm solves hold the cones 3e-7 inside (RCMHHC's default deadline_margin) and start
-    primal feasible (its default feasible_start): every
+@pytest.mark.parametrize("always_feasible", [True, False])
+def test_generous_deadline_with_its_margin_gives_a_nearby_verified_answer(dm, monkeypatch, always_feasible):
+    """Under a deadline the warm solves hold the cones 3e-7 inside (RCMHHC's default deadline_margin), here
+    from a feasible start at every step (its default feasible_start, as where the deadline leaves fewer than
+    FEASIBLE_START_BELOW iterations) or, as a generous deadline has them, from the usual warm start: every
     step is solved and verified, σ > 0 at the same steps (σ_fb, read off the previous answer, moves with it, and
     is tried a little above itself, ANYTIME_SIGMA_SLACK),
     with λ at or above the answer without a deadline, by less than 1 % (0.4 % measured; 1.5 % at a margin of
     1e-6)."""
+    from fjms.controllers import rcmhhc
+
+    if always_feasible:
+        monkeypatch.setattr(rcmhhc, "FEASIBLE_START_BELOW", math.inf)
     xs = [np.zeros(8), X1, X1 * 0.9, X_SIGMA, X_SIGMA * 0.98, X_SIGMA * 0.96]
     out = {}
     for dl in (None, 30.0):
@@ -273,7 +279,8 @@ def test_generous_deadline_with_its_margin_gives_a_nearby_verified_answer(dm):
         assert (ra.sigma > 0) == (rb.sigma > 0) and abs(rb.sigma - ra.sigma) <= 1e-2 * max(ra.sigma, 1.0) + slack
         assert ra.lam * (1 - 1e-8) <= rb.lam <= ra.lam * (1 + 1e-2), (ra.lam, rb.lam)
     assert any("held 3e-07 inside" in h.message for h in ctrl.history)
-    assert any("feasible start (theta=" in h.message for h in ctrl.history)  # and they start primal feasible
+    # and they start primal feasible, or as usual
+    assert any("feasible start (theta=" in h.message for h in ctrl.history) == always_feasible
 
 
 def test_a_truncated_answer_is_verified_applied_and_recorded(dm, monkeypatch):

@@ -141,7 +141,8 @@ ANYTIME_SIGMA_SLACK = 0.01
 
 #: Under a deadline, RCMHHC's ``feasible_start`` is used only where the step's first solve is expected
 #: to get fewer solver iterations than this (its time limit over the time of an iteration measured on
-#: the last :data:`ITERATION_WINDOW` solves, the largest of them; none measured yet: used). From the
+#: the last :data:`ITERATION_WINDOW` solves, the largest of them, the first from the last solve of
+#: ``reset``'s warm-up; none measured: used). From the
 #: feasible start a solve to tolerance takes 9–10 iterations, from the usual warm start 7 (the
 #: interior blend moves the start off the optimum), while a cut-short iterate of the usual start is no
 #: feasible point. With a deadline of N iterations a step on the paper scenario (counted, not timed,

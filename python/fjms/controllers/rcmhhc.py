@@ -244,8 +244,9 @@ class RCMHHC:
         the warm points kept: the first timed steps find both per-step problems (without and with
         (56)) compiled, their conic-data maps and solver work spaces built and a start point for
         each. The reserve is the last seed step's time around its solve (the earlier ones carry
-        the first-call costs); none measured: the ceiling. Nothing of these steps is applied or
-        recorded."""
+        the first-call costs); none measured: the ceiling. The time per solver iteration that the first
+        timed step chooses its start by is the last seed solve's too. Nothing of these steps is applied
+        or recorded."""
         deadline, self.deadline = self.deadline, None
         last: float | None = None
         self._seeding = True
@@ -263,6 +264,9 @@ class RCMHHC:
             self._reserve.clear()
             if last is not None:
                 self._reserve.update(last, deadline)
+            # the time per iteration of the last seed solve (the earlier ones pay first calls and find the
+            # interior points): what the first timed step's choice of start goes by (FEASIBLE_START_BELOW)
+            self._iteration_times = self._iteration_times[-1:]
 
     def sigma_schedule(self, x: np.ndarray) -> list[float]:
         """The σ values tried at this sample (policy step 3), ascending, all <= sigma_max.
@@ -497,7 +501,7 @@ class RCMHHC:
                     self._feasible_until = self.k + 1 + FEASIBLE_START_AFTER
                 if ph is not None:
                     self._phases.append((float(sigma), ph, t_done))
-                    if ph.solved and sol.iterations > 0 and self.deadline is not None:
+                    if ph.solved and sol.iterations > 0 and (self.deadline is not None or self._seeding):
                         # the solver's time per iteration on this machine now (FEASIBLE_START_BELOW)
                         self._iteration_times = (self._iteration_times + [ph.solve / sol.iterations])[-ITERATION_WINDOW:]
             tries = [sol]
