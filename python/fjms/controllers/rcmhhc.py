@@ -352,11 +352,8 @@ class RCMHHC:
             w.set_time_limit(None)  # a deadline set for an earlier run (run_realtime) is over
             w.interior = self._seeding and self._seed_interior  # the warm-up finds the interior points
             return w
-        left = self.deadline - (time.perf_counter() - t_start) - self.deadline_reserve
-        limit = left
-        if first:
-            limit = max(limit, MIN_SOLVE_FRACTION * self.deadline)
-        elif left <= 0.0:
+        left, limit = self._time_left(t_start, first)
+        if not first and left <= 0.0:
             return False
         w = self._warm if self.warm_start else lmi.WarmState()
         w.set_time_limit(limit)
@@ -374,9 +371,16 @@ class RCMHHC:
             return False
         if not self._iteration_times or self.k < self._feasible_until:
             return True
-        limit = self.deadline - (time.perf_counter() - t_start) - self.deadline_reserve
-        limit = max(limit, MIN_SOLVE_FRACTION * self.deadline)
-        return limit < FEASIBLE_START_BELOW * max(self._iteration_times)
+        return self._time_left(t_start, True)[1] < FEASIBLE_START_BELOW * max(self._iteration_times)
+
+    def _time_left(self, t_start: float, first: bool) -> tuple[float, float]:
+        """(seconds of the deadline left after the step's time so far and the reserve, the time limit of
+        the next solve: that, but at least :data:`MIN_SOLVE_FRACTION` of the deadline for the step's
+        ``first`` solve). Only under a deadline."""
+        if self.deadline is None:
+            raise StateError("internal: _time_left without a deadline")
+        left = self.deadline - (time.perf_counter() - t_start) - self.deadline_reserve
+        return left, max(left, MIN_SOLVE_FRACTION * self.deadline) if first else left
 
     @property
     def deadline_reserve(self) -> float:
