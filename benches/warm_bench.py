@@ -75,10 +75,12 @@ VARIANTS = {"cold": {"warm_start": False}, "warm": {"warm_start": True},
 
 
 class _Timed:
-    """Wraps a controller: CPU and wall time of each step; everything else passes through."""
+    """Wraps a controller: CPU and wall time of each step; everything else passes through. Under a deadline,
+    after each timed step the controller's ``idle`` gets the rest of the sample, ``Ts`` from the step's start
+    (what :func:`fjms.closed_loop.run_realtime` gives it between samples; untimed, counted in ``idle``)."""
 
-    def __init__(self, ctrl) -> None:
-        self.ctrl, self.cpu, self.wall = ctrl, [], []
+    def __init__(self, ctrl, Ts: float) -> None:
+        self.ctrl, self.cpu, self.wall, self.Ts, self.idle = ctrl, [], [], Ts, 0
 
     def reset(self, x0) -> None:
         self.ctrl.reset(x0)
@@ -88,6 +90,8 @@ class _Timed:
         out = self.ctrl.step(x)
         self.cpu.append(time.process_time() - c0)
         self.wall.append(time.perf_counter() - t0)
+        if self.ctrl.deadline is not None:
+            self.idle += bool(self.ctrl.idle(t0 + self.Ts))
         return out
 
     def __getattr__(self, name):
@@ -96,13 +100,16 @@ class _Timed:
 
 def run_variant(opts: dict, names: list[str]) -> dict:
     scen = scenarios()
-    out = {"cpu": [], "wall": [], "rec": [], "peaks": {}}
+    out = {"cpu": [], "wall": [], "rec": [], "peaks": {}, "idle": [], "idle_solves": 0, "hist": []}
     for name in names:
-        t = _Timed(controller(scen[name], "ipm", **opts))
+        t = _Timed(controller(scen[name], "ipm", **opts), scen[name].Ts)
         res = closed_loop.run(t, scen[name])
         out["cpu"] += t.cpu
         out["wall"] += t.wall
         out["rec"] += res.records
+        out["idle_solves"] += t.idle
+        out["hist"] += t.ctrl.history
+        out["idle"] += [r.message for r in res.records if "between samples" in r.message]
         out["peaks"][name] = np.nanmax(np.abs(res.zinf), axis=0)
     return out
 
@@ -122,6 +129,14 @@ def report(name: str, r: dict, cold: dict) -> None:
     print(f"  verified {sum(x.verified for x in recs)}, truncated {len(trunc)}, fallback {sum(x.fallback for x in recs)};"
           + (f" truncated gap median {np.median(gaps):.1e}, max {gaps.max():.1e};" if trunc else "")
           + f" max |normalised peak - cold's| {dpk:.1e}")
+    if r["idle_solves"]:
+        notes = [m.split("between samples after ", 1)[1] for m in r["idle"]]
+        idle_its = [int(n.split(" iterations")[0].rsplit(" ", 1)[1]) for n in notes]
+        print(f"  between samples (idle): {r['idle_solves']} sigma=0 solves, certified infeasible"
+              f" {sum('certified infeasible' in n for n in notes)}, feasible {sum('feasible (' in n for n in notes)},"
+              f" not decided {sum('not decided' in n for n in notes)}; iterations median {np.median(idle_its):.0f};"
+              f" sigma>0 steps {sum(x.sigma > 0 for x in recs)}, sigma=0 decided by a kept certificate"
+              f" {sum('previous certificate' in h.message for h in r['hist'])}")
     if r is not cold:
         ccpu, cst = np.array(cold["cpu"]), np.array([x.solve_time for x in cold["rec"]])
         print(f"  against cold, same process: step median {np.median(ccpu) / np.median(np.array(r['cpu'])):.1f}x,"

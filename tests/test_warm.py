@@ -213,8 +213,9 @@ def test_deadline_too_short_from_a_feasible_start_applies_only_verified_points(d
 def test_generous_deadline_gives_the_answers_of_no_deadline(dm):
     """A deadline that never binds gives the answers of no deadline, on what is unique: the same σ, and λ and
     ρ to 1e-5 relative (the first step to 1e-6), every answer verified and none cut short. Also where σ_fb > 0 follows σ = 0, where the
-    deadline tries σ_fb before σ = 0 (at the first step of a σ > 0 phase, step 3, and after a step at σ > 0,
-    step 4): σ = 0 then starts from σ_fb's answer, not the previous step's, and reaches another optimum where
+    deadline tries σ_fb before σ = 0 (at the first step of a σ > 0 phase, step 3; after it, step 4, the
+    certificate of σ = 0 found at step 3 is checked first, without a solve, and σ_fb is solved alone): σ = 0 then
+    starts from σ_fb's answer, not the previous step's, and reaches another optimum where
     K is not unique (K within 1e-3 relative here, 1.04e-4 measured), and later steps start from it. With the
     deadline's margin and feasible start off: the margin (on by default) changes the problem a deadline
     solves, and the feasible start the path to its optimum (K is not unique where the objective is flat), see
@@ -237,8 +238,10 @@ def test_generous_deadline_gives_the_answers_of_no_deadline(dm):
             out[dl].append(ctrl.step(x))
             order.setdefault(dl, []).append(list(tried))
     assert sum(rec.sigma > 0 for _, rec in out[None][3:]) == 3
-    for j in (3, 4):
-        assert order[None][j][0] == 0.0 and order[30.0][j][0] > 0.0 and order[30.0][j][1] == 0.0, (j, order)
+    assert order[None][3][0] == 0.0 and order[30.0][3][0] > 0.0 and order[30.0][3][1] == 0.0, order
+    # step 4: the certificate of σ = 0 that step 3 found is tried first on step 4's data (no solve), then σ_fb alone
+    assert order[None][4][0] == 0.0 and order[30.0][4] == [0.0, pytest.approx(order[None][4][1], rel=1e-4)], order
+    assert out[30.0][4][1].infeasible == 1 and out[None][4][1].infeasible == 1
     (_, r0a), (_, r0b) = out[None][0], out[30.0][0]
     assert r0b.lam == pytest.approx(r0a.lam, rel=1e-6) and r0b.rho == pytest.approx(r0a.rho, rel=1e-6)
     for (Ka, ra), (Kb, rb) in zip(out[None], out[30.0]):

@@ -57,7 +57,10 @@ def run_realtime(
     controller : fjms.controllers.Controller
         As for :func:`run`.  If it has a ``deadline`` attribute that is None, it is set to
         ``deadline_fraction · scenario.Ts`` [s] for the run and restored to None afterwards (also when the run
-        raises); a deadline already set is kept; without the attribute the controller just runs.
+        raises); a deadline already set is kept; without the attribute the controller just runs.  If it has an
+        ``idle(until)`` method, the loop calls it before waiting for a sample that is not yet due, with the
+        sample's due instant (a ``time.perf_counter()`` value): work between samples, which must return by
+        then (:meth:`fjms.controllers.RCMHHC.idle` decides σ = 0 there for the next step).
     scenario : Scenario, optional
         As for :func:`run` (default: the paper's section 6); Ts is the pace of the loop.
     params : Params, optional
@@ -108,10 +111,17 @@ def run_realtime(
         t_start, setup, samples = _start(controller, scenario, params, W, "run_realtime")
         with _IdleCollector() as collector:
             diverged_at = _loop_per_step(controller, scenario, params, setup, samples, progress,
-                                         clock=_Clock(scenario.Ts, collector, spin=wait == "spin"))
+                                         clock=_Clock(scenario.Ts, collector, spin=wait == "spin",
+                                                      idle=_idle_hook(controller)))
     res = _assemble(scenario, params, setup, samples, diverged_at, t_start)
     res.realtime, res.deadline = True, deadline
     return res
+
+
+def _idle_hook(controller: Any) -> Callable[[float], Any] | None:
+    """The controller's ``idle(until)`` method, if it has a callable one (work between samples), else None."""
+    fn = getattr(controller, "idle", None)
+    return fn if callable(fn) else None
 
 
 @contextlib.contextmanager
@@ -235,21 +245,27 @@ class _Clock:
 
     ``wait(k)`` waits until the due instant (at once if it is past: the schedule is never shifted), polling the
     clock with ``spin`` (see :data:`WAITS`), else sleeping, and returns how late the sample is taken [s]; the
-    first call fixes t0.  With a ``collector`` (:class:`_IdleCollector`) the garbage collection runs first, in
-    the time before the due instant.
+    first call fixes t0.  With ``idle`` (the controller's ``idle(until)``, e.g. :meth:`fjms.controllers.RCMHHC.idle`)
+    that runs first, given the due instant; with a ``collector`` (:class:`_IdleCollector`) the garbage
+    collection then runs in the time left before it.
     """
 
-    def __init__(self, Ts: float, collector: _IdleCollector | None = None, spin: bool = False) -> None:
+    def __init__(self, Ts: float, collector: _IdleCollector | None = None, spin: bool = False,
+                 idle: Callable[[float], Any] | None = None) -> None:
         self.Ts = Ts
         self.t0: float | None = None
         self.collector = collector
         self.spin = spin
+        self.idle = idle
 
     def wait(self, k: int) -> float:
         now = time.perf_counter()
         if self.t0 is None:
             self.t0 = now - k * self.Ts
         due = self.t0 + k * self.Ts
+        if self.idle is not None and now < due:
+            self.idle(due)  # the controller's work between samples (RCMHHC.idle), before it returns
+            now = time.perf_counter()
         if self.collector is not None:
             self.collector.collect_if_idle(due - now, self.Ts)
             now = time.perf_counter()

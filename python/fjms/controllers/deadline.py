@@ -12,7 +12,7 @@ import math
 __all__ = ["RESERVE_CAP_FRACTION", "RESERVE_FLOOR_FRACTION", "RESERVE_MARGIN", "RESERVE_WINDOW",
            "RESERVE_DECAY", "MIN_SOLVE_FRACTION", "SEED_STEPS", "DEADLINE_MARGIN",
            "DEADLINE_MARGIN_MAX", "ANYTIME_SIGMA_SLACK", "FEASIBLE_START_BELOW", "ITERATION_WINDOW",
-           "FEASIBLE_START_AFTER"]
+           "FEASIBLE_START_AFTER", "IDLE_MIN_ITERATIONS"]
 
 
 # -- the deadline's time budget ---------------------------------------------------------------
@@ -164,3 +164,12 @@ ITERATION_WINDOW = 4
 #: and it solves the problem as formulated), where the usual warm start spends the deadline on a
 #: certificate, and the next step, with the same H_{k−1} and h_{k−1}, would do the same.
 FEASIBLE_START_AFTER = 4
+
+
+# -- the time between samples -----------------------------------------------------------------
+#: :meth:`fjms.controllers.RCMHHC.idle` solves σ = 0 between samples only where the time before the next
+#: sample holds at least this many solver iterations (at the largest time per iteration of the last
+#: :data:`ITERATION_WINDOW` timed solves) after the reserve. A solve cut short there goes on from its last
+#: iterate between the next samples, so short idle times add up to a certificate; fewer iterations than
+#: this would mostly pay the solve's set-up.
+IDLE_MIN_ITERATIONS = 3

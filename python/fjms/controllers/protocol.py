@@ -27,7 +27,9 @@ class Controller(Protocol):
     ``reset(x0)`` once per run, then ``step(x)`` at every sample, returning the gain K (m, n) to apply as
     u(k) = K x(k) (eq. 58) and a step record (:class:`fjms.controllers.StepRecord` or any object with its
     fields). :class:`RCHC` and :class:`RCMHHC` keep it; ``isinstance(obj, Controller)`` checks that ``obj``
-    has both methods.
+    has both methods. Optional: ``idle(until)``, work between samples that returns before the
+    ``time.perf_counter()`` instant ``until``, which :func:`fjms.closed_loop.run_realtime` calls before it
+    waits for a sample (:meth:`RCMHHC.idle`).
 
     Parameters
     ----------

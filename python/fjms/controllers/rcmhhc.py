@@ -10,11 +10,11 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import lmi
-from .._validate import flag
-from ..errors import SolverError, StateError
+from .._validate import flag, real_scalar
+from ..errors import ParameterError, SolverError, StateError
 from ..lmi.warm import SolvePhases
 from .deadline import (ANYTIME_SIGMA_SLACK, DEADLINE_MARGIN, FEASIBLE_START_AFTER, FEASIBLE_START_BELOW,
-                       ITERATION_WINDOW, MIN_SOLVE_FRACTION, SEED_STEPS, _Reserve)
+                       IDLE_MIN_ITERATIONS, ITERATION_WINDOW, MIN_SOLVE_FRACTION, SEED_STEPS, _Reserve)
 from .protocol import (_accepted_parts, _check_dmodel, _check_weight, _fallback_sigma, _frozen,
                        _inv_spd, _known_iterations, _record_status, check_deadline,
                        check_deadline_margin, check_state)
@@ -164,6 +164,13 @@ class RCMHHC:
         self._iteration_times: list[float] = []  # seconds per solver iteration of the latest timed solves
         self._interior_now = False  # this step's warm solves start primal feasible (_use_feasible_start)
         self._feasible_until = 0  # steps k below this start feasible (FEASIBLE_START_AFTER)
+        # (x, c_k, coordinates, k) of the last step if it applied σ_fb's answer under a deadline: the σ = 0 problem
+        # idle() solves; and idle()'s note for the next step's record
+        self._sigma0_job: tuple[np.ndarray, float | None, lmi.Coordinates | None, int] | None = None
+        self._idle_note = ""
+        self._idle_points: tuple[Any, dict] | None = None  # (coordinates, points) of an undecided idle() solve
+        self._idle_found: str | None = None  # what idle() found of σ = 0: "infeasible", "feasible" or None
+        self._idle_active = False  # idle() has been called since reset: σ = 0 is decided between samples
         self.last_step_time = math.nan
         self.last_phases: tuple[tuple[float, SolvePhases], ...] = ()
         self._reset_state()
@@ -182,6 +189,7 @@ class RCMHHC:
         self._coords: lmi.Coordinates | None = None
         self._coords_N: np.ndarray | None = None  # N_k of the last answer, made coordinates when asked (coords)
         self.history: list[lmi.LMISolution] = []
+        self._sigma0_job, self._idle_note, self._idle_found, self._idle_points = None, "", None, None
         if not keep_warm:
             self._warm.clear()
 
@@ -231,6 +239,7 @@ class RCMHHC:
         self._reset_state()
         self._iteration_times = []  # measured again in this run's timed steps
         self._feasible_until = 0
+        self._idle_active = False
         try:
             self._rchc_gain().solve()
         except SolverError:
@@ -321,15 +330,21 @@ class RCMHHC:
         return _fallback_sigma(self.H_prev, x, self.rho_f)
 
     # -- one sample ----------------------------------------------------------------------------
+    def _keep(self, sol: lmi.LMISolution) -> None:
+        """Append a solve to :attr:`history` (bounded by :data:`HISTORY_LIMIT`)."""
+        self.history.append(sol)
+        if len(self.history) > 2 * HISTORY_LIMIT:
+            del self.history[:-HISTORY_LIMIT]
+
     def _attempt(self, x: np.ndarray, sigma: float, ck: float | None, solver: str,
                  coords: lmi.Coordinates | None, retry_seeds: bool,
-                 warm: lmi.WarmState | None = None) -> lmi.LMISolution:
+                 warm: lmi.WarmState | None = None, max_stages: int = 2) -> lmi.LMISolution:
         # A crashing backend/solver is "unknown" inside lmi (narrow guard around the solver call).
         return lmi.solve_rcmhhc(
             self.dmodel, x, rho_f=self.rho_f, sigma=sigma, ck=ck, chi1=self.chi1, chi2=self.chi2,
             constraint_mode=self.constraint_mode, form=self.form, solver=solver, backend=self.backend,
             solver_opts=self.solver_opts if solver == self.solver else None, coords=coords,
-            max_stages=2, retry_seeds=retry_seeds, warm=warm,
+            max_stages=max_stages, retry_seeds=retry_seeds, warm=warm,
         )
 
     def _budget(self, t_start: float, first: bool = False, ck: float | None = None) -> lmi.WarmState | None | bool:
@@ -372,6 +387,106 @@ class RCMHHC:
         if not self._iteration_times or self.k < self._feasible_until:
             return True
         return self._time_left(t_start, True)[1] < FEASIBLE_START_BELOW * max(self._iteration_times)
+
+    def _sigma0_certificate_kept(self) -> bool:
+        """A σ = 0 infeasibility certificate is kept (:attr:`fjms.lmi.WarmState.certificates`, tag 0)."""
+        return any(tag == 0.0 for _, tag in self._warm.certificates)
+
+    def _certificate_attempt(self, x: np.ndarray, ck: float | None, coords: lmi.Coordinates | None,
+                             t_start: float) -> lmi.LMISolution:
+        """σ = 0 decided by the kept certificate alone (:attr:`fjms.lmi.WarmState.certificate_only`): status
+        ``"infeasible"`` where the certificate, projected onto the new data, passes its check; else a non-answer
+        without a solve. Its phases are measured as a budgeted attempt's."""
+        warm = self._budget(t_start, first=True, ck=ck)
+        if not isinstance(warm, lmi.WarmState):  # pragma: no cover - a deadline always gives a WarmState
+            raise StateError("internal: no WarmState for the certificate attempt")
+        warm.tag, warm.certificate_only = 0.0, True
+        try:
+            sol = self._attempt(x, 0.0, ck, self.solver, coords, False, warm)
+        finally:
+            warm.certificate_only = False
+        t_done = time.perf_counter()
+        ph = warm.phases(t_done)
+        if ph is not None:
+            self._phases.append((0.0, ph, t_done))
+        return sol
+
+    def idle(self, until: float) -> bool:
+        """Use the time before the next sample: decide σ = 0 at the last sample, for the next one.
+
+        Under a deadline, a step that must raise σ (σ_fb > 0 follows σ = 0 in the schedule) solves σ_fb first.
+        Without calls of this method it then solves σ = 0 in the time left, which was rarely enough to certify
+        σ = 0 infeasible: the next step had no kept certificate either, and every step of a σ > 0 phase spent the
+        rest of its deadline on a σ = 0 solve cut short (``benches/warm_bench.py --quick``, ``[deadline]``: p95
+        of the step 7.9 ms). Once this method has been called (:func:`fjms.closed_loop.run_realtime` calls it
+        before waiting for each sample), such a step solves σ_fb alone, and this solves that sample's σ = 0
+        problem (its x(k), c_k and coordinates, from the kept point, not held inside its cones) with a time limit
+        of what is left before ``until`` after the reserve (:attr:`deadline_reserve`). Cut short, it goes on from
+        its last iterate at the next call. A certificate it finds is kept, and the next step tries it first on
+        its own data (projected and checked there, without a solve): where it proves σ = 0 infeasible, σ_fb
+        alone gets that step's budget. Where σ = 0 was feasible, the next step solves σ = 0 in its time left
+        after σ_fb. Nothing else of the solve is kept (the warm points, coordinates and a pending point stay the
+        step's), and nothing of it is applied: the sample it answers has passed. The solve is in
+        :attr:`history`, and the next step's record says what it found ("between samples after k=…").
+
+        It does nothing (returns False) without a deadline, after a step that did not apply σ_fb's answer, or
+        where the time before ``until`` holds fewer than :data:`fjms.controllers.deadline.IDLE_MIN_ITERATIONS`
+        solver iterations at the measured time per iteration.
+
+        Parameters
+        ----------
+        until : float
+            A ``time.perf_counter()`` instant [s]: the next sample's due time. The call returns before it but
+            for the work after the solver's time limit (reading the answer back and checking a certificate,
+            which the reserve is measured on).
+
+        Returns
+        -------
+        bool
+            Whether a solve ran.
+
+        Raises
+        ------
+        ParameterError
+            ``until`` not a finite real number.
+        """
+        until = real_scalar("until", until)
+        if not math.isfinite(until):
+            raise ParameterError(f"until must be a finite time.perf_counter() instant [s], got {until!r}")
+        self._idle_active = True
+        job, self._sigma0_job = self._sigma0_job, None
+        if job is None or self.deadline is None or not self._iteration_times:
+            return False
+        x, ck, coords, k = job
+        left = until - time.perf_counter() - self.deadline_reserve
+        if left < IDLE_MIN_ITERATIONS * max(self._iteration_times):
+            return False
+        w = self._warm
+        kept = (dict(w.points), w.coords, w.pending, w.margin, w.interior, w.hold_rho_blocks)
+        if self._idle_points is not None and self._idle_points[0] is w.coords:
+            w.points.update(self._idle_points[1])  # the last undecided σ = 0 solve goes on from its iterate
+        w.set_time_limit(left)
+        w.margin, w.interior, w.hold_rho_blocks, w.tag = 0.0, False, True, 0.0
+        sol = None
+        try:
+            # one stage: a second one would get the whole time limit again and run past ``until``
+            sol = self._attempt(x, 0.0, ck, self.solver, coords, False, w, max_stages=1)
+        finally:
+            ours = {key: p for key, p in w.points.items() if kept[0].get(key) is not p}
+            undecided = sol is not None and sol.status != "infeasible" and not sol.accepted
+            self._idle_points = (w.coords, ours) if ours and undecided else None
+            w.points.clear()
+            w.points.update(kept[0])
+            w.coords = kept[1]
+            w.pending, w.margin, w.interior, w.hold_rho_blocks = kept[2:]
+            w.set_time_limit(None)
+        self._keep(sol)
+        self._idle_found = {"infeasible": "infeasible"}.get(sol.status, "feasible" if sol.accepted else None)
+        found = {"infeasible": "certified infeasible"}.get(sol.status, "feasible (not applied: its sample had passed)"
+                                                           if sol.accepted else f"not decided ({sol.raw_status})")
+        self._idle_note = (f"between samples after k={k}: sigma=0 {found}, {max(sol.iterations, 0)} iterations "
+                           f"in {sol.solve_time * 1e3:.1f} ms")
+        return True
 
     def _time_left(self, t_start: float, first: bool) -> tuple[float, float]:
         """(seconds of the deadline left after the step's time so far and the reserve, the time limit of
@@ -463,6 +578,7 @@ class RCMHHC:
             self._reserve.update(self._last_around, self.deadline)
 
     def _step(self, x: np.ndarray, t_start: float) -> tuple[np.ndarray, StepRecord]:
+        self._sigma0_job = None  # the last step's σ = 0 is no longer this one's question
         ck = None
         if self.H_prev is not None:
             ck = max(float(x @ self.H_prev @ x) + self.h_slack, 0.0)
@@ -485,11 +601,36 @@ class RCMHHC:
         # (benches/warm_bench.py --quick --budget 3,4) 4 fallbacks of 150 against 1 in this order
         anytime = self.deadline is not None and fb_next
         self._interior_now = self._use_feasible_start(t_start)
+        settled0 = False  # σ = 0 certified infeasible at this step by a kept certificate
+        found, self._idle_found = self._idle_found, None
+        if self._idle_note:
+            msgs.append(self._idle_note)
+            self._idle_note = ""
+        # σ = 0 in the time left after σ_fb, at this step: where nothing decides it between samples (no idle()
+        # calls), or where idle() found it feasible at the last sample (its answer is no longer this sample's).
+        # Else idle() decides it: a σ = 0 solve in the time left rarely reached a certificate, and took the time
+        # idle() needs (its solves go on from one sample to the next, so short idle times add up)
+        in_step0 = not self._idle_active or found == "feasible"
+        if anytime and found != "feasible" and self._sigma0_certificate_kept():
+            # a σ = 0 certificate kept (found between samples by idle(), or at an earlier step) is tried on
+            # this step's data first, for the cost of its check: where it proves σ = 0 infeasible, σ_fb
+            # alone gets the budget, without a second solve of σ = 0 in the time left
+            sol = self._certificate_attempt(x, ck, coords, t_start)
+            attempts.append(sol)
+            self._keep(sol)
+            t += sol.solve_time
+            solves += sol.stages
+            if sol.status == "infeasible":
+                infeasible += 1
+                settled0 = True
+            else:
+                msgs.append(f"sigma=0 {sol.message}")
         if anytime:
             # from a feasible start, σ_fb a little inside (60)'s boundary (ANYTIME_SIGMA_SLACK)
             inside = self._interior_now or self.deadline_margin > 0.0
             first = (1.0 + schedule[1]) * (1.0 + ANYTIME_SIGMA_SLACK) - 1.0 if inside else schedule[1]
-            schedule = [first, schedule[0]] + schedule[2:]
+            anytime = in_step0 and not settled0  # else σ_fb alone: σ = 0 certified here, or left to idle()
+            schedule = ([first, schedule[0]] if anytime else [first]) + schedule[2:]
         for i, sigma in enumerate(schedule):
             warm = self._budget(t_start, first=(i == 0), ck=ck)
             if warm is False:
@@ -520,9 +661,7 @@ class RCMHHC:
                 t += s.solve_time
                 solves += s.stages
                 last_solver = s.solver
-                self.history.append(s)
-                if len(self.history) > 2 * HISTORY_LIMIT:
-                    del self.history[:-HISTORY_LIMIT]
+                self._keep(s)
                 if s.status == "infeasible":
                     infeasible += 1
                 elif not s.accepted:
@@ -541,6 +680,10 @@ class RCMHHC:
             # in fresh coordinates (from this step's N), which anchor the warm starts after it
             self._warm.clear()
         iters = _known_iterations(attempts)
+        if chosen is not None and sigma_used > 0.0 and fb_next and self.deadline is not None and self.warm_start:
+            # σ = 0 at this sample for idle() to decide, or to certify again (a certificate of this sample's data
+            # holds on the next sample's more often than one of an earlier sample's)
+            self._sigma0_job = (x.copy(), ck, coords, self.k)
         if chosen is not None:
             return self._apply(x, chosen, sigma_used, ck, iters, t, solves, retries, infeasible, msgs)
         if self.deadline is not None:

@@ -116,6 +116,11 @@ class WarmState:
         cones, where a kept interior point of the problem allows (so that an iterate cut short is a
         feasible point); without a time limit, find and keep that interior point (one extra solve per
         set of A's values). Set by the controller (RCMHHC's ``feasible_start``, in its warm-up).
+    certificate_only : bool
+        Backend ``"ipm"``: only try the kept certificate (:meth:`certificate`) on the new data; where it does
+        not decide the problem, return at once without a solve (status ``"unknown"``, raw status
+        ``"not_decided"``). Set by the controller for one attempt (RCMHHC: σ = 0 under a deadline, where a
+        certificate found between samples may settle it for the cost of its check).
     pending : tuple or None
         ``(sdp, coords, point)``: the last iterate of a solve cut short by :attr:`time_limit` that did not
         start primal feasible, kept only once its answer passes verification (:meth:`keep_pending`).
@@ -140,6 +145,7 @@ class WarmState:
     hold_rho_blocks: bool = True
     held_empty: bool = False
     interior: bool = False
+    certificate_only: bool = False
     pending: tuple[Any, Any, Any] | None = None
     budget_set_at: float = math.nan
     solve_started: float = math.nan

@@ -242,6 +242,10 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
                 return RawSolution("infeasible", "primal_infeasible", NAME, None, 0, time.perf_counter() - t0,
                                    "previous certificate, projected: " + chk.describe(), warm=True)
             warm.drop_certificate(sdp)  # tried once: a solve now, and a new one is kept if found
+        if warm.certificate_only:
+            why = "no certificate kept" if z_prev is None else "the kept certificate did not decide it"
+            return RawSolution("unknown", "not_decided", NAME, None, 0, time.perf_counter() - t0,
+                               f"certificate only: {why} (no solve)", warm=True)
         if warm.time_limit is not None:
             opts = {**opts, "time_limit": min(float(opts.get("time_limit", np.inf)), warm.time_limit)}
     ws = _workspace(comp, cd, cones)
