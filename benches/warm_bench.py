@@ -10,6 +10,10 @@ from random x0) are run in closed loop (:func:`fjms.closed_loop.run`) five times
 * ``deadline, margin 0``: the same with ``deadline_margin=0`` (the problem as formulated), right after it;
 * ``deadline, no feasible start``: ``deadline`` with ``feasible_start=False`` (the usual warm start).
 
+Under a deadline, each step is followed by the controller's ``idle(until)`` with ``until`` = the step's start + Ts,
+the work :func:`fjms.closed_loop.run_realtime` leaves it between samples (σ = 0 of a σ > 0 step, the re-anchoring of
+the warm start after a σ = 0 step; untimed, summarised in the "between samples" line).
+
 Each ``RCMHHC.step`` is timed (CPU time of this process, one core, and wall time); ``reset`` is not (it
 compiles the problems, solves RCHC's gain and, warm, seeds the start points at x0). Reported per
 variant: step median / p95 / max, the solver's own time and iterations (from the step records), steps
@@ -132,9 +136,10 @@ def report(name: str, r: dict, cold: dict) -> None:
     if r["idle_solves"]:
         notes = [m.split("between samples after ", 1)[1] for m in r["idle"]]
         idle_its = [int(n.split(" iterations")[0].rsplit(" ", 1)[1]) for n in notes]
-        print(f"  between samples (idle): {r['idle_solves']} sigma=0 solves, certified infeasible"
+        print(f"  between samples (idle): {r['idle_solves']} solves; sigma=0 certified infeasible"
               f" {sum('certified infeasible' in n for n in notes)}, feasible {sum('feasible (' in n for n in notes)},"
-              f" not decided {sum('not decided' in n for n in notes)}; iterations median {np.median(idle_its):.0f};"
+              f" not decided {sum('not decided' in n for n in notes)}; re-anchored {sum('re-anchored' in n for n in notes)},"
+              f" re-anchoring cut short {sum('re-anchoring' in n for n in notes)}; iterations median {np.median(idle_its):.0f};"
               f" sigma>0 steps {sum(x.sigma > 0 for x in recs)}, sigma=0 decided by a kept certificate"
               f" {sum('previous certificate' in h.message for h in r['hist'])}")
     if r is not cold:

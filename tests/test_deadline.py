@@ -768,3 +768,31 @@ def test_bad_state_under_a_deadline_raises(dm):
         ctrl.step(np.full(8, np.nan))
     with pytest.raises(ParameterError, match="x0"):
         ctrl.reset(np.full(8, np.inf))
+
+
+@pytest.mark.parametrize("limit, runs_second", [(0.5, True), (0.02, False)])
+def test_the_stages_of_one_solve_share_its_time_limit(dm, monkeypatch, limit, runs_second):
+    """A first stage that took 30 ms and was not verified: a second stage gets what is left of the limit (given
+    the whole limit again, a paced step's second stage had run 5 ms past its deadline), none if nothing is."""
+    seen: list[float] = []
+    real = lsolve._one_stage
+
+    def one_stage(*a, warm=None, **kw):
+        seen.append(warm.time_limit)
+        raw, vals, ver = real(*a, warm=warm, **kw)
+        if len(seen) == 1:
+            time.sleep(0.03)  # at least 30 ms in the first stage
+            ver = dataclasses.replace(ver, passed=False, reasons=("made to fail (test)",))
+        return raw, vals, ver
+
+    lmi.solve_rcmhhc(dm, X1, rho_f=RHO_F, sigma=0.0, ck=None)  # compiled before the timed solve
+    monkeypatch.setattr(lsolve, "_one_stage", one_stage)
+    w = lmi.WarmState()
+    w.set_time_limit(limit)
+    sol = lmi.solve_rcmhhc(dm, X1, rho_f=RHO_F, sigma=0.0, ck=None, warm=w, max_stages=2)
+    assert seen[0] == limit
+    if runs_second:
+        assert len(seen) == 2 and seen[1] <= limit - 0.03 and sol.stages == 2
+    else:
+        assert len(seen) == 1 and sol.stages == 1 and sol.status == "unverified"
+    assert w.time_limit == limit  # the caller's limit, as it was

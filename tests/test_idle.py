@@ -1,8 +1,9 @@
-"""RCMHHC.idle: σ = 0 decided between samples under a deadline (issue 15), and run_realtime's call of it.
+"""RCMHHC.idle (fjms.controllers.idle): work between samples under a deadline (issue 15), and run_realtime's call.
 
 A step that must raise σ under a deadline solves σ_fb first; σ = 0 is left to ``idle(until)``, which solves the
 sample's σ = 0 problem in the time before ``until`` and keeps a certificate it finds. The next step tries that
-certificate on its own data first (no solve) and, where it proves σ = 0 infeasible, solves σ_fb alone.
+certificate on its own data first (no solve) and, where it proves σ = 0 infeasible, solves σ_fb alone. After a
+σ = 0 step, ``idle`` re-anchors the warm start: that sample's problem cold in coordinates from its N.
 
 The runs here are the paper scenario's first samples (σ > 0 from k = 3) closed on the Rust plant without a clock
 (:func:`fjms.closed_loop.run`), with ``idle`` given a generous ``until`` (0.5 s: a solve to the tolerances on any
@@ -78,11 +79,12 @@ def test_idle_decides_sigma0_and_the_next_step_settles_it_by_the_certificate(idl
     assert all(r.verified and not r.fallback for r in recs)
     sig = [k for k, r in enumerate(recs) if r.sigma > 0]
     assert sig and sig[0] <= 4, [r.sigma for r in recs]
-    # idle ran after every step that applied σ_fb's answer, and only after those
-    assert w.idled == [r.sigma > 0 for r in recs]
+    # idle ran after every step from k = 1: σ = 0 after a σ > 0 step, the re-anchoring after a σ = 0 step
+    assert all(w.idled[1:]) and not w.idled[0], w.idled
     by_cert = 0
-    for k in range(1, len(recs)):
-        if not w.idled[k - 1]:
+    for k in range(2, len(recs)):
+        if recs[k - 1].sigma == 0:
+            assert "between samples after k=" + str(k - 1) + ": warm start re-anchored on N" in recs[k].message
             continue
         note = recs[k].message.split("; ")[0]
         # the previous sample's idle solve is named in this step's record
@@ -132,11 +134,14 @@ def test_idle_leaves_the_steps_warm_points_as_they_were(dm):
 def test_idle_does_nothing_without_a_question_a_deadline_or_time(dm):
     ctrl = _ctrl(dm)
     ctrl.reset(SCEN.x0)
-    assert not ctrl.idle(time.perf_counter() + GENEROUS)  # nothing asked yet
-    ctrl.step(np.asarray(SCEN.x0, dtype=float))  # σ = 0 at k = 0: nothing left to decide
     n = len(ctrl.history)
-    assert not ctrl.idle(time.perf_counter() + GENEROUS)
+    assert not ctrl.idle(time.perf_counter() + GENEROUS)  # nothing asked yet
     assert len(ctrl.history) == n
+    ctrl.step(np.asarray(SCEN.x0, dtype=float))
+    assert not ctrl.idle(time.perf_counter() + GENEROUS)  # k = 0: no (56), nothing to re-anchor on
+    ctrl.step(np.asarray(SCEN.x0, dtype=float))
+    assert ctrl.idle(time.perf_counter() + GENEROUS)  # the re-anchoring after a σ = 0 step
+    assert not ctrl.idle(time.perf_counter() + GENEROUS)  # done: nothing left until the next step
     free = _ctrl(dm, deadline=None)
     res = closed_loop.run(free, SCEN.replace(steps=8, w_windows=((0, 7, 1.0),)))
     assert res.records[-1].sigma > 0
@@ -235,3 +240,63 @@ def test_a_controller_without_idle_is_paced_as_before():
     assert rt._idle_hook(object()) is None
     ns = type("NS", (), {"idle": 3})()
     assert rt._idle_hook(ns) is None  # not callable: not a hook
+
+
+def test_idle_re_anchors_the_warm_start_on_the_last_answers_N(dm):
+    ctrl = _ctrl(dm)
+    ctrl.reset(SCEN.x0)
+    x = np.asarray(SCEN.x0, dtype=float)
+    ctrl.step(x)
+    assert not ctrl.idle(time.perf_counter() + GENEROUS)  # k = 0's problem has no (56): not re-anchored on
+    _, r0 = ctrl.step(x)
+    assert r0.sigma == 0 and not r0.truncated
+    old = ctrl._warm.coords
+    assert old is not None and old.source != "anchor"
+    assert ctrl.idle(time.perf_counter() + GENEROUS)
+    w = ctrl._warm
+    assert w.coords is not old and w.coords.source == "anchor" and w.points and w.pending is None
+    # the coordinates are chol(N_0) of the applied answer (Coordinates.from_N), and the next step starts in them
+    L = w.coords.L
+    assert np.allclose(L @ L.T, ctrl.prev["N"], rtol=1e-6, atol=1e-12 * np.abs(ctrl.prev["N"]).max())
+    n = len(ctrl.history)
+    _, r1 = ctrl.step(x)
+    assert r1.verified and r1.warm and not r1.fallback
+    assert "between samples after k=1: warm start re-anchored on N" in r1.message
+    assert ctrl.history[n].coordinates is w.coords or ctrl.history[n].coordinates.source == "anchor"
+
+
+def test_a_re_anchoring_cut_short_keeps_the_steps_warm_start_and_goes_on(dm, monkeypatch):
+    real = conic.ConicSolver.solve_data
+    starts, ends, inside = [], [], [False]
+
+    def solve_data(solver, q, data, b, warm_start=None, **st):
+        if inside[0]:
+            st = {**st, "max_iter": 3}
+            st.pop("time_limit", None)
+        sol = real(solver, q, data, b, warm_start=warm_start, **st)
+        if inside[0]:
+            starts.append(warm_start)
+            if sol.status == "max_iterations":
+                snap = conic.WarmPoint(sol.x.copy(), sol.s.copy(), sol.z.copy(), 1.0, sol.kappa / sol.tau)
+                sol = dataclasses.replace(sol, status="max_time", snapshot=snap)
+            ends.append(sol)
+        return sol
+
+    ctrl = _ctrl(dm)
+    ctrl.reset(SCEN.x0)
+    monkeypatch.setattr(conic.ConicSolver, "solve_data", solve_data)
+    x = np.asarray(SCEN.x0, dtype=float)
+    ctrl.step(x)  # k = 0: nothing to re-anchor on
+    for k in range(3):
+        ctrl.step(x)
+        w = ctrl._warm
+        before = (dict(w.points), w.coords)
+        inside[0] = True
+        try:
+            assert ctrl.idle(time.perf_counter() + GENEROUS)
+        finally:
+            inside[0] = False
+        assert "re-anchoring on N cut short" in ctrl._idle_note
+        assert w.coords is before[1] and all(w.points[key] is p for key, p in before[0].items())
+    assert starts[0] is None  # the first re-anchoring solve is cold, in the new coordinates
+    assert starts[1] is ends[0].snapshot and starts[2] is ends[1].snapshot  # then it goes on from its iterate

@@ -43,7 +43,8 @@ Modules: :mod:`.protocol` (the ``reset``/``step`` protocol, argument checks, acc
 from __future__ import annotations
 
 from .deadline import (ANYTIME_SIGMA_SLACK, DEADLINE_MARGIN, DEADLINE_MARGIN_MAX, FEASIBLE_START_AFTER,
-                       FEASIBLE_START_BELOW, ITERATION_WINDOW, MIN_SOLVE_FRACTION, RESERVE_CAP_FRACTION, RESERVE_DECAY,
+                       FEASIBLE_START_BELOW, IDLE_MIN_ITERATIONS, IDLE_RESERVE_FACTOR, ITERATION_WINDOW,
+                       MIN_SOLVE_FRACTION, RESERVE_CAP_FRACTION, RESERVE_DECAY,
                        RESERVE_FLOOR_FRACTION, RESERVE_MARGIN, RESERVE_WINDOW, SEED_STEPS, _Reserve)  # noqa: F401
 from .protocol import ACCEPTED_STATUSES, Controller, check_deadline, check_state
 from .rchc import RCHC
@@ -54,4 +55,4 @@ __all__ = ["StepRecord", "RCHCResult", "RCHC", "RCMHHC", "Controller", "check_de
            "ACCEPTED_STATUSES", "RESERVE_CAP_FRACTION", "RESERVE_FLOOR_FRACTION", "RESERVE_MARGIN",
            "RESERVE_WINDOW", "RESERVE_DECAY", "MIN_SOLVE_FRACTION", "SEED_STEPS",
            "DEADLINE_MARGIN", "DEADLINE_MARGIN_MAX", "ANYTIME_SIGMA_SLACK", "FEASIBLE_START_BELOW",
-           "ITERATION_WINDOW", "FEASIBLE_START_AFTER"]
+           "ITERATION_WINDOW", "FEASIBLE_START_AFTER", "IDLE_MIN_ITERATIONS", "IDLE_RESERVE_FACTOR"]

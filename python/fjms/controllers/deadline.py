@@ -12,7 +12,7 @@ import math
 __all__ = ["RESERVE_CAP_FRACTION", "RESERVE_FLOOR_FRACTION", "RESERVE_MARGIN", "RESERVE_WINDOW",
            "RESERVE_DECAY", "MIN_SOLVE_FRACTION", "SEED_STEPS", "DEADLINE_MARGIN",
            "DEADLINE_MARGIN_MAX", "ANYTIME_SIGMA_SLACK", "FEASIBLE_START_BELOW", "ITERATION_WINDOW",
-           "FEASIBLE_START_AFTER", "IDLE_MIN_ITERATIONS"]
+           "FEASIBLE_START_AFTER", "IDLE_MIN_ITERATIONS", "IDLE_RESERVE_FACTOR"]
 
 
 # -- the deadline's time budget ---------------------------------------------------------------
@@ -173,3 +173,10 @@ FEASIBLE_START_AFTER = 4
 #: iterate between the next samples, so short idle times add up to a certificate; fewer iterations than
 #: this would mostly pay the solve's set-up.
 IDLE_MIN_ITERATIONS = 3
+
+#: :meth:`fjms.controllers.RCMHHC.idle`'s solves get the time before the next sample less this many times the
+#: reserve (:attr:`fjms.controllers.RCMHHC.deadline_reserve`, measured on the steps' solves). A cold solve cut
+#: short there is read back and verified after its time limit: with the reserve once, such solves ended up to
+#: 0.55 ms after the sample was due, at 1.5 up to 0.8 ms in a few runs of ten (the paced paper loop, load
+#: 0.6–0.9).
+IDLE_RESERVE_FACTOR = 2.0

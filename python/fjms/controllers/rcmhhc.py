@@ -10,14 +10,15 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import lmi
-from .._validate import flag, real_scalar
-from ..errors import ParameterError, SolverError, StateError
+from .._validate import flag
+from ..errors import SolverError, StateError
 from ..lmi.warm import SolvePhases
 from .deadline import (ANYTIME_SIGMA_SLACK, DEADLINE_MARGIN, FEASIBLE_START_AFTER, FEASIBLE_START_BELOW,
-                       IDLE_MIN_ITERATIONS, ITERATION_WINDOW, MIN_SOLVE_FRACTION, SEED_STEPS, _Reserve)
+                       ITERATION_WINDOW, MIN_SOLVE_FRACTION, SEED_STEPS, _Reserve)
 from .protocol import (_accepted_parts, _check_dmodel, _check_weight, _fallback_sigma, _frozen,
                        _inv_spd, _known_iterations, _record_status, check_deadline,
                        check_deadline_margin, check_state)
+from .idle import _BetweenSamples
 from .rchc import RCHC
 from .records import StepRecord
 
@@ -30,7 +31,7 @@ __all__ = ["RCMHHC", "HISTORY_LIMIT"]
 HISTORY_LIMIT = 5000
 
 
-class RCMHHC:
+class RCMHHC(_BetweenSamples):
     """Robust constrained moving-horizon H∞ controller, eq. (59) with (53)-(56), (60).
 
     Parameters
@@ -169,6 +170,10 @@ class RCMHHC:
         self._sigma0_job: tuple[np.ndarray, float | None, lmi.Coordinates | None, int] | None = None
         self._idle_note = ""
         self._idle_points: tuple[Any, dict] | None = None  # (coordinates, points) of an undecided idle() solve
+        # (x, c_k, N_k, k) of the last σ = 0 step answered to tolerance: what idle() re-anchors on; and the
+        # re-anchoring under way: (its coordinates, the points of its last solve cut short)
+        self._anchor_job: tuple[np.ndarray, float | None, np.ndarray, int] | None = None
+        self._anchor: tuple[Any, dict] | None = None
         self._idle_found: str | None = None  # what idle() found of σ = 0: "infeasible", "feasible" or None
         self._idle_active = False  # idle() has been called since reset: σ = 0 is decided between samples
         self.last_step_time = math.nan
@@ -190,6 +195,7 @@ class RCMHHC:
         self._coords_N: np.ndarray | None = None  # N_k of the last answer, made coordinates when asked (coords)
         self.history: list[lmi.LMISolution] = []
         self._sigma0_job, self._idle_note, self._idle_found, self._idle_points = None, "", None, None
+        self._anchor_job, self._anchor = None, None
         if not keep_warm:
             self._warm.clear()
 
@@ -411,83 +417,6 @@ class RCMHHC:
             self._phases.append((0.0, ph, t_done))
         return sol
 
-    def idle(self, until: float) -> bool:
-        """Use the time before the next sample: decide σ = 0 at the last sample, for the next one.
-
-        Under a deadline, a step that must raise σ (σ_fb > 0 follows σ = 0 in the schedule) solves σ_fb first.
-        Without calls of this method it then solves σ = 0 in the time left, which was rarely enough to certify
-        σ = 0 infeasible: the next step had no kept certificate either, and every step of a σ > 0 phase spent the
-        rest of its deadline on a σ = 0 solve cut short (``benches/warm_bench.py --quick``, ``[deadline]``: p95
-        of the step 7.9 ms). Once this method has been called (:func:`fjms.closed_loop.run_realtime` calls it
-        before waiting for each sample), such a step solves σ_fb alone, and this solves that sample's σ = 0
-        problem (its x(k), c_k and coordinates, from the kept point, not held inside its cones) with a time limit
-        of what is left before ``until`` after the reserve (:attr:`deadline_reserve`). Cut short, it goes on from
-        its last iterate at the next call. A certificate it finds is kept, and the next step tries it first on
-        its own data (projected and checked there, without a solve): where it proves σ = 0 infeasible, σ_fb
-        alone gets that step's budget. Where σ = 0 was feasible, the next step solves σ = 0 in its time left
-        after σ_fb. Nothing else of the solve is kept (the warm points, coordinates and a pending point stay the
-        step's), and nothing of it is applied: the sample it answers has passed. The solve is in
-        :attr:`history`, and the next step's record says what it found ("between samples after k=…").
-
-        It does nothing (returns False) without a deadline, after a step that did not apply σ_fb's answer, or
-        where the time before ``until`` holds fewer than :data:`fjms.controllers.deadline.IDLE_MIN_ITERATIONS`
-        solver iterations at the measured time per iteration.
-
-        Parameters
-        ----------
-        until : float
-            A ``time.perf_counter()`` instant [s]: the next sample's due time. The call returns before it but
-            for the work after the solver's time limit (reading the answer back and checking a certificate,
-            which the reserve is measured on).
-
-        Returns
-        -------
-        bool
-            Whether a solve ran.
-
-        Raises
-        ------
-        ParameterError
-            ``until`` not a finite real number.
-        """
-        until = real_scalar("until", until)
-        if not math.isfinite(until):
-            raise ParameterError(f"until must be a finite time.perf_counter() instant [s], got {until!r}")
-        self._idle_active = True
-        job, self._sigma0_job = self._sigma0_job, None
-        if job is None or self.deadline is None or not self._iteration_times:
-            return False
-        x, ck, coords, k = job
-        left = until - time.perf_counter() - self.deadline_reserve
-        if left < IDLE_MIN_ITERATIONS * max(self._iteration_times):
-            return False
-        w = self._warm
-        kept = (dict(w.points), w.coords, w.pending, w.margin, w.interior, w.hold_rho_blocks)
-        if self._idle_points is not None and self._idle_points[0] is w.coords:
-            w.points.update(self._idle_points[1])  # the last undecided σ = 0 solve goes on from its iterate
-        w.set_time_limit(left)
-        w.margin, w.interior, w.hold_rho_blocks, w.tag = 0.0, False, True, 0.0
-        sol = None
-        try:
-            # one stage: a second one would get the whole time limit again and run past ``until``
-            sol = self._attempt(x, 0.0, ck, self.solver, coords, False, w, max_stages=1)
-        finally:
-            ours = {key: p for key, p in w.points.items() if kept[0].get(key) is not p}
-            undecided = sol is not None and sol.status != "infeasible" and not sol.accepted
-            self._idle_points = (w.coords, ours) if ours and undecided else None
-            w.points.clear()
-            w.points.update(kept[0])
-            w.coords = kept[1]
-            w.pending, w.margin, w.interior, w.hold_rho_blocks = kept[2:]
-            w.set_time_limit(None)
-        self._keep(sol)
-        self._idle_found = {"infeasible": "infeasible"}.get(sol.status, "feasible" if sol.accepted else None)
-        found = {"infeasible": "certified infeasible"}.get(sol.status, "feasible (not applied: its sample had passed)"
-                                                           if sol.accepted else f"not decided ({sol.raw_status})")
-        self._idle_note = (f"between samples after k={k}: sigma=0 {found}, {max(sol.iterations, 0)} iterations "
-                           f"in {sol.solve_time * 1e3:.1f} ms")
-        return True
-
     def _time_left(self, t_start: float, first: bool) -> tuple[float, float]:
         """(seconds of the deadline left after the step's time so far and the reserve, the time limit of
         the next solve: that, but at least :data:`MIN_SOLVE_FRACTION` of the deadline for the step's
@@ -579,6 +508,7 @@ class RCMHHC:
 
     def _step(self, x: np.ndarray, t_start: float) -> tuple[np.ndarray, StepRecord]:
         self._sigma0_job = None  # the last step's σ = 0 is no longer this one's question
+        self._anchor_job = None
         ck = None
         if self.H_prev is not None:
             ck = max(float(x @ self.H_prev @ x) + self.h_slack, 0.0)
@@ -684,6 +614,12 @@ class RCMHHC:
             # σ = 0 at this sample for idle() to decide, or to certify again (a certificate of this sample's data
             # holds on the next sample's more often than one of an earlier sample's)
             self._sigma0_job = (x.copy(), ck, coords, self.k)
+        if chosen is not None and sigma_used == 0.0 and not chosen.truncated and ck is not None \
+                and self.deadline is not None and self.warm_start and self._warm.coords is not None \
+                and chosen.N is not None:
+            # for idle() to re-anchor on; from k = 1 on, where the problem has (56) as at every later step (a
+            # point of k = 0's problem, without it, would be no start for them)
+            self._anchor_job = (x.copy(), ck, np.array(chosen.N, dtype=float), self.k)
         if chosen is not None:
             return self._apply(x, chosen, sigma_used, ck, iters, t, solves, retries, infeasible, msgs)
         if self.deadline is not None:

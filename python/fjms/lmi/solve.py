@@ -371,9 +371,20 @@ def _solve(
     raw = vals = ver = None
     stages = 0
     c = starts[0]
+    # under a time limit it bounds all stages together: a later stage gets what the earlier ones left (given the
+    # whole limit again, the second stage of a paced step ran 5 ms past its deadline)
+    limit = None if warm is None else warm.time_limit
+    t_begin = time.perf_counter()
+    out_of_time = False
     for c0 in starts:
         c = c0
         for stage in range(max_stages):
+            if limit is not None and stages > 0:
+                left = limit - (time.perf_counter() - t_begin)
+                if left <= 0.0:
+                    out_of_time = True
+                    break
+                warm.time_limit = left
             stages += 1
             raw, vals, ver = _one_stage(
                 dmodel, M, c, kind=kind, form=form, with_56=with_56, data=data, solver=solver,
@@ -396,8 +407,10 @@ def _solve(
         if raw.status in ("infeasible", "truncated") or (
                 raw.status in ("optimal", "almost_optimal") and ver is not None and ver.passed):
             break
-        if raw.raw_status == EXCEPTION_STATUS or stages >= max_total:
+        if raw.raw_status == EXCEPTION_STATUS or stages >= max_total or out_of_time:
             break
+    if warm is not None:
+        warm.time_limit = limit
     if raw is None:  # cannot happen: starts is never empty and max_stages >= 1
         raise SolverError("internal: no solve was attempted")
     if raw.status == "infeasible":
