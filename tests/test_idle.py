@@ -161,39 +161,47 @@ def test_bad_until_is_named(dm, bad):
         ctrl.idle(bad)
 
 
+class _CappedIdle:
+    """While installed, the solves inside ``ctrl.idle`` stop after 3 iterations as at a time limit (status
+    ``max_time`` with the iterate to go on from, as the solver returns it there); their start points and
+    solutions are recorded."""
+
+    def __init__(self, monkeypatch, ctrl) -> None:
+        self.starts, self.ends, self.inside = [], [], False
+        real, real_idle = conic.ConicSolver.solve_data, ctrl.idle
+
+        def solve_data(solver, q, data, b, warm_start=None, **st):
+            if self.inside:
+                st = {**st, "max_iter": 3}
+                st.pop("time_limit", None)
+            sol = real(solver, q, data, b, warm_start=warm_start, **st)
+            if self.inside:
+                self.starts.append(warm_start)
+                if sol.status == "max_iterations":  # what the solver returns at its time limit
+                    snap = conic.WarmPoint(sol.x.copy(), sol.s.copy(), sol.z.copy(), 1.0, sol.kappa / sol.tau)
+                    sol = dataclasses.replace(sol, status="max_time", snapshot=snap)
+                self.ends.append(sol)
+            return sol
+
+        def idle(until):
+            self.inside = True
+            try:
+                return real_idle(until)
+            finally:
+                self.inside = False
+
+        ctrl.idle = idle
+        monkeypatch.setattr(conic.ConicSolver, "solve_data", solve_data)
+
+
 def test_an_idle_solve_cut_short_goes_on_from_its_iterate_at_the_next_sample(dm, monkeypatch):
     """Idle solves limited to 3 iterations (as a short time between samples would): each one cut short
     starts the next idle solve from its last iterate, so that their iterations add up to a decision."""
-    real = conic.ConicSolver.solve_data
-    starts, ends, inside = [], [], [False]
-
-    def solve_data(solver, q, data, b, warm_start=None, **st):
-        if inside[0]:
-            st = {**st, "max_iter": 3}
-            st.pop("time_limit", None)
-        sol = real(solver, q, data, b, warm_start=warm_start, **st)
-        if inside[0]:
-            starts.append(warm_start)
-            if sol.status == "max_iterations":  # what the solver returns at its time limit
-                snap = conic.WarmPoint(sol.x.copy(), sol.s.copy(), sol.z.copy(), 1.0, sol.kappa / sol.tau)
-                sol = dataclasses.replace(sol, status="max_time", snapshot=snap)
-            ends.append(sol)
-        return sol
-
     ctrl = _ctrl(dm)
-    real_idle = ctrl.idle
-
-    def idle(until):
-        inside[0] = True
-        try:
-            return real_idle(until)
-        finally:
-            inside[0] = False
-
-    ctrl.idle = idle
-    monkeypatch.setattr(conic.ConicSolver, "solve_data", solve_data)
+    cap = _CappedIdle(monkeypatch, ctrl)
     w = _WithIdle(ctrl)
     closed_loop.run(w, SCEN.replace(steps=8, w_windows=((0, 7, 1.0),)))
+    starts, ends = cap.starts, cap.ends
     cut = [i for i, s in enumerate(ends) if s.status == "max_time"]
     assert cut, [s.status for s in ends]
     follows = [i for i in cut if i + 1 < len(starts)]
@@ -266,37 +274,18 @@ def test_idle_re_anchors_the_warm_start_on_the_last_answers_N(dm):
 
 
 def test_a_re_anchoring_cut_short_keeps_the_steps_warm_start_and_goes_on(dm, monkeypatch):
-    real = conic.ConicSolver.solve_data
-    starts, ends, inside = [], [], [False]
-
-    def solve_data(solver, q, data, b, warm_start=None, **st):
-        if inside[0]:
-            st = {**st, "max_iter": 3}
-            st.pop("time_limit", None)
-        sol = real(solver, q, data, b, warm_start=warm_start, **st)
-        if inside[0]:
-            starts.append(warm_start)
-            if sol.status == "max_iterations":
-                snap = conic.WarmPoint(sol.x.copy(), sol.s.copy(), sol.z.copy(), 1.0, sol.kappa / sol.tau)
-                sol = dataclasses.replace(sol, status="max_time", snapshot=snap)
-            ends.append(sol)
-        return sol
-
     ctrl = _ctrl(dm)
     ctrl.reset(SCEN.x0)
-    monkeypatch.setattr(conic.ConicSolver, "solve_data", solve_data)
+    cap = _CappedIdle(monkeypatch, ctrl)
     x = np.asarray(SCEN.x0, dtype=float)
     ctrl.step(x)  # k = 0: nothing to re-anchor on
     for k in range(3):
         ctrl.step(x)
         w = ctrl._warm
         before = (dict(w.points), w.coords)
-        inside[0] = True
-        try:
-            assert ctrl.idle(time.perf_counter() + GENEROUS)
-        finally:
-            inside[0] = False
+        assert ctrl.idle(time.perf_counter() + GENEROUS)
         assert "re-anchoring on N cut short" in ctrl._idle_note
         assert w.coords is before[1] and all(w.points[key] is p for key, p in before[0].items())
+    starts, ends = cap.starts, cap.ends
     assert starts[0] is None  # the first re-anchoring solve is cold, in the new coordinates
     assert starts[1] is ends[0].snapshot and starts[2] is ends[1].snapshot  # then it goes on from its iterate
