@@ -289,3 +289,19 @@ def test_a_re_anchoring_cut_short_keeps_the_steps_warm_start_and_goes_on(dm, mon
     starts, ends = cap.starts, cap.ends
     assert starts[0] is None  # the first re-anchoring solve is cold, in the new coordinates
     assert starts[1] is ends[0].snapshot and starts[2] is ends[1].snapshot  # then it goes on from its iterate
+
+
+def test_a_re_anchoring_solve_keeps_the_sigma0_certificate(dm):
+    ctrl = _ctrl(dm)
+    res = closed_loop.run(ctrl, SCEN.replace(steps=8, w_windows=((0, 7, 1.0),)))  # σ > 0 at the last step
+    assert ctrl.idle(time.perf_counter() + GENEROUS) and "certified infeasible" in ctrl._idle_note
+    kept = {key: z for key, z in ctrl._warm.certificates.items() if key[1] == 0.0}
+    assert kept
+    # sample 2 (σ = 0, with (56)) re-anchored on: its problem is feasible, so a σ = 0 certificate tried there
+    # would fail and be dropped
+    r2 = res.records[2]
+    assert r2.sigma == 0 and np.isfinite(r2.ck)
+    N2 = next(s.N for s in ctrl.history if s.accepted and abs(s.rho - r2.rho) <= 1e-12 * max(1.0, r2.rho))
+    assert ctrl._idle_anchor((res.x[2], r2.ck, N2, 2), GENEROUS)
+    assert "re-anchored" in ctrl._idle_note
+    assert {key: z for key, z in ctrl._warm.certificates.items() if key[1] == 0.0}.keys() == kept.keys()

@@ -12,7 +12,8 @@ import math
 __all__ = ["RESERVE_CAP_FRACTION", "RESERVE_FLOOR_FRACTION", "RESERVE_MARGIN", "RESERVE_WINDOW",
            "RESERVE_DECAY", "MIN_SOLVE_FRACTION", "SEED_STEPS", "DEADLINE_MARGIN",
            "DEADLINE_MARGIN_MAX", "ANYTIME_SIGMA_SLACK", "FEASIBLE_START_BELOW", "ITERATION_WINDOW",
-           "FEASIBLE_START_AFTER", "IDLE_MIN_ITERATIONS", "IDLE_RESERVE_FACTOR"]
+           "FEASIBLE_START_AFTER", "IDLE_MIN_ITERATIONS", "IDLE_RESERVE_FACTOR",
+           "ANCHOR_MIN_ITERATIONS"]
 
 
 # -- the deadline's time budget ---------------------------------------------------------------
@@ -180,3 +181,11 @@ IDLE_MIN_ITERATIONS = 3
 #: 0.55 ms after the sample was due, at 1.5 up to 0.8 ms in a few runs of ten (the paced paper loop, load
 #: 0.6–0.9).
 IDLE_RESERVE_FACTOR = 2.0
+
+#: :meth:`fjms.controllers.RCMHHC.idle` re-anchors the warm start's coordinates only where a step's budget (the
+#: deadline less the reserve) holds at least this many solver iterations at the median time per iteration of
+#: the last :data:`ITERATION_WINDOW` timed solves, 1.5 times :data:`FEASIBLE_START_BELOW` (on the 2-core machine
+#: of the paced runs, load 0.6–1.3: 17 at the median). The feasible start's interior point is found in the warm-up, in the
+#: warm-up's coordinates, and new coordinates have none: where steps may need it (a slower machine, a loaded
+#: one), the coordinates stay.
+ANCHOR_MIN_ITERATIONS = 15

@@ -31,9 +31,12 @@ import numpy as np
 from .. import lmi
 from .._validate import real_scalar
 from ..errors import ParameterError, SolverError
-from .deadline import IDLE_MIN_ITERATIONS, IDLE_RESERVE_FACTOR
+from .deadline import ANCHOR_MIN_ITERATIONS, IDLE_MIN_ITERATIONS, IDLE_RESERVE_FACTOR
 
 __all__: list[str] = []
+
+#: The certificate tag (:attr:`fjms.lmi.WarmState.tag`) of the re-anchoring solves.
+ANCHOR_TAG = "anchor"
 
 
 class _BetweenSamples:
@@ -62,8 +65,11 @@ class _BetweenSamples:
 
         After a σ = 0 step answered to tolerance, it solves that sample's problem cold in coordinates from its
         N_k (:meth:`fjms.lmi.Coordinates.from_N`); at a verified optimum, that point and those coordinates are
-        the next step's warm start (not in the steps after a fallback, which start primal feasible, from an
-        interior point found in the warm-up's coordinates).
+        the next step's warm start. Not where the steps may start primal feasible (``feasible_start``), from the
+        interior point the warm-up found in its coordinates, which new ones do not have: in the steps after a
+        fallback, and where a step's budget holds fewer than
+        :data:`fjms.controllers.deadline.ANCHOR_MIN_ITERATIONS` iterations at the median time per iteration of
+        the last solves (a slower or loaded machine).
 
         The time limit of each solve is what is left before ``until`` after
         :data:`fjms.controllers.deadline.IDLE_RESERVE_FACTOR` times the reserve (:attr:`deadline_reserve`); cut
@@ -103,16 +109,19 @@ class _BetweenSamples:
             return False
         if job is not None:
             return self._idle_sigma0(job, left)
-        if anchor is not None and self.k >= self._feasible_until:
+        # the median time per iteration of the last solves: the largest (the feasible start's rule, cautious)
+        # is a short solve's fixed cost spread over its 1-2 iterations about one time in ten
+        step_iterations = (self.deadline - self.deadline_reserve) / float(np.median(self._iteration_times))
+        if anchor is not None and self.k >= self._feasible_until and step_iterations >= ANCHOR_MIN_ITERATIONS:
             return self._idle_anchor(anchor, left)
         return False
 
     def _idle_solve(self, x: np.ndarray, ck: float | None, coords: Any, points: dict | None,
-                    left: float) -> tuple[lmi.LMISolution, dict]:
+                    left: float, tag: Any) -> tuple[lmi.LMISolution, dict]:
         """One σ = 0 solve between samples in ``coords``, from ``points`` added to (None: in place of) the kept
-        ones, within ``left`` seconds; the warm state as it was afterwards but for the certificates (which the
-        caller keeps or not: they hold in any coordinates). Returns the solution and the points the solve left
-        in ``coords``."""
+        ones, within ``left`` seconds, under the certificate tag ``tag`` (:attr:`fjms.lmi.WarmState.tag`); the
+        warm state as it was afterwards but for the certificates of that tag. Returns the solution and the
+        points the solve left in ``coords``."""
         w = self._warm
         kept = (dict(w.points), w.coords, w.pending, w.margin, w.interior, w.hold_rho_blocks)
         if points is None or coords is not w.coords:
@@ -121,7 +130,7 @@ class _BetweenSamples:
             w.points.update(points)
         w.coords = coords
         w.set_time_limit(left)
-        w.margin, w.interior, w.hold_rho_blocks, w.tag = 0.0, False, True, 0.0
+        w.margin, w.interior, w.hold_rho_blocks, w.tag = 0.0, False, True, tag
         try:
             # one stage: a second one would get the whole time limit again and run past the sample
             sol = self._attempt(x, 0.0, ck, self.solver, coords, False, w, max_stages=1)
@@ -137,7 +146,7 @@ class _BetweenSamples:
     def _idle_sigma0(self, job: tuple, left: float) -> bool:
         x, ck, coords, k = job
         cont = self._idle_points[1] if self._idle_points is not None and self._idle_points[0] is coords else {}
-        sol, ours = self._idle_solve(x, ck, coords, cont, left)
+        sol, ours = self._idle_solve(x, ck, coords, cont, left, 0.0)  # σ = 0's certificates
         undecided = sol.status != "infeasible" and not sol.accepted
         self._idle_points = (coords, ours) if ours and undecided else None
         self._idle_found = {"infeasible": "infeasible"}.get(sol.status, "feasible" if sol.accepted else None)
@@ -156,7 +165,9 @@ class _BetweenSamples:
                 return False
             self._anchor = (C, {})
         C, pts = self._anchor
-        sol, ours = self._idle_solve(x, ck, C, pts, left)  # cold (no points in C) the first time
+        # cold (no points in C) the first time; under a tag of its own: the problem was feasible a moment ago,
+        # and a σ = 0 certificate tried on it would only be dropped
+        sol, ours = self._idle_solve(x, ck, C, pts, left, ANCHOR_TAG)
         if sol.accepted and sol.status == "optimal" and ours:
             # a verified optimum in C: its point and C are the next step's warm start; what was kept in the old
             # coordinates (the points, a pending one, a σ = 0 solve's iterate) goes
