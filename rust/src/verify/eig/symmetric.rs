@@ -1,5 +1,7 @@
 //! Extreme eigenvalues of a symmetric matrix (Householder tridiagonalisation, then Sturm-sequence
-//! trisection, which always terminates) and the Cholesky factorisation and solves of the N ≻ 0 check.
+//! trisection, which always terminates): λ_min/‖M‖₂ of the LMI check and λ_min of the PSD blocks of
+//! the certificate check; and the Cholesky factorisation and solves of the N ≻ 0 check (and of
+//! the certificate's Gram matrix AᵀA).
 
 use nalgebra::DMatrix;
 
@@ -15,44 +17,98 @@ pub fn min_eig_ratio(m: &DMatrix<f64>) -> f64 {
 /// [`min_eig_ratio`] of each matrix, the same numbers bit for bit: the tridiagonal matrices of
 /// equal order are searched together, [`GROUP`] at a time ([`extreme_eigenvalues_group`]).
 pub fn min_eig_ratios(ms: &[&DMatrix<f64>]) -> Vec<f64> {
-    let mut out = vec![0.0; ms.len()];
-    let mut tri: Vec<(usize, Vec<f64>, Vec<f64>)> = Vec::new();
+    extremes(ms)
+        .into_iter()
+        .map(|x| match x {
+            Extremes::Empty | Extremes::Zero => 0.0,
+            Extremes::NotFinite => f64::NEG_INFINITY,
+            Extremes::Scalar(a) => a / a.abs(),
+            Extremes::Found { lo, hi, .. } => {
+                let nrm = lo.abs().max(hi.abs());
+                if nrm > 0.0 {
+                    lo / nrm
+                } else {
+                    0.0
+                }
+            }
+        })
+        .collect()
+}
+
+/// λ_min of each symmetric matrix (lower triangle read), searched as [`min_eig_ratios`] does (to
+/// an absolute width of about 2 ε ‖M‖₂): `+∞` for order 0 (no eigenvalue), NaN if an entry is not
+/// finite.
+pub fn min_eigenvalues(ms: &[&DMatrix<f64>]) -> Vec<f64> {
+    extremes(ms)
+        .into_iter()
+        .map(|x| match x {
+            Extremes::Empty => f64::INFINITY,
+            Extremes::NotFinite => f64::NAN,
+            Extremes::Zero => 0.0,
+            Extremes::Scalar(a) => a,
+            Extremes::Found { lo, scale, .. } => lo * scale,
+        })
+        .collect()
+}
+
+/// The extreme eigenvalues of one symmetric matrix, as [`extremes`] finds them.
+enum Extremes {
+    /// Order 0.
+    Empty,
+    /// An entry that is not finite.
+    NotFinite,
+    /// `M = 0` (order ≥ 1).
+    Zero,
+    /// Order 1: its entry.
+    Scalar(f64),
+    /// (λ_min, λ_max) of `M / scale`, `scale` its largest |entry| (order ≥ 2).
+    Found { lo: f64, hi: f64, scale: f64 },
+}
+
+/// [`Extremes`] of each matrix: the tridiagonal matrices of equal order are searched together,
+/// [`GROUP`] at a time ([`extreme_eigenvalues_group`]).
+fn extremes(ms: &[&DMatrix<f64>]) -> Vec<Extremes> {
+    let mut out: Vec<Extremes> = Vec::with_capacity(ms.len());
+    let mut tri: Vec<(usize, Vec<f64>, Vec<f64>, f64)> = Vec::new();
     for (i, m) in ms.iter().enumerate() {
         match tridiagonal(m) {
-            Ok((d, e)) => tri.push((i, d, e)),
-            Err(r) => out[i] = r,
+            Ok((d, e, scale)) => {
+                out.push(Extremes::Zero); // replaced by the search below
+                tri.push((i, d, e, scale));
+            }
+            Err(x) => out.push(x),
         }
     }
     // same order next to each other, in their order of appearance
-    tri.sort_by_key(|(_, d, _)| d.len());
+    tri.sort_by_key(|(_, d, _, _)| d.len());
     for chunk in tri.chunk_by(|a, b| a.1.len() == b.1.len()) {
         for group in chunk.chunks(GROUP) {
-            let ts: Vec<(&[f64], &[f64])> = group.iter().map(|(_, d, e)| (&d[..], &e[..])).collect();
-            for ((i, _, _), (lo, hi)) in group.iter().zip(extreme_eigenvalues_group(&ts)) {
-                let nrm = lo.abs().max(hi.abs());
-                out[*i] = if nrm > 0.0 { lo / nrm } else { 0.0 };
+            let ts: Vec<(&[f64], &[f64])> = group.iter().map(|(_, d, e, _)| (&d[..], &e[..])).collect();
+            for ((i, _, _, scale), (lo, hi)) in group.iter().zip(extreme_eigenvalues_group(&ts)) {
+                out[*i] = Extremes::Found { lo, hi, scale: *scale };
             }
         }
     }
     out
 }
 
-/// The tridiagonal matrix of `m` scaled by its largest |entry| (Ok), or `m`'s ratio where it needs
-/// no search (Err): 0 for order 0 or `M = 0`, −∞ for an entry that is not finite, ±1 for order 1.
-fn tridiagonal(m: &DMatrix<f64>) -> Result<(Vec<f64>, Vec<f64>), f64> {
+/// The tridiagonal matrix of `m` scaled by its largest |entry|, and that entry (Ok), or `m`'s
+/// [`Extremes`] where it needs no search (Err): order 0, an entry that is not finite, `M = 0`,
+/// order 1.
+fn tridiagonal(m: &DMatrix<f64>) -> Result<(Vec<f64>, Vec<f64>, f64), Extremes> {
     let n = m.nrows();
     if n == 0 {
-        return Err(0.0);
+        return Err(Extremes::Empty);
     }
     if m.iter().any(|v| !v.is_finite()) {
-        return Err(f64::NEG_INFINITY);
+        return Err(Extremes::NotFinite);
     }
     let amax = m.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
     if amax == 0.0 {
-        return Err(0.0);
+        return Err(Extremes::Zero);
     }
     if n == 1 {
-        return Err(m[(0, 0)] / m[(0, 0)].abs());
+        return Err(Extremes::Scalar(m[(0, 0)]));
     }
     // the lower triangle, scaled, into a column-major work array
     let mut a = vec![0.0; n * n];
@@ -63,9 +119,9 @@ fn tridiagonal(m: &DMatrix<f64>) -> Result<(Vec<f64>, Vec<f64>), f64> {
     }
     let (d, e) = tridiagonalize(&mut a, n);
     if d.iter().chain(e.iter()).any(|v| !v.is_finite()) {
-        return Err(f64::NEG_INFINITY); // cannot happen for |entries| <= 1; never a pass
+        return Err(Extremes::NotFinite); // cannot happen for |entries| <= 1; never a pass
     }
-    Ok((d, e))
+    Ok((d, e, amax))
 }
 
 /// (diagonal, off-diagonal) of a tridiagonal matrix orthogonally similar to the symmetric `a`

@@ -188,3 +188,29 @@ fn cholesky_refuses_non_positive_pivots_only() {
     assert!(cholesky(&c).is_none());
     assert!(cholesky(&DMatrix::from_element(2, 2, f64::NAN)).is_some());
 }
+
+#[test]
+fn min_eigenvalues_agree_with_nalgebra_and_with_the_ratios() {
+    let mut rnd = uniform(2718);
+    let mut ms = Vec::new();
+    for i in 0..14 {
+        let n = [24, 9, 1, 9, 3, 2, 24][i % 7];
+        let b = DMatrix::from_fn(n, n, |_, _| rnd() * 10f64.powi((i % 5) as i32 - 2));
+        ms.push(&b * b.transpose() - DMatrix::identity(n, n) * 1e-3 * (i as f64));
+    }
+    ms.push(DMatrix::zeros(4, 4));
+    let refs: Vec<&DMatrix<f64>> = ms.iter().collect();
+    let lo = min_eigenvalues(&refs);
+    let ratios = min_eig_ratios(&refs);
+    for ((m, got), r) in ms.iter().zip(&lo).zip(&ratios) {
+        let ev = m.clone().symmetric_eigenvalues();
+        let want = ev.min();
+        let nrm = ev.amax();
+        assert!((got - want).abs() <= 1e-14 * nrm.max(1e-300), "order {}: {got} {want}", m.nrows());
+        // the same search: λ_min / ‖M‖₂ is the ratio
+        assert!(nrm == 0.0 && *r == 0.0 || (got / nrm - r).abs() <= 1e-14);
+    }
+    assert_eq!(min_eigenvalues(&[&DMatrix::zeros(0, 0)]), vec![f64::INFINITY]);
+    assert!(min_eigenvalues(&[&DMatrix::from_element(2, 2, f64::NAN)])[0].is_nan());
+    assert_eq!(min_eigenvalues(&[&DMatrix::from_element(1, 1, -2.5)]), vec![-2.5]);
+}
