@@ -1,6 +1,6 @@
-//! Number formatting as Python's format specifications `.Ne`, `.Ng` and `.Nf` write it, so the
-//! reasons of a failed check read exactly as those of the numpy reference
-//! (`python/fjms/lmi/verification.py`). Both round the exact binary value correctly, so the
+//! Number formatting as Python's format specifications `.Ne`, `.Ng` and `.Nf` write it, and a
+//! string as Python's `repr` writes it, so the reasons of a failed check read exactly as those of
+//! the numpy references (`python/fjms/lmi/verification.py`, `python/fjms/lmi/certificate.py`). Both round the exact binary value correctly, so the
 //! digits agree; only the exponent (`e-05` against Rust's `e-5`), `%g`'s choice of notation and
 //! the spelling of NaN differ, and are handled here.
 
@@ -66,6 +66,34 @@ pub fn g(x: f64, p: usize) -> String {
     }
 }
 
+/// Python's `repr(s)` of a `str`: in single quotes, or double quotes where `s` holds a single
+/// quote and no double quote; backslash, the quote, `\t`, `\n`, `\r` escaped, the other ASCII and
+/// C1 control characters, U+00A0 and U+00AD as `\xNN`. Other characters are written as they are
+/// (Python escapes a few more non-printable ones, none of them in a cone's name).
+pub fn repr_str(s: &str) -> String {
+    let quote = if s.contains('\'') && !s.contains('"') { '"' } else { '\'' };
+    let mut out = String::with_capacity(s.len() + 2);
+    out.push(quote);
+    for c in s.chars() {
+        match c {
+            '\\' => out.push_str("\\\\"),
+            '\t' => out.push_str("\\t"),
+            '\n' => out.push_str("\\n"),
+            '\r' => out.push_str("\\r"),
+            c if c == quote => {
+                out.push('\\');
+                out.push(c);
+            }
+            c if (c as u32) < 0x20 || (0x7f..=0xa0).contains(&(c as u32)) || c as u32 == 0xad => {
+                out.push_str(&format!("\\x{:02x}", c as u32));
+            }
+            c => out.push(c),
+        }
+    }
+    out.push(quote);
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -92,5 +120,18 @@ mod tests {
         assert_eq!(f(0.999999999, 9), "0.999999999");
         assert_eq!(f(1.0000000004, 9), "1.000000000");
         assert_eq!(f(f64::INFINITY, 9), "inf");
+    }
+
+    #[test]
+    fn repr_str_matches_python() {
+        // expected strings written by CPython 3.11: repr(s)
+        assert_eq!(repr_str("SecondOrderConeT"), "'SecondOrderConeT'");
+        assert_eq!(repr_str(""), "''");
+        assert_eq!(repr_str("it's"), "\"it's\"");
+        assert_eq!(repr_str("a'b\"c"), "'a\\'b\"c'");
+        assert_eq!(repr_str("tab\there\n"), "'tab\\there\\n'");
+        assert_eq!(repr_str("back\\slash"), "'back\\\\slash'");
+        assert_eq!(repr_str("\u{1}\u{7f}\u{85}\u{a0}"), "'\\x01\\x7f\\x85\\xa0'");
+        assert_eq!(repr_str("λ"), "'λ'");
     }
 }
