@@ -25,6 +25,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod blocks;
+pub mod certificate;
 pub mod eig;
 mod pyfmt;
 mod scaled;
