@@ -171,3 +171,56 @@ class LmiVerifier:
 def verify_tolerances() -> tuple[float, float]:
     """(MIN_EIG_REL_TOL, SCHUR_TOL) of the Rust verification."""
     ...
+
+_Index = npt.NDArray[np.int32] | npt.NDArray[np.int64]
+_Check = tuple[bool, float, float, float, float, str]
+
+class CertificateGram:
+    """The projection onto the null space of Aᵀ of one A (rust/src/verify/certificate.rs): the Cholesky
+    factor of AᵀA, or the pivoted QR of A where that fails; its own copy of A."""
+
+    def __init__(self, shape: tuple[int, int], format: str, indptr: _Index, indices: _Index, data: _F64) -> None:
+        """A (m, n) as scipy's compressed arrays, ``format`` "csc" or "csr"."""
+        ...
+    @property
+    def shape(self) -> tuple[int, int]: ...
+    @property
+    def factored(self) -> bool:
+        """The Cholesky factorisation of AᵀA succeeded (else the pivoted QR of A is used)."""
+        ...
+    @property
+    def rank(self) -> int: ...
+    def project(self, z: _F64) -> _F64:
+        """z (m,) projected onto the null space of Aᵀ (a new array)."""
+        ...
+
+def check_infeasibility_certificate(
+    shape: tuple[int, int],
+    format: str,
+    indptr: _Index,
+    indices: _Index,
+    data: _F64,
+    b: _F64,
+    z: _F64,
+    cones: list[tuple[str, int]],
+) -> _Check:
+    """(passed, bz, atz, z_norm, min_eig, reason) of ``fjms.lmi.certificate.check_infeasibility_certificate``."""
+    ...
+
+def check_projected_certificate(
+    gram: CertificateGram,
+    shape: tuple[int, int],
+    format: str,
+    indptr: _Index,
+    indices: _Index,
+    data: _F64,
+    b: _F64,
+    z: _F64,
+    cones: list[tuple[str, int]],
+) -> _Check:
+    """The same check of z projected by ``gram`` (a CertificateGram of this A)."""
+    ...
+
+def certificate_tolerances() -> tuple[float, float]:
+    """(ATZ_TOL, CONE_TOL) of the Rust certificate check."""
+    ...

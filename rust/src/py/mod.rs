@@ -6,6 +6,7 @@
 
 use std::borrow::Cow;
 
+mod certificate;
 mod conic;
 mod verify;
 
@@ -301,6 +302,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<conic::PyConicSolver>()?;
     m.add_class::<verify::PyLmiVerifier>()?;
     m.add_function(wrap_pyfunction!(verify::verify_tolerances, m)?)?;
+    m.add_class::<certificate::PyCertificateGram>()?;
+    m.add_function(wrap_pyfunction!(certificate::check_infeasibility_certificate, m)?)?;
+    m.add_function(wrap_pyfunction!(certificate::check_projected_certificate, m)?)?;
+    m.add_function(wrap_pyfunction!(certificate::certificate_tolerances, m)?)?;
     m.add_function(wrap_pyfunction!(conic::conic_default_settings, m)?)?;
     m.add_function(wrap_pyfunction!(conic::conic_check_settings, m)?)?;
     m.add_function(wrap_pyfunction!(dynamics, m)?)?;
