@@ -360,48 +360,66 @@ fn trisect<const G: usize>(ts: &[(&[f64], &[f64])]) -> [(f64, f64); G] {
 /// `potrf` decides it: refused only where a pivot is `<= 0`, so a NaN pivot is not refused (numpy's
 /// `cholesky` on OpenBLAS behaves so, and the numpy reference's reasons follow it; the NaN then
 /// fails every later check).
+///
+/// Right-looking, in place on the lower triangle: step k takes the pivot, scales column k and
+/// updates the columns after it (w_ij −= l_ik l_jk, down contiguous columns, independent in i).
+/// Every entry sees the same operations in the same order as the dot-product form
+/// l_ij = (a_ij − Σ_{k<j} l_ik l_jk) / l_jj summed k = 0, 1, …: the same factor bit for bit.
 pub fn cholesky(a: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let n = a.nrows();
-    let mut l = DMatrix::zeros(n, n);
+    let mut w = vec![0.0; n * n]; // column-major; the lower triangle becomes L
     for j in 0..n {
-        let mut d = a[(j, j)];
-        for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
+        for i in j..n {
+            w[j * n + i] = a[(i, j)];
         }
+    }
+    for k in 0..n {
+        let d = w[k * n + k];
         if d <= 0.0 {
             return None;
         }
-        let ljj = d.sqrt();
-        l[(j, j)] = ljj;
-        for i in (j + 1)..n {
-            let mut s = a[(i, j)];
-            for k in 0..j {
-                s -= l[(i, k)] * l[(j, k)];
+        let lkk = d.sqrt();
+        w[k * n + k] = lkk;
+        for v in &mut w[k * n + k + 1..(k + 1) * n] {
+            *v /= lkk;
+        }
+        let (left, right) = w.split_at_mut((k + 1) * n);
+        let lk = &left[k * n..];
+        for (c, col) in right.chunks_exact_mut(n).enumerate() {
+            let j = k + 1 + c;
+            let ljk = lk[j];
+            for (wij, lik) in col[j..].iter_mut().zip(&lk[j..]) {
+                *wij -= lik * ljk;
             }
-            l[(i, j)] = s / ljj;
         }
     }
-    Some(l)
+    Some(DMatrix::from_vec(n, n, w))
 }
 
-/// Solves `L Lᵀ y = b` for the factor `l` of [`cholesky`].
+/// Solves `L Lᵀ y = b` (b with n rows) for the factor `l` of [`cholesky`], down L's contiguous
+/// columns both ways: forward as y_i −= l_ik y_k for k = 0, 1, … (column k of L, the same
+/// operations in the same order as the row-wise sum), then y_i ÷ l_ii; backward as a sum along
+/// column i of L.
 pub fn cholesky_solve(l: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     let n = l.nrows();
+    let ls = l.as_slice();
     let mut y = b.clone();
+    let rows = y.nrows();
     for c in 0..y.ncols() {
-        for i in 0..n {
-            let mut s = y[(i, c)];
-            for k in 0..i {
-                s -= l[(i, k)] * y[(k, c)];
+        let yc = &mut y.as_mut_slice()[c * rows..c * rows + n];
+        for k in 0..n {
+            let yk = yc[k] / ls[k * n + k];
+            yc[k] = yk;
+            for (yi, lik) in yc[k + 1..].iter_mut().zip(&ls[k * n + k + 1..(k + 1) * n]) {
+                *yi -= lik * yk;
             }
-            y[(i, c)] = s / l[(i, i)];
         }
         for i in (0..n).rev() {
-            let mut s = y[(i, c)];
-            for k in (i + 1)..n {
-                s -= l[(k, i)] * y[(k, c)];
+            let mut s = yc[i];
+            for (p, q) in ls[i * n + i + 1..(i + 1) * n].iter().zip(&yc[i + 1..]) {
+                s -= p * q;
             }
-            y[(i, c)] = s / l[(i, i)];
+            yc[i] = s / ls[i * n + i];
         }
     }
     y

@@ -214,3 +214,75 @@ fn min_eigenvalues_agree_with_nalgebra_and_with_the_ratios() {
     assert!(min_eigenvalues(&[&DMatrix::from_element(2, 2, f64::NAN)])[0].is_nan());
     assert_eq!(min_eigenvalues(&[&DMatrix::from_element(1, 1, -2.5)]), vec![-2.5]);
 }
+
+/// The Cholesky factorisation and solve as they were written first (element by element, L's rows
+/// strided): the order of every sum the contiguous versions keep.
+fn cholesky_by_entries(a: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let n = a.nrows();
+    let mut l = DMatrix::zeros(n, n);
+    for j in 0..n {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if d <= 0.0 {
+            return None;
+        }
+        let ljj = d.sqrt();
+        l[(j, j)] = ljj;
+        for i in (j + 1)..n {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / ljj;
+        }
+    }
+    Some(l)
+}
+
+fn cholesky_solve_by_entries(l: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = l.nrows();
+    let mut y = b.clone();
+    for c in 0..y.ncols() {
+        for i in 0..n {
+            let mut s = y[(i, c)];
+            for k in 0..i {
+                s -= l[(i, k)] * y[(k, c)];
+            }
+            y[(i, c)] = s / l[(i, i)];
+        }
+        for i in (0..n).rev() {
+            let mut s = y[(i, c)];
+            for k in (i + 1)..n {
+                s -= l[(k, i)] * y[(k, c)];
+            }
+            y[(i, c)] = s / l[(i, i)];
+        }
+    }
+    y
+}
+
+#[test]
+fn cholesky_and_its_solve_are_the_entrywise_versions_bit_for_bit() {
+    let mut rnd = uniform(1618);
+    for n in [1, 2, 3, 8, 9, 24, 56, 61] {
+        let g = DMatrix::from_fn(n, n + 2, |_, _| rnd());
+        let a = &g * g.transpose();
+        let l = cholesky(&a).expect("positive definite");
+        let want = cholesky_by_entries(&a).unwrap();
+        assert!(l.iter().zip(want.iter()).all(|(p, q)| p.to_bits() == q.to_bits()), "order {n}");
+        let b = DMatrix::from_fn(n, 3, |_, _| rnd());
+        let y = cholesky_solve(&l, &b);
+        let yw = cholesky_solve_by_entries(&want, &b);
+        assert!(y.iter().zip(yw.iter()).all(|(p, q)| p.to_bits() == q.to_bits()), "order {n}");
+        // a zero pivot midway is refused by both
+        let mut c = a.clone();
+        for k in 0..n {
+            c[(n / 2, k)] = 0.0;
+            c[(k, n / 2)] = 0.0;
+        }
+        assert!(cholesky(&c).is_none() && cholesky_by_entries(&c).is_none());
+    }
+    assert_eq!(cholesky(&DMatrix::zeros(0, 0)).map(|l| l.nrows()), Some(0));
+}
