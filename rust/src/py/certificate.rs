@@ -22,17 +22,19 @@ pub enum IndexArray<'py> {
 }
 
 fn index_vec(name: &str, a: &IndexArray<'_>) -> Result<Vec<usize>, FjmsError> {
-    fn conv<'a, T: Copy + Into<i64> + 'a>(name: &str, v: impl Iterator<Item = &'a T>) -> Result<Vec<usize>, FjmsError> {
-        v.enumerate()
-            .map(|(i, &x)| {
-                let x: i64 = x.into();
-                usize::try_from(x).map_err(|_| FjmsError::param(format!("{name}[{i}]"), ">= 0", x as f64))
-            })
-            .collect()
+    fn conv<T: Copy + Into<i64> + numpy::Element>(name: &str, a: &PyReadonlyArray1<'_, T>) -> Result<Vec<usize>, FjmsError> {
+        let one = |(i, x): (usize, T)| {
+            let x: i64 = x.into();
+            usize::try_from(x).map_err(|_| FjmsError::param(format!("{name}[{i}]"), ">= 0", x as f64))
+        };
+        match a.as_slice() {
+            Ok(s) => s.iter().copied().enumerate().map(one).collect(),
+            Err(_) => a.as_array().iter().copied().enumerate().map(one).collect(),
+        }
     }
     match a {
-        IndexArray::I32(a) => conv(name, a.as_array().iter()),
-        IndexArray::I64(a) => conv(name, a.as_array().iter()),
+        IndexArray::I32(a) => conv(name, a),
+        IndexArray::I64(a) => conv(name, a),
     }
 }
 

@@ -158,58 +158,82 @@ impl<'a> SparseA<'a> {
         }
     }
 
-    /// The entries row by row: (start of each row (m + 1), (column, value) of each entry).
+    /// The entries row by row, each row in column order with the entries of one position added
+    /// up: (start of each row (m + 1), (column, value) of each entry).
     fn by_rows(&self) -> (Vec<usize>, Vec<(usize, f64)>) {
         let mut start = vec![0usize; self.nrows + 1];
-        let mut entries = Vec::with_capacity(self.data.len());
+        let mut entries = vec![(0, 0.0); self.data.len()];
         match self.major {
             Compressed::Rows => {
                 start.copy_from_slice(&self.indptr);
+                for (e, (j, a)) in entries.iter_mut().zip(self.indices.iter().zip(self.data.iter())) {
+                    *e = (*j, *a);
+                }
                 for i in 0..self.nrows {
-                    entries.extend(self.outer(i));
+                    entries[start[i]..start[i + 1]].sort_by_key(|e| e.0);
                 }
             }
             Compressed::Columns => {
+                // a counting sort by row: the columns are visited in order, so each row is sorted
                 for &i in self.indices.iter() {
                     start[i + 1] += 1;
                 }
                 for i in 0..self.nrows {
                     start[i + 1] += start[i];
                 }
-                let mut next = start.clone();
-                entries.resize(self.data.len(), (0, 0.0));
-                for j in 0..self.n_outer() {
-                    for (i, a) in self.outer(j) {
-                        entries[next[i]] = (j, a);
-                        next[i] += 1;
+                let mut next = start[..self.nrows].to_vec();
+                for j in 0..self.ncols {
+                    let r = self.indptr[j]..self.indptr[j + 1];
+                    for (&i, &a) in self.indices[r.clone()].iter().zip(&self.data[r]) {
+                        let slot = &mut next[i];
+                        entries[*slot] = (j, a);
+                        *slot += 1;
                     }
                 }
             }
         }
+        if !entries.windows(2).any(|w| w[0].0 == w[1].0) {
+            return (start, entries); // no position repeated (a column met again across a row's end
+                                     // only sends the rows through the pass below, unchanged)
+        }
+        // entries of one position (adjacent now) added up, rows compacted in place
+        let mut out = 0;
+        for i in 0..self.nrows {
+            let (lo, hi) = (start[i], start[i + 1]);
+            start[i] = out;
+            for e in lo..hi {
+                if out > start[i] && entries[out - 1].0 == entries[e].0 {
+                    entries[out - 1].1 += entries[e].1;
+                } else {
+                    entries[out] = entries[e];
+                    out += 1;
+                }
+            }
+        }
+        start[self.nrows] = out;
+        entries.truncate(out);
         (start, entries)
     }
 
     /// AᵀA (n, n), summed row by row of A (the products of the entries of one row).
     fn gram(&self) -> DMatrix<f64> {
         let n = self.ncols;
-        let mut g = DMatrix::zeros(n, n);
+        let mut g = vec![0.0; n * n]; // column-major: (j, k) at k n + j, the lower triangle k <= j
         let (start, entries) = self.by_rows();
         for i in 0..self.nrows {
             let row = &entries[start[i]..start[i + 1]];
-            for &(j, a) in row {
-                for &(k, c) in row {
-                    if k <= j {
-                        g[(j, k)] += a * c;
-                    }
+            for (p, &(j, a)) in row.iter().enumerate() {
+                for &(k, c) in &row[..=p] {
+                    g[k * n + j] += a * c;
                 }
             }
         }
-        for j in 0..n {
-            for k in 0..j {
-                g[(k, j)] = g[(j, k)];
+        for k in 0..n {
+            for j in k + 1..n {
+                g[j * n + k] = g[k * n + j];
             }
         }
-        g
+        DMatrix::from_vec(n, n, g)
     }
 
     /// A as a dense (m, n) matrix.

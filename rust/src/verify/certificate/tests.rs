@@ -248,6 +248,16 @@ fn sparse_products_agree_with_the_dense_matrix() {
     assert_eq!(a.dense(), DMatrix::from_column_slice(2, 1, &[1.5, 2.0]));
     assert_eq!(a.gram()[(0, 0)], 1.5 * 1.5 + 4.0);
     assert_eq!(a.t_mul(&[1.0, 1.0]), vec![3.5]);
+    // rows out of column order, with repeated positions, by rows and by columns
+    let d = DMatrix::from_row_slice(2, 3, &[1.5, 0.0, -2.0, 0.0, 3.0, 1.0]);
+    let csr = SparseA::new((2, 3), Compressed::Rows, vec![0, 4, 6], vec![2, 0, 2, 0, 2, 1], vec![-1.0, 1.0, -1.0, 0.5, 1.0, 3.0])
+        .unwrap();
+    let csc = SparseA::new((2, 3), Compressed::Columns, vec![0, 2, 3, 6], vec![0, 0, 1, 1, 0, 0], vec![1.0, 0.5, 3.0, 1.0, -1.0, -1.0])
+        .unwrap();
+    for a in [csr, csc] {
+        assert_eq!(a.dense(), d);
+        assert!((a.gram() - d.transpose() * &d).amax() < 1e-15);
+    }
 }
 
 /// z − A (AᵀA)⁻¹ Aᵀ z in nalgebra (the dense reference of a full-rank A).
