@@ -1,5 +1,5 @@
 """Cost of the per-step work around the solver: ``lmi.verify`` (Rust and numpy), the parameter → conic-data map,
-and the whole non-solver part of an RCMHHC step.
+the check of a kept infeasibility certificate (Rust and numpy), and the whole non-solver part of an RCMHHC step.
 
 Problems: the accepted per-step answers of RCMHHC (backend ``clarabel_direct``) along the first
 ``--steps`` samples of the paper scenario (x(0) = 0, ω of eq. 64 on the link-rate channel,
@@ -12,6 +12,14 @@ times, in this one process and on one core (CPU time, ``time.process_time``):
 * ``CompiledSDP.conic_data`` (one sparse product per part on the fixed pattern) against
   ``CompiledSDP.conic_data_apply`` (cvxpy's ``apply_parameters``), and checks they are equal.
 
+Then the kept infeasibility certificates: every one the ``ipm`` backend re-tries on a new step's data along the
+committed states of the paper run (benches/data/sdp_states.csv, as benches/sdp_bench.py replays them), each timed
+as that attempt costs it: ``lmi.certificate.check_projected_certificate`` with a fresh factorisation of AᵀA
+(A changes every step), its projection onto the null space of Aᵀ and the check, on the Rust engine (the default,
+rust/src/verify/certificate.rs) against the numpy engine (``engine="numpy"``: dense A, ``scipy.linalg.cho_factor``,
+two passes, ``eigvalsh``; what the backend did before), and both with the factorisation kept; the engines must
+decide alike.
+
 Then the non-solver part of a step: the committed states of the paper run
 (benches/data/sdp_states.csv, as benches/sdp_bench.py replays them) through ``RCMHHC`` with the
 default ``ipm`` backend, warm; per step the CPU time of ``step`` minus that of the interior-point
@@ -22,6 +30,7 @@ Usage::
 
     python3 benches/verify_bench.py              # 40 steps, 200 repeats per step and variant
     python3 benches/verify_bench.py --steps 10 --repeats 50
+    python3 benches/verify_bench.py --only certificates   # the certificate part alone
 """
 
 from __future__ import annotations
@@ -42,7 +51,9 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from fjms import conic, controllers, lmi, plant  # noqa: E402
+from fjms.lmi import certificate as lmi_certificate  # noqa: E402
 from fjms.lmi import solve as lmi_solve  # noqa: E402
+from fjms.lmi.warm import WarmState  # noqa: E402
 from fjms.closed_loop import Scenario  # noqa: E402
 from fjms.lmi._verify_loop import verify_loop  # noqa: E402
 from fjms.model import lft_model  # noqa: E402
@@ -125,13 +136,75 @@ def non_solver_times(steps: int, engine: str) -> tuple[np.ndarray, np.ndarray]:
     return np.array(step), np.array(non)
 
 
+def kept_certificates(steps: int) -> list[tuple]:
+    """(z, A, b, cones) of every kept certificate the ipm backend re-tries on new data along the first
+    ``steps`` committed states of the paper run (the data as the backend had it at that attempt)."""
+    sb = _sdp_bench()
+    xs = sb.load_states()["paper"][:steps]
+    ctrl = sb.controller(sb.scenarios()["paper"], "ipm")
+    out: list[tuple] = []
+    orig = WarmState.certificate
+
+    def certificate(self, sdp):
+        z = orig(self, sdp)
+        if z is not None:
+            cd = lmi.compiled(sdp).conic_data()
+            out.append((np.array(z), cd.A.copy(), np.array(cd.b), list(cd.cones)))
+        return z
+
+    WarmState.certificate = certificate
+    try:
+        ctrl.reset(xs[0])
+        for x in xs:
+            ctrl.step(x)
+    finally:
+        WarmState.certificate = orig
+    return out
+
+
+def certificate_times(steps: int, repeats: int) -> None:
+    """Per kept certificate: CPU time of its projection + check on each engine, fresh and with a kept
+    factorisation; prints medians and the median per-certificate ratio Rust / numpy."""
+    chk = lmi_certificate.check_projected_certificate
+    certs = kept_certificates(steps)
+    if not certs:
+        print("no kept certificate re-tried along the run")
+        return
+    t: dict[str, list[float]] = {k: [] for k in ("numpy", "rust", "numpy kept", "rust kept")}
+    passed = 0
+    for z, A, b, cones in certs:
+        a, r = chk(A, b, z, cones, engine="numpy"), chk(A, b, z, cones)
+        if (a.passed, a.reason) != (r.passed, r.reason):
+            raise SystemExit(f"the certificate checks disagree: {a.describe()} vs {r.describe()}")
+        passed += r.passed
+        gn, gr = lmi_certificate.certificate_gram(A, engine="numpy"), lmi_certificate.certificate_gram(A)
+        t["numpy"].append(cpu_per_call(lambda: chk(A, b, z, cones, engine="numpy"), repeats))
+        t["rust"].append(cpu_per_call(lambda: chk(A, b, z, cones), repeats))
+        t["numpy kept"].append(cpu_per_call(lambda: chk(A, b, z, cones, gn, engine="numpy"), repeats))
+        t["rust kept"].append(cpu_per_call(lambda: chk(A, b, z, cones, gr), repeats))
+    m, n = certs[0][1].shape
+    print(f"kept certificates re-tried: {len(certs)} along {steps} samples ({passed} pass after the projection), "
+          f"A {m}x{n}, {certs[0][1].nnz} entries")
+    ms = lambda v: 1e3 * float(np.median(v))  # noqa: E731
+    for fresh, kept in (("numpy", "numpy kept"), ("rust", "rust kept")):
+        print(f"  {fresh:5s} engine: factor + project + check median {ms(t[fresh]):.3f} ms, "
+              f"p95 {1e3 * np.percentile(t[fresh], 95):.3f} ms; with the factor kept {ms(t[kept]):.3f} ms")
+    ratio = lambda k: float(np.median(np.array(t[k]) / np.array(t[k.replace('rust', 'numpy')])))  # noqa: E731
+    print(f"  Rust / numpy: {ratio('rust'):.3f} fresh, {ratio('rust kept'):.3f} with the factor kept")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=40, help="closed-loop samples of the paper scenario (default 40)")
     ap.add_argument("--repeats", type=int, default=200, help="timed calls per step and variant (default 200)")
     ap.add_argument("--rounds", type=int, default=3, help="alternated before/after runs of the step loop (default 3)")
+    ap.add_argument("--only", choices=("certificates",), help="run only this part")
     args = ap.parse_args()
     print("load before:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
+    if args.only == "certificates":
+        certificate_times(args.steps, args.repeats)
+        print("load after:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
+        return
     dm, probs = collect(args.steps)
     print(f"{len(probs)} accepted per-step answers of {args.steps} samples")
     t_rust, t_fast, t_loop, t_map, t_apply = [], [], [], [], []
@@ -165,6 +238,8 @@ def main() -> None:
     print(f"conic_data (one product) median {ms(t_map):.3f} ms, p95 {p95(t_map):.3f} ms")
     print(f"apply_parameters (before) median {ms(t_apply):.3f} ms, p95 {p95(t_apply):.3f} ms"
           f"   ratio {np.median(np.array(t_map) / np.array(t_apply)):.3f}")
+    print("load:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
+    certificate_times(args.steps, args.repeats)
     print("load:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
     runs: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {"numpy": [], "rust": []}
     for _ in range(max(1, args.rounds)):
