@@ -129,33 +129,35 @@ impl<'a> SparseA<'a> {
     /// Aᵀ z (n,) of z (m,).
     fn t_mul(&self, z: &[f64]) -> Vec<f64> {
         match self.major {
-            Compressed::Columns => (0..self.ncols).map(|j| self.outer(j).map(|(i, a)| a * z[i]).sum()).collect(),
-            Compressed::Rows => {
-                let mut out = vec![0.0; self.ncols];
-                for (i, zi) in z.iter().enumerate() {
-                    for (j, a) in self.outer(i) {
-                        out[j] += a * zi;
-                    }
-                }
-                out
-            }
+            Compressed::Columns => self.outer_dots(z),
+            Compressed::Rows => self.inner_sums(z, self.ncols),
         }
     }
 
     /// A y (m,) of y (n,).
     fn mul(&self, y: &[f64]) -> Vec<f64> {
         match self.major {
-            Compressed::Rows => (0..self.nrows).map(|i| self.outer(i).map(|(j, a)| a * y[j]).sum()).collect(),
-            Compressed::Columns => {
-                let mut out = vec![0.0; self.nrows];
-                for (j, yj) in y.iter().enumerate() {
-                    for (i, a) in self.outer(j) {
-                        out[i] += a * yj;
-                    }
-                }
-                out
+            Compressed::Rows => self.outer_dots(y),
+            Compressed::Columns => self.inner_sums(y, self.nrows),
+        }
+    }
+
+    /// For each outer index o, Σ a v[inner] over its entries (the product whose sums run along
+    /// the compressed direction).
+    fn outer_dots(&self, v: &[f64]) -> Vec<f64> {
+        (0..self.n_outer()).map(|o| self.outer(o).map(|(i, a)| a * v[i]).sum()).collect()
+    }
+
+    /// out[inner] += a v[o] over every entry (the product across the compressed direction),
+    /// out of length `len`.
+    fn inner_sums(&self, v: &[f64], len: usize) -> Vec<f64> {
+        let mut out = vec![0.0; len];
+        for (o, vo) in v.iter().enumerate() {
+            for (i, a) in self.outer(o) {
+                out[i] += a * vo;
             }
         }
+        out
     }
 
     /// The entries row by row, each row in column order with the entries of one position added
