@@ -200,18 +200,18 @@ def test_malformed_data_raises_alike(engine):
 
 def test_the_rust_binding_refuses_inconsistent_compressed_arrays():
     ok = ((2, 2), "csc", np.array([0, 1, 2]), np.array([0, 1]), np.array([1.0, 2.0]))
-    assert _core.CertificateGram(*ok).shape == (2, 2)
+    assert _core.CertificateGram(ok).shape == (2, 2)
     for i, bad, name in ((2, np.array([0, 1]), "A.indptr"), (3, np.array([0, 2]), r"A.indices\[1\]"),
                          (2, np.array([0, -1, 2]), r"A.indptr\[1\]"), (4, np.array([1.0]), "A.data")):
         args = list(ok)
         args[i] = bad
         with pytest.raises((ShapeError, ParameterError), match=name):
-            _core.CertificateGram(*args)
+            _core.CertificateGram(tuple(args))
     with pytest.raises(ParameterError, match="A.format"):
-        _core.CertificateGram((2, 2), "coo", *ok[2:])
+        _core.CertificateGram(((2, 2), "coo", *ok[2:]))
     # int64 index arrays are read as well as scipy's int32
-    g = _core.CertificateGram((2, 2), "csr", np.array([0, 1, 2], dtype=np.int64), np.array([1, 0], dtype=np.int64),
-                              np.array([1.0, 2.0]))
+    g = _core.CertificateGram(((2, 2), "csr", np.array([0, 1, 2], dtype=np.int64), np.array([1, 0], dtype=np.int64),
+                               np.array([1.0, 2.0])))
     assert g.factored and g.rank == 2
 
 

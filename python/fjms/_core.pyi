@@ -173,15 +173,15 @@ def verify_tolerances() -> tuple[float, float]:
     ...
 
 _Index = npt.NDArray[np.int32] | npt.NDArray[np.int64]
+# A as scipy's compressed arrays: (shape (m, n), format "csc" | "csr", indptr, indices, data)
+_Compressed = tuple[tuple[int, int], str, _Index, _Index, _F64]
 _Check = tuple[bool, float, float, float, float, str]
 
 class CertificateGram:
     """The projection onto the null space of Aᵀ of one A (rust/src/verify/certificate.rs): the Cholesky
     factor of AᵀA, or the pivoted QR of A where that fails; its own copy of A."""
 
-    def __init__(self, shape: tuple[int, int], format: str, indptr: _Index, indices: _Index, data: _F64) -> None:
-        """A (m, n) as scipy's compressed arrays, ``format`` "csc" or "csr"."""
-        ...
+    def __init__(self, a: _Compressed) -> None: ...
     @property
     def shape(self) -> tuple[int, int]: ...
     @property
@@ -195,30 +195,10 @@ class CertificateGram:
         ...
 
 def check_infeasibility_certificate(
-    shape: tuple[int, int],
-    format: str,
-    indptr: _Index,
-    indices: _Index,
-    data: _F64,
-    b: _F64,
-    z: _F64,
-    cones: list[tuple[str, int]],
+    a: _Compressed, b: _F64, z: _F64, cones: list[tuple[str, int]], gram: CertificateGram | None = None
 ) -> _Check:
-    """(passed, bz, atz, z_norm, min_eig, reason) of ``fjms.lmi.certificate.check_infeasibility_certificate``."""
-    ...
-
-def check_projected_certificate(
-    gram: CertificateGram,
-    shape: tuple[int, int],
-    format: str,
-    indptr: _Index,
-    indices: _Index,
-    data: _F64,
-    b: _F64,
-    z: _F64,
-    cones: list[tuple[str, int]],
-) -> _Check:
-    """The same check of z projected by ``gram`` (a CertificateGram of this A)."""
+    """(passed, bz, atz, z_norm, min_eig, reason) of ``fjms.lmi.certificate.check_infeasibility_certificate``;
+    of z projected by ``gram`` (a CertificateGram of this A) where given."""
     ...
 
 def certificate_tolerances() -> tuple[float, float]:

@@ -243,7 +243,7 @@ def check_infeasibility_certificate(A: Any, b: np.ndarray, z: np.ndarray, cones:
     if engine == "numpy":
         _check_data(A, b, sizes)
         return _check_numpy(A, b, z, sizes)
-    return _result(_core.check_infeasibility_certificate(*_compressed(A), b, z, sizes))
+    return _result(_core.check_infeasibility_certificate(_compressed(A), b, z, sizes))
 
 
 def _gram_numpy(A: Any) -> tuple:
@@ -293,7 +293,7 @@ def certificate_gram(A: Any, *, engine: str = "rust") -> Any:
     """
     if _engine(engine) == "numpy":
         return _gram_numpy(A)
-    return _core.CertificateGram(*_compressed(A))
+    return _core.CertificateGram(_compressed(A))
 
 
 def _gram_of(A: Any, gram: Any, engine: str) -> Any:
@@ -385,4 +385,4 @@ def check_projected_certificate(A: Any, b: np.ndarray, z: np.ndarray, cones: Seq
     if engine == "numpy":
         _check_data(A, b, sizes)
         return _check_numpy(A, b, _project_numpy(g, z) if z.shape == b.shape else z, sizes)
-    return _result(_core.check_projected_certificate(g, *_compressed(A), b, z, sizes))
+    return _result(_core.check_infeasibility_certificate(_compressed(A), b, z, sizes, g))

@@ -1,7 +1,8 @@
 //! Bindings of the infeasibility-certificate check (`fjms._core.CertificateGram`,
-//! `check_infeasibility_certificate`, `check_projected_certificate`); the public face is
-//! `fjms.lmi.certificate`. A arrives as scipy's compressed arrays (`format` "csc" or "csr", the
-//! index arrays int32 or int64), b and z as float64 vectors (borrowed where contiguous).
+//! `check_infeasibility_certificate`, with a gram: of the projected z); the public face is
+//! `fjms.lmi.certificate`. A arrives as one tuple of scipy's compressed arrays, `(shape, format,
+//! indptr, indices, data)` (`format` "csc" or "csr", the index arrays int32 or int64), b and z as
+//! float64 vectors (borrowed where contiguous).
 
 use std::borrow::Cow;
 
@@ -46,18 +47,16 @@ fn floats<'a>(a: &'a PyReadonlyArray1<'_, f64>) -> Cow<'a, [f64]> {
     }
 }
 
-/// The compressed arrays of A (m, n) as a checked [`SparseA`] (errors name `A.shape`,
-/// `A.format`, `A.indptr`, `A.indices`, `A.data`).
-fn sparse<'a>(
-    shape: (i64, i64),
-    format: &str,
-    indptr: &IndexArray<'_>,
-    indices: &IndexArray<'_>,
-    data: &'a PyReadonlyArray1<'_, f64>,
-) -> Result<SparseA<'a>, FjmsError> {
+/// A as Python passes it: `(shape (m, n), format, indptr, indices, data)`.
+type CompressedA<'py> = ((i64, i64), String, IndexArray<'py>, IndexArray<'py>, PyReadonlyArray1<'py, f64>);
+
+/// The compressed arrays of A as a checked [`SparseA`] (errors name `A.shape`, `A.format`,
+/// `A.indptr`, `A.indices`, `A.data`).
+fn sparse<'a>(a: &'a CompressedA<'_>) -> Result<SparseA<'a>, FjmsError> {
+    let (shape, format, indptr, indices, data) = a;
     let dim = |v: i64| usize::try_from(v).map_err(|_| FjmsError::param("A.shape", "(m, n) with m, n >= 0", v as f64));
     let (m, n) = (dim(shape.0)?, dim(shape.1)?);
-    let major = match format {
+    let major = match format.as_str() {
         "csc" => Compressed::Columns,
         "csr" => Compressed::Rows,
         _ => {
@@ -78,27 +77,6 @@ fn tuple(c: CertificateCheck) -> CheckTuple {
     (c.passed, c.bz, c.atz, c.z_norm, c.min_eig, c.reason)
 }
 
-/// The check of `fjms.lmi.certificate.check_infeasibility_certificate` on A (`shape`, `format`,
-/// `indptr`, `indices`, `data`), b, z (m,) and `cones` ((kind, size) in row order).
-#[pyfunction]
-#[allow(clippy::too_many_arguments)]
-pub fn check_infeasibility_certificate(
-    py: Python<'_>,
-    shape: (i64, i64),
-    format: &str,
-    indptr: IndexArray<'_>,
-    indices: IndexArray<'_>,
-    data: PyReadonlyArray1<'_, f64>,
-    b: PyReadonlyArray1<'_, f64>,
-    z: PyReadonlyArray1<'_, f64>,
-    cones: Vec<(String, i64)>,
-) -> PyResult<CheckTuple> {
-    let a = sparse(shape, format, &indptr, &indices, &data)?;
-    let cones = Cone::from_names(&cones)?;
-    let (b, z) = (floats(&b), floats(&z));
-    Ok(tuple(py.detach(|| check_certificate(&a, &b, &z, &cones))?))
-}
-
 /// The projection onto the null space of Aᵀ of one A: the Cholesky factor of AᵀA (the pivoted QR
 /// of A where that fails), with its own copy of A.
 #[pyclass(name = "CertificateGram", module = "fjms._core", frozen)]
@@ -108,17 +86,10 @@ pub struct PyCertificateGram {
 
 #[pymethods]
 impl PyCertificateGram {
-    /// A as scipy's compressed arrays: `shape` (m, n), `format` "csc" or "csr".
+    /// `a`: A as `(shape (m, n), format "csc" | "csr", indptr, indices, data)`.
     #[new]
-    fn new(
-        py: Python<'_>,
-        shape: (i64, i64),
-        format: &str,
-        indptr: IndexArray<'_>,
-        indices: IndexArray<'_>,
-        data: PyReadonlyArray1<'_, f64>,
-    ) -> PyResult<Self> {
-        let a = sparse(shape, format, &indptr, &indices, &data)?;
+    fn new(py: Python<'_>, a: CompressedA<'_>) -> PyResult<Self> {
+        let a = sparse(&a)?;
         Ok(PyCertificateGram { inner: py.detach(|| CertificateGram::new(a)) })
     }
 
@@ -148,26 +119,26 @@ impl PyCertificateGram {
     }
 }
 
-/// `check_infeasibility_certificate` of z projected by `gram` (a `CertificateGram` of this A).
+/// The check of `fjms.lmi.certificate.check_infeasibility_certificate` on A, b, z (m,) and
+/// `cones` ((kind, size) in row order); of z projected by `gram` (a `CertificateGram` of this A)
+/// where given.
 #[pyfunction]
-#[allow(clippy::too_many_arguments)]
-pub fn check_projected_certificate(
+#[pyo3(signature = (a, b, z, cones, gram=None))]
+pub fn check_infeasibility_certificate(
     py: Python<'_>,
-    gram: PyRef<'_, PyCertificateGram>,
-    shape: (i64, i64),
-    format: &str,
-    indptr: IndexArray<'_>,
-    indices: IndexArray<'_>,
-    data: PyReadonlyArray1<'_, f64>,
+    a: CompressedA<'_>,
     b: PyReadonlyArray1<'_, f64>,
     z: PyReadonlyArray1<'_, f64>,
     cones: Vec<(String, i64)>,
+    gram: Option<PyRef<'_, PyCertificateGram>>,
 ) -> PyResult<CheckTuple> {
-    let a = sparse(shape, format, &indptr, &indices, &data)?;
-    let cones = Cone::from_names(&cones)?;
+    let (a, cones) = (sparse(&a)?, Cone::from_names(&cones)?);
     let (b, z) = (floats(&b), floats(&z));
-    let g = &gram.inner;
-    Ok(tuple(py.detach(|| check_projected(g, &a, &b, &z, &cones))?))
+    let g = gram.as_ref().map(|g| &g.inner);
+    Ok(tuple(py.detach(|| match g {
+        None => check_certificate(&a, &b, &z, &cones),
+        Some(g) => check_projected(g, &a, &b, &z, &cones),
+    })?))
 }
 
 /// (ATZ_TOL, CONE_TOL) of the Rust check, for the Python side to assert they are its own.

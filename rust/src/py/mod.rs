@@ -304,7 +304,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(verify::verify_tolerances, m)?)?;
     m.add_class::<certificate::PyCertificateGram>()?;
     m.add_function(wrap_pyfunction!(certificate::check_infeasibility_certificate, m)?)?;
-    m.add_function(wrap_pyfunction!(certificate::check_projected_certificate, m)?)?;
     m.add_function(wrap_pyfunction!(certificate::certificate_tolerances, m)?)?;
     m.add_function(wrap_pyfunction!(conic::conic_default_settings, m)?)?;
     m.add_function(wrap_pyfunction!(conic::conic_check_settings, m)?)?;
