@@ -485,6 +485,6 @@ def test_package_import_rules():
                                for a in node.names), (name, [a.name for a in node.names])
         assert got <= ok, f"fjms.lmi.{name} imports {sorted(got - ok)}"
         assert not {"cvxpy", "clarabel"} & {n.split(".")[0] for n in got}
-    for name in ("verification", "_verify_common", "_verify_rust"):
+    for name in ("verification", "_verify_common", "_verify_rust", "certificate"):
         src = (root / f"{name}.py").read_text()
         assert "import cvxpy" not in src and "clarabel" not in src.replace("Clarabel", ""), name

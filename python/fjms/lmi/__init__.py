@@ -9,7 +9,8 @@ it in this list; tests/test_lmi.py::test_package_import_rules checks it):
 ``lmi.formulation``        the single source of the LMIs (:func:`lmi_blocks`) and the DPP
                            problem (:class:`HinfSDP`, :func:`get_sdp`)
 ``lmi.conic_form``         the parameter → conic-data map (:class:`CompiledSDP`, :func:`conic_data`)
-``lmi.certificate``        the independent numpy check of an infeasibility certificate
+``lmi.certificate``        the independent check of an infeasibility certificate (Rust by
+                           default, numpy the reference) and the projection of a kept one
 ``lmi.backends``           one module per solve backend (``cvxpy``, ``clarabel_direct``, ``ipm``),
                            :data:`BACKENDS` filled in ``lmi.backends.registry``
 ``lmi.verification``       :func:`verify` in numpy (shares no code with any backend)
