@@ -133,8 +133,7 @@ def _check_data(A: Any, b: np.ndarray, sizes: list[tuple[str, int]]) -> None:
     m = A.shape[0]
     if b.shape != (m,):
         raise ShapeError(f"b must have shape ({m},) (the rows of A), got {b.shape}")
-    data = A.data if hasattr(A, "data") and not isinstance(A, np.ndarray) else np.asarray(A, dtype=float).ravel()
-    for name, v in (("A.data", data), ("b", b)):
+    for name, v in (("A.data", _compressed(A)[4]), ("b", b)):
         bad = np.flatnonzero(~np.isfinite(v))
         if bad.size:
             raise ParameterError(f"{name}[{bad[0]}] must be finite, got {v[bad[0]]}")
@@ -204,10 +203,6 @@ def _compressed(A: Any) -> tuple:
     return A.shape, fmt, A.indptr, indices, data
 
 
-def _result(t: tuple) -> CertificateCheck:
-    return CertificateCheck(*t)
-
-
 def check_infeasibility_certificate(A: Any, b: np.ndarray, z: np.ndarray, cones: Sequence[Any], *,
                                     engine: str = "rust") -> CertificateCheck:
     """Check that ``z`` certifies ``{x : b − A x ∈ K}`` empty (see the module docstring).
@@ -243,7 +238,7 @@ def check_infeasibility_certificate(A: Any, b: np.ndarray, z: np.ndarray, cones:
     if engine == "numpy":
         _check_data(A, b, sizes)
         return _check_numpy(A, b, z, sizes)
-    return _result(_core.check_infeasibility_certificate(_compressed(A), b, z, sizes))
+    return CertificateCheck(*_core.check_infeasibility_certificate(_compressed(A), b, z, sizes))
 
 
 def _gram_numpy(A: Any) -> tuple:
@@ -385,4 +380,4 @@ def check_projected_certificate(A: Any, b: np.ndarray, z: np.ndarray, cones: Seq
     if engine == "numpy":
         _check_data(A, b, sizes)
         return _check_numpy(A, b, _project_numpy(g, z) if z.shape == b.shape else z, sizes)
-    return _result(_core.check_infeasibility_certificate(_compressed(A), b, z, sizes, g))
+    return CertificateCheck(*_core.check_infeasibility_certificate(_compressed(A), b, z, sizes, g))
