@@ -372,6 +372,16 @@ def check_projected_certificate(A: Any, b: np.ndarray, z: np.ndarray, cones: Seq
     ------
     ShapeError, ParameterError
         As :func:`check_infeasibility_certificate`, and for a ``gram`` of another engine or shape.
+
+    Notes
+    -----
+    Cost (``python3 benches/verify_bench.py --only certificates``: the 15 kept certificates the ipm
+    backend re-tries along the first 40 samples of the paper run, A 527×56 with 1561 entries, one
+    process, CPU time, load 0.9-1.6): the Rust engine takes 0.21 of the numpy engine's time with a
+    fresh factorisation (0.090 ms against 0.432 ms) and 0.18 with the factorisation kept (0.055 ms
+    against 0.311 ms). Of a fresh Rust call about 28 µs is the Gram matrix and its Cholesky factor,
+    25 µs the λ_min of the PSD blocks (one of order 24, five of order 9), 11 µs the two projection
+    passes, 4-5 µs the Python side.
     """
     engine = _engine(engine)
     g = _gram_of(A, gram, engine)
