@@ -2,7 +2,8 @@
 //! `fjms.lmi.verify` (python/fjms/lmi/verification.py, the numpy reference), with its tolerances,
 //! in Rust. It shares no code with the solver (`crate::conic`): its own LMI evaluation
 //! ([`blocks`], transcribed from `fjms.lmi.formulation.lmi_blocks`) and its own eigenvalue kernels
-//! ([`eig`]).
+//! ([`eig`]). [`certificate`] holds the other check of a solver's claim: that of an infeasibility
+//! (Farkas) certificate, `fjms.lmi.certificate`, and the projection of a kept one onto new data.
 //!
 //! The checks, in the order their reasons are reported:
 //!
