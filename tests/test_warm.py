@@ -419,10 +419,13 @@ def test_repaired_certificate_is_in_the_null_space():
     rng = np.random.default_rng(0)
     import scipy.sparse as sp
 
+    from fjms.lmi.certificate import project_null_space
+
     A = sp.csc_matrix(rng.normal(size=(12, 4)))
     z = rng.normal(size=12)
-    zr = ipm_backend._repaired(A, z)
-    assert np.max(np.abs(A.T @ zr)) < 1e-12 * np.max(np.abs(z))
+    for engine in ("rust", "numpy"):
+        zr = project_null_space(A, z, engine=engine)
+        assert np.max(np.abs(A.T @ zr)) < 1e-12 * np.max(np.abs(z))
 
 
 def test_a_deadline_removed_between_steps_leaves_no_time_limit(dm):

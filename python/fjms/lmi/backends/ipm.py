@@ -45,7 +45,7 @@ import numpy as np
 
 from ... import conic
 from ...errors import ParameterError
-from ..certificate import check_infeasibility_certificate
+from ..certificate import certificate_gram, check_infeasibility_certificate, check_projected_certificate
 from ..conic_form import CompiledSDP, ConicData, compiled
 from ..formulation import HinfSDP
 from ..warm import WarmState
@@ -116,47 +116,16 @@ def _cones(comp: CompiledSDP, given: list) -> list[tuple[str, int]]:
     return out
 
 
-def _gram(comp: CompiledSDP, A: Any) -> tuple:
-    """(dense A, Cholesky factor of AᵀA or None where it fails) for :func:`_repaired`, kept while
-    ``A`` is the same matrix with read-only values (:meth:`fjms.lmi.CompiledSDP.conic_data` hands out
-    one matrix per set of A's values)."""
+def _gram(comp: CompiledSDP, A: Any) -> Any:
+    """:func:`fjms.lmi.certificate.certificate_gram` of ``A`` (the factor the projection of a kept certificate
+    needs), kept while ``A`` is the same matrix with read-only values (:meth:`fjms.lmi.CompiledSDP.conic_data`
+    hands out one matrix per set of A's values)."""
     kept = comp.workspace.get(NAME + ":gram")
     if kept is not None and kept[0] is A and not A.data.flags.writeable:
-        return kept[1], kept[2]
-    Ad, factor = _gram_factor(A)
-    comp.workspace[NAME + ":gram"] = (A, Ad, factor)
-    return Ad, factor
-
-
-def _gram_factor(A: Any) -> tuple:
-    """(dense A, Cholesky factor of AᵀA, or None where it fails)."""
-    import scipy.linalg as sla
-
-    Ad = A.toarray()
-    try:
-        return Ad, sla.cho_factor(Ad.T @ Ad, check_finite=False)
-    except (np.linalg.LinAlgError, ValueError):
-        return Ad, None
-
-
-def _repaired(A: Any, z: np.ndarray, gram: tuple | None = None) -> np.ndarray:
-    """``z`` projected onto the null space of ``Aᵀ``: ``z − A y`` with ``AᵀA y = Aᵀz`` (Cholesky of
-    the n×n Gram matrix, n ≈ 60, and one refinement step, on the dense ``A``: 0.5 ms against 1.2 ms
-    with scipy.sparse products, load 4; a dense least-squares solve of the ~530×60 ``A`` cost 0.8 ms).
-    A certificate of the previous step's data then has ``Aᵀz = 0``
-    on the new data to rounding; whether it still certifies anything (``bᵀz < 0``, ``z ∈ K``,
-    ``‖Aᵀz‖`` small) is for :func:`check_infeasibility_certificate` to say. ``gram``: :func:`_gram`'s
-    (dense A, factor) of this ``A``, when kept."""
-    import scipy.linalg as sla
-
-    Ad, factor = _gram_factor(A) if gram is None else gram
-    if factor is None:
-        y, *_ = np.linalg.lstsq(Ad, z, rcond=None)
-        return z - Ad @ y
-    zr = np.array(z, dtype=float)
-    for _ in range(2):
-        zr = zr - Ad @ sla.cho_solve(factor, Ad.T @ zr, check_finite=False)
-    return zr
+        return kept[1]
+    g = certificate_gram(A)
+    comp.workspace[NAME + ":gram"] = (A, g)
+    return g
 
 
 @functools.lru_cache(maxsize=64)
@@ -237,7 +206,8 @@ def _solve_compiled(comp: CompiledSDP, opts: Mapping[str, Any], warm: WarmState 
     if warm is not None:
         z_prev = warm.certificate(sdp)
         if z_prev is not None and z_prev.shape == cd.b.shape:
-            chk = check_infeasibility_certificate(cd.A, cd.b, _repaired(cd.A, z_prev, _gram(comp, cd.A)), cones)
+            # projected onto Aᵀz = 0 of the new data and checked there (in Rust, one call)
+            chk = check_projected_certificate(cd.A, cd.b, z_prev, cones, _gram(comp, cd.A))
             if chk.passed:
                 return RawSolution("infeasible", "primal_infeasible", NAME, None, 0, time.perf_counter() - t0,
                                    "previous certificate, projected: " + chk.describe(), warm=True)
