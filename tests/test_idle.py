@@ -21,6 +21,7 @@ import pytest
 from fjms import closed_loop, conic, controllers
 from fjms.closed_loop import Scenario
 from fjms.closed_loop import realtime as rt
+from fjms.controllers import idle as _idle
 from fjms.errors import ParameterError
 from fjms.model import lft_model
 from fjms.params import Params
@@ -302,6 +303,6 @@ def test_a_re_anchoring_solve_keeps_the_sigma0_certificate(dm):
     r2 = res.records[2]
     assert r2.sigma == 0 and np.isfinite(r2.ck)
     N2 = next(s.N for s in ctrl.history if s.accepted and abs(s.rho - r2.rho) <= 1e-12 * max(1.0, r2.rho))
-    assert ctrl._idle_anchor((res.x[2], r2.ck, N2, 2), GENEROUS)
+    assert _idle._idle_anchor(ctrl, (res.x[2], r2.ck, N2, 2), GENEROUS)
     assert "re-anchored" in ctrl._idle_note
     assert {key: z for key, z in ctrl._warm.certificates.items() if key[1] == 0.0}.keys() == kept.keys()

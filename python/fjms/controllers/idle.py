@@ -1,5 +1,6 @@
-"""RCMHHC's work between samples under a deadline: :meth:`_BetweenSamples.idle`, which
-:func:`fjms.closed_loop.run_realtime` calls before it waits for the next sample.
+"""RCMHHC's work between samples under a deadline: :func:`idle`, the body of
+:meth:`fjms.controllers.RCMHHC.idle`, which :func:`fjms.closed_loop.run_realtime` calls before it waits for the
+next sample.
 
 Owns the two jobs the time before a sample is used for, and how a solve there leaves the step's warm-start
 memory (:class:`fjms.lmi.WarmState`) as it found it unless it has something verified to hand on:
@@ -33,153 +34,116 @@ from .._validate import real_scalar
 from ..errors import ParameterError, SolverError
 from .deadline import ANCHOR_MIN_ITERATIONS, IDLE_MIN_ITERATIONS, IDLE_RESERVE_FACTOR
 
-__all__: list[str] = []
+__all__ = ["idle", "ANCHOR_TAG"]
 
 #: The certificate tag (:attr:`fjms.lmi.WarmState.tag`) of the re-anchoring solves.
 ANCHOR_TAG = "anchor"
 
 
-class _BetweenSamples:
-    """Mixin of :class:`fjms.controllers.RCMHHC`: :meth:`idle` and its two jobs (the module notes)."""
+def idle(ctrl: Any, until: float) -> bool:
+    """:meth:`fjms.controllers.RCMHHC.idle` for the controller ``ctrl`` (its documentation says what is done).
 
-    # set by RCMHHC (its constructor and _reset_state)
-    _sigma0_job: tuple[np.ndarray, float | None, Any, int] | None
-    _anchor_job: tuple[np.ndarray, float | None, np.ndarray, int] | None
-    _idle_points: tuple[Any, dict] | None
-    _anchor: tuple[Any, dict] | None
-    _idle_found: str | None
-    _idle_note: str
-    _idle_active: bool
+    Parameters
+    ----------
+    ctrl : fjms.controllers.RCMHHC
+        The controller; its warm-start memory and its jobs for the time between samples are read and set.
+    until : float
+        A ``time.perf_counter()`` instant [s]: the next sample's due time.
 
-    def idle(self, until: float) -> bool:
-        """Use the time before the next sample (the module notes): decide σ = 0 of the last sample, or re-anchor
-        the warm start's coordinates.
+    Returns
+    -------
+    bool
+        Whether a solve ran.
 
-        After a step that applied σ_fb's answer under a deadline, this solves that sample's σ = 0 problem (its
-        x(k), c_k and coordinates, from the kept point, not held inside its cones); a certificate it finds is
-        kept, and the next step tries it first on its own data (projected and checked there, without a solve):
-        where it proves σ = 0 infeasible, σ_fb alone gets that step's budget; where σ = 0 was feasible, the next
-        step solves σ = 0 in its time left after σ_fb. Once this method has been called, a σ > 0 step leaves
-        σ = 0 to it (:meth:`fjms.controllers.RCMHHC.step`; without calls, it solves σ = 0 in its own time left,
-        which was rarely enough to certify it: ``benches/warm_bench.py --quick``, ``[deadline]``).
-
-        After a σ = 0 step answered to tolerance, it solves that sample's problem cold in coordinates from its
-        N_k (:meth:`fjms.lmi.Coordinates.from_N`); at a verified optimum, that point and those coordinates are
-        the next step's warm start. Not where the steps may start primal feasible (``feasible_start``), from the
-        interior point the warm-up found in its coordinates, which new ones do not have: in the steps after a
-        fallback, and where a step's budget holds fewer than
-        :data:`fjms.controllers.deadline.ANCHOR_MIN_ITERATIONS` iterations at the median time per iteration of
-        the last solves (a slower or loaded machine).
-
-        The time limit of each solve is what is left before ``until`` after
-        :data:`fjms.controllers.deadline.IDLE_RESERVE_FACTOR` times the reserve (:attr:`deadline_reserve`); cut
-        short, it goes on from its last iterate at the next call. Nothing else of a solve here is kept (the warm
-        points, coordinates and a pending point stay the step's), and nothing of it is applied. The solve is
-        in :attr:`history`, and the next step's record says what it found ("between samples after k=…").
-
-        It does nothing (returns False) without a deadline, after a step that left no job, or where the time
-        before ``until`` holds fewer than :data:`fjms.controllers.deadline.IDLE_MIN_ITERATIONS` solver
-        iterations at the measured time per iteration.
-
-        Parameters
-        ----------
-        until : float
-            A ``time.perf_counter()`` instant [s]: the next sample's due time.
-
-        Returns
-        -------
-        bool
-            Whether a solve ran.
-
-        Raises
-        ------
-        ParameterError
-            ``until`` not a finite real number.
-        """
-        until = real_scalar("until", until)
-        if not math.isfinite(until):
-            raise ParameterError(f"until must be a finite time.perf_counter() instant [s], got {until!r}")
-        self._idle_active = True
-        job, self._sigma0_job = self._sigma0_job, None
-        anchor, self._anchor_job = self._anchor_job, None
-        if self.deadline is None or not self._iteration_times:
-            return False
-        left = until - time.perf_counter() - IDLE_RESERVE_FACTOR * self.deadline_reserve
-        if left < IDLE_MIN_ITERATIONS * max(self._iteration_times):
-            return False
-        if job is not None:
-            return self._idle_sigma0(job, left)
-        # the median time per iteration of the last solves: the largest (the feasible start's rule, cautious)
-        # is a short solve's fixed cost spread over its 1-2 iterations about one time in ten
-        step_iterations = (self.deadline - self.deadline_reserve) / float(np.median(self._iteration_times))
-        if anchor is not None and self.k >= self._feasible_until and step_iterations >= ANCHOR_MIN_ITERATIONS:
-            return self._idle_anchor(anchor, left)
+    Raises
+    ------
+    ParameterError
+        ``until`` not a finite real number.
+    """
+    until = real_scalar("until", until)
+    if not math.isfinite(until):
+        raise ParameterError(f"until must be a finite time.perf_counter() instant [s], got {until!r}")
+    ctrl._idle_active = True
+    job, ctrl._sigma0_job = ctrl._sigma0_job, None
+    anchor, ctrl._anchor_job = ctrl._anchor_job, None
+    if ctrl.deadline is None or not ctrl._iteration_times:
         return False
+    left = until - time.perf_counter() - IDLE_RESERVE_FACTOR * ctrl.deadline_reserve
+    if left < IDLE_MIN_ITERATIONS * max(ctrl._iteration_times):
+        return False
+    if job is not None:
+        return _idle_sigma0(ctrl, job, left)
+    # the median time per iteration of the last solves: the largest (the feasible start's rule, cautious)
+    # is a short solve's fixed cost spread over its 1-2 iterations about one time in ten
+    step_iterations = (ctrl.deadline - ctrl.deadline_reserve) / float(np.median(ctrl._iteration_times))
+    if anchor is not None and ctrl.k >= ctrl._feasible_until and step_iterations >= ANCHOR_MIN_ITERATIONS:
+        return _idle_anchor(ctrl, anchor, left)
+    return False
 
-    def _idle_solve(self, x: np.ndarray, ck: float | None, coords: Any, points: dict | None,
-                    left: float, tag: Any) -> tuple[lmi.LMISolution, dict]:
-        """One σ = 0 solve between samples in ``coords``, from ``points`` added to (None: in place of) the kept
-        ones, within ``left`` seconds, under the certificate tag ``tag`` (:attr:`fjms.lmi.WarmState.tag`); the
-        warm state as it was afterwards but for the certificates of that tag. Returns the solution and the
-        points the solve left in ``coords``."""
-        w = self._warm
-        kept = (dict(w.points), w.coords, w.pending, w.margin, w.interior, w.hold_rho_blocks)
-        if points is None or coords is not w.coords:
-            w.points.clear()
-        if points:
-            w.points.update(points)
-        w.coords = coords
-        w.set_time_limit(left)
-        w.margin, w.interior, w.hold_rho_blocks, w.tag = 0.0, False, True, tag
+def _idle_solve(ctrl: Any, x: np.ndarray, ck: float | None, coords: Any, points: dict | None,
+                left: float, tag: Any) -> tuple[lmi.LMISolution, dict]:
+    """One σ = 0 solve between samples in ``coords``, from ``points`` added to (None: in place of) the kept
+    ones, within ``left`` seconds, under the certificate tag ``tag`` (:attr:`fjms.lmi.WarmState.tag`); the
+    warm state as it was afterwards but for the certificates of that tag. Returns the solution and the
+    points the solve left in ``coords``."""
+    w = ctrl._warm
+    kept = (dict(w.points), w.coords, w.pending, w.margin, w.interior, w.hold_rho_blocks)
+    if points is None or coords is not w.coords:
+        w.points.clear()
+    if points:
+        w.points.update(points)
+    w.coords = coords
+    w.set_time_limit(left)
+    w.margin, w.interior, w.hold_rho_blocks, w.tag = 0.0, False, True, tag
+    try:
+        # one stage: a second one would get the whole time limit again and run past the sample
+        sol = ctrl._attempt(x, 0.0, ck, ctrl.solver, coords, False, w, max_stages=1)
+        ours = {key: p for key, p in w.points.items() if kept[0].get(key) is not p} if w.coords is coords else {}
+    finally:
+        w.points.clear()
+        w.points.update(kept[0])
+        w.coords, w.pending, w.margin, w.interior, w.hold_rho_blocks = kept[1:]
+        w.set_time_limit(None)
+    ctrl._keep(sol)
+    return sol, ours
+
+def _idle_sigma0(ctrl: Any, job: tuple, left: float) -> bool:
+    x, ck, coords, k = job
+    cont = ctrl._idle_points[1] if ctrl._idle_points is not None and ctrl._idle_points[0] is coords else {}
+    sol, ours = _idle_solve(ctrl, x, ck, coords, cont, left, 0.0)  # σ = 0's certificates
+    undecided = sol.status != "infeasible" and not sol.accepted
+    ctrl._idle_points = (coords, ours) if ours and undecided else None
+    ctrl._idle_found = {"infeasible": "infeasible"}.get(sol.status, "feasible" if sol.accepted else None)
+    found = {"infeasible": "certified infeasible"}.get(
+        sol.status, "feasible (not applied: its sample had passed)" if sol.accepted else f"not decided ({sol.raw_status})")
+    ctrl._idle_note = (f"between samples after k={k}: sigma=0 {found}, {max(sol.iterations, 0)} iterations "
+                       f"in {sol.solve_time * 1e3:.1f} ms")
+    return True
+
+def _idle_anchor(ctrl: Any, job: tuple, left: float) -> bool:
+    x, ck, N, k = job
+    if ctrl._anchor is None:
         try:
-            # one stage: a second one would get the whole time limit again and run past the sample
-            sol = self._attempt(x, 0.0, ck, self.solver, coords, False, w, max_stages=1)
-            ours = {key: p for key, p in w.points.items() if kept[0].get(key) is not p} if w.coords is coords else {}
-        finally:
-            w.points.clear()
-            w.points.update(kept[0])
-            w.coords, w.pending, w.margin, w.interior, w.hold_rho_blocks = kept[1:]
-            w.set_time_limit(None)
-        self._keep(sol)
-        return sol, ours
-
-    def _idle_sigma0(self, job: tuple, left: float) -> bool:
-        x, ck, coords, k = job
-        cont = self._idle_points[1] if self._idle_points is not None and self._idle_points[0] is coords else {}
-        sol, ours = self._idle_solve(x, ck, coords, cont, left, 0.0)  # σ = 0's certificates
-        undecided = sol.status != "infeasible" and not sol.accepted
-        self._idle_points = (coords, ours) if ours and undecided else None
-        self._idle_found = {"infeasible": "infeasible"}.get(sol.status, "feasible" if sol.accepted else None)
-        found = {"infeasible": "certified infeasible"}.get(
-            sol.status, "feasible (not applied: its sample had passed)" if sol.accepted else f"not decided ({sol.raw_status})")
-        self._idle_note = (f"between samples after k={k}: sigma=0 {found}, {max(sol.iterations, 0)} iterations "
-                           f"in {sol.solve_time * 1e3:.1f} ms")
-        return True
-
-    def _idle_anchor(self, job: tuple, left: float) -> bool:
-        x, ck, N, k = job
-        if self._anchor is None:
-            try:
-                C = lmi.Coordinates.from_N(N, lmi.model_matrices(self.dmodel), source="anchor")
-            except (SolverError, np.linalg.LinAlgError):
-                return False
-            self._anchor = (C, {})
-        C, pts = self._anchor
-        # cold (no points in C) the first time; under a tag of its own: the problem was feasible a moment ago,
-        # and a σ = 0 certificate tried on it would only be dropped
-        sol, ours = self._idle_solve(x, ck, C, pts, left, ANCHOR_TAG)
-        if sol.accepted and sol.status == "optimal" and ours:
-            # a verified optimum in C: its point and C are the next step's warm start; what was kept in the old
-            # coordinates (the points, a pending one, a σ = 0 solve's iterate) goes
-            w = self._warm
-            w.points.clear()
-            w.points.update(ours)
-            w.coords, w.pending = C, None
-            self._anchor, self._idle_points = None, None
-            what = "warm start re-anchored on N"
-        else:
-            self._anchor = (C, ours) if ours else None
-            what = f"re-anchoring on N cut short ({sol.status})"
-        self._idle_note = (f"between samples after k={k}: {what}, {max(sol.iterations, 0)} iterations "
-                           f"in {sol.solve_time * 1e3:.1f} ms")
-        return True
+            C = lmi.Coordinates.from_N(N, lmi.model_matrices(ctrl.dmodel), source="anchor")
+        except (SolverError, np.linalg.LinAlgError):
+            return False
+        ctrl._anchor = (C, {})
+    C, pts = ctrl._anchor
+    # cold (no points in C) the first time; under a tag of its own: the problem was feasible a moment ago,
+    # and a σ = 0 certificate tried on it would only be dropped
+    sol, ours = _idle_solve(ctrl, x, ck, C, pts, left, ANCHOR_TAG)
+    if sol.accepted and sol.status == "optimal" and ours:
+        # a verified optimum in C: its point and C are the next step's warm start; what was kept in the old
+        # coordinates (the points, a pending one, a σ = 0 solve's iterate) goes
+        w = ctrl._warm
+        w.points.clear()
+        w.points.update(ours)
+        w.coords, w.pending = C, None
+        ctrl._anchor, ctrl._idle_points = None, None
+        what = "warm start re-anchored on N"
+    else:
+        ctrl._anchor = (C, ours) if ours else None
+        what = f"re-anchoring on N cut short ({sol.status})"
+    ctrl._idle_note = (f"between samples after k={k}: {what}, {max(sol.iterations, 0)} iterations "
+                       f"in {sol.solve_time * 1e3:.1f} ms")
+    return True

@@ -18,7 +18,7 @@ from .deadline import (ANYTIME_SIGMA_SLACK, DEADLINE_MARGIN, FEASIBLE_START_AFTE
 from .protocol import (_accepted_parts, _check_dmodel, _check_weight, _fallback_sigma, _frozen,
                        _inv_spd, _known_iterations, _record_status, check_deadline,
                        check_deadline_margin, check_state)
-from .idle import _BetweenSamples
+from . import idle as _idle
 from .rchc import RCHC
 from .records import StepRecord
 
@@ -31,7 +31,7 @@ __all__ = ["RCMHHC", "HISTORY_LIMIT"]
 HISTORY_LIMIT = 5000
 
 
-class RCMHHC(_BetweenSamples):
+class RCMHHC:
     """Robust constrained moving-horizon H∞ controller, eq. (59) with (53)-(56), (60).
 
     Parameters
@@ -416,6 +416,54 @@ class RCMHHC(_BetweenSamples):
         if ph is not None:
             self._phases.append((0.0, ph, t_done))
         return sol
+
+    def idle(self, until: float) -> bool:
+        """Use the time before the next sample: decide σ = 0 of the last sample, or re-anchor the warm start.
+
+        The work is in :mod:`fjms.controllers.idle`.
+
+        After a step that applied σ_fb's answer under a deadline, this solves that sample's σ = 0 problem (its
+        x(k), c_k and coordinates, from the kept point, not held inside its cones); a certificate it finds is
+        kept, and the next step tries it first on its own data (projected and checked there, without a solve):
+        where it proves σ = 0 infeasible, σ_fb alone gets that step's budget; where σ = 0 was feasible, the next
+        step solves σ = 0 in its time left after σ_fb. Once this method has been called, a σ > 0 step leaves
+        σ = 0 to it (:meth:`fjms.controllers.RCMHHC.step`; without calls, it solves σ = 0 in its own time left,
+        which was rarely enough to certify it: ``benches/warm_bench.py --quick``, ``[deadline]``).
+
+        After a σ = 0 step answered to tolerance, it solves that sample's problem cold in coordinates from its
+        N_k (:meth:`fjms.lmi.Coordinates.from_N`); at a verified optimum, that point and those coordinates are
+        the next step's warm start. Not where the steps may start primal feasible (``feasible_start``), from the
+        interior point the warm-up found in its coordinates, which new ones do not have: in the steps after a
+        fallback, and where a step's budget holds fewer than
+        :data:`fjms.controllers.deadline.ANCHOR_MIN_ITERATIONS` iterations at the median time per iteration of
+        the last solves (a slower or loaded machine).
+
+        The time limit of each solve is what is left before ``until`` after
+        :data:`fjms.controllers.deadline.IDLE_RESERVE_FACTOR` times the reserve (:attr:`deadline_reserve`); cut
+        short, it goes on from its last iterate at the next call. Nothing else of a solve here is kept (the warm
+        points, coordinates and a pending point stay the step's), and nothing of it is applied. The solve is
+        in :attr:`history`, and the next step's record says what it found ("between samples after k=…").
+
+        It does nothing (returns False) without a deadline, after a step that left no job, or where the time
+        before ``until`` holds fewer than :data:`fjms.controllers.deadline.IDLE_MIN_ITERATIONS` solver
+        iterations at the measured time per iteration.
+
+        Parameters
+        ----------
+        until : float
+            A ``time.perf_counter()`` instant [s]: the next sample's due time.
+
+        Returns
+        -------
+        bool
+            Whether a solve ran.
+
+        Raises
+        ------
+        ParameterError
+            ``until`` not a finite real number.
+        """
+        return _idle.idle(self, until)
 
     def _time_left(self, t_start: float, first: bool) -> tuple[float, float]:
         """(seconds of the deadline left after the step's time so far and the reserve, the time limit of
