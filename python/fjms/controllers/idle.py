@@ -1,4 +1,4 @@
-"""RCMHHC's work between samples under a deadline: :func:`idle`, the body of
+"""RCMHHC's work between samples under a deadline: :func:`run`, the body of
 :meth:`fjms.controllers.RCMHHC.idle`, which :func:`fjms.closed_loop.run_realtime` calls before it waits for the
 next sample.
 
@@ -34,31 +34,26 @@ from .._validate import real_scalar
 from ..errors import ParameterError, SolverError
 from .deadline import ANCHOR_MIN_ITERATIONS, IDLE_MIN_ITERATIONS, IDLE_RESERVE_FACTOR
 
-__all__ = ["idle", "ANCHOR_TAG"]
+__all__ = ["run", "ANCHOR_TAG"]
 
 #: The certificate tag (:attr:`fjms.lmi.WarmState.tag`) of the re-anchoring solves.
 ANCHOR_TAG = "anchor"
 
 
-def idle(ctrl: Any, until: float) -> bool:
-    """:meth:`fjms.controllers.RCMHHC.idle` for the controller ``ctrl`` (its documentation says what is done).
+def run(ctrl: Any, until: float) -> bool:
+    """Do the work of :meth:`fjms.controllers.RCMHHC.idle` for ``ctrl`` (documented there).
 
     Parameters
     ----------
     ctrl : fjms.controllers.RCMHHC
-        The controller; its warm-start memory and its jobs for the time between samples are read and set.
+        The controller whose jobs between samples are done.
     until : float
-        A ``time.perf_counter()`` instant [s]: the next sample's due time.
+        As for the method.
 
     Returns
     -------
     bool
-        Whether a solve ran.
-
-    Raises
-    ------
-    ParameterError
-        ``until`` not a finite real number.
+        As for the method.
     """
     until = real_scalar("until", until)
     if not math.isfinite(until):

@@ -463,7 +463,7 @@ class RCMHHC:
         ParameterError
             ``until`` not a finite real number.
         """
-        return _idle.idle(self, until)
+        return _idle.run(self, until)
 
     def _time_left(self, t_start: float, first: bool) -> tuple[float, float]:
         """(seconds of the deadline left after the step's time so far and the reserve, the time limit of
