@@ -61,6 +61,8 @@ def run(ctrl: Any, until: float) -> bool:
     ctrl._idle_active = True
     job, ctrl._sigma0_job = ctrl._sigma0_job, None
     anchor, ctrl._anchor_job = ctrl._anchor_job, None
+    if anchor is None:
+        ctrl._anchor = None  # a re-anchoring goes on over consecutive σ = 0 samples only
     if ctrl.deadline is None or not ctrl._iteration_times:
         return False
     left = until - time.perf_counter() - IDLE_RESERVE_FACTOR * ctrl.deadline_reserve
@@ -74,6 +76,7 @@ def run(ctrl: Any, until: float) -> bool:
     if anchor is not None and ctrl.k >= ctrl._feasible_until and step_iterations >= ANCHOR_MIN_ITERATIONS:
         return _idle_anchor(ctrl, anchor, left)
     return False
+
 
 def _idle_solve(ctrl: Any, x: np.ndarray, ck: float | None, coords: Any, points: dict | None,
                 left: float, tag: Any) -> tuple[lmi.LMISolution, dict]:
@@ -102,6 +105,7 @@ def _idle_solve(ctrl: Any, x: np.ndarray, ck: float | None, coords: Any, points:
     ctrl._keep(sol)
     return sol, ours
 
+
 def _idle_sigma0(ctrl: Any, job: tuple, left: float) -> bool:
     x, ck, coords, k = job
     cont = ctrl._idle_points[1] if ctrl._idle_points is not None and ctrl._idle_points[0] is coords else {}
@@ -114,6 +118,7 @@ def _idle_sigma0(ctrl: Any, job: tuple, left: float) -> bool:
     ctrl._idle_note = (f"between samples after k={k}: sigma=0 {found}, {max(sol.iterations, 0)} iterations "
                        f"in {sol.solve_time * 1e3:.1f} ms")
     return True
+
 
 def _idle_anchor(ctrl: Any, job: tuple, left: float) -> bool:
     x, ck, N, k = job
