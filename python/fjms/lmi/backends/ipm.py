@@ -15,7 +15,8 @@ Statuses: ``optimal`` → ``"optimal"`` and ``almost_optimal`` (the solver's red
 → ``"almost_optimal"`` (values set, still to be verified exactly like an optimum; a verified one
 is applied and recorded as such, never retried); ``primal_infeasible`` and
 ``almost_primal_infeasible`` → ``"infeasible"`` only if the returned ``z`` passes the independent
-numpy check of :func:`fjms.lmi.certificate.check_infeasibility_certificate` (the controller then
+check of :func:`fjms.lmi.certificate.check_infeasibility_certificate` (Rust, no code shared with the
+solver; numpy the reference) (the controller then
 raises σ with no retry), else ``"unknown"``; every other status (``max_iterations``,
 ``max_time`` without a deadline, ``numerical_error``, ``dual_infeasible``, a cone the solver does
 not handle) → ``"unknown"``, which the controller retries with its ``retry_solver``.
