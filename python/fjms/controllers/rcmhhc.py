@@ -78,7 +78,9 @@ class RCMHHC:
         (``truncated=True``, status kept, ``gap`` recorded), else the fallback (policy step 4),
         whose message names the phases that used the time. The last iterate is the "best" point:
         the embedding's residuals and gap fall monotonically, and one check is all the budget
-        allows.
+        allows. In a paced loop the time between samples is used too (:meth:`idle`, which
+        :func:`fjms.closed_loop.run_realtime` calls): a step that must raise σ then solves σ_fb
+        alone and leaves σ = 0 to it.
     deadline_margin : float
         Under a deadline, a warm-started solve holds every cone constraint this much (relative to
         the start point's slack) inside its boundary, so that an iterate cut short can pass the
@@ -440,9 +442,10 @@ class RCMHHC:
 
         The time limit of each solve is what is left before ``until`` after
         :data:`fjms.controllers.deadline.IDLE_RESERVE_FACTOR` times the reserve (:attr:`deadline_reserve`); cut
-        short, it goes on from its last iterate at the next call. Nothing else of a solve here is kept (the warm
-        points, coordinates and a pending point stay the step's), and nothing of it is applied. The solve is
-        in :attr:`history`, and the next step's record says what it found ("between samples after k=…").
+        short, it goes on from its last iterate at the next call. But for a certificate and a re-anchoring's
+        verified optimum, nothing of a solve here is kept (the warm points, coordinates and a pending point
+        stay the step's), and nothing of it is applied. The solve is in :attr:`history`, and the next step's
+        record says what it found ("between samples after k=…").
 
         It does nothing (returns False) without a deadline, after a step that left no job, or where the time
         before ``until`` holds fewer than :data:`fjms.controllers.deadline.IDLE_MIN_ITERATIONS` solver
