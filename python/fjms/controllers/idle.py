@@ -112,9 +112,13 @@ def _idle_sigma0(ctrl: Any, job: tuple, left: float) -> bool:
     sol, ours = _idle_solve(ctrl, x, ck, coords, cont, left, 0.0)  # σ = 0's certificates
     undecided = sol.status != "infeasible" and not sol.accepted
     ctrl._idle_points = (coords, ours) if ours and undecided else None
-    ctrl._idle_found = {"infeasible": "infeasible"}.get(sol.status, "feasible" if sol.accepted else None)
-    found = {"infeasible": "certified infeasible"}.get(
-        sol.status, "feasible (not applied: its sample had passed)" if sol.accepted else f"not decided ({sol.raw_status})")
+    ctrl._idle_sigma0_feasible = sol.accepted
+    if sol.status == "infeasible":
+        found = "certified infeasible"
+    elif sol.accepted:
+        found = "feasible (not applied: its sample had passed)"
+    else:
+        found = f"not decided ({sol.raw_status})"
     ctrl._idle_note = (f"between samples after k={k}: sigma=0 {found}, {max(sol.iterations, 0)} iterations "
                        f"in {sol.solve_time * 1e3:.1f} ms")
     return True

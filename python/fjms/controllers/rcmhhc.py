@@ -176,7 +176,7 @@ class RCMHHC:
         # re-anchoring under way: (its coordinates, the points of its last solve cut short)
         self._anchor_job: tuple[np.ndarray, float | None, np.ndarray, int] | None = None
         self._anchor: tuple[Any, dict] | None = None
-        self._idle_found: str | None = None  # what idle() found of σ = 0: "infeasible", "feasible" or None
+        self._idle_sigma0_feasible = False  # idle() found σ = 0 feasible at the last sample
         self._idle_active = False  # idle() has been called since reset: σ = 0 is decided between samples
         self.last_step_time = math.nan
         self.last_phases: tuple[tuple[float, SolvePhases], ...] = ()
@@ -196,7 +196,7 @@ class RCMHHC:
         self._coords: lmi.Coordinates | None = None
         self._coords_N: np.ndarray | None = None  # N_k of the last answer, made coordinates when asked (coords)
         self.history: list[lmi.LMISolution] = []
-        self._sigma0_job, self._idle_note, self._idle_found, self._idle_points = None, "", None, None
+        self._sigma0_job, self._idle_note, self._idle_sigma0_feasible, self._idle_points = None, "", False, None
         self._anchor_job, self._anchor = None, None
         if not keep_warm:
             self._warm.clear()
@@ -583,7 +583,7 @@ class RCMHHC:
         anytime = self.deadline is not None and fb_next
         self._interior_now = self._use_feasible_start(t_start)
         settled0 = False  # σ = 0 certified infeasible at this step by a kept certificate
-        found, self._idle_found = self._idle_found, None
+        feasible0, self._idle_sigma0_feasible = self._idle_sigma0_feasible, False
         if self._idle_note:
             msgs.append(self._idle_note)
             self._idle_note = ""
@@ -591,8 +591,8 @@ class RCMHHC:
         # calls), or where idle() found it feasible at the last sample (its answer is no longer this sample's).
         # Else idle() decides it: a σ = 0 solve in the time left rarely reached a certificate, and took the time
         # idle() needs (its solves go on from one sample to the next, so short idle times add up)
-        in_step0 = not self._idle_active or found == "feasible"
-        if anytime and found != "feasible" and self._sigma0_certificate_kept():
+        in_step0 = not self._idle_active or feasible0
+        if anytime and not feasible0 and self._sigma0_certificate_kept():
             # a σ = 0 certificate kept (found between samples by idle(), or at an earlier step) is tried on
             # this step's data first, for the cost of its check: where it proves σ = 0 infeasible, σ_fb
             # alone gets the budget, without a second solve of σ = 0 in the time left
